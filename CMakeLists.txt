@@ -1,0 +1,48 @@
+# tensorcal: acquisition and calibration daemon for magnetic gradient tensor rigs.
+cmake_minimum_required(VERSION 3.25)
+project(tensorcal VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(TENSORCAL_WERROR "Treat warnings as errors (CI sets this)" OFF)
+option(TENSORCAL_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(TENSORCAL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(TENSORCAL_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+add_compile_options(-Wall -Wextra)
+if(TENSORCAL_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(TENSORCAL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Every dependency is a Debian 12 package (scripts/deps.sh installs them).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.0 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(tomlplusplus 3 REQUIRED)
+find_package(CLI11 2 REQUIRED)
+find_package(Threads REQUIRED)
+
+add_subdirectory(calib)
+add_subdirectory(sim)
+add_subdirectory(formats)
+add_subdirectory(cli)
+
+if(TENSORCAL_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(TENSORCAL_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,511 @@
+// Calibration of the four-sensor cross by the methods of SPEC §6.
+#include "calib/calibrate.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <set>
+
+#include <Eigen/Eigenvalues>
+
+#include "calib/linalg.h"
+#include "calib/reference.h"
+#include "calib/sensor_fit.h"
+
+namespace tensorcal::calib {
+namespace {
+
+// Median of ‖e‖ for a 3-D standard Gaussian (the Maxwell distribution): turns the
+// median residual norm into a per-component σ.
+constexpr double kMaxwellMedian = 1.5381722;
+constexpr double kMadToSigma = 1.482602218505602;
+// Postures the soft phase of the outlier search looks at, at the most.
+constexpr size_t kIrlsSample = 4096;
+
+std::string Format(const char* fmt, double a, double b = 0, double c = 0, double d = 0) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, fmt, a, b, c, d);
+  return buf;
+}
+
+// The data of a posture set laid out per sensor, as the fits take it.
+struct Columns {
+  std::array<std::vector<Vec3>, kSensors> raw;
+  std::vector<Vec3> centre;
+  std::vector<double> tmi;
+  std::vector<int> ids;
+  explicit Columns(const PostureSet& ps) {
+    for (auto& r : raw) r.reserve(ps.size());
+    centre.reserve(ps.size());
+    tmi.reserve(ps.size());
+    for (const Posture& p : ps) {
+      for (int n = 0; n < kSensors; ++n) raw[n].push_back(p.raw[n]);
+      centre.push_back(CentreReading(p));
+      tmi.push_back(p.tmi);
+      ids.push_back(p.id);
+    }
+  }
+  size_t size() const { return tmi.size(); }
+};
+
+std::vector<Vec3> ApplyScalar(const ScalarFit& fit, std::span<const Vec3> raw) {
+  std::vector<Vec3> out(raw.size());
+  for (size_t k = 0; k < raw.size(); ++k) out[k] = fit.Apply(raw[k]);
+  return out;
+}
+
+// Robust per-component σ of vector residuals, from their median norm.
+double VectorSigma(const std::vector<double>& norms, const std::vector<double>& w) {
+  std::vector<double> v;
+  for (size_t k = 0; k < norms.size(); ++k) {
+    if (w[k] > 0) v.push_back(norms[k]);
+  }
+  return std::max(detail::Median(v) / kMaxwellMedian, 1e-9);
+}
+
+double ScalarSigma(const std::vector<double>& e, const std::vector<double>& w) {
+  std::vector<double> v;
+  for (size_t k = 0; k < e.size(); ++k) {
+    if (w[k] > 0) v.push_back(std::abs(e[k]));
+  }
+  return std::max(detail::Median(v) * kMadToSigma, 1e-9);
+}
+
+// Standardised residuals u_k = the largest of |e0|/σ0 and ‖e_n‖/σ_n over the
+// sensors, for a reference (bref; scalar residual when `scalar`) and the weights
+// that choose which postures define σ and the affine fits.
+std::vector<double> StandardisedResiduals(const Columns& c, const std::vector<Vec3>& bref,
+                                          bool scalar, const std::vector<double>& w) {
+  const size_t k_n = c.size();
+  std::vector<double> u(k_n, 0.0);
+  if (scalar) {
+    std::vector<double> e0(k_n);
+    for (size_t k = 0; k < k_n; ++k) e0[k] = bref[k].norm() - c.tmi[k];
+    const double s0 = ScalarSigma(e0, w);
+    for (size_t k = 0; k < k_n; ++k) u[k] = std::abs(e0[k]) / s0;
+  }
+  for (int n = 0; n < kSensors; ++n) {
+    const AffineFit a = FitAffine(c.raw[n], bref, w);
+    std::vector<double> en(k_n);
+    for (size_t k = 0; k < k_n; ++k) en[k] = (a.g * c.raw[n][k] + a.h - bref[k]).norm();
+    const double sn = VectorSigma(en, w);
+    for (size_t k = 0; k < k_n; ++k) u[k] = std::max(u[k], en[k] / sn);
+  }
+  return u;
+}
+
+// Reference vectors for a weight set: the scalar fit of the centre (artificial) or
+// the given vectors (vector method, `fixed_ref`).
+struct ReferenceBuilder {
+  const Columns& c;
+  const std::vector<Vec3>* fixed_ref;
+  Result<std::vector<Vec3>> operator()(const std::vector<double>& w) const {
+    if (fixed_ref) return *fixed_ref;
+    ScalarFitOptions o;
+    o.refine = false;
+    o.covariance = false;
+    Result<ScalarFit> fit = FitScalar(c.centre, c.tmi, w, o);
+    if (!fit) return Error(fit.error());
+    return ApplyScalar(*fit, c.centre);
+  }
+};
+
+// Finds outlier postures: Cauchy-weighted IRLS from all postures, then hard
+// rejection at `threshold` σ and least-squares refits until the set is stable.
+// Returns 0/1 weights.
+Result<std::vector<double>> FindOutliers(const Columns& c, const ReferenceBuilder& build,
+                                         double threshold) {
+  const bool scalar = build.fixed_ref == nullptr;
+  // The soft (IRLS) phase only has to get near the robust solution: on large sets
+  // it runs on an even subsample, and the hard phase then judges every posture.
+  const size_t stride = std::max<size_t>(1, c.size() / kIrlsSample);
+  std::vector<double> w(c.size(), 0.0);
+  for (size_t k = 0; k < c.size(); k += stride) w[k] = 1.0;
+  constexpr double kCauchy = 2.385;  // 95 % efficiency at the Gaussian
+  for (int it = 0; it < 4; ++it) {
+    Result<std::vector<Vec3>> bref = build(w);
+    if (!bref) return Error(bref.error());
+    const std::vector<double> u = StandardisedResiduals(c, *bref, scalar, w);
+    for (size_t k = 0; k < c.size(); k += stride) {
+      const double q = u[k] / kCauchy;
+      w[k] = 1.0 / (1.0 + q * q);
+    }
+  }
+  // Hard rejection, starting from the IRLS weights, until the inlier set is stable.
+  std::vector<double> mask;
+  for (int it = 0; it < 8; ++it) {
+    Result<std::vector<Vec3>> bref = build(mask.empty() ? w : mask);
+    if (!bref) return Error(bref.error());
+    const std::vector<double> u =
+        StandardisedResiduals(c, *bref, scalar, mask.empty() ? w : mask);
+    std::vector<double> next(c.size());
+    for (size_t k = 0; k < c.size(); ++k) next[k] = u[k] > threshold ? 0.0 : 1.0;
+    if (next == mask) break;
+    mask = std::move(next);
+  }
+  return mask;
+}
+
+ReferenceCalibration ToReference(const ScalarFit& f) {
+  return {f.params, f.stddev, f.condition};
+}
+
+// Fits the 12 parameters of every sensor against bref.
+Status FitAllSensors(const Columns& c, const std::vector<Vec3>& bref,
+                     const std::vector<double>& w, const CalibrationOptions& opt,
+                     int first_sensor, Calibration* cal, double* max_condition) {
+  VectorFitOptions vo;
+  vo.covariance = opt.covariance;
+  vo.max_iterations = opt.max_iterations;
+  for (int n = first_sensor; n < kSensors; ++n) {
+    Result<VectorFit> fit = FitSensor(c.raw[n], bref, w, vo);
+    if (!fit) return Error("sensor " + std::to_string(n + 1) + ": " + fit.error());
+    cal->sensors[n].params = fit->params;
+    cal->sensors[n].stddev = fit->stddev;
+    cal->fit.converged = cal->fit.converged && fit->converged;
+    *max_condition = std::max(*max_condition, fit->condition);
+  }
+  return Status::Ok();
+}
+
+// Scalar calibration of each sensor on its own followed by a rotation onto bref.
+Status FitScalarThenRotate(const Columns& c, const std::vector<Vec3>& bref,
+                           std::span<const double> tmi, bool first_order,
+                           Calibration* cal, double* max_condition) {
+  ScalarFitOptions so;
+  so.covariance = false;
+  for (int n = 0; n < kSensors; ++n) {
+    Result<ScalarFit> s = first_order ? FitScalarFirstOrder(c.raw[n], tmi)
+                                      : FitScalar(c.raw[n], tmi, {}, so);
+    if (!s) return Error("sensor " + std::to_string(n + 1) + ": " + s.error());
+    const std::vector<Vec3> ideal = ApplyScalar(*s, c.raw[n]);
+    const Mat3 t = FitRotation(ideal, bref, {});
+    SensorParams p = s->params;
+    const Vec3 a = AttitudeAngles(t);
+    p.alpha = a.x();
+    p.beta = a.y();
+    p.gamma = a.z();
+    cal->sensors[n].params = p;
+    *max_condition = std::max(*max_condition, s->condition);
+  }
+  return Status::Ok();
+}
+
+void Judge(const Calibration& cal, const QualityGates& g, double coverage,
+           const Vec3& least_axis, double condition, bool rank_deficient, Quality* q) {
+  q->coverage = coverage;
+  q->condition = condition;
+  auto fail = [q](std::string why) {
+    q->pass = false;
+    q->reasons.push_back(std::move(why));
+  };
+  if (coverage < g.min_coverage) {
+    fail(Format("postures do not span the sphere: the field direction hardly varies "
+                "along (%.2f, %.2f, %.2f) ", least_axis.x(), least_axis.y(),
+                least_axis.z()) +
+         Format("(spread %.4f, gate %.4f); a set of rotations about one axis cannot "
+                "separate bias from scale along it", coverage, g.min_coverage));
+  }
+  if (rank_deficient || !(condition <= g.max_condition)) {
+    fail(Format("the linear systems are ill-conditioned (condition number %.3g, "
+                "gate %.3g): the postures do not determine all parameters",
+                condition, g.max_condition));
+  }
+  if (!cal.fit.converged) fail("the nonlinear fit did not converge");
+  for (int n = 0; n < kSensors; ++n) {
+    const double e = cal.fit.tmi_rmse_nT[n];
+    if (!(e <= g.max_tmi_rmse_nT)) {
+      fail(Format("sensor %.0f: TMI RMSE %.3f nT exceeds the gate %.3f nT", n + 1, e,
+                  g.max_tmi_rmse_nT));
+    }
+  }
+  for (int j = 0; j < 6; ++j) {
+    const double e = cal.fit.tensor_rmse_nT_per_m[j];
+    if (!(e <= g.max_tensor_rmse_nT_per_m)) {
+      fail(std::string(kTensorNames[j]) +
+           Format(" RMSE %.3f nT/m exceeds the gate %.3f nT/m", e,
+                  g.max_tensor_rmse_nT_per_m));
+    }
+  }
+  for (const SensorCalibration& s : cal.sensors) {
+    const SensorParams& p = s.params;
+    const double id = s.id;
+    for (double a : {p.theta, p.phi, p.psi}) {
+      if (!(std::abs(a) / kDeg <= g.max_nonorthogonality_deg)) {
+        fail(Format("sensor %.0f: non-orthogonality angle %.3f° is implausible (gate "
+                    "±%.1f°)", id, a / kDeg, g.max_nonorthogonality_deg));
+        break;
+      }
+    }
+    for (double a : {p.alpha, p.beta, p.gamma}) {
+      if (!(std::abs(a) / kDeg <= g.max_misalignment_deg)) {
+        fail(Format("sensor %.0f: misalignment angle %.3f° is implausible (gate "
+                    "±%.1f°)", id, a / kDeg, g.max_misalignment_deg));
+        break;
+      }
+    }
+    for (int j = 0; j < 3; ++j) {
+      if (!(p.c[j] >= g.min_scale && p.c[j] <= g.max_scale)) {
+        fail(Format("sensor %.0f: scale factor %.4f is implausible (gate %.2f..%.2f)",
+                    id, p.c[j], g.min_scale, g.max_scale));
+        break;
+      }
+    }
+    for (int j = 0; j < 3; ++j) {
+      if (!(std::abs(p.i[j]) <= g.max_bias_nT)) {
+        fail(Format("sensor %.0f: bias %.1f nT is implausible (gate ±%.0f nT)", id,
+                    p.i[j], g.max_bias_nT));
+        break;
+      }
+    }
+  }
+  const double frac = cal.postures ? double(cal.outliers.size()) / cal.postures : 0.0;
+  if (frac > g.max_outlier_fraction) {
+    fail(Format("%.0f of %.0f postures (%.1f %%) are outliers (gate %.1f %%)",
+                double(cal.outliers.size()), cal.postures, 100 * frac,
+                100 * g.max_outlier_fraction));
+  }
+}
+
+Result<std::vector<Vec3>> VectorReference(const PostureSet& ps,
+                                          const CalibrationOptions& opt) {
+  std::vector<Vec3> ref;
+  ref.reserve(ps.size());
+  for (const Posture& p : ps) {
+    if (p.ref) {
+      ref.push_back(*p.ref);
+    } else if (p.attitude && opt.known_field_L) {
+      ref.push_back(AttitudeMatrix(p.attitude->x(), p.attitude->y(), p.attitude->z())
+                        .transpose() *
+                    *opt.known_field_L);
+    } else {
+      return Error("method vector needs a vector reference: posture " +
+                   std::to_string(p.id) +
+                   " has no ref_x/y/z columns (nor platform angles with a known field)");
+    }
+  }
+  return ref;
+}
+
+}  // namespace
+
+std::string_view MethodName(Method m) {
+  switch (m) {
+    case Method::kArtificial: return "artificial";
+    case Method::kVector: return "vector";
+    case Method::kTwoStep: return "two-step";
+    case Method::kFirstOrder: return "first-order";
+    case Method::kSingleSensor: return "single-sensor";
+  }
+  return "?";
+}
+
+std::optional<Method> ParseMethod(std::string_view name) {
+  for (Method m : kAllMethods) {
+    if (MethodName(m) == name) return m;
+  }
+  return std::nullopt;
+}
+
+int MinPostures(Method m) { return m == Method::kVector ? 5 : 10; }
+
+bool CalibrationOptions::IsValid(std::string* error) const {
+  if (!(baseline_m > 0)) {
+    *error = "baseline_m must be > 0";
+    return false;
+  }
+  if (!(outlier_sigma > 2)) {
+    *error = "outlier_sigma must be > 2";
+    return false;
+  }
+  if (max_iterations < 0) {
+    *error = "max_iterations must be ≥ 0";
+    return false;
+  }
+  return gates.IsValid(error);
+}
+
+bool QualityGates::IsValid(std::string* error) const {
+  auto bad = [error](const char* field) {
+    *error = std::string("quality gate ") + field + " must be positive";
+    return false;
+  };
+  if (!(max_tmi_rmse_nT > 0)) return bad("max_tmi_rmse_nT");
+  if (!(max_tensor_rmse_nT_per_m > 0)) return bad("max_tensor_rmse_nT_per_m");
+  if (!(min_coverage >= 0)) return bad("min_coverage");
+  if (!(max_condition > 1)) return bad("max_condition");
+  if (!(min_scale > 0 && max_scale > min_scale)) {
+    *error = "quality gates need 0 < min_scale < max_scale";
+    return false;
+  }
+  if (!(max_bias_nT > 0)) return bad("max_bias_nT");
+  if (!(max_outlier_fraction >= 0 && max_outlier_fraction <= 1)) {
+    *error = "quality gate max_outlier_fraction must be within 0..1";
+    return false;
+  }
+  return true;
+}
+
+double Coverage(std::span<const Vec3> field, Vec3* least_axis) {
+  if (field.size() < 2) {
+    *least_axis = Vec3::UnitZ();
+    return 0;
+  }
+  Vec3 mean = Vec3::Zero();
+  Mat3 s = Mat3::Zero();
+  for (const Vec3& b : field) {
+    const Vec3 u = b.normalized();
+    mean += u;
+    s += u * u.transpose();
+  }
+  mean /= double(field.size());
+  s = s / double(field.size()) - mean * mean.transpose();
+  const Eigen::SelfAdjointEigenSolver<Mat3> es(s);
+  *least_axis = es.eigenvectors().col(0);
+  if (least_axis->cwiseAbs().maxCoeff() == std::abs(least_axis->minCoeff())) {
+    *least_axis = -*least_axis;  // print the axis with its largest entry positive
+  }
+  return std::max(0.0, es.eigenvalues()(0));
+}
+
+Corrector::Corrector(const std::array<SensorParams, kSensors>& s) {
+  for (int n = 0; n < kSensors; ++n) {
+    g_[n] = CalibrationMatrix(s[n]);
+    i_[n] = s[n].i;
+  }
+}
+
+Corrector::Corrector(const Calibration& cal) {
+  for (int n = 0; n < kSensors; ++n) {
+    g_[n] = CalibrationMatrix(cal.sensors[n].params);
+    i_[n] = cal.sensors[n].params.i;
+  }
+}
+
+Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& opt) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::string why;
+  if (!opt.IsValid(&why)) return Error("invalid calibration options: " + why);
+  const int need = MinPostures(opt.method);
+  if (static_cast<int>(ps.size()) < need) {
+    return Error("method " + std::string(MethodName(opt.method)) + " needs at least " +
+                 std::to_string(need) + " postures, got " + std::to_string(ps.size()));
+  }
+  const Columns c(ps);
+  Calibration cal;
+  cal.method = opt.method;
+  cal.baseline_m = opt.baseline_m;
+  cal.postures = static_cast<int>(ps.size());
+  for (int n = 0; n < kSensors; ++n) cal.sensors[n].id = n + 1;
+
+  std::vector<double> w(c.size(), 1.0);
+  std::vector<Vec3> bref;
+  double condition = 0;
+  bool rank_deficient = false;
+  ScalarFitOptions so;
+  so.covariance = opt.covariance;
+  so.max_iterations = opt.max_iterations;
+
+  switch (opt.method) {
+    case Method::kArtificial:
+    case Method::kVector: {
+      std::vector<Vec3> fixed;
+      if (opt.method == Method::kVector) {
+        Result<std::vector<Vec3>> r = VectorReference(ps, opt);
+        if (!r) return Error(r.error());
+        fixed = std::move(*r);
+      }
+      const ReferenceBuilder build{c, opt.method == Method::kVector ? &fixed : nullptr};
+      if (opt.robust) {
+        Result<std::vector<double>> found = FindOutliers(c, build, opt.outlier_sigma);
+        if (!found) return Error(found.error());
+        w = std::move(*found);
+      }
+      if (opt.method == Method::kVector) {
+        bref = std::move(fixed);
+      } else {
+        Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, w, so);
+        if (!ref) return Error("artificial reference: " + ref.error());
+        cal.reference = ToReference(*ref);
+        cal.fit.converged = ref->converged;
+        condition = ref->condition;
+        rank_deficient = ref->rank_deficient;
+        bref = ApplyScalar(*ref, c.centre);
+      }
+      if (Status s = FitAllSensors(c, bref, w, opt, 0, &cal, &condition); !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+    case Method::kTwoStep: {
+      // Yin et al.: everything scalar against the constant mean TMI.
+      const double mean_f = std::accumulate(c.tmi.begin(), c.tmi.end(), 0.0) / c.size();
+      const std::vector<double> constant(c.size(), mean_f);
+      so.covariance = false;
+      Result<ScalarFit> ref = FitScalar(c.centre, constant, {}, so);
+      if (!ref) return Error("two-step reference: " + ref.error());
+      cal.reference = ToReference(*ref);
+      condition = ref->condition;
+      bref = ApplyScalar(*ref, c.centre);
+      if (Status s = FitScalarThenRotate(c, bref, constant, false, &cal, &condition); !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+    case Method::kFirstOrder: {
+      so.covariance = false;
+      Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, {}, so);
+      if (!ref) return Error("first-order reference: " + ref.error());
+      cal.reference = ToReference(*ref);
+      condition = ref->condition;
+      bref = ApplyScalar(*ref, c.centre);
+      if (Status s = FitScalarThenRotate(c, bref, c.tmi, true, &cal, &condition); !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+    case Method::kSingleSensor: {
+      // Pang et al.: sensor 1's scalar-calibrated output is the vector reference.
+      Result<ScalarFit> s1 = FitScalar(c.raw[0], c.tmi, {}, so);
+      if (!s1) return Error("sensor 1 (reference): " + s1.error());
+      cal.sensors[0].params = s1->params;
+      if (s1->stddev) {
+        std::array<double, kSensorParams> sd{};
+        std::copy(s1->stddev->begin(), s1->stddev->end(), sd.begin());
+        cal.sensors[0].stddev = sd;
+      }
+      condition = s1->condition;
+      bref = ApplyScalar(*s1, c.raw[0]);
+      if (Status s = FitAllSensors(c, bref, w, opt, 1, &cal, &condition); !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+  }
+
+  for (size_t k = 0; k < c.size(); ++k) {
+    if (w[k] <= 0) cal.outliers.push_back(c.ids[k]);
+  }
+  const Corrector correct(cal);
+  RmseAccumulator acc(opt.baseline_m);
+  std::vector<Vec3> field;
+  field.reserve(c.size());
+  for (size_t k = 0; k < c.size(); ++k) {
+    if (w[k] <= 0) continue;
+    acc.Add(correct(ps[k]), c.tmi[k]);
+    field.push_back(bref[k]);
+  }
+  cal.fit.tmi_rmse_nT = acc.Tmi();
+  cal.fit.tensor_rmse_nT_per_m = acc.Tensor();
+
+  Vec3 least_axis;
+  const double coverage = Coverage(field, &least_axis);
+  Judge(cal, opt.gates, coverage, least_axis, condition, rank_deficient, &cal.quality);
+  cal.fit.solve_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+          .count();
+  return cal;
+}
+
+}  // namespace tensorcal::calib

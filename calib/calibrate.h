@@ -1,0 +1,116 @@
+// Calibration of the four-sensor cross by any of the methods of SPEC §6.
+//
+// This is the entry point the CLI, the daemon and the benches use:
+//
+//   CalibrationOptions opt;                  // artificial method, robust, gates
+//   opt.baseline_m = 0.5;
+//   Result<Calibration> cal = Calibrate(postures, opt);
+//   if (!cal) fail(cal.error());             // input cannot determine the fit
+//   if (!cal->quality.pass) ...              // reasons in cal->quality.reasons
+//   PostureVectors b = Apply(*cal, postures[k]);
+//
+// A Calibration that fails its gates is still returned (so it can be inspected
+// and reported); it is the caller's job never to make it the active one.
+#pragma once
+
+#include <array>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "calib/metrics.h"
+#include "calib/model.h"
+#include "calib/posture.h"
+#include "calib/quality.h"
+#include "common/result.h"
+
+namespace tensorcal::calib {
+
+enum class Method { kArtificial, kVector, kTwoStep, kFirstOrder, kSingleSensor };
+inline constexpr std::array<Method, 5> kAllMethods = {
+    Method::kArtificial, Method::kVector, Method::kTwoStep, Method::kFirstOrder,
+    Method::kSingleSensor};
+std::string_view MethodName(Method m);
+std::optional<Method> ParseMethod(std::string_view name);
+// How many postures a method needs at the least.
+int MinPostures(Method m);
+
+struct CalibrationOptions {
+  Method method = Method::kArtificial;
+  // Baseline d between opposite sensors, m.
+  double baseline_m = 0.5;
+  // Find outlier postures (robust IRLS), exclude them, refit by least squares.
+  // With false, every posture is used: the paper's plain least squares.
+  bool robust = true;
+  // A posture is an outlier when a residual exceeds this many robust standard
+  // deviations (for vector residuals ‖e‖ > k·σ per component).
+  double outlier_sigma = 6.0;
+  // Estimate parameter standard deviations (Ceres covariance).
+  bool covariance = true;
+  // LM iteration cap for every nonlinear fit.
+  int max_iterations = 50;
+  // For `vector` without ref columns: the known field in L (nT), used with the
+  // postures' platform angles.
+  std::optional<Vec3> known_field_L;
+  QualityGates gates;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct SensorCalibration {
+  int id = 0;
+  SensorParams params;
+  std::optional<std::array<double, kSensorParams>> stddev;  // rad, 1, nT
+};
+
+struct ReferenceCalibration {
+  SensorParams params;  // θ, φ, ψ, c, i of the virtual centre sensor
+  std::optional<std::array<double, 9>> stddev;
+  double condition = 0;
+};
+
+struct FitSummary {
+  std::array<double, kSensors> tmi_rmse_nT{};
+  std::array<double, 6> tensor_rmse_nT_per_m{};
+  bool converged = true;
+  double solve_ms = 0;
+};
+
+struct Calibration {
+  Method method = Method::kArtificial;
+  std::string layout = "planar-cross";
+  double baseline_m = 0.5;
+  int postures = 0;                  // postures in the input
+  std::vector<int> outliers;         // posture ids excluded from the fit
+  std::optional<ReferenceCalibration> reference;  // methods with a scalar reference
+  std::array<SensorCalibration, kSensors> sensors;
+  FitSummary fit;
+  Quality quality;
+};
+
+Result<Calibration> Calibrate(const PostureSet& postures, const CalibrationOptions& opt);
+
+// Applies four sensors' parameters to raw readings: b̂_n = G_n·(r_n − i_n), with the
+// G_n = T·M computed once (the trigonometry stays out of the per-frame path).
+class Corrector {
+ public:
+  explicit Corrector(const std::array<SensorParams, kSensors>& s);
+  explicit Corrector(const Calibration& cal);
+  PostureVectors operator()(const std::array<Vec3, kSensors>& raw) const {
+    PostureVectors b;
+    for (int n = 0; n < kSensors; ++n) b[n] = g_[n] * (raw[n] - i_[n]);
+    return b;
+  }
+  PostureVectors operator()(const Posture& p) const { return (*this)(p.raw); }
+
+ private:
+  std::array<Mat3, kSensors> g_;
+  std::array<Vec3, kSensors> i_;
+};
+
+// The field directions' coverage of the sphere (QualityGates::min_coverage),
+// with the least-covered direction.
+double Coverage(std::span<const Vec3> field, Vec3* least_axis);
+
+}  // namespace tensorcal::calib

@@ -1,0 +1,29 @@
+// A posture set in memory: what SPEC §9.1's CSV holds, one entry per posture.
+#pragma once
+
+#include <array>
+#include <optional>
+#include <vector>
+
+#include "calib/model.h"
+
+namespace tensorcal::calib {
+
+struct Posture {
+  int id = 0;             // the `posture` column; reported in outlier lists
+  double time_s = 0.0;    // seconds since the session start
+  double tmi = 0.0;       // total field from the scalar magnetometer, nT
+  std::array<Vec3, kSensors> raw;   // raw readings of sensors 1..4, nT (ADC-scaled)
+  std::optional<Vec3> ref;          // true vector reference in P, nT, when known
+  std::optional<Vec3> attitude;     // platform roll, pitch, yaw, rad, when known
+  std::optional<double> temp_c;     // temperature, °C, when recorded
+};
+
+using PostureSet = std::vector<Posture>;
+
+// Centre reading ro_k = mean of the four raw vectors (SPEC §3 step 1).
+inline Vec3 CentreReading(const Posture& p) {
+  return (p.raw[0] + p.raw[1] + p.raw[2] + p.raw[3]) / 4.0;
+}
+
+}  // namespace tensorcal::calib

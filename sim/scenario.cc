@@ -1,0 +1,165 @@
+// The rig's physics for simulation.
+#include "sim/scenario.h"
+
+#include <cmath>
+#include <random>
+
+#include <Eigen/Geometry>
+
+namespace tensorcal::sim {
+
+using calib::kDeg;
+using calib::kPi;
+
+std::vector<PlanStep> PaperPlan() {
+  std::vector<PlanStep> p;
+  for (char a : {'x', 'y', 'z'}) {
+    p.push_back({PlanStep::Kind::kSweep, a, 20.0, 18, Vec3::Zero()});
+  }
+  p.push_back({PlanStep::Kind::kRandom, 'z', 0, 183 - 54, Vec3::Zero()});
+  return p;
+}
+
+std::vector<PlanStep> ExperimentPlan() {
+  return {{PlanStep::Kind::kSweep, 'z', 10.0, 36, Vec3::Zero()},
+          {PlanStep::Kind::kRandom, 'z', 0, 100, Vec3::Zero()}};
+}
+
+std::array<SensorParams, calib::kSensors> PaperPresets() {
+  // Table 3 of the paper: rows θ, φ, ψ (°), cx, cy, cz, ix, iy, iz (nT), α, β, γ (°).
+  const double t[12][4] = {{-2.46, -3.88, 1.69, -2.62},  {3.53, 1.73, 1.44, -1.45},
+                           {1.14, 1.55, 3.62, 2.31},     {1.312, 0.925, 0.897, 1.185},
+                           {0.915, 0.943, 1.231, 1.044}, {0.881, 1.315, 0.888, 0.818},
+                           {351, 131, 201, 218},         {111, -294, -335, -334},
+                           {-208, 217, 99, -251},        {-2.93, 2.64, 2.92, 1.64},
+                           {1.75, 3.19, 1.88, 0.89},     {2.28, 0.82, -3.05, -2.54}};
+  std::array<SensorParams, calib::kSensors> s;
+  for (int n = 0; n < calib::kSensors; ++n) {
+    double p[12];
+    for (int j = 0; j < 12; ++j) p[j] = t[j][n] * (calib::IsAngleParam(j) ? kDeg : 1.0);
+    s[n] = SensorParams::FromArray(p);
+  }
+  return s;
+}
+
+bool Scenario::IsValid(std::string* error) const {
+  auto bad = [error](std::string m) {
+    *error = std::move(m);
+    return false;
+  };
+  if (!(total_nT > 0)) return bad("field.total_nT must be > 0");
+  if (!(baseline_m > 0)) return bad("geometry.baseline_m must be > 0");
+  if (!(sensor_noise_nT >= 0 && tmi_noise_nT >= 0 && reference_noise_nT >= 0)) {
+    return bad("noise values must be ≥ 0");
+  }
+  if (!(outlier_fraction >= 0 && outlier_fraction <= 1)) {
+    return bad("outliers.fraction must be within 0..1");
+  }
+  if (!(adc_lsb_nT >= 0)) return bad("noise.adc_lsb_nT must be ≥ 0");
+  if (!(diurnal_period_h > 0)) return bad("drift.diurnal_period_h must be > 0");
+  if (plan.empty()) return bad("the attitude plan is empty");
+  for (const PlanStep& st : plan) {
+    if (st.count < 1) return bad("every plan step needs count ≥ 1");
+    if (st.kind == PlanStep::Kind::kSweep && st.axis != 'x' && st.axis != 'y' &&
+        st.axis != 'z') {
+      return bad("a sweep's axis must be x, y or z");
+    }
+  }
+  for (const SensorParams& p : sensors) {
+    if (!(p.c.minCoeff() > 0)) return bad("scale factors must be > 0");
+  }
+  return true;
+}
+
+double TotalFieldAt(const Scenario& s, double t_s) {
+  return s.total_nT + s.drift_nT_per_h * t_s / 3600.0 +
+         s.diurnal_amplitude_nT * std::sin(2 * kPi * t_s / (3600.0 * s.diurnal_period_h));
+}
+
+namespace {
+
+std::vector<Mat3> Attitudes(const std::vector<PlanStep>& plan, std::mt19937_64& rng) {
+  std::vector<Mat3> out;
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (const PlanStep& st : plan) {
+    switch (st.kind) {
+      case PlanStep::Kind::kSweep:
+        for (int k = 0; k < st.count; ++k) {
+          const double a = k * st.step_deg * kDeg;
+          out.push_back(st.axis == 'x'   ? calib::Rx(a)
+                        : st.axis == 'y' ? calib::Ry(a)
+                                         : calib::Rz(a));
+        }
+        break;
+      case PlanStep::Kind::kRandom:
+        for (int k = 0; k < st.count; ++k) {  // uniform on SO(3)
+          Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+          out.push_back(q.normalized().toRotationMatrix());
+        }
+        break;
+      case PlanStep::Kind::kFixed:
+        out.push_back(calib::AttitudeMatrix(st.attitude_deg.x() * kDeg,
+                                            st.attitude_deg.y() * kDeg,
+                                            st.attitude_deg.z() * kDeg));
+        break;
+    }
+  }
+  return out;
+}
+
+Vec3 RandomDirection(std::mt19937_64& rng) {
+  std::normal_distribution<double> g(0.0, 1.0);
+  return Vec3(g(rng), g(rng), g(rng)).normalized();
+}
+
+}  // namespace
+
+SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  const std::vector<Mat3> att = Attitudes(s.plan, rng);
+  const Vec3 dir_l =
+      calib::EarthField(1.0, s.inclination_deg * kDeg, s.declination_deg * kDeg);
+  SimulatedSet out;
+  out.postures.reserve(att.size());
+  for (size_t k = 0; k < att.size(); ++k) {
+    calib::Posture p;
+    p.id = static_cast<int>(k + 1);
+    p.time_s = static_cast<double>(k) * s.seconds_per_posture;
+    const double f = TotalFieldAt(s, p.time_s);
+    const Vec3 b = att[k].transpose() * (f * dir_l);
+    for (int n = 0; n < calib::kSensors; ++n) {
+      Vec3 r = calib::Forward(s.sensors[n], b);
+      for (int j = 0; j < 3; ++j) r[j] += s.sensor_noise_nT * g(rng);
+      if (s.adc_lsb_nT > 0) {
+        for (int j = 0; j < 3; ++j) r[j] = s.adc_lsb_nT * std::round(r[j] / s.adc_lsb_nT);
+      }
+      p.raw[n] = r;
+    }
+    p.tmi = f + s.tmi_noise_nT * g(rng);
+    if (s.outlier_fraction > 0 && uni(rng) < s.outlier_fraction) {
+      if (uni(rng) < 0.5) {
+        const int n = static_cast<int>(uni(rng) * calib::kSensors) % calib::kSensors;
+        const double m = s.kick_nT[0] + uni(rng) * (s.kick_nT[1] - s.kick_nT[0]);
+        p.raw[n] += m * RandomDirection(rng);
+      } else {
+        const double m = s.tmi_error_nT[0] + uni(rng) * (s.tmi_error_nT[1] - s.tmi_error_nT[0]);
+        p.tmi += uni(rng) < 0.5 ? m : -m;
+      }
+      out.outliers.push_back(p.id);
+    }
+    if (s.write_reference) {
+      Vec3 ref = b;
+      for (int j = 0; j < 3; ++j) ref[j] += s.reference_noise_nT * g(rng);
+      p.ref = ref;
+    }
+    if (s.write_attitude) p.attitude = calib::AttitudeAngles(att[k]);
+    out.truth.push_back(b);
+    out.true_tmi.push_back(f);
+    out.postures.push_back(std::move(p));
+  }
+  return out;
+}
+
+}  // namespace tensorcal::sim
