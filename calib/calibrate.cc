@@ -154,7 +154,8 @@ ReferenceCalibration ToReference(const ScalarFit& f) {
 // Fits the 12 parameters of every sensor against bref.
 Status FitAllSensors(const Columns& c, const std::vector<Vec3>& bref,
                      const std::vector<double>& w, const CalibrationOptions& opt,
-                     int first_sensor, Calibration* cal, double* max_condition) {
+                     int first_sensor, Calibration* cal, double* max_condition,
+                     bool* rank_deficient) {
   VectorFitOptions vo;
   vo.covariance = opt.covariance;
   vo.max_iterations = opt.max_iterations;
@@ -165,6 +166,7 @@ Status FitAllSensors(const Columns& c, const std::vector<Vec3>& bref,
     cal->sensors[n].stddev = fit->stddev;
     cal->fit.converged = cal->fit.converged && fit->converged;
     *max_condition = std::max(*max_condition, fit->condition);
+    *rank_deficient = *rank_deficient || fit->rank_deficient;
   }
   return Status::Ok();
 }
@@ -172,7 +174,7 @@ Status FitAllSensors(const Columns& c, const std::vector<Vec3>& bref,
 // Scalar calibration of each sensor on its own followed by a rotation onto bref.
 Status FitScalarThenRotate(const Columns& c, const std::vector<Vec3>& bref,
                            std::span<const double> tmi, bool first_order,
-                           Calibration* cal, double* max_condition) {
+                           Calibration* cal, double* max_condition, bool* rank_deficient) {
   ScalarFitOptions so;
   so.covariance = false;
   for (int n = 0; n < kSensors; ++n) {
@@ -188,6 +190,7 @@ Status FitScalarThenRotate(const Columns& c, const std::vector<Vec3>& bref,
     p.gamma = a.z();
     cal->sensors[n].params = p;
     *max_condition = std::max(*max_condition, s->condition);
+    *rank_deficient = *rank_deficient || s->rank_deficient;
   }
   return Status::Ok();
 }
@@ -210,7 +213,9 @@ void Judge(const Calibration& cal, const QualityGates& g, double coverage,
   if (rank_deficient || !(condition <= g.max_condition)) {
     fail(Format("the linear systems are ill-conditioned (condition number %.3g, "
                 "gate %.3g): the postures do not determine all parameters",
-                condition, g.max_condition));
+                condition, g.max_condition) +
+         (rank_deficient ? "; the undetermined directions were held at an ideal sensor's values, so the parameters mean little"
+                         : ""));
   }
   if (!cal.fit.converged) fail("the nonlinear fit did not converge");
   for (int n = 0; n < kSensors; ++n) {
@@ -430,10 +435,10 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
         cal.reference = ToReference(*ref);
         cal.fit.converged = ref->converged;
         condition = ref->condition;
-        rank_deficient = ref->rank_deficient;
+        rank_deficient = rank_deficient || ref->rank_deficient;
         bref = ApplyScalar(*ref, c.centre);
       }
-      if (Status s = FitAllSensors(c, bref, w, opt, 0, &cal, &condition); !s) {
+      if (Status s = FitAllSensors(c, bref, w, opt, 0, &cal, &condition, &rank_deficient); !s) {
         return Error(s.error());
       }
       break;
@@ -447,8 +452,9 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
       if (!ref) return Error("two-step reference: " + ref.error());
       cal.reference = ToReference(*ref);
       condition = ref->condition;
+      rank_deficient = ref->rank_deficient;
       bref = ApplyScalar(*ref, c.centre);
-      if (Status s = FitScalarThenRotate(c, bref, constant, false, &cal, &condition); !s) {
+      if (Status s = FitScalarThenRotate(c, bref, constant, false, &cal, &condition, &rank_deficient); !s) {
         return Error(s.error());
       }
       break;
@@ -459,8 +465,9 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
       if (!ref) return Error("first-order reference: " + ref.error());
       cal.reference = ToReference(*ref);
       condition = ref->condition;
+      rank_deficient = ref->rank_deficient;
       bref = ApplyScalar(*ref, c.centre);
-      if (Status s = FitScalarThenRotate(c, bref, c.tmi, true, &cal, &condition); !s) {
+      if (Status s = FitScalarThenRotate(c, bref, c.tmi, true, &cal, &condition, &rank_deficient); !s) {
         return Error(s.error());
       }
       break;
@@ -476,8 +483,9 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
         cal.sensors[0].stddev = sd;
       }
       condition = s1->condition;
+      rank_deficient = s1->rank_deficient;
       bref = ApplyScalar(*s1, c.raw[0]);
-      if (Status s = FitAllSensors(c, bref, w, opt, 1, &cal, &condition); !s) {
+      if (Status s = FitAllSensors(c, bref, w, opt, 1, &cal, &condition, &rank_deficient); !s) {
         return Error(s.error());
       }
       break;

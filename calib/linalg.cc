@@ -11,7 +11,7 @@ namespace tensorcal::calib::detail {
 
 Eigen::VectorXd SolveNormal(const Eigen::MatrixXd& n, const Eigen::VectorXd& rhs,
                             double max_condition, double* condition, bool* truncated,
-                            int drop) {
+                            int drop, const Eigen::VectorXd& prior) {
   const Eigen::Index dim = n.rows();
   Eigen::VectorXd d(dim);
   for (Eigen::Index j = 0; j < dim; ++j) {
@@ -37,8 +37,10 @@ Eigen::VectorXd SolveNormal(const Eigen::MatrixXd& n, const Eigen::VectorXd& rhs
     }
   }
   const Eigen::MatrixXd& v = es.eigenvectors();
-  const Eigen::VectorXd y = v * (inv.asDiagonal() * (v.transpose() * (d.asDiagonal() * rhs)));
-  return d.asDiagonal() * y;
+  const Eigen::VectorXd x0 = prior.size() == dim ? prior : Eigen::VectorXd::Zero(dim);
+  const Eigen::VectorXd r = rhs - n * x0;
+  const Eigen::VectorXd y = v * (inv.asDiagonal() * (v.transpose() * (d.asDiagonal() * r)));
+  return x0 + d.asDiagonal() * y;
 }
 
 double Median(std::vector<double> v) {

@@ -19,7 +19,8 @@ struct QualityGates {
   double min_coverage = 0.02;
   // Largest condition number of the equilibrated linear systems (the reference's
   // 10-unknown fit and each sensor's affine fit).
-  double max_condition = 1e4;
+  // A well-spread set gives 2 to 5; directions beyond 100 are not fitted at all.
+  double max_condition = 30;
   // Plausibility of the estimated parameters.
   double max_nonorthogonality_deg = 10.0;  // |θ|, |φ|, |ψ|
   double max_misalignment_deg = 15.0;      // |α|, |β|, |γ|

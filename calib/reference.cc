@@ -150,15 +150,19 @@ Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> t
   // data equally well: the scale of Q is not determined by the linear system (it
   // is what the rescaling of step 4 restores). That direction is dropped, so the
   // solution is the minimum-norm member of the family, whose λ lies in (0, 1).
+  Eigen::VectorXd ideal = Eigen::VectorXd::Zero(10);
+  ideal.head<3>().setOnes();  // Q = I, b = 0, c = 0: the unit sphere
   const Eigen::VectorXd v = detail::SolveNormal(n, rhs, options.max_condition,
-                                                &condition, &truncated, /*drop=*/1);
+                                                &condition, &truncated, /*drop=*/1, ideal);
   Result<ScalarFit> extracted = Extract(v, scale, sum_f2 / sum_w);
   if (!extracted) return extracted;
   ScalarFit fit = *extracted;
   fit.condition = condition;
   fit.rank_deficient = truncated;
 
-  if (options.refine || options.covariance) {
+  // A rank-deficient start is left as it is: LM would wander along the directions
+  // the data do not determine, and their covariance is unbounded.
+  if ((options.refine || options.covariance) && !truncated) {
     std::vector<Vec3> used_raw;
     std::vector<double> used_tmi;
     used_raw.reserve(raw.size());

@@ -28,9 +28,10 @@ struct ScalarFitOptions {
   bool covariance = true;
   // LM iteration cap.
   int max_iterations = 50;
-  // Linear systems whose equilibrated condition number exceeds this are solved by
-  // truncated SVD (the result is then flagged rank_deficient).
-  double max_condition = 1e8;
+  // Directions of the linear system beyond this equilibrated condition number are
+  // not determined by the postures: they keep the ideal sensor's values (unit
+  // sphere, no bias) and the fit is flagged rank_deficient.
+  double max_condition = 100;
 
   bool IsValid(std::string* error) const;
 };

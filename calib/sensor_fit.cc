@@ -59,12 +59,18 @@ AffineMoments Moments(std::span<const Vec3> raw, std::span<const Vec3> ref,
   return m;
 }
 
-AffineFit FitAffine(const AffineMoments& m) {
+AffineFit FitAffine(const AffineMoments& m, double max_condition) {
   AffineFit fit;
-  bool truncated = false;
   Eigen::Matrix<double, 4, 3> x;
   for (int c = 0; c < 3; ++c) {
-    x.col(c) = detail::SolveNormal(m.zz, m.zb.col(c), 1e12, &fit.condition, &truncated);
+    // The ideal sensor G = I, h = 0 in the units of z: G' = s·I, h' = r̄.
+    Eigen::VectorXd ideal = Eigen::VectorXd::Zero(4);
+    ideal(c) = m.scale;
+    ideal(3) = m.mean(c);
+    bool truncated = false;
+    x.col(c) = detail::SolveNormal(m.zz, m.zb.col(c), max_condition, &fit.condition,
+                                   &truncated, 0, ideal);
+    fit.rank_deficient = fit.rank_deficient || truncated;
   }
   // b = G'·z_r + h' with z_r = (r − r̄)/s: G = G'/s, h = h' − G·r̄.
   fit.g = x.topRows<3>().transpose() / m.scale;
@@ -103,6 +109,7 @@ Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref
   VectorFit fit;
   fit.params = *start;
   fit.condition = affine.condition;
+  fit.rank_deficient = affine.rank_deficient;
   std::array<double, kSensorParams> p = start->ToArray();
   const Eigen::LLT<Eigen::Matrix4d> llt(mom.zz);
   if (llt.info() != Eigen::Success) {
@@ -128,7 +135,9 @@ Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref
       new ceres::AutoDiffCostFunction<VectorResidual, 12, kSensorParams>(
           new VectorResidual(u, s, c)),
       nullptr, p.data());
-  if (options.refine) {
+  // A rank-deficient start is left as it is (see FitScalar).
+  const bool determined = !affine.rank_deficient;
+  if (options.refine && determined) {
     ceres::Solver::Summary summary;
     ceres::Solve(detail::LmOptions(options.max_iterations), &problem, &summary);
     fit.converged = summary.termination_type == ceres::CONVERGENCE;
@@ -143,7 +152,7 @@ Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref
     if (w > 0) cost += w * (g * (raw[k] - fit.params.i) - ref[k]).squaredNorm();
   }
   fit.rms = std::sqrt(cost / (3.0 * mom.count));
-  if (options.covariance) {
+  if (options.covariance && determined) {
     const auto cov = detail::BlockCovariance(&problem, p.data(), kSensorParams, cost / 2,
                                              static_cast<int>(3 * mom.used));
     if (cov) {

@@ -36,6 +36,7 @@ struct VectorFit {
   SensorParams params;
   std::optional<std::array<double, kSensorParams>> stddev;  // rad, 1, nT
   double condition = 0.0;  // of the equilibrated affine system
+  bool rank_deficient = false;  // some directions held at the ideal sensor's
   double rms = 0.0;        // RMS residual per component, nT
   bool converged = true;
   int iterations = 0;
@@ -55,12 +56,16 @@ AffineMoments Moments(std::span<const Vec3> raw, std::span<const Vec3> ref,
                       std::span<const double> weights);
 
 // Closed-form weighted affine fit b_ref ≈ G·r + h. weights empty = all 1.
+// Directions beyond max_condition (equilibrated) keep the ideal sensor's values
+// (G = I, h = 0) and set rank_deficient.
+inline constexpr double kAffineMaxCondition = 100;
 struct AffineFit {
   Mat3 g = Mat3::Identity();
   Vec3 h = Vec3::Zero();
   double condition = 0.0;
+  bool rank_deficient = false;
 };
-AffineFit FitAffine(const AffineMoments& m);
+AffineFit FitAffine(const AffineMoments& m, double max_condition = kAffineMaxCondition);
 AffineFit FitAffine(std::span<const Vec3> raw, std::span<const Vec3> ref,
                     std::span<const double> weights);
 

@@ -1,1 +1,16 @@
+# tests/: GoogleTest suites, run by CTest.
+include(GoogleTest)
 
+add_library(tensorcal_testing INTERFACE)
+target_link_libraries(tensorcal_testing INTERFACE tensorcal_formats GTest::gtest_main
+  GTest::gmock)
+target_compile_definitions(tensorcal_testing INTERFACE
+  TENSORCAL_CLI="$<TARGET_FILE:tensorcal>"
+  TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+foreach(name model residuals reference calibration paper generalization formats cli)
+  add_executable(${name}_test ${name}_test.cc)
+  target_link_libraries(${name}_test PRIVATE tensorcal_testing)
+  gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endforeach()
+add_dependencies(cli_test tensorcal)

@@ -1,0 +1,422 @@
+// The `tensorcal` command: simulate, calibrate, apply and compare posture sets.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <glog/logging.h>
+#include <toml++/toml.h>
+
+#include "calib/calibrate.h"
+#include "calib/metrics.h"
+#include "formats/atomic_file.h"
+#include "formats/calibration_json.h"
+#include "formats/corrected_csv.h"
+#include "formats/posture_csv.h"
+#include "formats/scenario_toml.h"
+#include "sim/scenario.h"
+
+namespace tc = tensorcal;
+namespace calib = tensorcal::calib;
+namespace formats = tensorcal::formats;
+namespace sim = tensorcal::sim;
+
+namespace {
+
+// Exit codes: 0 done, 1 bad input or failure, 3 calibration failed its gates.
+constexpr int kExitError = 1;
+constexpr int kExitQuality = 3;
+
+struct CliError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+template <typename T>
+T Need(tc::Result<T> r) {
+  if (!r) throw CliError(r.error());
+  return std::move(*r);
+}
+void Need(const tc::Status& s) {
+  if (!s) throw CliError(s.error());
+}
+
+std::string Fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+formats::PostureFile LoadPostures(const std::string& path) {
+  formats::PostureFile f = Need(formats::ReadPostureCsv(path));
+  for (const std::string& w : f.warnings) std::cerr << "tensorcal: warning: " << w << "\n";
+  return f;
+}
+
+// Reads quality gates from the [quality] table of a TOML file.
+calib::QualityGates LoadGates(const std::string& path) {
+  calib::QualityGates g;
+  toml::table t;
+  try {
+    t = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw CliError(path + ":" + std::to_string(e.source().begin.line) + ": " +
+                   std::string(e.description()));
+  }
+  const toml::table* q = t["quality"].as_table();
+  if (!q) throw CliError(path + ": no [quality] table");
+  const std::pair<const char*, double*> keys[] = {
+      {"max_tmi_rmse_nT", &g.max_tmi_rmse_nT},
+      {"max_tensor_rmse_nT_per_m", &g.max_tensor_rmse_nT_per_m},
+      {"min_coverage", &g.min_coverage},
+      {"max_condition", &g.max_condition},
+      {"max_nonorthogonality_deg", &g.max_nonorthogonality_deg},
+      {"max_misalignment_deg", &g.max_misalignment_deg},
+      {"min_scale", &g.min_scale},
+      {"max_scale", &g.max_scale},
+      {"max_bias_nT", &g.max_bias_nT},
+      {"max_outlier_fraction", &g.max_outlier_fraction}};
+  for (const auto& [k, v] : *q) {
+    bool found = false;
+    for (const auto& [name, ptr] : keys) {
+      if (k.str() == name) {
+        const auto d = v.value<double>();
+        if (!d) {
+          throw CliError(path + ":" + std::to_string(v.source().begin.line) +
+                         ": quality." + name + ": expected a number");
+        }
+        *ptr = *d;
+        found = true;
+      }
+    }
+    if (!found) {
+      throw CliError(path + ":" + std::to_string(v.source().begin.line) + ": quality." +
+                     std::string(k.str()) + ": unknown key");
+    }
+  }
+  std::string why;
+  if (!g.IsValid(&why)) throw CliError(path + ": " + why);
+  return g;
+}
+
+// ---- simulate -------------------------------------------------------------
+
+struct SimulateArgs {
+  bool paper = false;
+  bool experiment = false;
+  std::string config, out;
+  uint64_t seed = 1;
+  bool seed_given = false;
+};
+
+int Simulate(const SimulateArgs& a) {
+  sim::Scenario s;
+  uint64_t seed = a.seed;
+  if (!a.config.empty()) {
+    formats::ScenarioFile f = Need(formats::ReadScenarioToml(a.config));
+    s = f.scenario;
+    if (f.seed && !a.seed_given) seed = *f.seed;
+  } else if (a.experiment) {
+    s.plan = sim::ExperimentPlan();
+  }
+  const sim::SimulatedSet set = sim::Simulate(s, seed);
+  std::ostringstream comment;
+  comment << "tensorcal simulate: "
+          << (a.config.empty() ? (a.experiment ? "paper experiment plan" : "paper scenario")
+                               : a.config)
+          << ", seed " << seed << ", " << set.postures.size() << " postures";
+  Need(formats::WriteFileAtomic(a.out, formats::FormatPostureCsv(set.postures, comment.str())));
+  std::cout << "wrote " << set.postures.size() << " postures to " << a.out << "\n";
+  return 0;
+}
+
+// ---- calibrate --------------------------------------------------------------
+
+struct CalibrateArgs {
+  std::string postures, out, method = "artificial", gates, field;
+  double baseline = 0.5;
+  bool no_robust = false;
+  bool no_covariance = false;
+};
+
+void PrintSummary(const calib::Calibration& c) {
+  std::cout << "method " << calib::MethodName(c.method) << ", " << c.postures
+            << " postures, " << c.outliers.size() << " outliers";
+  if (!c.outliers.empty()) {
+    std::cout << " (";
+    for (size_t k = 0; k < c.outliers.size(); ++k) {
+      std::cout << (k ? " " : "") << c.outliers[k];
+    }
+    std::cout << ")";
+  }
+  std::cout << "\nTMI RMSE nT:";
+  for (double v : c.fit.tmi_rmse_nT) std::cout << " " << Fmt("%.4f", v);
+  std::cout << "\ntensor RMSE nT/m:";
+  for (int j = 0; j < 6; ++j) {
+    std::cout << " " << calib::kTensorNames[j] << "=" << Fmt("%.4f", c.fit.tensor_rmse_nT_per_m[j]);
+  }
+  std::cout << "\nsolved in " << Fmt("%.3f", c.fit.solve_ms) << " ms\nverdict: "
+            << (c.quality.pass ? "pass" : "fail") << "\n";
+  for (const std::string& r : c.quality.reasons) std::cout << "  - " << r << "\n";
+}
+
+int Calibrate(const CalibrateArgs& a) {
+  calib::CalibrationOptions opt;
+  const auto method = calib::ParseMethod(a.method);
+  if (!method) throw CliError("unknown method '" + a.method + "'");
+  opt.method = *method;
+  opt.baseline_m = a.baseline;
+  opt.robust = !a.no_robust;
+  opt.covariance = !a.no_covariance;
+  if (!a.gates.empty()) opt.gates = LoadGates(a.gates);
+  if (!a.field.empty()) {
+    double f, i, d;
+    char c1, c2;
+    std::istringstream in(a.field);
+    if (!(in >> f >> c1 >> i >> c2 >> d) || c1 != ',' || c2 != ',') {
+      throw CliError("--field expects TOTAL_nT,INCLINATION_deg,DECLINATION_deg");
+    }
+    opt.known_field_L = calib::EarthField(f, i * calib::kDeg, d * calib::kDeg);
+  }
+  std::string why;
+  if (!opt.IsValid(&why)) throw CliError(why);
+  const std::string text = Need(formats::ReadFile(a.postures));
+  formats::PostureFile pf = Need(formats::ParsePostureCsv(text, a.postures));
+  for (const std::string& w : pf.warnings) std::cerr << "tensorcal: warning: " << w << "\n";
+  const int need = calib::MinPostures(opt.method);
+  if (static_cast<int>(pf.postures.size()) < need) {
+    throw CliError(a.postures + ": method " + a.method + " needs at least " +
+                   std::to_string(need) + " postures, the file has " +
+                   std::to_string(pf.postures.size()));
+  }
+  tc::Result<calib::Calibration> cal = calib::Calibrate(pf.postures, opt);
+  if (!cal) throw CliError(a.postures + ": " + cal.error());
+  formats::CalibrationFile file{*cal, formats::NowIso8601(), formats::Digest(text)};
+  PrintSummary(*cal);
+  std::string target = a.out;
+  if (!cal->quality.pass && std::filesystem::exists(a.out)) {
+    // Never let a failed calibration replace a passing one.
+    auto old = formats::ReadCalibrationJson(a.out);
+    if (old && old->cal.quality.pass) {
+      const std::filesystem::path p(a.out);
+      target = (p.parent_path() / (p.stem().string() + ".failed" + p.extension().string()))
+                   .string();
+      std::cerr << "tensorcal: " << a.out << " holds a passing calibration; the failed "
+                << "one goes to " << target << "\n";
+    }
+  }
+  Need(formats::WriteFileAtomic(target, formats::FormatCalibrationJson(file)));
+  std::cout << "wrote " << target << "\n";
+  if (!cal->quality.pass) {
+    std::cerr << "tensorcal: calibration failed its quality gates\n";
+    return kExitQuality;
+  }
+  return 0;
+}
+
+// ---- apply ------------------------------------------------------------------
+
+int Apply(const std::string& cal_path, const std::string& postures, const std::string& out) {
+  const formats::CalibrationFile cal = Need(formats::ReadCalibrationJson(cal_path));
+  const formats::PostureFile pf = LoadPostures(postures);
+  Need(formats::WriteFileAtomic(out, formats::FormatCorrectedCsv(cal.cal, pf.postures)));
+  std::cout << "wrote " << pf.postures.size() << " corrected postures to " << out << "\n";
+  return 0;
+}
+
+// ---- compare ----------------------------------------------------------------
+
+struct Row {
+  std::string name;
+  std::array<calib::SensorParams, calib::kSensors> params;
+  bool has_params = true;
+  bool identity = false;  // "before calibration": raw readings used as they are
+  std::string note;
+};
+
+int Compare(const std::string& postures, const std::string& presets, double baseline,
+            bool robust) {
+  const formats::PostureFile pf = LoadPostures(postures);
+  std::optional<std::array<calib::SensorParams, calib::kSensors>> truth;
+  if (presets == "paper") {
+    truth = sim::PaperPresets();
+  } else if (!presets.empty()) {
+    truth = Need(formats::ReadScenarioToml(presets)).scenario.sensors;
+  }
+  std::vector<Row> rows;
+  rows.push_back({"Before calibration", {}, false, true, ""});
+  for (calib::Method m : calib::kAllMethods) {
+    calib::CalibrationOptions opt;
+    opt.method = m;
+    opt.baseline_m = baseline;
+    opt.robust = robust;
+    opt.covariance = false;
+    auto cal = calib::Calibrate(pf.postures, opt);
+    Row r{std::string(calib::MethodName(m)), {}, true, false, ""};
+    if (!cal) {
+      r.has_params = false;
+      r.note = cal.error();
+    } else {
+      for (int n = 0; n < calib::kSensors; ++n) r.params[n] = cal->sensors[n].params;
+      if (!cal->outliers.empty()) r.note = std::to_string(cal->outliers.size()) + " outliers";
+    }
+    rows.push_back(r);
+  }
+  if (truth) rows.push_back({"Oracle (presets)", *truth, true, false, ""});
+
+  std::printf("Posture set: %s (%zu postures), baseline %.3f m\n\n", postures.c_str(),
+              pf.postures.size(), baseline);
+  std::printf("Table 1. TMI RMSE (nT)\n\n| Method | Sensor 1 | Sensor 2 | Sensor 3 | Sensor 4 |\n"
+              "|---|---:|---:|---:|---:|\n");
+  std::vector<std::array<double, 6>> tensor(rows.size());
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const Row& row = rows[r];
+    if (!row.has_params && !row.identity) {
+      std::printf("| %s | %s | | | |\n", row.name.c_str(), row.note.c_str());
+      continue;
+    }
+    calib::RmseAccumulator acc(baseline);
+    const calib::Corrector corr(row.params);
+    for (const calib::Posture& p : pf.postures) {
+      acc.Add(row.identity ? calib::PostureVectors(p.raw) : corr(p), p.tmi);
+    }
+    const auto t = acc.Tmi();
+    tensor[r] = acc.Tensor();
+    std::printf("| %s | %.4f | %.4f | %.4f | %.4f |\n", row.name.c_str(), t[0], t[1], t[2],
+                t[3]);
+  }
+  std::printf("\nTable 2. Tensor component RMSE (nT/m)\n\n| Method | Bxx | Bxy | Bxz | Byx | Byy | Byz |\n"
+              "|---|---:|---:|---:|---:|---:|---:|\n");
+  for (size_t r = 0; r < rows.size(); ++r) {
+    if (!rows[r].has_params && !rows[r].identity) continue;
+    std::printf("| %s |", rows[r].name.c_str());
+    for (double v : tensor[r]) std::printf(" %.4f |", v);
+    std::printf("\n");
+  }
+  if (truth) {
+    // Misalignment from a scalar reference is relative to that reference's frame,
+    // a fixed rotation U away from P; removing the best U shows what is estimable.
+    std::printf("\nTable 3. Preset and estimated parameters (angles in °, biases in nT); "
+                "PMEA %%\n\n| Parameter | Preset 1 | Preset 2 | Preset 3 | Preset 4 |");
+    const Row& main = rows[1];
+    std::printf(" %s 1 | %s 2 | %s 3 | %s 4 | PMEA |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+                main.name.c_str(), main.name.c_str(), main.name.c_str(), main.name.c_str());
+    for (int j = 0; j < calib::kSensorParams; ++j) {
+      const double u = calib::IsAngleParam(j) ? 1 / calib::kDeg : 1;
+      std::printf("| %s |", calib::kParamNames[j]);
+      double pmea = 100;
+      for (int n = 0; n < 4; ++n) std::printf(" %.4f |", (*truth)[n].ToArray()[j] * u);
+      for (int n = 0; n < 4; ++n) {
+        const double e = main.params[n].ToArray()[j], p = (*truth)[n].ToArray()[j];
+        std::printf(" %.4f |", e * u);
+        pmea = std::min(pmea, calib::PmeaTerm(e, p));
+      }
+      std::printf(" %.2f |\n", main.has_params ? pmea : NAN);
+    }
+    std::printf("\nPMEA by method (%%): all 48 parameters / the 36 intrinsic ones (θ, φ, ψ, c, i)"
+                " / relative misalignment between sensors, worst pair (°)\n\n"
+                "| Method | PMEA 48 | PMEA 36 | Relative misalignment error (°) | Note |\n|---|---:|---:|---:|---|\n");
+    for (size_t r = 1; r < rows.size(); ++r) {
+      const Row& row = rows[r];
+      if (!row.has_params) {
+        std::printf("| %s | | | | %s |\n", row.name.c_str(), row.note.c_str());
+        continue;
+      }
+      double all = 100, intr = 100, rel = 0;
+      for (int n = 0; n < 4; ++n) {
+        const auto e = row.params[n].ToArray(), p = (*truth)[n].ToArray();
+        for (int j = 0; j < 12; ++j) {
+          const double t = calib::PmeaTerm(e[j], p[j]);
+          all = std::min(all, t);
+          if (j < 9) intr = std::min(intr, t);
+        }
+        for (int m = 0; m < 4; ++m) {
+          const calib::Mat3 est = calib::Misalignment(row.params[n]).transpose() *
+                                  calib::Misalignment(row.params[m]);
+          const calib::Mat3 tru = calib::Misalignment((*truth)[n]).transpose() *
+                                  calib::Misalignment((*truth)[m]);
+          rel = std::max(rel, calib::RotationAngle(est, tru) / calib::kDeg);
+        }
+      }
+      std::printf("| %s | %.3f | %.3f | %.5f | %s |\n", row.name.c_str(), all, intr, rel,
+                  row.note.c_str());
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Ceres logs through glog; what it would say is reported to the user as values.
+  FLAGS_minloglevel = google::GLOG_FATAL;
+  google::InitGoogleLogging(argv[0]);
+  CLI::App app{"tensorcal: calibration of magnetic gradient tensor rigs (four triaxial "
+               "fluxgates on a planar cross)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "tensorcal " TENSORCAL_VERSION);
+
+  SimulateArgs sa;
+  auto* sim_cmd = app.add_subcommand("simulate", "synthesise a posture set (SPEC §8)");
+  auto* paper = sim_cmd->add_flag("--paper", sa.paper, "the paper's scenario (default)");
+  auto* exper = sim_cmd->add_flag("--experiment", sa.experiment,
+                                  "the paper's scenario with its experiment plan "
+                                  "(36 about Z + 100 random)");
+  auto* cfg = sim_cmd->add_option("--config", sa.config, "scenario TOML")->check(CLI::ExistingFile);
+  paper->excludes(cfg);
+  exper->excludes(cfg);
+  sim_cmd->add_option("--out", sa.out, "posture CSV to write")->required();
+  auto* seed = sim_cmd->add_option("--seed", sa.seed, "random seed (default 1 or the file's)");
+
+  CalibrateArgs ca;
+  auto* cal_cmd = app.add_subcommand("calibrate", "estimate the 48 parameters");
+  cal_cmd->add_option("--postures", ca.postures, "posture CSV (SPEC §9.1)")->required();
+  cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
+  cal_cmd->add_option("--method", ca.method,
+                      "artificial | vector | two-step | first-order | single-sensor")
+      ->capture_default_str();
+  cal_cmd->add_option("--baseline", ca.baseline, "baseline d, m")->capture_default_str();
+  cal_cmd->add_option("--gates", ca.gates, "TOML with a [quality] table of gates");
+  cal_cmd->add_option("--field", ca.field,
+                      "known field TOTAL,INC,DEC (nT, °) for --method vector without "
+                      "ref_* columns");
+  cal_cmd->add_flag("--no-robust", ca.no_robust,
+                    "plain least squares on every posture (the paper's method)");
+  cal_cmd->add_flag("--no-covariance", ca.no_covariance, "skip parameter uncertainties");
+
+  std::string ap_cal, ap_post, ap_out;
+  auto* apply_cmd = app.add_subcommand("apply", "correct a posture set (SPEC §9.3)");
+  apply_cmd->add_option("--calibration", ap_cal, "calibration JSON")->required();
+  apply_cmd->add_option("--postures", ap_post, "posture CSV")->required();
+  apply_cmd->add_option("--out", ap_out, "corrected CSV to write")->required();
+
+  std::string cmp_post, cmp_presets;
+  double cmp_baseline = 0.5;
+  bool cmp_no_robust = false;
+  auto* cmp_cmd = app.add_subcommand("compare", "every method side by side (paper Tables 1-3)");
+  cmp_cmd->add_option("--postures", cmp_post, "posture CSV")->required();
+  cmp_cmd->add_option("--presets", cmp_presets,
+                      "true parameters: 'paper' or a scenario TOML");
+  cmp_cmd->add_option("--baseline", cmp_baseline, "baseline d, m")->capture_default_str();
+  cmp_cmd->add_flag("--no-robust", cmp_no_robust, "plain least squares for every method");
+
+  try {
+    app.parse(argc, argv);
+    sa.seed_given = seed->count() > 0;
+    if (*sim_cmd) return Simulate(sa);
+    if (*cal_cmd) return Calibrate(ca);
+    if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out);
+    if (*cmp_cmd) return Compare(cmp_post, cmp_presets, cmp_baseline, !cmp_no_robust);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const CliError& e) {
+    std::cerr << "tensorcal: error: " << e.what() << "\n";
+    return kExitError;
+  } catch (const std::exception& e) {
+    std::cerr << "tensorcal: error: " << e.what() << "\n";
+    return kExitError;
+  }
+  return kExitError;
+}

@@ -1,0 +1,217 @@
+// The calibration JSON of SPEC §9.2.
+#include "formats/calibration_json.h"
+
+#include <cstdio>
+#include <ctime>
+
+#include <nlohmann/json.hpp>
+
+#include "formats/atomic_file.h"
+
+namespace tensorcal::formats {
+namespace {
+
+using calib::kDeg;
+using calib::kSensorParams;
+using json = nlohmann::ordered_json;
+
+// File keys of the 12 parameters (SPEC §9.2), units: degrees, 1, nT.
+constexpr const char* kKeys[kSensorParams] = {
+    "theta_deg", "phi_deg", "psi_deg", "cx",       "cy",        "cz",
+    "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
+
+double ToFile(int j, double v) { return calib::IsAngleParam(j) ? v / kDeg : v; }
+double FromFile(int j, double v) { return calib::IsAngleParam(j) ? v * kDeg : v; }
+
+json ParamsJson(const std::array<double, kSensorParams>& p, int count) {
+  json o = json::object();
+  for (int j = 0; j < count; ++j) o[kKeys[j]] = ToFile(j, p[j]);
+  return o;
+}
+
+std::string FrameOf(calib::Method m) {
+  switch (m) {
+    case calib::Method::kVector: return "platform";
+    case calib::Method::kSingleSensor: return "sensor-1";
+    default: return "artificial-reference";
+  }
+}
+
+}  // namespace
+
+std::string NowIso8601() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string Digest(const std::string& bytes) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return std::string("fnv1a64:") + buf;
+}
+
+std::string FormatCalibrationJson(const CalibrationFile& file) {
+  const calib::Calibration& c = file.cal;
+  json j;
+  j["format"] = kCalibrationFormat;
+  j["method"] = std::string(calib::MethodName(c.method));
+  j["created"] = file.created;
+  j["layout"] = c.layout;
+  j["baseline_m"] = c.baseline_m;
+  j["postures"] = c.postures;
+  j["frame"] = FrameOf(c.method);
+  if (c.reference) {
+    const calib::SensorParams& p = c.reference->params;
+    j["reference"] = ParamsJson(p.ToArray(), 9);
+    if (c.reference->stddev) {
+      std::array<double, kSensorParams> sd{};
+      std::copy(c.reference->stddev->begin(), c.reference->stddev->end(), sd.begin());
+      j["reference"]["stddev"] = ParamsJson(sd, 9);
+    }
+  }
+  j["sensors"] = json::array();
+  for (const calib::SensorCalibration& s : c.sensors) {
+    json o = {{"id", s.id}};
+    o.update(ParamsJson(s.params.ToArray(), kSensorParams));
+    if (s.stddev) o["stddev"] = ParamsJson(*s.stddev, kSensorParams);
+    j["sensors"].push_back(o);
+  }
+  json fit;
+  fit["tmi_rmse_nT"] = c.fit.tmi_rmse_nT;
+  json t = json::object();
+  for (int k = 0; k < 6; ++k) t[calib::kTensorNames[k]] = c.fit.tensor_rmse_nT_per_m[k];
+  fit["tensor_rmse_nT_per_m"] = t;
+  fit["converged"] = c.fit.converged;
+  fit["solve_ms"] = c.fit.solve_ms;
+  j["fit"] = fit;
+  j["outliers"] = c.outliers;
+  j["quality"] = {{"verdict", c.quality.pass ? "pass" : "fail"},
+                  {"reasons", c.quality.reasons},
+                  {"coverage", c.quality.coverage},
+                  {"condition", c.quality.condition}};
+  if (!file.input_digest.empty()) j["input_digest"] = file.input_digest;
+  j["software"] = "tensorcal " TENSORCAL_VERSION;
+  return j.dump(2) + "\n";
+}
+
+Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
+                                             const std::string& name) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    return Error(name + ": not valid JSON: " + e.what());
+  }
+  try {
+    if (!j.is_object()) return Error(name + ": expected a JSON object");
+    if (!j.contains("format")) return Error(name + ": no 'format' member");
+    const std::string fmt = j.at("format").get<std::string>();
+    if (fmt != kCalibrationFormat) {
+      return Error(name + ": unknown format '" + fmt + "' (expected '" +
+                   kCalibrationFormat + "')");
+    }
+    CalibrationFile f;
+    calib::Calibration& c = f.cal;
+    const std::string method = j.at("method").get<std::string>();
+    const auto m = calib::ParseMethod(method);
+    if (!m) return Error(name + ": unknown method '" + method + "'");
+    c.method = *m;
+    f.created = j.value("created", "");
+    c.layout = j.value("layout", "planar-cross");
+    if (c.layout != "planar-cross") {
+      return Error(name + ": layout '" + c.layout + "' is not supported");
+    }
+    c.baseline_m = j.at("baseline_m").get<double>();
+    if (!(c.baseline_m > 0)) return Error(name + ": baseline_m must be > 0");
+    c.postures = j.value("postures", 0);
+    const json& sensors = j.at("sensors");
+    if (!sensors.is_array() || sensors.size() != calib::kSensors) {
+      return Error(name + ": 'sensors' must be an array of 4 objects");
+    }
+    for (int n = 0; n < calib::kSensors; ++n) {
+      const json& s = sensors[n];
+      const int id = s.at("id").get<int>();
+      if (id != n + 1) {
+        return Error(name + ": sensors[" + std::to_string(n) + "] has id " +
+                     std::to_string(id) + ", expected " + std::to_string(n + 1));
+      }
+      double p[kSensorParams];
+      for (int k = 0; k < kSensorParams; ++k) {
+        if (!s.contains(kKeys[k])) {
+          return Error(name + ": sensor " + std::to_string(id) + " lacks '" + kKeys[k] +
+                       "'");
+        }
+        p[k] = FromFile(k, s.at(kKeys[k]).get<double>());
+      }
+      c.sensors[n].id = id;
+      c.sensors[n].params = calib::SensorParams::FromArray(p);
+      if (!(c.sensors[n].params.c.minCoeff() > 0)) {
+        return Error(name + ": sensor " + std::to_string(id) +
+                     " has a non-positive scale factor");
+      }
+      if (s.contains("stddev")) {
+        std::array<double, kSensorParams> sd{};
+        for (int k = 0; k < kSensorParams; ++k) {
+          sd[k] = FromFile(k, s["stddev"].value(kKeys[k], 0.0));
+        }
+        c.sensors[n].stddev = sd;
+      }
+    }
+    if (j.contains("reference")) {
+      const json& r = j["reference"];
+      double p[kSensorParams] = {};
+      for (int k = 0; k < 9; ++k) p[k] = FromFile(k, r.at(kKeys[k]).get<double>());
+      calib::ReferenceCalibration ref;
+      ref.params = calib::SensorParams::FromArray(p);
+      if (r.contains("stddev")) {
+        std::array<double, 9> sd{};
+        for (int k = 0; k < 9; ++k) sd[k] = FromFile(k, r["stddev"].value(kKeys[k], 0.0));
+        ref.stddev = sd;
+      }
+      c.reference = ref;
+    }
+    if (j.contains("fit")) {
+      const json& fit = j["fit"];
+      if (fit.contains("tmi_rmse_nT")) {
+        c.fit.tmi_rmse_nT = fit["tmi_rmse_nT"].get<std::array<double, 4>>();
+      }
+      if (fit.contains("tensor_rmse_nT_per_m")) {
+        for (int k = 0; k < 6; ++k) {
+          c.fit.tensor_rmse_nT_per_m[k] =
+              fit["tensor_rmse_nT_per_m"].value(calib::kTensorNames[k], 0.0);
+        }
+      }
+      c.fit.converged = fit.value("converged", true);
+      c.fit.solve_ms = fit.value("solve_ms", 0.0);
+    }
+    if (j.contains("outliers")) c.outliers = j["outliers"].get<std::vector<int>>();
+    if (j.contains("quality")) {
+      const json& q = j["quality"];
+      c.quality.pass = q.value("verdict", "fail") == "pass";
+      c.quality.reasons = q.value("reasons", std::vector<std::string>{});
+      c.quality.coverage = q.value("coverage", 0.0);
+      c.quality.condition = q.value("condition", 0.0);
+    }
+    f.input_digest = j.value("input_digest", "");
+    return f;
+  } catch (const json::exception& e) {
+    return Error(name + ": malformed calibration: " + e.what());
+  }
+}
+
+Result<CalibrationFile> ReadCalibrationJson(const std::string& path) {
+  Result<std::string> text = ReadFile(path);
+  if (!text) return Error(text.error());
+  return ParseCalibrationJson(*text, path);
+}
+
+}  // namespace tensorcal::formats

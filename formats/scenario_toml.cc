@@ -1,0 +1,251 @@
+// Simulation scenarios from TOML.
+#include "formats/scenario_toml.h"
+
+#include <set>
+
+#include <toml++/toml.h>
+
+#include "formats/atomic_file.h"
+
+namespace tensorcal::formats {
+namespace {
+
+using calib::kDeg;
+
+class Reader {
+ public:
+  explicit Reader(std::string name) : name_(std::move(name)) {}
+
+  std::string At(const toml::node& n, const std::string& key) const {
+    return name_ + ":" + std::to_string(n.source().begin.line) + ": " + key + ": ";
+  }
+
+  // Checks that a table holds only the allowed keys.
+  Status Keys(const toml::table& t, const std::string& path,
+              std::initializer_list<const char*> allowed) const {
+    const std::set<std::string> ok(allowed.begin(), allowed.end());
+    for (const auto& [k, v] : t) {
+      const std::string key(k.str());
+      if (!ok.count(key)) {
+        return Error(At(v, path + key) + "unknown key");
+      }
+    }
+    return Status::Ok();
+  }
+
+  Status Number(const toml::table& t, const char* key, const std::string& path,
+                double* out) const {
+    const toml::node* n = t.get(key);
+    if (!n) return Status::Ok();
+    if (auto v = n->value<double>()) {
+      *out = *v;
+      return Status::Ok();
+    }
+    return Error(At(*n, path + key) + "expected a number");
+  }
+
+  Status Pair(const toml::table& t, const char* key, const std::string& path,
+              std::array<double, 2>* out) const {
+    const toml::node* n = t.get(key);
+    if (!n) return Status::Ok();
+    const toml::array* a = n->as_array();
+    if (!a || a->size() != 2 || !(*a)[0].value<double>() || !(*a)[1].value<double>()) {
+      return Error(At(*n, path + key) + "expected [low, high] numbers");
+    }
+    *out = {*(*a)[0].value<double>(), *(*a)[1].value<double>()};
+    if (!((*out)[0] >= 0 && (*out)[1] >= (*out)[0])) {
+      return Error(At(*n, path + key) + "expected 0 ≤ low ≤ high");
+    }
+    return Status::Ok();
+  }
+
+  Status Bool(const toml::table& t, const char* key, const std::string& path,
+              bool* out) const {
+    const toml::node* n = t.get(key);
+    if (!n) return Status::Ok();
+    if (auto v = n->value<bool>()) {
+      *out = *v;
+      return Status::Ok();
+    }
+    return Error(At(*n, path + key) + "expected true or false");
+  }
+
+  const toml::table* Table(const toml::table& t, const char* key, Status* st) const {
+    const toml::node* n = t.get(key);
+    if (!n) return nullptr;
+    if (!n->as_table()) *st = Error(At(*n, key) + "expected a table");
+    return n->as_table();
+  }
+
+ private:
+  std::string name_;
+};
+
+constexpr const char* kParamKeys[12] = {
+    "theta_deg", "phi_deg", "psi_deg", "cx",       "cy",        "cz",
+    "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
+
+}  // namespace
+
+Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::string& name) {
+  toml::table root;
+  try {
+    root = toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    return Error(name + ":" + std::to_string(e.source().begin.line) + ": " +
+                 std::string(e.description()));
+  }
+  const Reader rd(name);
+  ScenarioFile f;
+  sim::Scenario& s = f.scenario;
+#define TRY(expr)                             \
+  do {                                        \
+    if (Status st_ = (expr); !st_) return Error(st_.error()); \
+  } while (0)
+  TRY(rd.Keys(root, "", {"seed", "presets", "field", "geometry", "noise", "drift",
+                         "plan", "outliers", "output", "sensor"}));
+  if (const toml::node* n = root.get("seed")) {
+    auto v = n->value<int64_t>();
+    if (!v || *v < 0) return Error(rd.At(*n, "seed") + "expected a whole number ≥ 0");
+    f.seed = static_cast<uint64_t>(*v);
+  }
+  if (const toml::node* n = root.get("presets")) {
+    auto v = n->value<std::string>();
+    if (!v || (*v != "paper" && *v != "ideal")) {
+      return Error(rd.At(*n, "presets") + "expected \"paper\" or \"ideal\"");
+    }
+    if (*v == "ideal") s.sensors.fill(calib::SensorParams::Ideal());
+  }
+  Status st;
+  if (const toml::table* t = rd.Table(root, "field", &st)) {
+    TRY(rd.Keys(*t, "field.", {"total_nT", "inclination_deg", "declination_deg"}));
+    TRY(rd.Number(*t, "total_nT", "field.", &s.total_nT));
+    TRY(rd.Number(*t, "inclination_deg", "field.", &s.inclination_deg));
+    TRY(rd.Number(*t, "declination_deg", "field.", &s.declination_deg));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "geometry", &st)) {
+    TRY(rd.Keys(*t, "geometry.", {"baseline_m"}));
+    TRY(rd.Number(*t, "baseline_m", "geometry.", &s.baseline_m));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "noise", &st)) {
+    TRY(rd.Keys(*t, "noise.", {"sensor_nT", "tmi_nT", "reference_nT", "adc_lsb_nT"}));
+    TRY(rd.Number(*t, "sensor_nT", "noise.", &s.sensor_noise_nT));
+    TRY(rd.Number(*t, "tmi_nT", "noise.", &s.tmi_noise_nT));
+    TRY(rd.Number(*t, "reference_nT", "noise.", &s.reference_noise_nT));
+    TRY(rd.Number(*t, "adc_lsb_nT", "noise.", &s.adc_lsb_nT));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "drift", &st)) {
+    TRY(rd.Keys(*t, "drift.", {"rate_nT_per_h", "diurnal_amplitude_nT", "diurnal_period_h"}));
+    TRY(rd.Number(*t, "rate_nT_per_h", "drift.", &s.drift_nT_per_h));
+    TRY(rd.Number(*t, "diurnal_amplitude_nT", "drift.", &s.diurnal_amplitude_nT));
+    TRY(rd.Number(*t, "diurnal_period_h", "drift.", &s.diurnal_period_h));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "outliers", &st)) {
+    TRY(rd.Keys(*t, "outliers.", {"fraction", "kick_nT", "tmi_error_nT"}));
+    TRY(rd.Number(*t, "fraction", "outliers.", &s.outlier_fraction));
+    TRY(rd.Pair(*t, "kick_nT", "outliers.", &s.kick_nT));
+    TRY(rd.Pair(*t, "tmi_error_nT", "outliers.", &s.tmi_error_nT));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "output", &st)) {
+    TRY(rd.Keys(*t, "output.", {"reference", "attitude"}));
+    TRY(rd.Bool(*t, "reference", "output.", &s.write_reference));
+    TRY(rd.Bool(*t, "attitude", "output.", &s.write_attitude));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "plan", &st)) {
+    TRY(rd.Keys(*t, "plan.", {"builtin", "seconds_per_posture", "step"}));
+    TRY(rd.Number(*t, "seconds_per_posture", "plan.", &s.seconds_per_posture));
+    std::string builtin = t->contains("step") ? "none" : "paper";
+    if (const toml::node* n = t->get("builtin")) {
+      auto v = n->value<std::string>();
+      if (!v || (*v != "paper" && *v != "experiment" && *v != "none")) {
+        return Error(rd.At(*n, "plan.builtin") +
+                     "expected \"paper\", \"experiment\" or \"none\"");
+      }
+      builtin = *v;
+    }
+    s.plan = builtin == "paper"        ? sim::PaperPlan()
+             : builtin == "experiment" ? sim::ExperimentPlan()
+                                       : std::vector<sim::PlanStep>{};
+    if (const toml::node* n = t->get("step")) {
+      const toml::array* a = n->as_array();
+      if (!a) return Error(rd.At(*n, "plan.step") + "expected [[plan.step]] tables");
+      for (const toml::node& e : *a) {
+        const toml::table* st_t = e.as_table();
+        if (!st_t) return Error(rd.At(e, "plan.step") + "expected a table");
+        TRY(rd.Keys(*st_t, "plan.step.",
+                    {"kind", "axis", "step_deg", "count", "roll_deg", "pitch_deg", "yaw_deg"}));
+        sim::PlanStep ps;
+        const std::string kind = st_t->get("kind") ? st_t->get("kind")->value_or<std::string>("") : "";
+        if (kind == "sweep") {
+          ps.kind = sim::PlanStep::Kind::kSweep;
+        } else if (kind == "random") {
+          ps.kind = sim::PlanStep::Kind::kRandom;
+        } else if (kind == "fixed") {
+          ps.kind = sim::PlanStep::Kind::kFixed;
+        } else {
+          return Error(rd.At(e, "plan.step.kind") +
+                       "expected \"sweep\", \"random\" or \"fixed\"");
+        }
+        if (const toml::node* ax = st_t->get("axis")) {
+          const std::string v = ax->value_or<std::string>("");
+          if (v != "x" && v != "y" && v != "z") {
+            return Error(rd.At(*ax, "plan.step.axis") + "expected \"x\", \"y\" or \"z\"");
+          }
+          ps.axis = v[0];
+        }
+        TRY(rd.Number(*st_t, "step_deg", "plan.step.", &ps.step_deg));
+        double count = ps.kind == sim::PlanStep::Kind::kFixed ? 1 : 0;
+        TRY(rd.Number(*st_t, "count", "plan.step.", &count));
+        if (!(count >= 1) || count != static_cast<int>(count)) {
+          return Error(rd.At(e, "plan.step.count") + "expected a whole number ≥ 1");
+        }
+        ps.count = static_cast<int>(count);
+        TRY(rd.Number(*st_t, "roll_deg", "plan.step.", &ps.attitude_deg.x()));
+        TRY(rd.Number(*st_t, "pitch_deg", "plan.step.", &ps.attitude_deg.y()));
+        TRY(rd.Number(*st_t, "yaw_deg", "plan.step.", &ps.attitude_deg.z()));
+        s.plan.push_back(ps);
+      }
+    }
+  }
+  TRY(st);
+  if (const toml::node* n = root.get("sensor")) {
+    const toml::array* a = n->as_array();
+    if (!a) return Error(rd.At(*n, "sensor") + "expected [[sensor]] tables");
+    for (const toml::node& e : *a) {
+      const toml::table* t = e.as_table();
+      if (!t) return Error(rd.At(e, "sensor") + "expected a table");
+      TRY(rd.Keys(*t, "sensor.", {"id", "theta_deg", "phi_deg", "psi_deg", "cx", "cy", "cz",
+                                  "ix_nT", "iy_nT", "iz_nT", "alpha_deg", "beta_deg",
+                                  "gamma_deg"}));
+      const auto id = t->get("id") ? t->get("id")->value<int64_t>() : std::nullopt;
+      if (!id || *id < 1 || *id > 4) {
+        return Error(rd.At(e, "sensor.id") + "expected id = 1..4");
+      }
+      auto p = s.sensors[*id - 1].ToArray();
+      for (int k = 0; k < 12; ++k) {
+        double v = calib::IsAngleParam(k) ? p[k] / kDeg : p[k];
+        TRY(rd.Number(*t, kParamKeys[k], "sensor.", &v));
+        p[k] = calib::IsAngleParam(k) ? v * kDeg : v;
+      }
+      s.sensors[*id - 1] = calib::SensorParams::FromArray(p.data());
+    }
+  }
+#undef TRY
+  std::string why;
+  if (!s.IsValid(&why)) return Error(name + ": " + why);
+  return f;
+}
+
+Result<ScenarioFile> ReadScenarioToml(const std::string& path) {
+  Result<std::string> text = ReadFile(path);
+  if (!text) return Error(text.error());
+  return ParseScenarioToml(*text, path);
+}
+
+}  // namespace tensorcal::formats

@@ -1,0 +1,107 @@
+// Tests of the sensor error model (SPEC §2) and its decomposition (SPEC §4).
+#include <random>
+
+#include <Eigen/LU>
+#include <gtest/gtest.h>
+
+#include "calib/model.h"
+#include "sim/scenario.h"
+
+namespace tensorcal::calib {
+namespace {
+
+SensorParams RandomParams(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> ang(-5 * kDeg, 5 * kDeg), sc(0.7, 1.4),
+      bias(-500, 500);
+  SensorParams p;
+  p.theta = ang(rng);
+  p.phi = ang(rng);
+  p.psi = ang(rng);
+  p.c = Vec3(sc(rng), sc(rng), sc(rng));
+  p.i = Vec3(bias(rng), bias(rng), bias(rng));
+  p.alpha = ang(rng);
+  p.beta = ang(rng);
+  p.gamma = ang(rng);
+  return p;
+}
+
+TEST(Model, CorrectionInvertsForward) {
+  std::mt19937_64 rng(3);
+  for (int t = 0; t < 50; ++t) {
+    const SensorParams p = RandomParams(rng);
+    const Vec3 b(30000.0 - 1000 * t, -12000, 41000);
+    EXPECT_LT((Correct(p, Forward(p, b)) - b).norm(), 1e-8);
+  }
+}
+
+TEST(Model, ClosedFormMIsTheInverseOfCA) {
+  std::mt19937_64 rng(4);
+  for (int t = 0; t < 50; ++t) {
+    SensorParams p = RandomParams(rng);
+    p.alpha = p.beta = p.gamma = 0;
+    p.i.setZero();
+    // Forward with T = I, i = 0 is C·A·b, so C·A = [Forward(e_x) Forward(e_y) Forward(e_z)].
+    Mat3 ca;
+    for (int j = 0; j < 3; ++j) ca.col(j) = Forward(p, Vec3::Unit(j));
+    EXPECT_LT((CorrectionMatrix(p) - ca.inverse()).norm(), 1e-12);
+    const Mat3 m = CorrectionMatrix(p);
+    EXPECT_EQ(m(1, 0), 0.0);
+    EXPECT_EQ(m(2, 0), 0.0);
+    EXPECT_EQ(m(2, 1), 0.0);
+  }
+}
+
+TEST(Model, DecomposeRecoversAllTwelveParameters) {
+  std::mt19937_64 rng(5);
+  for (int t = 0; t < 100; ++t) {
+    const SensorParams p = RandomParams(rng);
+    const Mat3 g = CalibrationMatrix(p);
+    const std::optional<SensorParams> q = Decompose(g, -g * p.i);
+    ASSERT_TRUE(q.has_value());
+    const auto a = p.ToArray(), b = q->ToArray();
+    for (int j = 0; j < kSensorParams; ++j) {
+      EXPECT_NEAR(a[j], b[j], 1e-9 * std::max(1.0, std::abs(a[j]))) << kParamNames[j];
+    }
+  }
+}
+
+TEST(Model, DecomposeRefusesAReflection) {
+  const SensorParams p = sim::PaperPresets()[0];
+  Mat3 g = CalibrationMatrix(p);
+  g.col(1) *= -1;  // the y axis wired with the wrong sign
+  EXPECT_FALSE(Decompose(g, Vec3::Zero()).has_value());
+}
+
+TEST(Model, AttitudeAnglesRoundTrip) {
+  for (double r : {-170.0, -30.0, 0.0, 45.0, 179.0}) {
+    for (double p : {-89.0, -20.0, 0.0, 60.0}) {
+      for (double y : {-120.0, 0.0, 7.0, 175.0}) {
+        const Vec3 a = AttitudeAngles(AttitudeMatrix(r * kDeg, p * kDeg, y * kDeg));
+        EXPECT_NEAR(a.x() / kDeg, r, 1e-9);
+        EXPECT_NEAR(a.y() / kDeg, p, 1e-9);
+        EXPECT_NEAR(a.z() / kDeg, y, 1e-9);
+      }
+    }
+  }
+}
+
+TEST(Model, RotationsFollowSpecConventions) {
+  // Rz(90°) takes x to y (active, right-handed).
+  EXPECT_LT((Rz(kPi / 2) * Vec3::UnitX() - Vec3::UnitY()).norm(), 1e-15);
+  EXPECT_LT((Rx(kPi / 2) * Vec3::UnitY() - Vec3::UnitZ()).norm(), 1e-15);
+  EXPECT_LT((Ry(kPi / 2) * Vec3::UnitZ() - Vec3::UnitX()).norm(), 1e-15);
+  // F_L = F (cos I cos D, cos I sin D, sin I): down-pointing for positive I.
+  const Vec3 f = EarthField(55000, 60 * kDeg, -7 * kDeg);
+  EXPECT_NEAR(f.norm(), 55000, 1e-9);
+  EXPECT_NEAR(f.z(), 55000 * std::sin(60 * kDeg), 1e-9);
+  EXPECT_LT(f.y(), 0);
+}
+
+TEST(Model, RotationAngleIsAccurateForTinyAngles) {
+  const double a = 1e-7;
+  EXPECT_NEAR(RotationAngle(Rz(a), Mat3::Identity()), a, 1e-15);
+  EXPECT_NEAR(RotationAngle(Rx(0.3) * Ry(0.2), Rx(0.3) * Ry(0.2 + a)), a, 1e-13);
+}
+
+}  // namespace
+}  // namespace tensorcal::calib
