@@ -1,1 +1,3 @@
-
+# bench/: Google Benchmark programs; figures go to docs/performance.md.
+add_executable(calibration_bench calibration_bench.cc)
+target_link_libraries(calibration_bench PRIVATE tensorcal_sim benchmark::benchmark)

@@ -1,13 +1,12 @@
 // Calibration of the four-sensor cross by the methods of SPEC §6.
 #include "calib/calibrate.h"
 
+#include <Eigen/Eigenvalues>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <numeric>
 #include <set>
-
-#include <Eigen/Eigenvalues>
 
 #include "calib/linalg.h"
 #include "calib/reference.h"
@@ -174,7 +173,8 @@ Status FitAllSensors(const Columns& c, const std::vector<Vec3>& bref,
 // Scalar calibration of each sensor on its own followed by a rotation onto bref.
 Status FitScalarThenRotate(const Columns& c, const std::vector<Vec3>& bref,
                            std::span<const double> tmi, bool first_order,
-                           Calibration* cal, double* max_condition, bool* rank_deficient) {
+                           Calibration* cal, double* max_condition,
+                           bool* rank_deficient) {
   ScalarFitOptions so;
   so.covariance = false;
   for (int n = 0; n < kSensors; ++n) {
@@ -205,16 +205,18 @@ void Judge(const Calibration& cal, const QualityGates& g, double coverage,
   };
   if (coverage < g.min_coverage) {
     fail(Format("postures do not span the sphere: the field direction hardly varies "
-                "along (%.2f, %.2f, %.2f) ", least_axis.x(), least_axis.y(),
-                least_axis.z()) +
+                "along (%.2f, %.2f, %.2f) ",
+                least_axis.x(), least_axis.y(), least_axis.z()) +
          Format("(spread %.4f, gate %.4f); a set of rotations about one axis cannot "
-                "separate bias from scale along it", coverage, g.min_coverage));
+                "separate bias from scale along it",
+                coverage, g.min_coverage));
   }
   if (rank_deficient || !(condition <= g.max_condition)) {
     fail(Format("the linear systems are ill-conditioned (condition number %.3g, "
                 "gate %.3g): the postures do not determine all parameters",
                 condition, g.max_condition) +
-         (rank_deficient ? "; the undetermined directions were held at an ideal sensor's values, so the parameters mean little"
+         (rank_deficient ? "; the undetermined directions were held at an ideal sensor's "
+                           "values, so the parameters mean little"
                          : ""));
   }
   if (!cal.fit.converged) fail("the nonlinear fit did not converge");
@@ -238,22 +240,26 @@ void Judge(const Calibration& cal, const QualityGates& g, double coverage,
     const double id = s.id;
     for (double a : {p.theta, p.phi, p.psi}) {
       if (!(std::abs(a) / kDeg <= g.max_nonorthogonality_deg)) {
-        fail(Format("sensor %.0f: non-orthogonality angle %.3f° is implausible (gate "
-                    "±%.1f°)", id, a / kDeg, g.max_nonorthogonality_deg));
+        fail(
+            Format("sensor %.0f: non-orthogonality angle %.3f° is implausible (gate "
+                   "±%.1f°)",
+                   id, a / kDeg, g.max_nonorthogonality_deg));
         break;
       }
     }
     for (double a : {p.alpha, p.beta, p.gamma}) {
       if (!(std::abs(a) / kDeg <= g.max_misalignment_deg)) {
-        fail(Format("sensor %.0f: misalignment angle %.3f° is implausible (gate "
-                    "±%.1f°)", id, a / kDeg, g.max_misalignment_deg));
+        fail(
+            Format("sensor %.0f: misalignment angle %.3f° is implausible (gate "
+                   "±%.1f°)",
+                   id, a / kDeg, g.max_misalignment_deg));
         break;
       }
     }
     for (int j = 0; j < 3; ++j) {
       if (!(p.c[j] >= g.min_scale && p.c[j] <= g.max_scale)) {
-        fail(Format("sensor %.0f: scale factor %.4f is implausible (gate %.2f..%.2f)",
-                    id, p.c[j], g.min_scale, g.max_scale));
+        fail(Format("sensor %.0f: scale factor %.4f is implausible (gate %.2f..%.2f)", id,
+                    p.c[j], g.min_scale, g.max_scale));
         break;
       }
     }
@@ -281,9 +287,9 @@ Result<std::vector<Vec3>> VectorReference(const PostureSet& ps,
     if (p.ref) {
       ref.push_back(*p.ref);
     } else if (p.attitude && opt.known_field_L) {
-      ref.push_back(AttitudeMatrix(p.attitude->x(), p.attitude->y(), p.attitude->z())
-                        .transpose() *
-                    *opt.known_field_L);
+      ref.push_back(
+          AttitudeMatrix(p.attitude->x(), p.attitude->y(), p.attitude->z()).transpose() *
+          *opt.known_field_L);
     } else {
       return Error("method vector needs a vector reference: posture " +
                    std::to_string(p.id) +
@@ -297,11 +303,16 @@ Result<std::vector<Vec3>> VectorReference(const PostureSet& ps,
 
 std::string_view MethodName(Method m) {
   switch (m) {
-    case Method::kArtificial: return "artificial";
-    case Method::kVector: return "vector";
-    case Method::kTwoStep: return "two-step";
-    case Method::kFirstOrder: return "first-order";
-    case Method::kSingleSensor: return "single-sensor";
+    case Method::kArtificial:
+      return "artificial";
+    case Method::kVector:
+      return "vector";
+    case Method::kTwoStep:
+      return "two-step";
+    case Method::kFirstOrder:
+      return "first-order";
+    case Method::kSingleSensor:
+      return "single-sensor";
   }
   return "?";
 }
@@ -438,7 +449,8 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
         rank_deficient = rank_deficient || ref->rank_deficient;
         bref = ApplyScalar(*ref, c.centre);
       }
-      if (Status s = FitAllSensors(c, bref, w, opt, 0, &cal, &condition, &rank_deficient); !s) {
+      if (Status s = FitAllSensors(c, bref, w, opt, 0, &cal, &condition, &rank_deficient);
+          !s) {
         return Error(s.error());
       }
       break;
@@ -454,7 +466,9 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
       condition = ref->condition;
       rank_deficient = ref->rank_deficient;
       bref = ApplyScalar(*ref, c.centre);
-      if (Status s = FitScalarThenRotate(c, bref, constant, false, &cal, &condition, &rank_deficient); !s) {
+      if (Status s = FitScalarThenRotate(c, bref, constant, false, &cal, &condition,
+                                         &rank_deficient);
+          !s) {
         return Error(s.error());
       }
       break;
@@ -467,7 +481,9 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
       condition = ref->condition;
       rank_deficient = ref->rank_deficient;
       bref = ApplyScalar(*ref, c.centre);
-      if (Status s = FitScalarThenRotate(c, bref, c.tmi, true, &cal, &condition, &rank_deficient); !s) {
+      if (Status s = FitScalarThenRotate(c, bref, c.tmi, true, &cal, &condition,
+                                         &rank_deficient);
+          !s) {
         return Error(s.error());
       }
       break;
@@ -485,7 +501,8 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
       condition = s1->condition;
       rank_deficient = s1->rank_deficient;
       bref = ApplyScalar(*s1, c.raw[0]);
-      if (Status s = FitAllSensors(c, bref, w, opt, 1, &cal, &condition, &rank_deficient); !s) {
+      if (Status s = FitAllSensors(c, bref, w, opt, 1, &cal, &condition, &rank_deficient);
+          !s) {
         return Error(s.error());
       }
       break;

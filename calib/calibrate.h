@@ -81,8 +81,8 @@ struct Calibration {
   Method method = Method::kArtificial;
   std::string layout = "planar-cross";
   double baseline_m = 0.5;
-  int postures = 0;                  // postures in the input
-  std::vector<int> outliers;         // posture ids excluded from the fit
+  int postures = 0;                               // postures in the input
+  std::vector<int> outliers;                      // posture ids excluded from the fit
   std::optional<ReferenceCalibration> reference;  // methods with a scalar reference
   std::array<SensorCalibration, kSensors> sensors;
   FitSummary fit;

@@ -22,9 +22,9 @@ ceres::Solver::Options LmOptions(int max_iterations) {
   return o;
 }
 
-std::optional<std::vector<double>> BlockCovariance(ceres::Problem* problem,
-                                                   double* block, int size,
-                                                   double final_cost, int residuals) {
+std::optional<std::vector<double>> BlockCovariance(ceres::Problem* problem, double* block,
+                                                   int size, double final_cost,
+                                                   int residuals) {
   const int dof = residuals - size;
   const double sigma2 = dof > 0 ? 2.0 * final_cost / dof : 0.0;
   std::vector<double> c(static_cast<size_t>(size * size));

@@ -1,10 +1,10 @@
 // Ceres plumbing shared by the fits: solver options and covariance (internal).
 #pragma once
 
+#include <ceres/ceres.h>
+
 #include <optional>
 #include <vector>
-
-#include <ceres/ceres.h>
 
 namespace tensorcal::calib::detail {
 
@@ -19,8 +19,8 @@ ceres::Solver::Options LmOptions(int max_iterations);
 // Problem::Evaluate returns and inverted by eigendecomposition, with the same
 // rank test.
 inline constexpr int kDenseCovarianceResiduals = 5000;
-std::optional<std::vector<double>> BlockCovariance(ceres::Problem* problem,
-                                                   double* block, int size,
-                                                   double final_cost, int residuals);
+std::optional<std::vector<double>> BlockCovariance(ceres::Problem* problem, double* block,
+                                                   int size, double final_cost,
+                                                   int residuals);
 
 }  // namespace tensorcal::calib::detail

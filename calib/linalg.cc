@@ -1,11 +1,10 @@
 // Small linear-algebra helpers shared by the fits.
+#include "calib/linalg.h"
+
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <vector>
-
-#include <Eigen/Eigenvalues>
-
-#include "calib/linalg.h"
 
 namespace tensorcal::calib::detail {
 
@@ -39,7 +38,8 @@ Eigen::VectorXd SolveNormal(const Eigen::MatrixXd& n, const Eigen::VectorXd& rhs
   const Eigen::MatrixXd& v = es.eigenvectors();
   const Eigen::VectorXd x0 = prior.size() == dim ? prior : Eigen::VectorXd::Zero(dim);
   const Eigen::VectorXd r = rhs - n * x0;
-  const Eigen::VectorXd y = v * (inv.asDiagonal() * (v.transpose() * (d.asDiagonal() * r)));
+  const Eigen::VectorXd y =
+      v * (inv.asDiagonal() * (v.transpose() * (d.asDiagonal() * r)));
   return x0 + d.asDiagonal() * y;
 }
 

@@ -1,9 +1,8 @@
 // Small linear-algebra helpers shared by the fits (internal to calib/).
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 namespace tensorcal::calib::detail {
 

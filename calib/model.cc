@@ -1,11 +1,10 @@
 // The sensor error model of SPEC §2.
 #include "calib/model.h"
 
-#include <algorithm>
-#include <cmath>
-
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
 
 namespace tensorcal::calib {
 
@@ -59,7 +58,9 @@ Vec3 EarthField(double total, double inclination, double declination) {
                       std::sin(inclination));
 }
 
-Mat3 Misalignment(const SensorParams& p) { return AttitudeMatrix(p.alpha, p.beta, p.gamma); }
+Mat3 Misalignment(const SensorParams& p) {
+  return AttitudeMatrix(p.alpha, p.beta, p.gamma);
+}
 
 Mat3 CorrectionMatrix(const SensorParams& p) {
   const double kx = 1.0 / (p.c.x() * std::cos(p.phi) * std::cos(p.theta));
@@ -102,8 +103,8 @@ SensorParams IntrinsicsFromM(const Mat3& mm) {
   p.theta = std::atan(-m);
   p.psi = std::atan(-n);
   p.phi = std::atan(std::cos(p.theta) * (std::tan(p.theta) * std::tan(p.psi) - g));
-  p.c = Vec3(1.0 / (kx * std::cos(p.theta) * std::cos(p.phi)), 1.0 / (ky * std::cos(p.psi)),
-             1.0 / kz);
+  p.c = Vec3(1.0 / (kx * std::cos(p.theta) * std::cos(p.phi)),
+             1.0 / (ky * std::cos(p.psi)), 1.0 / kz);
   return p;
 }
 

@@ -1,4 +1,5 @@
-// The sensor error model of SPEC §2: parameters, forward model, correction, decomposition.
+// The sensor error model of SPEC §2: parameters, forward model, correction,
+// decomposition.
 //
 // A triaxial fluxgate reads r = C·A·Tᵀ·b + i for a field b in the platform frame P.
 // Calibration inverts it: b̂ = T·M·(r − i), M = (C·A)⁻¹ (upper triangular).
@@ -13,11 +14,10 @@
 // member that is an angle says so in its comment.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <optional>
 #include <string>
-
-#include <Eigen/Core>
 
 namespace tensorcal::calib {
 
@@ -31,14 +31,14 @@ inline constexpr int kSensorParams = 12;
 
 // The 12 error parameters of one sensor (SPEC §2), in the order of SPEC §9.2.
 struct SensorParams {
-  double theta = 0.0;  // non-orthogonality θ, rad
-  double phi = 0.0;    // non-orthogonality φ, rad
-  double psi = 0.0;    // non-orthogonality ψ, rad
-  Vec3 c = Vec3::Ones();   // scale factors cx, cy, cz (dimensionless)
-  Vec3 i = Vec3::Zero();   // biases ix, iy, iz, nT
-  double alpha = 0.0;  // misalignment roll α, rad
-  double beta = 0.0;   // misalignment pitch β, rad
-  double gamma = 0.0;  // misalignment yaw γ, rad
+  double theta = 0.0;     // non-orthogonality θ, rad
+  double phi = 0.0;       // non-orthogonality φ, rad
+  double psi = 0.0;       // non-orthogonality ψ, rad
+  Vec3 c = Vec3::Ones();  // scale factors cx, cy, cz (dimensionless)
+  Vec3 i = Vec3::Zero();  // biases ix, iy, iz, nT
+  double alpha = 0.0;     // misalignment roll α, rad
+  double beta = 0.0;      // misalignment pitch β, rad
+  double gamma = 0.0;     // misalignment yaw γ, rad
 
   static SensorParams Ideal() { return {}; }
   std::array<double, kSensorParams> ToArray() const;

@@ -10,13 +10,13 @@
 namespace tensorcal::calib {
 
 struct Posture {
-  int id = 0;             // the `posture` column; reported in outlier lists
-  double time_s = 0.0;    // seconds since the session start
-  double tmi = 0.0;       // total field from the scalar magnetometer, nT
-  std::array<Vec3, kSensors> raw;   // raw readings of sensors 1..4, nT (ADC-scaled)
-  std::optional<Vec3> ref;          // true vector reference in P, nT, when known
-  std::optional<Vec3> attitude;     // platform roll, pitch, yaw, rad, when known
-  std::optional<double> temp_c;     // temperature, °C, when recorded
+  int id = 0;                      // the `posture` column; reported in outlier lists
+  double time_s = 0.0;             // seconds since the session start
+  double tmi = 0.0;                // total field from the scalar magnetometer, nT
+  std::array<Vec3, kSensors> raw;  // raw readings of sensors 1..4, nT (ADC-scaled)
+  std::optional<Vec3> ref;         // true vector reference in P, nT, when known
+  std::optional<Vec3> attitude;    // platform roll, pitch, yaw, rad, when known
+  std::optional<double> temp_c;    // temperature, °C, when recorded
 };
 
 using PostureSet = std::vector<Posture>;

@@ -26,7 +26,7 @@ struct QualityGates {
   double max_misalignment_deg = 15.0;      // |α|, |β|, |γ|
   double min_scale = 0.5;                  // cx, cy, cz
   double max_scale = 2.0;
-  double max_bias_nT = 5000.0;             // |ix|, |iy|, |iz|
+  double max_bias_nT = 5000.0;  // |ix|, |iy|, |iz|
   // Largest fraction of postures excluded as outliers.
   double max_outlier_fraction = 0.2;
 

@@ -1,13 +1,12 @@
 // Scalar calibration of one triaxial sensor against the total field (SPEC §3).
 #include "calib/reference.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <vector>
-
-#include <Eigen/Cholesky>
-#include <Eigen/LU>
 
 #include "calib/ceres_util.h"
 #include "calib/linalg.h"
@@ -19,8 +18,8 @@ namespace {
 constexpr size_t kChunk = 128;  // postures per residual block
 
 std::array<double, 9> PackQ(const Mat3& mo, const Vec3& io) {
-  return {mo(0, 0), mo(0, 1), mo(0, 2), mo(1, 1), mo(1, 2), mo(2, 2),
-          io.x(),   io.y(),   io.z()};
+  return {mo(0, 0), mo(0, 1), mo(0, 2), mo(1, 1), mo(1, 2),
+          mo(2, 2), io.x(),   io.y(),   io.z()};
 }
 
 void UnpackQ(const double* q, Mat3* mo, Vec3* io) {
@@ -84,8 +83,9 @@ Result<ScalarFit> Extract(const Eigen::Matrix<double, 10, 1>& v, double scale,
   const double c = v(9);
   const Eigen::FullPivLU<Mat3> lu(q);
   if (!lu.isInvertible()) {
-    return Error("scalar fit: the quadratic form is singular; the postures do not "
-                 "span the sphere");
+    return Error(
+        "scalar fit: the quadratic form is singular; the postures do not "
+        "span the sphere");
   }
   const Vec3 io = -0.5 * lu.solve(b);
   const double k = 1.0 + (io.dot(q * io) - c) / mean_f2;
@@ -93,8 +93,9 @@ Result<ScalarFit> Extract(const Eigen::Matrix<double, 10, 1>& v, double scale,
   q /= k;
   const Eigen::LLT<Mat3> llt(q);
   if (llt.info() != Eigen::Success) {
-    return Error("scalar fit: the fitted quadric is not an ellipsoid (Q is not "
-                 "positive definite); the postures do not span the sphere");
+    return Error(
+        "scalar fit: the fitted quadric is not an ellipsoid (Q is not "
+        "positive definite); the postures do not span the sphere");
   }
   ScalarFit fit;
   fit.mo = llt.matrixU();
@@ -152,8 +153,8 @@ Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> t
   // solution is the minimum-norm member of the family, whose λ lies in (0, 1).
   Eigen::VectorXd ideal = Eigen::VectorXd::Zero(10);
   ideal.head<3>().setOnes();  // Q = I, b = 0, c = 0: the unit sphere
-  const Eigen::VectorXd v = detail::SolveNormal(n, rhs, options.max_condition,
-                                                &condition, &truncated, /*drop=*/1, ideal);
+  const Eigen::VectorXd v = detail::SolveNormal(n, rhs, options.max_condition, &condition,
+                                                &truncated, /*drop=*/1, ideal);
   Result<ScalarFit> extracted = Extract(v, scale, sum_f2 / sum_w);
   if (!extracted) return extracted;
   ScalarFit fit = *extracted;
@@ -198,8 +199,8 @@ Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> t
       }
       UnpackQ(q.data(), &fit.mo, &fit.io);
     } else {
-      problem.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr,
-                       nullptr, nullptr);
+      problem.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr,
+                       nullptr);
     }
     if (options.covariance) {
       const auto cov = detail::BlockCovariance(&problem, q.data(), 9, final_cost,

@@ -42,7 +42,7 @@ struct ScalarFit {
   SensorParams params;         // θ, φ, ψ, c, i of Mo, io (misalignment zero)
   // Standard deviations of params' θ..iz (rad, 1, nT) when computed.
   std::optional<std::array<double, 9>> stddev;
-  double condition = 0.0;      // of the equilibrated linear system
+  double condition = 0.0;  // of the equilibrated linear system
   bool rank_deficient = false;
   bool converged = true;
   int iterations = 0;

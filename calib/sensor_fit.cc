@@ -8,12 +8,11 @@
 // whatever N is; only the moments and the final residual pass are O(N).
 #include "calib/sensor_fit.h"
 
-#include <cmath>
-#include <vector>
-
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SVD>
+#include <cmath>
+#include <vector>
 
 #include "calib/ceres_util.h"
 #include "calib/linalg.h"
@@ -86,14 +85,17 @@ AffineFit FitAffine(std::span<const Vec3> raw, std::span<const Vec3> ref,
 Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref,
                             std::span<const double> weights,
                             const VectorFitOptions& options) {
-  if (raw.size() != ref.size()) return Error("sensor fit: raw and reference counts differ");
+  if (raw.size() != ref.size())
+    return Error("sensor fit: raw and reference counts differ");
   if (!weights.empty() && weights.size() != raw.size()) {
     return Error("sensor fit: weight count differs from posture count");
   }
   const AffineMoments mom = Moments(raw, ref, weights);
   if (mom.used < 5) {
-    return Error("sensor fit needs at least 5 postures (12 parameters, 3 equations "
-                 "each), got " + std::to_string(mom.used));
+    return Error(
+        "sensor fit needs at least 5 postures (12 parameters, 3 equations "
+        "each), got " +
+        std::to_string(mom.used));
   }
   const AffineFit affine = FitAffine(mom);
   const double det = affine.g.determinant();
@@ -113,8 +115,9 @@ Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref
   std::array<double, kSensorParams> p = start->ToArray();
   const Eigen::LLT<Eigen::Matrix4d> llt(mom.zz);
   if (llt.info() != Eigen::Success) {
-    return Error("the affine fit is singular: the postures do not determine the "
-                 "sensor's parameters");
+    return Error(
+        "the affine fit is singular: the postures do not determine the "
+        "sensor's parameters");
   }
   // Virtual postures: column j of L in raw units is (u_j, s_j) with
   // u_j = s·a_j + s_j·r̄ (undoing the centring and scaling of z).

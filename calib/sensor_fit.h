@@ -35,9 +35,9 @@ struct VectorFitOptions {
 struct VectorFit {
   SensorParams params;
   std::optional<std::array<double, kSensorParams>> stddev;  // rad, 1, nT
-  double condition = 0.0;  // of the equilibrated affine system
+  double condition = 0.0;       // of the equilibrated affine system
   bool rank_deficient = false;  // some directions held at the ideal sensor's
-  double rms = 0.0;        // RMS residual per component, nT
+  double rms = 0.0;             // RMS residual per component, nT
   bool converged = true;
   int iterations = 0;
 };
@@ -45,12 +45,12 @@ struct VectorFit {
 // Weighted second moments of z = [(r − r̄)/s; 1] and b_ref: all that the
 // least-squares cost Σ w‖G·r + h − b‖² depends on.
 struct AffineMoments {
-  Vec3 mean = Vec3::Zero();  // r̄
-  double scale = 1.0;        // s: RMS distance of r from r̄
-  Eigen::Matrix4d zz = Eigen::Matrix4d::Zero();             // Σ w z zᵀ
+  Vec3 mean = Vec3::Zero();                      // r̄
+  double scale = 1.0;                            // s: RMS distance of r from r̄
+  Eigen::Matrix4d zz = Eigen::Matrix4d::Zero();  // Σ w z zᵀ
   Eigen::Matrix<double, 4, 3> zb = Eigen::Matrix<double, 4, 3>::Zero();  // Σ w z bᵀ
-  double count = 0;          // Σ w
-  size_t used = 0;           // postures with w > 0
+  double count = 0;                                                      // Σ w
+  size_t used = 0;  // postures with w > 0
 };
 AffineMoments Moments(std::span<const Vec3> raw, std::span<const Vec3> ref,
                       std::span<const double> weights);

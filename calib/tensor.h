@@ -17,10 +17,10 @@ inline constexpr std::array<const char*, 6> kTensorNames = {"Bxx", "Bxy", "Bxz",
 
 struct Tensor {
   TensorComponents measured;
-  Mat3 g = Mat3::Zero();    // symmetric, trace-free: row i = ∂Bi/∂(x, y, z), nT/m
-  double bzz = 0;           // −(Bxx + Byy)
+  Mat3 g = Mat3::Zero();       // symmetric, trace-free: row i = ∂Bi/∂(x, y, z), nT/m
+  double bzz = 0;              // −(Bxx + Byy)
   Vec3 centre = Vec3::Zero();  // b̂o = mean of the four vectors, nT
-  double tmi = 0;           // ‖b̂o‖, nT
+  double tmi = 0;              // ‖b̂o‖, nT
 };
 
 // b: calibrated vectors of sensors 1..4 in the output frame, nT; baseline in m.

@@ -1,4 +1,9 @@
 // The `tensorcal` command: simulate, calibrate, apply and compare posture sets.
+#include <glog/logging.h>
+#include <toml++/toml.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -6,12 +11,9 @@
 #include <sstream>
 #include <string>
 
-#include <CLI/CLI.hpp>
-#include <glog/logging.h>
-#include <toml++/toml.h>
-
 #include "calib/calibrate.h"
 #include "calib/metrics.h"
+#include "calib/sensor_fit.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/corrected_csv.h"
@@ -51,7 +53,8 @@ std::string Fmt(const char* f, double v) {
 
 formats::PostureFile LoadPostures(const std::string& path) {
   formats::PostureFile f = Need(formats::ReadPostureCsv(path));
-  for (const std::string& w : f.warnings) std::cerr << "tensorcal: warning: " << w << "\n";
+  for (const std::string& w : f.warnings)
+    std::cerr << "tensorcal: warning: " << w << "\n";
   return f;
 }
 
@@ -124,11 +127,13 @@ int Simulate(const SimulateArgs& a) {
   const sim::SimulatedSet set = sim::Simulate(s, seed);
   std::ostringstream comment;
   comment << "tensorcal simulate: "
-          << (a.config.empty() ? (a.experiment ? "paper experiment plan" : "paper scenario")
-                               : a.config)
+          << (a.config.empty()
+                  ? (a.experiment ? "paper experiment plan" : "paper scenario")
+                  : a.config)
           << ", seed " << seed << ", " << set.postures.size() << " postures";
-  Need(formats::WriteFileAtomic(a.out, formats::FormatPostureCsv(set.postures, comment.str())));
-  std::cout << "wrote " << set.postures.size() << " postures to " << a.out << "\n";
+  Need(formats::WriteFileAtomic(a.out,
+                                formats::FormatPostureCsv(set.postures, comment.str())));
+  std::cerr << "wrote " << set.postures.size() << " postures to " << a.out << "\n";
   return 0;
 }
 
@@ -155,10 +160,11 @@ void PrintSummary(const calib::Calibration& c) {
   for (double v : c.fit.tmi_rmse_nT) std::cout << " " << Fmt("%.4f", v);
   std::cout << "\ntensor RMSE nT/m:";
   for (int j = 0; j < 6; ++j) {
-    std::cout << " " << calib::kTensorNames[j] << "=" << Fmt("%.4f", c.fit.tensor_rmse_nT_per_m[j]);
+    std::cout << " " << calib::kTensorNames[j] << "="
+              << Fmt("%.4f", c.fit.tensor_rmse_nT_per_m[j]);
   }
-  std::cout << "\nsolved in " << Fmt("%.3f", c.fit.solve_ms) << " ms\nverdict: "
-            << (c.quality.pass ? "pass" : "fail") << "\n";
+  std::cout << "\nsolved in " << Fmt("%.3f", c.fit.solve_ms)
+            << " ms\nverdict: " << (c.quality.pass ? "pass" : "fail") << "\n";
   for (const std::string& r : c.quality.reasons) std::cout << "  - " << r << "\n";
 }
 
@@ -184,7 +190,8 @@ int Calibrate(const CalibrateArgs& a) {
   if (!opt.IsValid(&why)) throw CliError(why);
   const std::string text = Need(formats::ReadFile(a.postures));
   formats::PostureFile pf = Need(formats::ParsePostureCsv(text, a.postures));
-  for (const std::string& w : pf.warnings) std::cerr << "tensorcal: warning: " << w << "\n";
+  for (const std::string& w : pf.warnings)
+    std::cerr << "tensorcal: warning: " << w << "\n";
   const int need = calib::MinPostures(opt.method);
   if (static_cast<int>(pf.postures.size()) < need) {
     throw CliError(a.postures + ": method " + a.method + " needs at least " +
@@ -201,14 +208,15 @@ int Calibrate(const CalibrateArgs& a) {
     auto old = formats::ReadCalibrationJson(a.out);
     if (old && old->cal.quality.pass) {
       const std::filesystem::path p(a.out);
-      target = (p.parent_path() / (p.stem().string() + ".failed" + p.extension().string()))
-                   .string();
+      target =
+          (p.parent_path() / (p.stem().string() + ".failed" + p.extension().string()))
+              .string();
       std::cerr << "tensorcal: " << a.out << " holds a passing calibration; the failed "
                 << "one goes to " << target << "\n";
     }
   }
   Need(formats::WriteFileAtomic(target, formats::FormatCalibrationJson(file)));
-  std::cout << "wrote " << target << "\n";
+  std::cerr << "wrote " << target << "\n";
   if (!cal->quality.pass) {
     std::cerr << "tensorcal: calibration failed its quality gates\n";
     return kExitQuality;
@@ -218,11 +226,12 @@ int Calibrate(const CalibrateArgs& a) {
 
 // ---- apply ------------------------------------------------------------------
 
-int Apply(const std::string& cal_path, const std::string& postures, const std::string& out) {
+int Apply(const std::string& cal_path, const std::string& postures,
+          const std::string& out) {
   const formats::CalibrationFile cal = Need(formats::ReadCalibrationJson(cal_path));
   const formats::PostureFile pf = LoadPostures(postures);
   Need(formats::WriteFileAtomic(out, formats::FormatCorrectedCsv(cal.cal, pf.postures)));
-  std::cout << "wrote " << pf.postures.size() << " corrected postures to " << out << "\n";
+  std::cerr << "wrote " << pf.postures.size() << " corrected postures to " << out << "\n";
   return 0;
 }
 
@@ -246,6 +255,7 @@ int Compare(const std::string& postures, const std::string& presets, double base
     truth = Need(formats::ReadScenarioToml(presets)).scenario.sensors;
   }
   std::vector<Row> rows;
+  std::vector<int> excluded;  // the default method's outliers
   rows.push_back({"Before calibration", {}, false, true, ""});
   for (calib::Method m : calib::kAllMethods) {
     calib::CalibrationOptions opt;
@@ -260,16 +270,33 @@ int Compare(const std::string& postures, const std::string& presets, double base
       r.note = cal.error();
     } else {
       for (int n = 0; n < calib::kSensors; ++n) r.params[n] = cal->sensors[n].params;
-      if (!cal->outliers.empty()) r.note = std::to_string(cal->outliers.size()) + " outliers";
+      if (!cal->outliers.empty())
+        r.note = std::to_string(cal->outliers.size()) + " outliers";
+      if (m == calib::Method::kArtificial) excluded = cal->outliers;
     }
     rows.push_back(r);
   }
   if (truth) rows.push_back({"Oracle (presets)", *truth, true, false, ""});
 
-  std::printf("Posture set: %s (%zu postures), baseline %.3f m\n\n", postures.c_str(),
+  // Faulty postures would dominate every row's RMSE (the oracle's too): score all
+  // rows on the postures the default method kept.
+  calib::PostureSet kept;
+  for (const calib::Posture& p : pf.postures) {
+    if (std::find(excluded.begin(), excluded.end(), p.id) == excluded.end()) {
+      kept.push_back(p);
+    }
+  }
+  std::printf("Posture set: %s (%zu postures), baseline %.3f m\n", postures.c_str(),
               pf.postures.size(), baseline);
-  std::printf("Table 1. TMI RMSE (nT)\n\n| Method | Sensor 1 | Sensor 2 | Sensor 3 | Sensor 4 |\n"
-              "|---|---:|---:|---:|---:|\n");
+  if (!excluded.empty()) {
+    std::printf("RMSEs over the %zu postures the default method kept (its %zu outliers are "
+                "left out of every row)\n",
+                kept.size(), excluded.size());
+  }
+  std::printf("\n");
+  std::printf(
+      "Table 1. TMI RMSE (nT)\n\n| Method | Sensor 1 | Sensor 2 | Sensor 3 | Sensor 4 |\n"
+      "|---|---:|---:|---:|---:|\n");
   std::vector<std::array<double, 6>> tensor(rows.size());
   for (size_t r = 0; r < rows.size(); ++r) {
     const Row& row = rows[r];
@@ -279,16 +306,18 @@ int Compare(const std::string& postures, const std::string& presets, double base
     }
     calib::RmseAccumulator acc(baseline);
     const calib::Corrector corr(row.params);
-    for (const calib::Posture& p : pf.postures) {
+    for (const calib::Posture& p : kept) {
       acc.Add(row.identity ? calib::PostureVectors(p.raw) : corr(p), p.tmi);
     }
     const auto t = acc.Tmi();
     tensor[r] = acc.Tensor();
-    std::printf("| %s | %.4f | %.4f | %.4f | %.4f |\n", row.name.c_str(), t[0], t[1], t[2],
-                t[3]);
+    std::printf("| %s | %.4f | %.4f | %.4f | %.4f |\n", row.name.c_str(), t[0], t[1],
+                t[2], t[3]);
   }
-  std::printf("\nTable 2. Tensor component RMSE (nT/m)\n\n| Method | Bxx | Bxy | Bxz | Byx | Byy | Byz |\n"
-              "|---|---:|---:|---:|---:|---:|---:|\n");
+  std::printf(
+      "\nTable 2. Tensor component RMSE (nT/m)\n\n| Method | Bxx | Bxy | Bxz | Byx | Byy "
+      "| Byz |\n"
+      "|---|---:|---:|---:|---:|---:|---:|\n");
   for (size_t r = 0; r < rows.size(); ++r) {
     if (!rows[r].has_params && !rows[r].identity) continue;
     std::printf("| %s |", rows[r].name.c_str());
@@ -298,11 +327,14 @@ int Compare(const std::string& postures, const std::string& presets, double base
   if (truth) {
     // Misalignment from a scalar reference is relative to that reference's frame,
     // a fixed rotation U away from P; removing the best U shows what is estimable.
-    std::printf("\nTable 3. Preset and estimated parameters (angles in °, biases in nT); "
-                "PMEA %%\n\n| Parameter | Preset 1 | Preset 2 | Preset 3 | Preset 4 |");
+    std::printf(
+        "\nTable 3. Preset and estimated parameters (angles in °, biases in nT); "
+        "PMEA %%\n\n| Parameter | Preset 1 | Preset 2 | Preset 3 | Preset 4 |");
     const Row& main = rows[1];
-    std::printf(" %s 1 | %s 2 | %s 3 | %s 4 | PMEA |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
-                main.name.c_str(), main.name.c_str(), main.name.c_str(), main.name.c_str());
+    std::printf(
+        " %s 1 | %s 2 | %s 3 | %s 4 | PMEA "
+        "|\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        main.name.c_str(), main.name.c_str(), main.name.c_str(), main.name.c_str());
     for (int j = 0; j < calib::kSensorParams; ++j) {
       const double u = calib::IsAngleParam(j) ? 1 / calib::kDeg : 1;
       std::printf("| %s |", calib::kParamNames[j]);
@@ -315,16 +347,38 @@ int Compare(const std::string& postures, const std::string& presets, double base
       }
       std::printf(" %.2f |\n", main.has_params ? pmea : NAN);
     }
-    std::printf("\nPMEA by method (%%): all 48 parameters / the 36 intrinsic ones (θ, φ, ψ, c, i)"
-                " / relative misalignment between sensors, worst pair (°)\n\n"
-                "| Method | PMEA 48 | PMEA 36 | Relative misalignment error (°) | Note |\n|---|---:|---:|---:|---|\n");
+    std::printf(
+        "\nPMEA by method (%%): all 48 parameters; all 48 after removing the one rotation "
+        "between the method's output frame and P (a scalar reference cannot observe it); the "
+        "36 intrinsic ones (θ, φ, ψ, c, i); and the relative misalignment between sensors, "
+        "worst pair (°)\n\n| Method | PMEA 48 | PMEA 48 frame-aligned | PMEA 36 | Relative "
+        "misalignment error (°) | Note |\n|---|---:|---:|---:|---:|---|\n");
     for (size_t r = 1; r < rows.size(); ++r) {
       const Row& row = rows[r];
       if (!row.has_params) {
-        std::printf("| %s | | | | %s |\n", row.name.c_str(), row.note.c_str());
+        std::printf("| %s | | | | | %s |\n", row.name.c_str(), row.note.c_str());
         continue;
       }
-      double all = 100, intr = 100, rel = 0;
+      double all = 100, aligned = 100, intr = 100, rel = 0;
+      // U = argmax Σ tr(T_nᵀ·U·T̂_n): the frame rotation, by orthogonal Procrustes.
+      std::vector<calib::Vec3> from, to;
+      for (int n = 0; n < 4; ++n) {
+        const calib::Mat3 te = calib::Misalignment(row.params[n]);
+        const calib::Mat3 tt = calib::Misalignment((*truth)[n]);
+        for (int a = 0; a < 3; ++a) {
+          from.push_back(te.col(a));
+          to.push_back(tt.col(a));
+        }
+      }
+      const calib::Mat3 u = calib::FitRotation(from, to, {});
+      for (int n = 0; n < 4; ++n) {
+        calib::SensorParams al = row.params[n];
+        const calib::Vec3 ang = calib::AttitudeAngles(u * calib::Misalignment(al));
+        al.alpha = ang.x();
+        al.beta = ang.y();
+        al.gamma = ang.z();
+        aligned = std::min(aligned, calib::MinPmea(al.ToArray(), (*truth)[n].ToArray()).value);
+      }
       for (int n = 0; n < 4; ++n) {
         const auto e = row.params[n].ToArray(), p = (*truth)[n].ToArray();
         for (int j = 0; j < 12; ++j) {
@@ -340,8 +394,8 @@ int Compare(const std::string& postures, const std::string& presets, double base
           rel = std::max(rel, calib::RotationAngle(est, tru) / calib::kDeg);
         }
       }
-      std::printf("| %s | %.3f | %.3f | %.5f | %s |\n", row.name.c_str(), all, intr, rel,
-                  row.note.c_str());
+      std::printf("| %s | %.3f | %.3f | %.3f | %.5f | %s |\n", row.name.c_str(), all,
+                  aligned, intr, rel, row.note.c_str());
     }
   }
   return 0;
@@ -353,8 +407,9 @@ int main(int argc, char** argv) {
   // Ceres logs through glog; what it would say is reported to the user as values.
   FLAGS_minloglevel = google::GLOG_FATAL;
   google::InitGoogleLogging(argv[0]);
-  CLI::App app{"tensorcal: calibration of magnetic gradient tensor rigs (four triaxial "
-               "fluxgates on a planar cross)"};
+  CLI::App app{
+      "tensorcal: calibration of magnetic gradient tensor rigs (four triaxial "
+      "fluxgates on a planar cross)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "tensorcal " TENSORCAL_VERSION);
 
@@ -364,18 +419,21 @@ int main(int argc, char** argv) {
   auto* exper = sim_cmd->add_flag("--experiment", sa.experiment,
                                   "the paper's scenario with its experiment plan "
                                   "(36 about Z + 100 random)");
-  auto* cfg = sim_cmd->add_option("--config", sa.config, "scenario TOML")->check(CLI::ExistingFile);
+  auto* cfg = sim_cmd->add_option("--config", sa.config, "scenario TOML")
+                  ->check(CLI::ExistingFile);
   paper->excludes(cfg);
   exper->excludes(cfg);
   sim_cmd->add_option("--out", sa.out, "posture CSV to write")->required();
-  auto* seed = sim_cmd->add_option("--seed", sa.seed, "random seed (default 1 or the file's)");
+  auto* seed =
+      sim_cmd->add_option("--seed", sa.seed, "random seed (default 1 or the file's)");
 
   CalibrateArgs ca;
   auto* cal_cmd = app.add_subcommand("calibrate", "estimate the 48 parameters");
   cal_cmd->add_option("--postures", ca.postures, "posture CSV (SPEC §9.1)")->required();
   cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
-  cal_cmd->add_option("--method", ca.method,
-                      "artificial | vector | two-step | first-order | single-sensor")
+  cal_cmd
+      ->add_option("--method", ca.method,
+                   "artificial | vector | two-step | first-order | single-sensor")
       ->capture_default_str();
   cal_cmd->add_option("--baseline", ca.baseline, "baseline d, m")->capture_default_str();
   cal_cmd->add_option("--gates", ca.gates, "TOML with a [quality] table of gates");
@@ -395,7 +453,8 @@ int main(int argc, char** argv) {
   std::string cmp_post, cmp_presets;
   double cmp_baseline = 0.5;
   bool cmp_no_robust = false;
-  auto* cmp_cmd = app.add_subcommand("compare", "every method side by side (paper Tables 1-3)");
+  auto* cmp_cmd =
+      app.add_subcommand("compare", "every method side by side (paper Tables 1-3)");
   cmp_cmd->add_option("--postures", cmp_post, "posture CSV")->required();
   cmp_cmd->add_option("--presets", cmp_presets,
                       "true parameters: 'paper' or a scenario TOML");

@@ -19,7 +19,7 @@ struct Error {
 template <typename T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(T value) : value_(std::move(value)) {}      // NOLINT: implicit by design
   Result(Error e) : error_(std::move(e.message)) {}  // NOLINT
   explicit operator bool() const { return value_.has_value(); }
   bool ok() const { return value_.has_value(); }

@@ -13,8 +13,39 @@
 
 namespace tensorcal::formats {
 
+namespace {
+
+Status WriteAll(int fd, const std::string& path, const std::string& content) {
+  const char* p = content.data();
+  size_t left = content.size();
+  while (left > 0) {
+    const ssize_t n = write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return Error(path + ": write failed: " + std::strerror(errno));
+    p += n;
+    left -= static_cast<size_t>(n);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status WriteFileAtomic(const std::string& path, const std::string& content) {
-  const std::filesystem::path target(path);
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st)) {
+    // A terminal, pipe or device (e.g. /dev/stdout): no rename, just write.
+    const int fd = open(path.c_str(), O_WRONLY | O_TRUNC | O_CLOEXEC);
+    if (fd < 0) return Error(path + ": cannot open: " + std::strerror(errno));
+    Status s = WriteAll(fd, path, content);
+    close(fd);
+    return s;
+  }
+  // Replace what a symlink points at, not the link.
+  const std::filesystem::path target =
+      std::filesystem::is_symlink(std::filesystem::symlink_status(path, ec))
+          ? std::filesystem::canonical(path, ec)
+          : std::filesystem::path(path);
   const std::filesystem::path dir =
       target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
   std::string tmpl = (dir / ("." + target.filename().string() + ".XXXXXX")).string();
@@ -23,19 +54,10 @@ Status WriteFileAtomic(const std::string& path, const std::string& content) {
     return Error(path + ": cannot create a temporary file in " + dir.string() + ": " +
                  std::strerror(errno));
   }
-  const char* p = content.data();
-  size_t left = content.size();
-  while (left > 0) {
-    const ssize_t n = write(fd, p, left);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const std::string why = std::strerror(errno);
-      close(fd);
-      unlink(tmpl.c_str());
-      return Error(path + ": write failed: " + why);
-    }
-    p += n;
-    left -= static_cast<size_t>(n);
+  if (Status s = WriteAll(fd, path, content); !s) {
+    close(fd);
+    unlink(tmpl.c_str());
+    return s;
   }
   fchmod(fd, 0644);
   if (fsync(fd) != 0 || close(fd) != 0) {
@@ -43,7 +65,7 @@ Status WriteFileAtomic(const std::string& path, const std::string& content) {
     unlink(tmpl.c_str());
     return Error(path + ": cannot flush to disk: " + why);
   }
-  if (rename(tmpl.c_str(), path.c_str()) != 0) {
+  if (rename(tmpl.c_str(), target.c_str()) != 0) {
     const std::string why = std::strerror(errno);
     unlink(tmpl.c_str());
     return Error(path + ": cannot replace the file: " + why);

@@ -3,7 +3,6 @@
 
 #include <cstdio>
 #include <ctime>
-
 #include <nlohmann/json.hpp>
 
 #include "formats/atomic_file.h"
@@ -17,7 +16,7 @@ using json = nlohmann::ordered_json;
 
 // File keys of the 12 parameters (SPEC §9.2), units: degrees, 1, nT.
 constexpr const char* kKeys[kSensorParams] = {
-    "theta_deg", "phi_deg", "psi_deg", "cx",       "cy",        "cz",
+    "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
     "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
 
 double ToFile(int j, double v) { return calib::IsAngleParam(j) ? v / kDeg : v; }
@@ -31,9 +30,12 @@ json ParamsJson(const std::array<double, kSensorParams>& p, int count) {
 
 std::string FrameOf(calib::Method m) {
   switch (m) {
-    case calib::Method::kVector: return "platform";
-    case calib::Method::kSingleSensor: return "sensor-1";
-    default: return "artificial-reference";
+    case calib::Method::kVector:
+      return "platform";
+    case calib::Method::kSingleSensor:
+      return "sensor-1";
+    default:
+      return "artificial-reference";
   }
 }
 

@@ -17,7 +17,7 @@ inline constexpr const char* kCalibrationFormat = "tensorcal-calibration/1";
 
 struct CalibrationFile {
   calib::Calibration cal;
-  std::string created;  // ISO 8601 UTC
+  std::string created;       // ISO 8601 UTC
   std::string input_digest;  // of the posture file, when known
 };
 

@@ -15,10 +15,9 @@ namespace {
 
 using calib::kDeg;
 
-const char* const kRequired[] = {
-    "posture", "time_s",  "tmi_nT",  "s1_x_nT", "s1_y_nT", "s1_z_nT",
-    "s2_x_nT", "s2_y_nT", "s2_z_nT", "s3_x_nT", "s3_y_nT", "s3_z_nT",
-    "s4_x_nT", "s4_y_nT", "s4_z_nT"};
+const char* const kRequired[] = {"posture", "time_s",  "tmi_nT",  "s1_x_nT", "s1_y_nT",
+                                 "s1_z_nT", "s2_x_nT", "s2_y_nT", "s2_z_nT", "s3_x_nT",
+                                 "s3_y_nT", "s3_z_nT", "s4_x_nT", "s4_y_nT", "s4_z_nT"};
 const char* const kRef[] = {"ref_x_nT", "ref_y_nT", "ref_z_nT"};
 const char* const kAtt[] = {"roll_deg", "pitch_deg", "yaw_deg"};
 
@@ -58,7 +57,8 @@ Result<PostureFile> ParsePostureCsv(const std::string& text, const std::string& 
   std::map<std::string, int> col;
   int header_line = 0;
   auto where = [&name](int ln, int c) {
-    return name + ":" + std::to_string(ln) + (c > 0 ? ":" + std::to_string(c) : "") + ": ";
+    return name + ":" + std::to_string(ln) + (c > 0 ? ":" + std::to_string(c) : "") +
+           ": ";
   };
   while (std::getline(in, line)) {
     ++line_no;
@@ -143,7 +143,8 @@ Result<PostureFile> ParsePostureCsv(const std::string& text, const std::string& 
     Result<double> tmi = number("tmi_nT");
     if (!tmi) return Error(tmi.error());
     if (!(*tmi > 0)) {
-      return Error(where(line_no, col["tmi_nT"] + 1) + "column 'tmi_nT': the total "
+      return Error(where(line_no, col["tmi_nT"] + 1) +
+                   "column 'tmi_nT': the total "
                    "field must be positive");
     }
     p.tmi = *tmi;
@@ -191,7 +192,8 @@ std::string FormatPostureCsv(const calib::PostureSet& postures,
     std::string l;
     while (std::getline(in, l)) out += "# " + l + "\n";
   }
-  for (size_t j = 0; j < std::size(kRequired); ++j) out += (j ? "," : "") + std::string(kRequired[j]);
+  for (size_t j = 0; j < std::size(kRequired); ++j)
+    out += (j ? "," : "") + std::string(kRequired[j]);
   if (ref) out += ",ref_x_nT,ref_y_nT,ref_z_nT";
   if (att) out += ",roll_deg,pitch_deg,yaw_deg";
   if (temp) out += ",temp_C";

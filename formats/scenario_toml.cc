@@ -1,9 +1,9 @@
 // Simulation scenarios from TOML.
 #include "formats/scenario_toml.h"
 
-#include <set>
-
 #include <toml++/toml.h>
+
+#include <set>
 
 #include "formats/atomic_file.h"
 
@@ -82,7 +82,7 @@ class Reader {
 };
 
 constexpr const char* kParamKeys[12] = {
-    "theta_deg", "phi_deg", "psi_deg", "cx",       "cy",        "cz",
+    "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
     "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
 
 }  // namespace
@@ -98,12 +98,13 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
   const Reader rd(name);
   ScenarioFile f;
   sim::Scenario& s = f.scenario;
-#define TRY(expr)                             \
-  do {                                        \
+#define TRY(expr)                                             \
+  do {                                                        \
     if (Status st_ = (expr); !st_) return Error(st_.error()); \
   } while (0)
-  TRY(rd.Keys(root, "", {"seed", "presets", "field", "geometry", "noise", "drift",
-                         "plan", "outliers", "output", "sensor"}));
+  TRY(rd.Keys(root, "",
+              {"seed", "presets", "field", "geometry", "noise", "drift", "plan",
+               "outliers", "output", "sensor"}));
   if (const toml::node* n = root.get("seed")) {
     auto v = n->value<int64_t>();
     if (!v || *v < 0) return Error(rd.At(*n, "seed") + "expected a whole number ≥ 0");
@@ -138,7 +139,8 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
   }
   TRY(st);
   if (const toml::table* t = rd.Table(root, "drift", &st)) {
-    TRY(rd.Keys(*t, "drift.", {"rate_nT_per_h", "diurnal_amplitude_nT", "diurnal_period_h"}));
+    TRY(rd.Keys(*t, "drift.",
+                {"rate_nT_per_h", "diurnal_amplitude_nT", "diurnal_period_h"}));
     TRY(rd.Number(*t, "rate_nT_per_h", "drift.", &s.drift_nT_per_h));
     TRY(rd.Number(*t, "diurnal_amplitude_nT", "drift.", &s.diurnal_amplitude_nT));
     TRY(rd.Number(*t, "diurnal_period_h", "drift.", &s.diurnal_period_h));
@@ -178,10 +180,12 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
       for (const toml::node& e : *a) {
         const toml::table* st_t = e.as_table();
         if (!st_t) return Error(rd.At(e, "plan.step") + "expected a table");
-        TRY(rd.Keys(*st_t, "plan.step.",
-                    {"kind", "axis", "step_deg", "count", "roll_deg", "pitch_deg", "yaw_deg"}));
+        TRY(rd.Keys(
+            *st_t, "plan.step.",
+            {"kind", "axis", "step_deg", "count", "roll_deg", "pitch_deg", "yaw_deg"}));
         sim::PlanStep ps;
-        const std::string kind = st_t->get("kind") ? st_t->get("kind")->value_or<std::string>("") : "";
+        const std::string kind =
+            st_t->get("kind") ? st_t->get("kind")->value_or<std::string>("") : "";
         if (kind == "sweep") {
           ps.kind = sim::PlanStep::Kind::kSweep;
         } else if (kind == "random") {
@@ -220,9 +224,9 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
     for (const toml::node& e : *a) {
       const toml::table* t = e.as_table();
       if (!t) return Error(rd.At(e, "sensor") + "expected a table");
-      TRY(rd.Keys(*t, "sensor.", {"id", "theta_deg", "phi_deg", "psi_deg", "cx", "cy", "cz",
-                                  "ix_nT", "iy_nT", "iz_nT", "alpha_deg", "beta_deg",
-                                  "gamma_deg"}));
+      TRY(rd.Keys(*t, "sensor.",
+                  {"id", "theta_deg", "phi_deg", "psi_deg", "cx", "cy", "cz", "ix_nT",
+                   "iy_nT", "iz_nT", "alpha_deg", "beta_deg", "gamma_deg"}));
       const auto id = t->get("id") ? t->get("id")->value<int64_t>() : std::nullopt;
       if (!id || *id < 1 || *id > 4) {
         return Error(rd.At(e, "sensor.id") + "expected id = 1..4");

@@ -1,10 +1,9 @@
 // The rig's physics for simulation.
 #include "sim/scenario.h"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <random>
-
-#include <Eigen/Geometry>
 
 namespace tensorcal::sim {
 
@@ -144,7 +143,8 @@ SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
         const double m = s.kick_nT[0] + uni(rng) * (s.kick_nT[1] - s.kick_nT[0]);
         p.raw[n] += m * RandomDirection(rng);
       } else {
-        const double m = s.tmi_error_nT[0] + uni(rng) * (s.tmi_error_nT[1] - s.tmi_error_nT[0]);
+        const double m =
+            s.tmi_error_nT[0] + uni(rng) * (s.tmi_error_nT[1] - s.tmi_error_nT[0]);
         p.tmi += uni(rng) < 0.5 ? m : -m;
       }
       out.outliers.push_back(p.id);

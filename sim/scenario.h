@@ -27,9 +27,9 @@ using calib::Vec3;
 struct PlanStep {
   enum class Kind { kSweep, kRandom, kFixed };
   Kind kind = Kind::kRandom;
-  char axis = 'z';        // kSweep: platform axis x, y or z
-  double step_deg = 20;   // kSweep: angle between postures
-  int count = 1;          // kSweep, kRandom: postures in the step
+  char axis = 'z';                   // kSweep: platform axis x, y or z
+  double step_deg = 20;              // kSweep: angle between postures
+  int count = 1;                     // kSweep, kRandom: postures in the step
   Vec3 attitude_deg = Vec3::Zero();  // kFixed: roll, pitch, yaw
 };
 
@@ -42,34 +42,34 @@ std::vector<PlanStep> ExperimentPlan();
 std::array<SensorParams, calib::kSensors> PaperPresets();
 
 struct Scenario {
-  double total_nT = 55000;        // |F| at the session start
+  double total_nT = 55000;  // |F| at the session start
   double inclination_deg = 60;
   double declination_deg = -7;
   double baseline_m = 0.5;
   std::array<SensorParams, calib::kSensors> sensors = PaperPresets();
   std::vector<PlanStep> plan = PaperPlan();
-  double seconds_per_posture = 10;  // time between postures
-  double sensor_noise_nT = 1.0;     // Gaussian, per axis of each raw reading
-  double tmi_noise_nT = 0.0;        // Gaussian, on the magnetometer reading
-  double reference_noise_nT = 0.0;  // Gaussian, per axis of the ref_* columns
-  double drift_nT_per_h = 0.0;      // linear change of |F| over the session
+  double seconds_per_posture = 10;    // time between postures
+  double sensor_noise_nT = 1.0;       // Gaussian, per axis of each raw reading
+  double tmi_noise_nT = 0.0;          // Gaussian, on the magnetometer reading
+  double reference_noise_nT = 0.0;    // Gaussian, per axis of the ref_* columns
+  double drift_nT_per_h = 0.0;        // linear change of |F| over the session
   double diurnal_amplitude_nT = 0.0;  // sinusoidal change of |F|
   double diurnal_period_h = 24.0;
-  double outlier_fraction = 0.0;    // share of postures hit by a fault
+  double outlier_fraction = 0.0;                   // share of postures hit by a fault
   std::array<double, 2> kick_nT = {30, 300};       // a sensor kicked by a vehicle
   std::array<double, 2> tmi_error_nT = {30, 300};  // a bad magnetometer reading
-  double adc_lsb_nT = 0.0;          // quantisation step of the raw readings; 0 = off
-  bool write_reference = true;      // fill the ref_* columns (the true field in P)
-  bool write_attitude = true;       // fill the roll/pitch/yaw columns
+  double adc_lsb_nT = 0.0;      // quantisation step of the raw readings; 0 = off
+  bool write_reference = true;  // fill the ref_* columns (the true field in P)
+  bool write_attitude = true;   // fill the roll/pitch/yaw columns
 
   bool IsValid(std::string* error) const;
 };
 
 struct SimulatedSet {
   calib::PostureSet postures;
-  std::vector<Vec3> truth;      // true field in P per posture, nT
-  std::vector<double> true_tmi; // true |F| per posture, nT
-  std::vector<int> outliers;    // posture ids that were given a fault
+  std::vector<Vec3> truth;       // true field in P per posture, nT
+  std::vector<double> true_tmi;  // true |F| per posture, nT
+  std::vector<int> outliers;     // posture ids that were given a fault
 };
 
 SimulatedSet Simulate(const Scenario& s, uint64_t seed);

@@ -1,1 +1,236 @@
+// The `tensorcal` command end to end, as an operator runs it.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "formats/posture_csv.h"
+
+namespace tensorcal {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int code = -1;
+  std::string out;  // stdout and stderr together
+};
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("tensorcal-cli-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  CliRun Tc(const std::string& args) {
+    const std::string cmd =
+        "cd '" + dir_.string() + "' && '" TENSORCAL_CLI "' " + args + " 2>&1";
+    CliRun r;
+    FILE* p = popen(cmd.c_str(), "r");
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+    const int st = pclose(p);
+    r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return r;
+  }
+  std::string Read(const std::string& name) {
+    std::ifstream in(dir_ / name);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+  void Write(const std::string& name, const std::string& text) {
+    std::ofstream(dir_ / name) << text;
+  }
+  bool Exists(const std::string& name) { return fs::exists(dir_ / name); }
+  // The paper's posture set with one line replaced (1-based, counting the comment).
+  void PaperWithLine(int line, const std::string& text) {
+    ASSERT_EQ(Tc("simulate --paper --out p.csv").code, 0);
+    std::istringstream in(Read("p.csv"));
+    std::string l, out;
+    for (int k = 1; std::getline(in, l); ++k) out += (k == line ? text : l) + "\n";
+    Write("bad.csv", out);
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(Cli, SimulateCalibrateApplyCompare) {
+  CliRun r = Tc("simulate --paper --out p.csv --seed 3");
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = Tc("calibrate --postures p.csv --out c.json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("verdict: pass"));
+  const nlohmann::json j = nlohmann::json::parse(Read("c.json"));
+  EXPECT_EQ(j["format"], "tensorcal-calibration/1");
+  EXPECT_EQ(j["method"], "artificial");
+  EXPECT_EQ(j["postures"], 183);
+  EXPECT_EQ(j["sensors"].size(), 4u);
+  EXPECT_EQ(j["sensors"][3]["id"], 4);
+  EXPECT_NEAR(j["sensors"][0]["cx"].get<double>(), 1.312, 0.001);
+  EXPECT_EQ(j["quality"]["verdict"], "pass");
+  EXPECT_TRUE(j["fit"]["converged"].get<bool>());
+  EXPECT_EQ(j["fit"]["tmi_rmse_nT"].size(), 4u);
+  EXPECT_GT(j["sensors"][0]["stddev"]["ix_nT"].get<double>(), 0);
+  EXPECT_THAT(j["input_digest"].get<std::string>(), HasSubstr("fnv1a64:"));
+
+  r = Tc("apply --calibration c.json --postures p.csv --out corr.csv");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::istringstream corr(Read("corr.csv"));
+  std::string header, first;
+  std::getline(corr, header);
+  std::getline(corr, first);
+  EXPECT_EQ(header.rfind("posture,time_s,b1_x_nT,b1_y_nT,b1_z_nT,", 0), 0u);
+  EXPECT_THAT(header,
+              HasSubstr(",bo_x_nT,bo_y_nT,bo_z_nT,tmi_nT,Bxx,Bxy,Bxz,Byx,Byy,Byz,Bzz"));
+  std::vector<double> v;
+  std::stringstream cells(first);
+  for (std::string c; std::getline(cells, c, ',');) v.push_back(std::stod(c));
+  ASSERT_EQ(v.size(), 2u + 12 + 4 + 7);
+  EXPECT_NEAR(v[17], 55000, 5);  // tmi_nT of the centre, within noise of the field
+  for (int k = 18; k < 25; ++k) EXPECT_LT(std::abs(v[k]), 20) << "tensor column " << k;
+
+  r = Tc("compare --postures p.csv --presets paper");
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* s :
+       {"Table 1. TMI RMSE", "Table 2.", "Table 3.", "| artificial |", "| first-order |",
+        "| Oracle (presets) |", "| Before calibration |"}) {
+    EXPECT_THAT(r.out, HasSubstr(s));
+  }
+}
+
+TEST_F(Cli, ScenarioFileAndSeedAreHonoured) {
+  Write("s.toml",
+        "seed = 4\n[plan]\nbuiltin = \"experiment\"\n[noise]\nsensor_nT = 0.5\n");
+  ASSERT_EQ(Tc("simulate --config s.toml --out a.csv").code, 0);
+  ASSERT_EQ(Tc("simulate --config s.toml --out b.csv --seed 4").code, 0);
+  ASSERT_EQ(Tc("simulate --config s.toml --out c.csv --seed 5").code, 0);
+  EXPECT_EQ(Read("a.csv"), Read("b.csv"));
+  EXPECT_NE(Read("a.csv"), Read("c.csv"));
+  const auto f = formats::ReadPostureCsv((dir_ / "a.csv").string());
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->postures.size(), 136u);
+  const CliRun r = Tc("calibrate --postures a.csv --out c.json --method two-step");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(Read("c.json"))["method"], "two-step");
+}
+
+TEST_F(Cli, MissingColumnIsAnErrorNamingFileLineAndColumn) {
+  PaperWithLine(2, "posture,time_s,tmi_nT,s1_x_nT,s1_y_nT,s1_z_nT");
+  const CliRun r = Tc("calibrate --postures bad.csv --out c.json");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("bad.csv:2: missing required column 's2_x_nT'"));
+  EXPECT_FALSE(Exists("c.json"));
+}
+
+TEST_F(Cli, NanAndTextInNumbersAreErrorsNamingTheirCell) {
+  PaperWithLine(5, "3,20,55000,1,2,3,4,NaN,6,7,8,9,10,11,12,0,0,0,0,0,0");
+  CliRun r = Tc("calibrate --postures bad.csv --out c.json");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("bad.csv:5:8: column 's2_y_nT': 'NaN' is not finite"));
+  PaperWithLine(7, "5,40,fifty,1,2,3,4,5,6,7,8,9,10,11,12,0,0,0,0,0,0");
+  r = Tc("apply --calibration nothing.json --postures bad.csv --out o.csv");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("nothing.json: cannot open"));
+  r = Tc("calibrate --postures bad.csv --out c.json");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("bad.csv:7:3: column 'tmi_nT': 'fifty' is not a number"));
+  EXPECT_FALSE(Exists("c.json"));
+  EXPECT_FALSE(Exists("o.csv"));
+}
+
+TEST_F(Cli, TooFewPosturesIsAnError) {
+  ASSERT_EQ(Tc("simulate --paper --out p.csv").code, 0);
+  std::istringstream in(Read("p.csv"));
+  std::string l, out;
+  for (int k = 0; k < 11 && std::getline(in, l); ++k) out += l + "\n";  // 9 postures
+  Write("few.csv", out);
+  const CliRun r = Tc("calibrate --postures few.csv --out c.json");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(
+      r.out,
+      HasSubstr("few.csv: method artificial needs at least 10 postures, the file has 9"));
+  EXPECT_FALSE(Exists("c.json"));
+}
+
+TEST_F(Cli, OneAxisPostureSetFailsItsGatesAndNeverReplacesAGoodCalibration) {
+  Write("z.toml",
+        "[plan]\nbuiltin = \"none\"\n[[plan.step]]\nkind = \"sweep\"\naxis = \"z\"\n"
+        "step_deg = 10\ncount = 36\n");
+  ASSERT_EQ(Tc("simulate --config z.toml --out z.csv").code, 0);
+  ASSERT_EQ(Tc("simulate --paper --out p.csv").code, 0);
+  ASSERT_EQ(Tc("calibrate --postures p.csv --out c.json").code, 0);
+  const std::string good = Read("c.json");
+  CliRun r = Tc("calibrate --postures z.csv --out c.json");
+  EXPECT_EQ(r.code, 3);
+  EXPECT_THAT(r.out, HasSubstr("verdict: fail"));
+  EXPECT_THAT(r.out, HasSubstr("do not span the sphere"));
+  EXPECT_EQ(Read("c.json"), good);  // the passing calibration is untouched
+  ASSERT_TRUE(Exists("c.failed.json"));
+  EXPECT_EQ(nlohmann::json::parse(Read("c.failed.json"))["quality"]["verdict"], "fail");
+  // With no good calibration in the way, the failed one is written where asked.
+  r = Tc("calibrate --postures z.csv --out new.json");
+  EXPECT_EQ(r.code, 3);
+  EXPECT_EQ(nlohmann::json::parse(Read("new.json"))["quality"]["reasons"][0]
+                .get<std::string>()
+                .find("postures do not span the sphere"),
+            0u);
+}
+
+TEST_F(Cli, ReversedAxisIsAWiringFaultNamingTheSensor) {
+  ASSERT_EQ(Tc("simulate --paper --out p.csv").code, 0);
+  std::istringstream in(Read("p.csv"));
+  std::string l, out;
+  for (int k = 0; std::getline(in, l); ++k) {
+    if (k >= 2) {  // negate s4_x (column 13)
+      std::vector<std::string> c;
+      std::stringstream ss(l);
+      for (std::string x; std::getline(ss, x, ',');) c.push_back(x);
+      c[12] = c[12][0] == '-' ? c[12].substr(1) : "-" + c[12];
+      l.clear();
+      for (size_t j = 0; j < c.size(); ++j) l += (j ? "," : "") + c[j];
+    }
+    out += l + "\n";
+  }
+  Write("w.csv", out);
+  const CliRun r = Tc("calibrate --postures w.csv --out c.json");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("sensor 4: det G < 0"));
+  EXPECT_FALSE(Exists("c.json"));
+}
+
+TEST_F(Cli, UnknownCalibrationFormatIsRejected) {
+  ASSERT_EQ(Tc("simulate --paper --out p.csv").code, 0);
+  Write("c.json", "{\"format\": \"someone-else/3\"}");
+  const CliRun r = Tc("apply --calibration c.json --postures p.csv --out o.csv");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("c.json: unknown format 'someone-else/3'"));
+  EXPECT_FALSE(Exists("o.csv"));
+}
+
+TEST_F(Cli, BadScenarioAndUnknownMethodAreErrors) {
+  Write("s.toml", "[noise]\nsensor = 1\n");
+  CliRun r = Tc("simulate --config s.toml --out p.csv");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("s.toml:2: noise.sensor: unknown key"));
+  EXPECT_FALSE(Exists("p.csv"));
+  ASSERT_EQ(Tc("simulate --paper --out p.csv").code, 0);
+  r = Tc("calibrate --postures p.csv --out c.json --method best");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("unknown method 'best'"));
+}
+
+}  // namespace
+}  // namespace tensorcal

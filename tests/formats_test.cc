@@ -1,1 +1,242 @@
+// The files of SPEC §9: parsing errors name file, line and column; round trips.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <regex>
+
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "formats/atomic_file.h"
+#include "formats/calibration_json.h"
+#include "formats/posture_csv.h"
+#include "formats/scenario_toml.h"
+#include "sim/scenario.h"
+
+namespace tensorcal::formats {
+namespace {
+
+using ::testing::HasSubstr;
+
+const char* kHeader =
+    "posture,time_s,tmi_nT,s1_x_nT,s1_y_nT,s1_z_nT,s2_x_nT,s2_y_nT,s2_z_nT,s3_x_nT,"
+    "s3_y_nT,s3_z_nT,s4_x_nT,s4_y_nT,s4_z_nT";
+const char* kRow = "1,0,55000,1,2,3,4,5,6,7,8,9,10,11,12";
+
+TEST(PostureCsv, ReadsCommentsOptionalColumnsAndWarnsOfUnknownOnes) {
+  const std::string text = std::string("# a comment\n") + kHeader +
+                           ",ref_x_nT,ref_y_nT,ref_z_nT,colour\n" + kRow + ",7,8,9,red\n";
+  const Result<PostureFile> f = ParsePostureCsv(text, "p.csv");
+  ASSERT_TRUE(f) << f.error();
+  ASSERT_EQ(f->postures.size(), 1u);
+  EXPECT_EQ(f->postures[0].raw[3].z(), 12);
+  ASSERT_TRUE(f->postures[0].ref);
+  EXPECT_EQ(f->postures[0].ref->y(), 8);
+  ASSERT_EQ(f->warnings.size(), 1u);
+  EXPECT_THAT(f->warnings[0], HasSubstr("p.csv:2:19: unknown column 'colour'"));
+}
+
+TEST(PostureCsv, MissingColumnNamesFileLineAndColumn) {
+  std::string h = kHeader;
+  h = h.substr(0, h.rfind(','));  // drop s4_z_nT
+  const Result<PostureFile> f = ParsePostureCsv("#x\n" + h + "\n", "p.csv");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "p.csv:2: missing required column 's4_z_nT'");
+}
+
+TEST(PostureCsv, TextInANumberNamesLineAndColumn) {
+  const std::string text =
+      std::string(kHeader) + "\n" + kRow + "\n1,0,55000,1,2,abc,4,5,6,7,8,9,10,11,12\n";
+  const Result<PostureFile> f = ParsePostureCsv(text, "p.csv");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "p.csv:3:6: column 's1_z_nT': 'abc' is not a number");
+}
+
+TEST(PostureCsv, NanAndInfinityAreRejected) {
+  for (const char* bad : {"nan", "inf", "-inf", "1e999"}) {
+    const std::string text =
+        std::string(kHeader) + "\n1,0,55000,1,2,3,4,5,6,7," + bad + ",9,10,11,12\n";
+    const Result<PostureFile> f = ParsePostureCsv(text, "p.csv");
+    ASSERT_FALSE(f) << bad;
+    EXPECT_THAT(f.error(), HasSubstr("p.csv:2:11: column 's3_y_nT'"));
+  }
+}
+
+TEST(PostureCsv, ShortRowsEmptyFilesAndDuplicateColumnsAreErrors) {
+  Result<PostureFile> f = ParsePostureCsv(std::string(kHeader) + "\n1,2,3\n", "p.csv");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("p.csv:2: expected 15 fields"));
+  f = ParsePostureCsv("# only a comment\n", "e.csv");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("e.csv: no header row"));
+  f = ParsePostureCsv(std::string(kHeader) + ",tmi_nT\n", "d.csv");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("d.csv:1:16: column 'tmi_nT' appears twice"));
+  f = ParsePostureCsv(std::string(kHeader) + "\n1.5,0,55000,1,2,3,4,5,6,7,8,9,10,11,12\n",
+                      "i.csv");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("i.csv:2:1: column 'posture'"));
+}
+
+TEST(PostureCsv, WriteThenReadRoundTrips) {
+  const sim::SimulatedSet set = sim::Simulate(sim::Scenario(), 1);
+  const Result<PostureFile> f =
+      ParsePostureCsv(FormatPostureCsv(set.postures, "made\nby test"), "r.csv");
+  ASSERT_TRUE(f) << f.error();
+  ASSERT_EQ(f->postures.size(), set.postures.size());
+  EXPECT_TRUE(f->warnings.empty());
+  for (size_t k = 0; k < set.postures.size(); ++k) {
+    EXPECT_EQ(f->postures[k].id, set.postures[k].id);
+    for (int n = 0; n < 4; ++n) {
+      EXPECT_LT((f->postures[k].raw[n] - set.postures[k].raw[n]).norm(), 1e-5);
+    }
+    EXPECT_LT((*f->postures[k].attitude - *set.postures[k].attitude).norm(), 1e-7);
+  }
+}
+
+calib::Calibration SomeCalibration() {
+  const sim::SimulatedSet set = sim::Simulate(sim::Scenario(), 2);
+  return *calib::Calibrate(set.postures, calib::CalibrationOptions());
+}
+
+TEST(CalibrationJson, RoundTripsEveryParameterAndTheVerdict) {
+  const calib::Calibration c = SomeCalibration();
+  const std::string text =
+      FormatCalibrationJson({c, "2026-12-13T00:00:00Z", "fnv1a64:0"});
+  EXPECT_THAT(text, HasSubstr("\"format\": \"tensorcal-calibration/1\""));
+  EXPECT_THAT(text, HasSubstr("\"verdict\": \"pass\""));
+  const Result<CalibrationFile> f = ParseCalibrationJson(text, "c.json");
+  ASSERT_TRUE(f) << f.error();
+  for (int n = 0; n < 4; ++n) {
+    const auto a = c.sensors[n].params.ToArray(), b = f->cal.sensors[n].params.ToArray();
+    for (int j = 0; j < 12; ++j)
+      EXPECT_NEAR(a[j], b[j], 1e-12 * std::max(1.0, std::abs(a[j])));
+    ASSERT_TRUE(f->cal.sensors[n].stddev);
+  }
+  EXPECT_TRUE(f->cal.quality.pass);
+  EXPECT_EQ(f->cal.method, calib::Method::kArtificial);
+  EXPECT_EQ(f->input_digest, "fnv1a64:0");
+}
+
+TEST(CalibrationJson, UnknownFormatAndMalformedFilesAreRejected) {
+  const calib::Calibration c = SomeCalibration();
+  std::string text = FormatCalibrationJson({c, "", ""});
+  const std::string v2 =
+      std::regex_replace(text, std::regex("calibration/1"), "calibration/2");
+  Result<CalibrationFile> f = ParseCalibrationJson(v2, "c.json");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("c.json: unknown format 'tensorcal-calibration/2'"));
+  f = ParseCalibrationJson("{\"format\": \"tensorcal-calibration/1\"", "t.json");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("t.json: not valid JSON"));
+  std::string no_cx = text;
+  const size_t at = no_cx.find("\"cx\"", no_cx.find("\"sensors\""));
+  no_cx.replace(at, 4, "\"cq\"");
+  f = ParseCalibrationJson(no_cx, "m.json");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("sensor 1 lacks 'cx'"));
+}
+
+TEST(CalibrationJson, UnknownMembersAreIgnored) {
+  std::string text = FormatCalibrationJson({SomeCalibration(), "", ""});
+  text.insert(1, "\"future_member\": {\"x\": 1},");
+  EXPECT_TRUE(ParseCalibrationJson(text, "c.json"));
+}
+
+TEST(ScenarioToml, ReadsEveryTableAndOverridesPresets) {
+  const char* text = R"(
+seed = 9
+presets = "ideal"
+[field]
+total_nT = 50000
+inclination_deg = 45
+[noise]
+sensor_nT = 0.5
+adc_lsb_nT = 0.3
+[drift]
+rate_nT_per_h = 10
+[plan]
+builtin = "experiment"
+[[plan.step]]
+kind = "fixed"
+roll_deg = 10
+[outliers]
+fraction = 0.1
+kick_nT = [10, 20]
+[[sensor]]
+id = 2
+cx = 1.1
+theta_deg = 2
+)";
+  const Result<ScenarioFile> f = ParseScenarioToml(text, "s.toml");
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_EQ(*f->seed, 9u);
+  EXPECT_EQ(f->scenario.total_nT, 50000);
+  EXPECT_EQ(f->scenario.plan.size(), 3u);
+  EXPECT_EQ(f->scenario.sensors[1].c.x(), 1.1);
+  EXPECT_NEAR(f->scenario.sensors[1].theta, 2 * calib::kDeg, 1e-15);
+  EXPECT_EQ(f->scenario.sensors[0].c.x(), 1.0);  // "ideal"
+  EXPECT_EQ(f->scenario.kick_nT[1], 20);
+  EXPECT_EQ(sim::Simulate(f->scenario, 1).postures.size(), 137u);
+}
+
+TEST(ScenarioToml, UnknownKeysAndWrongTypesNameLineAndKey) {
+  Result<ScenarioFile> f =
+      ParseScenarioToml("[noise]\nsensor_nT = 1\nsensr_nT = 2\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "s.toml:3: noise.sensr_nT: unknown key");
+  f = ParseScenarioToml("[field]\ntotal_nT = \"big\"\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "s.toml:2: field.total_nT: expected a number");
+  f = ParseScenarioToml("[[sensor]]\nid = 5\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("sensor.id: expected id = 1..4"));
+  f = ParseScenarioToml("[field\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("s.toml:1:"));
+}
+
+}  // namespace
+}  // namespace tensorcal::formats
+
+namespace tensorcal::formats {
+namespace {
+
+class AtomicFile : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() / ("tensorcal-atomic-" + std::to_string(getpid()));
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path dir_;
+};
+
+TEST_F(AtomicFile, ReplacesAFileWholeAndLeavesNoTemporaries) {
+  const std::string f = (dir_ / "a.txt").string();
+  ASSERT_TRUE(WriteFileAtomic(f, "one"));
+  ASSERT_TRUE(WriteFileAtomic(f, "two"));
+  EXPECT_EQ(*ReadFile(f), "two");
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir_), {}), 1);
+}
+
+TEST_F(AtomicFile, WritesThroughASymlinkAndIntoDevices) {
+  const std::string real = (dir_ / "real.txt").string(), link = (dir_ / "link.txt").string();
+  ASSERT_TRUE(WriteFileAtomic(real, "old"));
+  std::filesystem::create_symlink(real, link);
+  ASSERT_TRUE(WriteFileAtomic(link, "new"));
+  EXPECT_TRUE(std::filesystem::is_symlink(link));
+  EXPECT_EQ(*ReadFile(real), "new");
+  ASSERT_TRUE(WriteFileAtomic("/dev/null", "discarded"));
+  EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
+}
+
+TEST_F(AtomicFile, AMissingFolderIsAnErrorNamingThePath) {
+  const Status s = WriteFileAtomic((dir_ / "no" / "x.json").string(), "x");
+  ASSERT_FALSE(s);
+  EXPECT_THAT(s.error(), HasSubstr("no/x.json: cannot create a temporary file"));
+}
+
+}  // namespace
+}  // namespace tensorcal::formats

@@ -16,11 +16,13 @@ using testing::ScoreOn;
 
 struct Case {
   const char* name;
-  int postures;            // 136: experiment plan, 183: paper plan, else random
+  int postures;  // 136: experiment plan, 183: paper plan, else random
   double outlier_fraction;
-  double tolerance;        // allowed excess over the oracle's RMSE
+  double tolerance;  // allowed excess over the oracle's RMSE
   int seeds;
 };
+
+void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
 
 class Generalization : public ::testing::TestWithParam<Case> {};
 
@@ -84,13 +86,14 @@ TEST_P(Generalization, DefaultMethodTracksTheOracleAndNeverLosesToLeastSquares) 
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Scenarios, Generalization,
-    ::testing::Values(Case{"paper_plan_183", 183, 0.0, 0.08, 8},
-                      Case{"experiment_plan_136", 136, 0.0, 0.12, 8},
-                      Case{"outliers_183", 183, 0.05, 0.15, 8},
-                      Case{"random_100000", 100000, 0.0, 0.01, 2}),
-    [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.name); });
+INSTANTIATE_TEST_SUITE_P(Scenarios, Generalization,
+                         ::testing::Values(Case{"paper_plan_183", 183, 0.0, 0.08, 8},
+                                           Case{"experiment_plan_136", 136, 0.0, 0.12, 8},
+                                           Case{"outliers_183", 183, 0.05, 0.15, 8},
+                                           Case{"random_100000", 100000, 0.0, 0.01, 2}),
+                         [](const ::testing::TestParamInfo<Case>& i) {
+                           return std::string(i.param.name);
+                         });
 
 }  // namespace
 }  // namespace tensorcal::calib

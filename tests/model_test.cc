@@ -1,10 +1,11 @@
 // Tests of the sensor error model (SPEC §2) and its decomposition (SPEC §4).
-#include <random>
+#include "calib/model.h"
 
-#include <Eigen/LU>
 #include <gtest/gtest.h>
 
-#include "calib/model.h"
+#include <Eigen/LU>
+#include <random>
+
 #include "sim/scenario.h"
 
 namespace tensorcal::calib {
@@ -40,7 +41,8 @@ TEST(Model, ClosedFormMIsTheInverseOfCA) {
     SensorParams p = RandomParams(rng);
     p.alpha = p.beta = p.gamma = 0;
     p.i.setZero();
-    // Forward with T = I, i = 0 is C·A·b, so C·A = [Forward(e_x) Forward(e_y) Forward(e_z)].
+    // Forward with T = I, i = 0 is C·A·b, so C·A = [Forward(e_x) Forward(e_y)
+    // Forward(e_z)].
     Mat3 ca;
     for (int j = 0; j < 3; ++j) ca.col(j) = Forward(p, Vec3::Unit(j));
     EXPECT_LT((CorrectionMatrix(p) - ca.inverse()).norm(), 1e-12);

@@ -49,7 +49,8 @@ TEST_P(PaperTest, ArtificialMethodMatchesIntrinsicsAndRelativeAlignment) {
                        Misalignment(c.sensors[m].params);
       const Mat3 tru = Misalignment(scenario_.sensors[n]).transpose() *
                        Misalignment(scenario_.sensors[m]);
-      EXPECT_LE(RotationAngle(est, tru) / kDeg, 0.01) << "sensors " << n + 1 << ", " << m + 1;
+      EXPECT_LE(RotationAngle(est, tru) / kDeg, 0.01)
+          << "sensors " << n + 1 << ", " << m + 1;
     }
   }
   // TMI and tensor RMSE within 5 % of the oracle (true parameters, same noisy data).

@@ -1,11 +1,12 @@
 // The scalar (reference) fit of SPEC §3 and the 12-parameter fit of SPEC §4.
-#include <cmath>
-#include <random>
+#include "calib/reference.h"
 
 #include <ceres/ceres.h>
 #include <gtest/gtest.h>
 
-#include "calib/reference.h"
+#include <cmath>
+#include <random>
+
 #include "calib/residuals.h"
 #include "calib/sensor_fit.h"
 #include "sim/scenario.h"
@@ -67,8 +68,8 @@ TEST(ScalarFit, StandardDeviationsMatchTheSpreadOverNoiseRealisations) {
     const Result<ScalarFit> fit = FitScalar(d.centre, d.tmi, {}, ScalarFitOptions());
     ASSERT_TRUE(fit && fit->stddev);
     const SensorParams& p = fit->params;
-    est.push_back({p.theta, p.phi, p.psi, p.c.x(), p.c.y(), p.c.z(), p.i.x(), p.i.y(),
-                   p.i.z()});
+    est.push_back(
+        {p.theta, p.phi, p.psi, p.c.x(), p.c.y(), p.c.z(), p.i.x(), p.i.y(), p.i.z()});
     for (int j = 0; j < 9; ++j) predicted[j] += (*fit->stddev)[j] / runs;
   }
   for (int j = 0; j < 9; ++j) {
@@ -145,8 +146,8 @@ TEST(SensorFit, AReversedAxisIsAWiringFaultNotAFit) {
 TEST(SensorFit, LargeSetsUseTheSameCovarianceAsSmallOnes) {
   // Above kDenseCovarianceResiduals the reference fit forms (JᵀJ)⁻¹ itself: its
   // standard deviations must shrink as 1/√N from those of Ceres' dense SVD.
-  const Data small = Make(1.0, 10, 1500);   // 1500 residuals: ceres::Covariance
-  const Data large = Make(1.0, 11, 6000);   // 6000 residuals: Evaluate + JᵀJ
+  const Data small = Make(1.0, 10, 1500);  // 1500 residuals: ceres::Covariance
+  const Data large = Make(1.0, 11, 6000);  // 6000 residuals: Evaluate + JᵀJ
   const auto a = FitScalar(small.centre, small.tmi, {}, ScalarFitOptions());
   const auto b = FitScalar(large.centre, large.tmi, {}, ScalarFitOptions());
   ASSERT_TRUE(a && b && a->stddev && b->stddev);

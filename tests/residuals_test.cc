@@ -1,11 +1,12 @@
 // The residual functors' values and Jacobians against finite differences.
-#include <random>
+#include "calib/residuals.h"
 
 #include <ceres/ceres.h>
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "calib/model.h"
-#include "calib/residuals.h"
 #include "sim/scenario.h"
 
 namespace tensorcal::calib {
@@ -67,8 +68,8 @@ TEST(Residuals, VectorResidualJacobianMatchesFiniteDifferences) {
 }
 
 TEST(Residuals, ScalarResidualValueAndJacobian) {
-  const std::vector<Vec3> raw = {{21000, -3000, 47000}, {-5000, 40000, 20000},
-                                 {100, -52000, -9000}};
+  const std::vector<Vec3> raw = {
+      {21000, -3000, 47000}, {-5000, 40000, 20000}, {100, -52000, -9000}};
   const std::vector<double> tmi = {52000, 54000, 53000};
   ceres::AutoDiffCostFunction<ScalarResidual, 3, 9> cost(new ScalarResidual(raw, tmi));
   const std::array<double, 9> q = {1.1, 0.02, -0.03, 0.95, 0.01, 1.05, 120, -80, 33};

@@ -16,7 +16,8 @@ using calib::SensorParams;
 // Presets of the same kind as the paper's Table 3, drawn at random.
 inline std::array<SensorParams, calib::kSensors> RandomPresets(uint64_t seed) {
   std::mt19937_64 g(seed);
-  std::uniform_real_distribution<double> a(-4 * kDeg, 4 * kDeg), c(0.8, 1.3), i(-400, 400);
+  std::uniform_real_distribution<double> a(-4 * kDeg, 4 * kDeg), c(0.8, 1.3),
+      i(-400, 400);
   std::array<SensorParams, calib::kSensors> s;
   for (SensorParams& p : s) {
     p.theta = a(g);

@@ -1,0 +1,98 @@
+// Google Benchmark of the whole calibration: reference fit + 48-parameter fit +
+// outlier search + covariance, on one core. Also counts the peak heap the call
+// uses, to show memory linear in postures (counters peak_MB, bytes_per_posture).
+#include <benchmark/benchmark.h>
+#include <glog/logging.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "calib/calibrate.h"
+#include "sim/scenario.h"
+
+namespace {
+
+std::atomic<long> g_current{0}, g_peak{0};
+
+void Track(long delta) {
+  const long now = g_current.fetch_add(delta) + delta;
+  long peak = g_peak.load();
+  while (now > peak && !g_peak.compare_exchange_weak(peak, now)) {
+  }
+}
+
+}  // namespace
+
+void* operator new(std::size_t n) {
+  void* p = std::malloc(n + 16);
+  if (!p) throw std::bad_alloc();
+  *static_cast<std::size_t*>(p) = n;
+  Track(static_cast<long>(n));
+  return static_cast<char*>(p) + 16;
+}
+void operator delete(void* p) noexcept {
+  if (!p) return;
+  char* base = static_cast<char*>(p) - 16;
+  Track(-static_cast<long>(*reinterpret_cast<std::size_t*>(base)));
+  std::free(base);
+}
+void operator delete(void* p, std::size_t) noexcept { operator delete(p); }
+
+namespace tensorcal::calib {
+namespace {
+
+PostureSet Postures(int n) {
+  sim::Scenario s;
+  if (n == 183) {
+    s.plan = sim::PaperPlan();
+  } else {
+    s.plan = {{sim::PlanStep::Kind::kRandom, 'z', 0, n, Vec3::Zero()}};
+  }
+  return sim::Simulate(s, 1).postures;
+}
+
+void BM_Calibrate(benchmark::State& state) {
+  const PostureSet ps = Postures(static_cast<int>(state.range(0)));
+  CalibrationOptions opt;  // the default: artificial, robust, covariance
+  opt.robust = state.range(1) != 0;
+  long peak = 0;
+  for (auto _ : state) {
+    const long before = g_current.load();
+    g_peak.store(before);
+    Result<Calibration> c = Calibrate(ps, opt);
+    peak = std::max(peak, g_peak.load() - before);
+    if (!c || !c->quality.pass) state.SkipWithError("calibration failed");
+    benchmark::DoNotOptimize(c);
+  }
+  state.counters["postures"] = static_cast<double>(ps.size());
+  state.counters["peak_MB"] = peak / 1e6;
+  state.counters["bytes_per_posture"] = static_cast<double>(peak) / ps.size();
+}
+BENCHMARK(BM_Calibrate)
+    ->ArgsProduct({{183, 1000, 10000, 100000}, {1, 0}})
+    ->ArgNames({"postures", "robust"})
+    ->Unit(benchmark::kMillisecond);
+
+void BM_Correct(benchmark::State& state) {
+  const PostureSet ps = Postures(4096);
+  const Corrector correct(sim::PaperPresets());
+  size_t k = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(correct(ps[k++ & 4095]));
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_Correct);
+
+}  // namespace
+}  // namespace tensorcal::calib
+
+int main(int argc, char** argv) {
+  FLAGS_minloglevel = google::GLOG_FATAL;
+  google::InitGoogleLogging(argv[0]);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Installs what is missing, checks the formatting, builds with -Werror and runs
+# every test (CTest). This is what CI runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/deps.sh
+bash scripts/check-format.sh
+bash scripts/build.sh -DTENSORCAL_WERROR=ON
+ctest --test-dir build --output-on-failure --parallel "$(nproc)" --timeout 900
