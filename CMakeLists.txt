@@ -35,6 +35,7 @@ find_package(Threads REQUIRED)
 add_subdirectory(calib)
 add_subdirectory(sim)
 add_subdirectory(formats)
+add_subdirectory(report)
 add_subdirectory(cli)
 
 if(TENSORCAL_BUILD_TESTS)

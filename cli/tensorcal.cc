@@ -19,6 +19,7 @@
 #include "formats/corrected_csv.h"
 #include "formats/posture_csv.h"
 #include "formats/scenario_toml.h"
+#include "report/report.h"
 #include "sim/scenario.h"
 
 namespace tc = tensorcal;
@@ -289,9 +290,10 @@ int Compare(const std::string& postures, const std::string& presets, double base
   std::printf("Posture set: %s (%zu postures), baseline %.3f m\n", postures.c_str(),
               pf.postures.size(), baseline);
   if (!excluded.empty()) {
-    std::printf("RMSEs over the %zu postures the default method kept (its %zu outliers are "
-                "left out of every row)\n",
-                kept.size(), excluded.size());
+    std::printf(
+        "RMSEs over the %zu postures the default method kept (its %zu outliers are "
+        "left out of every row)\n",
+        kept.size(), excluded.size());
   }
   std::printf("\n");
   std::printf(
@@ -348,10 +350,14 @@ int Compare(const std::string& postures, const std::string& presets, double base
       std::printf(" %.2f |\n", main.has_params ? pmea : NAN);
     }
     std::printf(
-        "\nPMEA by method (%%): all 48 parameters; all 48 after removing the one rotation "
-        "between the method's output frame and P (a scalar reference cannot observe it); the "
-        "36 intrinsic ones (θ, φ, ψ, c, i); and the relative misalignment between sensors, "
-        "worst pair (°)\n\n| Method | PMEA 48 | PMEA 48 frame-aligned | PMEA 36 | Relative "
+        "\nPMEA by method (%%): all 48 parameters; all 48 after removing the one "
+        "rotation "
+        "between the method's output frame and P (a scalar reference cannot observe it); "
+        "the "
+        "36 intrinsic ones (θ, φ, ψ, c, i); and the relative misalignment between "
+        "sensors, "
+        "worst pair (°)\n\n| Method | PMEA 48 | PMEA 48 frame-aligned | PMEA 36 | "
+        "Relative "
         "misalignment error (°) | Note |\n|---|---:|---:|---:|---:|---|\n");
     for (size_t r = 1; r < rows.size(); ++r) {
       const Row& row = rows[r];
@@ -377,7 +383,8 @@ int Compare(const std::string& postures, const std::string& presets, double base
         al.alpha = ang.x();
         al.beta = ang.y();
         al.gamma = ang.z();
-        aligned = std::min(aligned, calib::MinPmea(al.ToArray(), (*truth)[n].ToArray()).value);
+        aligned =
+            std::min(aligned, calib::MinPmea(al.ToArray(), (*truth)[n].ToArray()).value);
       }
       for (int n = 0; n < 4; ++n) {
         const auto e = row.params[n].ToArray(), p = (*truth)[n].ToArray();
@@ -398,6 +405,31 @@ int Compare(const std::string& postures, const std::string& presets, double base
                   aligned, intr, rel, row.note.c_str());
     }
   }
+  return 0;
+}
+
+// ---- report -----------------------------------------------------------------
+
+int Report(const std::string& cal_path, const std::string& postures,
+           const std::string& previous, const std::string& out) {
+  tensorcal::report::ReportInputs in;
+  in.calibration = Need(formats::ReadCalibrationJson(cal_path));
+  const std::string text = Need(formats::ReadFile(postures));
+  formats::PostureFile pf = Need(formats::ParsePostureCsv(text, postures));
+  for (const std::string& w : pf.warnings)
+    std::cerr << "tensorcal: warning: " << w << "\n";
+  in.postures = std::move(pf.postures);
+  in.postures_name = postures;
+  in.postures_digest = formats::Digest(text);
+  if (!previous.empty()) {
+    in.previous = Need(formats::ReadCalibrationJson(previous));
+    in.previous_name = previous;
+  }
+  const std::string html =
+      Need(tensorcal::report::RenderReport(in, tensorcal::report::ReportOptions()));
+  Need(formats::WriteFileAtomic(out, html));
+  std::cerr << "wrote " << out << " (verdict "
+            << (in.calibration.cal.quality.pass ? "pass" : "fail") << ")\n";
   return 0;
 }
 
@@ -461,12 +493,21 @@ int main(int argc, char** argv) {
   cmp_cmd->add_option("--baseline", cmp_baseline, "baseline d, m")->capture_default_str();
   cmp_cmd->add_flag("--no-robust", cmp_no_robust, "plain least squares for every method");
 
+  std::string rp_cal, rp_post, rp_prev, rp_out;
+  auto* rep_cmd = app.add_subcommand("report", "the HTML report an operator reads");
+  rep_cmd->add_option("--calibration", rp_cal, "calibration JSON")->required();
+  rep_cmd->add_option("--postures", rp_post, "the posture CSV it was made from")
+      ->required();
+  rep_cmd->add_option("--previous", rp_prev, "an earlier calibration to compare with");
+  rep_cmd->add_option("--out", rp_out, "HTML file to write")->required();
+
   try {
     app.parse(argc, argv);
     sa.seed_given = seed->count() > 0;
     if (*sim_cmd) return Simulate(sa);
     if (*cal_cmd) return Calibrate(ca);
     if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out);
+    if (*rep_cmd) return Report(rp_cal, rp_post, rp_prev, rp_out);
     if (*cmp_cmd) return Compare(cmp_post, cmp_presets, cmp_baseline, !cmp_no_robust);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);

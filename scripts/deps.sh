@@ -5,7 +5,8 @@ packages=(
   cmake ninja-build g++ pkg-config clang-format
   libeigen3-dev libceres-dev libgoogle-glog-dev
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
+  gnuplot-nox fonts-dejavu-core chromium
 )
 missing=()
 for p in "${packages[@]}"; do

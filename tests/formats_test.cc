@@ -1,12 +1,10 @@
 // The files of SPEC §9: parsing errors name file, line and column; round trips.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
-#include <regex>
-
 #include <unistd.h>
 
 #include <filesystem>
+#include <regex>
 
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
@@ -206,7 +204,8 @@ namespace {
 class AtomicFile : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() / ("tensorcal-atomic-" + std::to_string(getpid()));
+    dir_ = std::filesystem::temp_directory_path() /
+           ("tensorcal-atomic-" + std::to_string(getpid()));
     std::filesystem::create_directories(dir_);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
@@ -222,7 +221,8 @@ TEST_F(AtomicFile, ReplacesAFileWholeAndLeavesNoTemporaries) {
 }
 
 TEST_F(AtomicFile, WritesThroughASymlinkAndIntoDevices) {
-  const std::string real = (dir_ / "real.txt").string(), link = (dir_ / "link.txt").string();
+  const std::string real = (dir_ / "real.txt").string(),
+                    link = (dir_ / "link.txt").string();
   ASSERT_TRUE(WriteFileAtomic(real, "old"));
   std::filesystem::create_symlink(real, link);
   ASSERT_TRUE(WriteFileAtomic(link, "new"));

@@ -1,0 +1,560 @@
+// The calibration report: one self-contained HTML file.
+#include "report/report.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "calib/calibrate.h"
+#include "calib/tensor.h"
+#include "formats/atomic_file.h"
+
+namespace tensorcal::report {
+namespace {
+
+using calib::kDeg;
+using calib::kSensors;
+using calib::Vec3;
+
+std::string Esc(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
+    }
+  }
+  return o;
+}
+
+std::string F(const char* fmt, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, fmt, v);
+  return b;
+}
+
+// Runs gnuplot on a script and returns the SVG it writes to stdout, without its
+// XML prologue (the SVG is inlined into the page).
+Result<std::string> Gnuplot(const std::string& body, const ReportOptions& opt) {
+  char script[] = "/tmp/tensorcal-plot-XXXXXX";
+  const int fd = mkstemp(script);
+  if (fd < 0)
+    return Error(std::string("report: cannot create a temporary file: ") +
+                 std::strerror(errno));
+  const std::string err = std::string(script) + ".err";
+  std::ostringstream s;
+  s << "set terminal svg size " << opt.plot_width << "," << opt.plot_height
+    << " dynamic enhanced font 'DejaVu Sans,11' background rgb 'white'\n"
+    << "set output\nset grid lc rgb '#dddddd'\nset border lc rgb '#444444'\n"
+    << "set key outside right top box lc rgb '#cccccc'\n"
+    << body;
+  const std::string text = s.str();
+  const bool wrote =
+      write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
+  close(fd);
+  if (!wrote) {
+    unlink(script);
+    return Error("report: cannot write the plot script");
+  }
+  const std::string cmd = "'" + opt.gnuplot + "' '" + script + "' 2>'" + err + "'";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string svg;
+  if (p) {
+    char buf[65536];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) svg.append(buf, n);
+  }
+  const int status = p ? pclose(p) : -1;
+  std::string why;
+  {
+    std::ifstream e(err);
+    std::getline(e, why, '\0');
+  }
+  unlink(script);
+  unlink(err.c_str());
+  if (status != 0) {
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
+      return Error("report: gnuplot not found (" + opt.gnuplot +
+                   "); install the gnuplot-nox package");
+    }
+    return Error("report: gnuplot failed: " + why.substr(0, 400));
+  }
+  const size_t at = svg.find("<svg");
+  if (at == std::string::npos) return Error("report: gnuplot wrote no SVG");
+  return svg.substr(at);
+}
+
+// A gnuplot datablock named $name with one row per posture.
+class Block {
+ public:
+  explicit Block(std::string name) : name_(std::move(name)) {
+    out_ << "$" << name_ << " << EOD\n";
+  }
+  Block& Row(const std::vector<double>& v) {
+    for (size_t j = 0; j < v.size(); ++j) {
+      if (std::isfinite(v[j])) {
+        out_ << (j ? " " : "") << F("%.6g", v[j]);
+      } else {
+        out_ << (j ? " " : "") << "NaN";
+      }
+    }
+    out_ << "\n";
+    return *this;
+  }
+  std::string str() const { return out_.str() + "EOD\n"; }
+
+ private:
+  std::string name_;
+  std::ostringstream out_;
+};
+
+struct Series {
+  std::vector<int> ids;
+  std::vector<double> tmi, time;
+  std::vector<calib::PostureVectors> raw, cal;
+  std::vector<Vec3> ref;
+  std::vector<bool> outlier;
+};
+
+Series Compute(const ReportInputs& in) {
+  const calib::Calibration& c = in.calibration.cal;
+  const calib::Corrector correct(c);
+  std::optional<calib::Mat3> mo;
+  if (c.reference &&
+      (c.method == calib::Method::kArtificial || c.method == calib::Method::kTwoStep ||
+       c.method == calib::Method::kFirstOrder)) {
+    mo = calib::CorrectionMatrix(c.reference->params);
+  }
+  Series s;
+  for (const calib::Posture& p : in.postures) {
+    s.ids.push_back(p.id);
+    s.tmi.push_back(p.tmi);
+    s.time.push_back(p.time_s);
+    s.raw.push_back(p.raw);
+    const calib::PostureVectors b = correct(p);
+    s.cal.push_back(b);
+    if (mo) {
+      s.ref.push_back(*mo * (calib::CentreReading(p) - c.reference->params.i));
+    } else if (c.method == calib::Method::kVector && p.ref) {
+      s.ref.push_back(*p.ref);
+    } else if (c.method == calib::Method::kSingleSensor) {
+      s.ref.push_back(b[0]);
+    } else {
+      s.ref.push_back((b[0] + b[1] + b[2] + b[3]) / 4.0);
+    }
+    s.outlier.push_back(std::find(c.outliers.begin(), c.outliers.end(), p.id) !=
+                        c.outliers.end());
+  }
+  return s;
+}
+
+std::string ReferenceName(const calib::Calibration& c) {
+  switch (c.method) {
+    case calib::Method::kVector:
+      return "platform vector reference";
+    case calib::Method::kSingleSensor:
+      return "sensor 1 (calibrated)";
+    default:
+      return "artificial reference";
+  }
+}
+
+const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c",
+                          "#9467bd", "#ff7f0e", "#8c564b"};
+
+std::string ParamCell(int j, double v, const std::optional<double>& sd) {
+  const bool angle = calib::IsAngleParam(j);
+  const double u = angle ? 1 / kDeg : 1;
+  const char* fmt = angle ? "%.4f" : (j < 6 ? "%.6f" : "%.2f");
+  std::string s = F(fmt, v * u);
+  if (sd) s += " ± " + F(angle ? "%.2g" : "%.2g", *sd * u);
+  return s;
+}
+
+const char* kUnits[] = {"°", "°", "°", "", "", "", "nT", "nT", "nT", "°", "°", "°"};
+const char* kSymbols[] = {"θ",  "φ",  "ψ",  "cx", "cy", "cz",
+                          "ix", "iy", "iz", "α",  "β",  "γ"};
+
+}  // namespace
+
+Status CheckMatch(const ReportInputs& in) {
+  const formats::CalibrationFile& f = in.calibration;
+  if (!f.input_digest.empty() && !in.postures_digest.empty() &&
+      f.input_digest != in.postures_digest) {
+    return Error(in.postures_name + " does not match the calibration: its digest " +
+                 in.postures_digest + " differs from the calibration's input_digest " +
+                 f.input_digest);
+  }
+  if (f.cal.postures != 0 && static_cast<int>(in.postures.size()) != f.cal.postures) {
+    return Error(in.postures_name + " does not match the calibration: it has " +
+                 std::to_string(in.postures.size()) +
+                 " postures, the calibration was made "
+                 "from " +
+                 std::to_string(f.cal.postures));
+  }
+  if (in.postures.empty()) return Error(in.postures_name + " has no postures");
+  return Status::Ok();
+}
+
+Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& opt) {
+  if (Status s = CheckMatch(in); !s) return Error(s.error());
+  const calib::Calibration& c = in.calibration.cal;
+  const Series s = Compute(in);
+  const size_t n_post = s.ids.size();
+  const std::string refname = ReferenceName(c);
+
+  // Metrics over the postures the fit used (outliers left out), before and after.
+  calib::RmseAccumulator before(c.baseline_m), after(c.baseline_m);
+  std::array<double, kSensors> ref_rmse{};
+  size_t used = 0;
+  for (size_t k = 0; k < n_post; ++k) {
+    if (s.outlier[k]) continue;
+    before.Add(s.raw[k], s.tmi[k]);
+    after.Add(s.cal[k], s.tmi[k]);
+    for (int n = 0; n < kSensors; ++n)
+      ref_rmse[n] += (s.cal[k][n] - s.ref[k]).squaredNorm();
+    ++used;
+  }
+  for (double& v : ref_rmse) v = std::sqrt(v / std::max<size_t>(used, 1) / 3);
+  const auto tb = before.Tmi(), ta = after.Tmi();
+  const auto gb = before.Tensor(), ga = after.Tensor();
+
+  std::vector<std::pair<std::string, std::string>> plots;  // caption, svg
+  auto plot = [&](const std::string& caption, const std::string& body) -> Status {
+    Result<std::string> svg = Gnuplot(body, opt);
+    if (!svg) return Error(svg.error());
+    plots.emplace_back(caption, *svg);
+    return Status::Ok();
+  };
+#define TRY(e)                                             \
+  do {                                                     \
+    if (Status st_ = (e); !st_) return Error(st_.error()); \
+  } while (0)
+
+  // 1-2: TMI before and after (the paper's Figures 5 and 9).
+  Block tmi("tmi");
+  for (size_t k = 0; k < n_post; ++k) {
+    std::vector<double> row = {double(s.ids[k]), s.tmi[k]};
+    for (int n = 0; n < kSensors; ++n) row.push_back(s.raw[k][n].norm());
+    for (int n = 0; n < kSensors; ++n) row.push_back(s.cal[k][n].norm() - s.tmi[k]);
+    row.push_back(s.outlier[k] ? 0.0 : NAN);
+    tmi.Row(row);
+  }
+  {
+    std::ostringstream b;
+    b << tmi.str() << "set xlabel 'posture'\nset ylabel 'TMI (nT)'\n"
+      << "set title 'TMI before calibration: ‖r_n‖ of each sensor and the magnetometer'\n"
+      << "plot $tmi u 1:2 w l lw 2 lc rgb 'black' t 'magnetometer'";
+    for (int n = 0; n < kSensors; ++n) {
+      b << ", $tmi u 1:" << 3 + n << " w lp pt 7 ps 0.3 lc rgb '" << kColours[n]
+        << "' t 'sensor " << n + 1 << " (RMSE " << F("%.1f", tb[n]) << " nT)'";
+    }
+    b << "\n";
+    TRY(plot("TMI of each sensor before calibration against the magnetometer's.",
+             b.str()));
+  }
+  {
+    std::ostringstream b;
+    b << tmi.str() << "set xlabel 'posture'\nset ylabel '‖b̂_n‖ − TMI (nT)'\n"
+      << "set title 'TMI after calibration, minus the magnetometer (outliers: grey "
+         "bars)'\n"
+      << "plot $tmi u 1:($11*0) w impulses lw 6 lc rgb '#cccccc' t 'outlier posture'";
+    for (int n = 0; n < kSensors; ++n) {
+      b << ", $tmi u 1:" << 7 + n << " w lp pt 7 ps 0.3 lc rgb '" << kColours[n]
+        << "' t 'sensor " << n + 1 << " (RMSE " << F("%.3f", ta[n]) << " nT)'";
+    }
+    b << "\n";
+    TRY(plot("TMI error of each sensor after calibration.", b.str()));
+  }
+  // 3-4: the six measured tensor components (Figures 6 and 10).
+  Block ten("ten");
+  for (size_t k = 0; k < n_post; ++k) {
+    std::vector<double> row = {double(s.ids[k])};
+    for (double v : calib::ComputeTensor(s.raw[k], c.baseline_m).measured.ToArray())
+      row.push_back(v);
+    for (double v : calib::ComputeTensor(s.cal[k], c.baseline_m).measured.ToArray())
+      row.push_back(v);
+    ten.Row(row);
+  }
+  for (int stage = 0; stage < 2; ++stage) {
+    const auto& rm = stage == 0 ? gb : ga;
+    std::ostringstream b;
+    b << ten.str()
+      << "set xlabel 'posture'\nset ylabel 'nT/m'\nset title 'Tensor components "
+      << (stage == 0 ? "before" : "after")
+      << " calibration (uniform field: all should be 0)'\n"
+      << "plot ";
+    for (int j = 0; j < 6; ++j) {
+      b << (j ? ", " : "") << "$ten u 1:" << 2 + 6 * stage + j
+        << " w lp pt 7 ps 0.3 lc rgb '" << kColours[j] << "' t '"
+        << calib::kTensorNames[j] << " (RMSE " << F(stage == 0 ? "%.0f" : "%.3f", rm[j])
+        << ")'";
+    }
+    b << "\n";
+    TRY(plot(std::string("The six measured tensor components ") +
+                 (stage == 0 ? "before" : "after") + " calibration, nT/m.",
+             b.str()));
+  }
+  // 5-8: the spatial distribution of each sensor's components (Figure 11).
+  for (int n = 0; n < kSensors; ++n) {
+    Block sp("sp");
+    for (size_t k = 0; k < n_post; ++k) {
+      sp.Row({double(s.ids[k]), s.raw[k][n].x(), s.raw[k][n].y(), s.raw[k][n].z(),
+              s.cal[k][n].x(), s.cal[k][n].y(), s.cal[k][n].z(), s.ref[k].x(),
+              s.ref[k].y(), s.ref[k].z()});
+    }
+    std::ostringstream b;
+    b << sp.str() << "set xlabel 'posture'\nset ylabel 'nT'\nset title 'Sensor " << n + 1
+      << ": x, y, z before (dashed), after (points) and the reference (line)'\nplot ";
+    const char* axis[] = {"x", "y", "z"};
+    for (int a = 0; a < 3; ++a) {
+      b << (a ? ", " : "") << "$sp u 1:" << 8 + a << " w l lw 2 lc rgb '" << kColours[a]
+        << "' t 'reference " << axis[a] << "', $sp u 1:" << 5 + a
+        << " w p pt 7 ps 0.35 lc rgb '" << kColours[a] << "' t 'after " << axis[a]
+        << "', $sp u 1:" << 2 + a << " w l dt 2 lc rgb '" << kColours[a] << "' t 'before "
+        << axis[a] << "'";
+    }
+    b << "\n";
+    TRY(plot("Sensor " + std::to_string(n + 1) +
+                 ": components before and after against the " + refname +
+                 " (RMS difference after: " + F("%.3f", ref_rmse[n]) + " nT).",
+             b.str()));
+  }
+  // 9: coverage of the sphere by the field directions.
+  {
+    Block cov("cov");
+    for (size_t k = 0; k < n_post; ++k) {
+      const Vec3 u = s.ref[k].normalized();
+      cov.Row({std::atan2(u.y(), u.x()) / kDeg,
+               std::asin(std::clamp(u.z(), -1.0, 1.0)) / kDeg, s.outlier[k] ? 1.0 : 0.0});
+    }
+    std::ostringstream b;
+    b << cov.str() << "set xlabel 'azimuth of the field in the output frame (°)'\n"
+      << "set ylabel 'elevation (°)'\nset xrange [-180:180]\nset yrange [-90:90]\n"
+      << "set xtics 45\nset ytics 30\nset title 'Coverage of the sphere by the postures "
+      << "(coverage " << F("%.3f", c.quality.coverage)
+      << "; a full sphere gives 0.333)'\n"
+      << "plot $cov u 1:($3 < 0.5 ? $2 : 1/0) w p pt 7 ps 0.6 lc rgb '#1f77b4' t "
+         "'posture', "
+      << "$cov u 1:($3 > 0.5 ? $2 : 1/0) w p pt 2 ps 1.2 lw 2 lc rgb '#d62728' t "
+         "'outlier'\n";
+    TRY(plot("Field directions of the postures on the sphere (equirectangular).",
+             b.str()));
+  }
+  // 10: residuals per posture and sensor, outliers marked.
+  {
+    Block res("res");
+    for (size_t k = 0; k < n_post; ++k) {
+      std::vector<double> row = {double(s.ids[k])};
+      for (int n = 0; n < kSensors; ++n)
+        row.push_back(std::max((s.cal[k][n] - s.ref[k]).norm(), 1e-3));
+      row.push_back(s.outlier[k] ? 1.0 : 0.0);
+      res.Row(row);
+    }
+    std::ostringstream b;
+    b << res.str()
+      << "set xlabel 'posture'\nset ylabel '‖b̂_n − b_{ref}‖ (nT)'\nset logscale y\n"
+      << "set title 'Residual of each sensor against the " << refname << "'\nplot ";
+    for (int n = 0; n < kSensors; ++n) {
+      b << (n ? ", " : "") << "$res u 1:" << 2 + n << " w lp pt 7 ps 0.3 lc rgb '"
+        << kColours[n] << "' t 'sensor " << n + 1 << "'";
+    }
+    b << ", $res u 1:($6 > 0.5 ? $2 : 1/0) w p pt 6 ps 1.6 lw 2 lc rgb 'black' t "
+         "'outlier (excluded)'\n";
+    TRY(plot(
+        "Residuals per posture and sensor; circled postures were excluded as outliers: " +
+            (c.outliers.empty() ? std::string("none")
+                                : std::to_string(c.outliers.size())) +
+            ".",
+        b.str()));
+  }
+#undef TRY
+
+  // The page.
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n"
+    << "<title>tensorcal calibration report: " << (c.quality.pass ? "PASS" : "FAIL")
+    << "</title>\n"
+    << "<style>\n"
+       "body{font-family:'DejaVu Sans',Arial,sans-serif;max-width:190mm;margin:1em auto;"
+       "padding:0 1em;color:#222;font-size:10.5pt}\n"
+       "h1{font-size:16pt;margin:.2em 0}h2{font-size:12.5pt;border-bottom:1px solid #999;"
+       "margin-top:1.4em}\n"
+       ".verdict{border:3px solid;padding:.6em 1em;margin:.8em 0;border-radius:4px}\n"
+       ".pass{border-color:#2a7d2a;background:#eef8ee}.fail{border-color:#b00020;"
+       "background:#fdecee}\n"
+       ".verdict .word{font-size:20pt;font-weight:bold}.pass .word{color:#2a7d2a}"
+       ".fail .word{color:#b00020}\n"
+       "table{border-collapse:collapse;font-size:9pt;margin:.4em 0}"
+       "td,th{border:1px solid #bbb;padding:2px 6px;text-align:right}"
+       "th{background:#f0f0f0}td.l,th.l{text-align:left}\n"
+       "figure{margin:.8em 0;break-inside:avoid;page-break-inside:avoid}"
+       "figure svg{width:100%;height:auto;display:block}"
+       "figcaption{font-size:9pt;color:#444}\n"
+       ".big{color:#b00020;font-weight:bold}\n"
+       "@media print{body{margin:0;max-width:none}h2{break-after:avoid}}\n"
+       "</style></head><body>\n";
+  h << "<h1>Calibration report</h1>\n<div class=\"verdict "
+    << (c.quality.pass ? "pass" : "fail") << "\" id=\"verdict\"><span class=\"word\">"
+    << (c.quality.pass ? "PASS" : "FAIL") << "</span> &nbsp;method <b>"
+    << calib::MethodName(c.method) << "</b>, " << n_post << " postures, "
+    << c.outliers.size() << " outliers excluded";
+  if (c.quality.reasons.empty()) {
+    h << "<p>Every quality gate passed.</p>";
+  } else {
+    h << "<p>Why it failed:</p><ol id=\"reasons\">";
+    for (const std::string& r : c.quality.reasons) h << "<li>" << Esc(r) << "</li>";
+    h << "</ol>";
+  }
+  h << "</div>\n";
+
+  h << "<h2>Summary</h2>\n<table><tr><th class=\"l\"></th><th>sensor 1</th><th>sensor "
+       "2</th>"
+       "<th>sensor 3</th><th>sensor 4</th></tr>\n<tr><td class=\"l\">TMI RMSE before "
+       "(nT)</td>";
+  for (double v : tb) h << "<td>" << F("%.2f", v) << "</td>";
+  h << "</tr>\n<tr><td class=\"l\">TMI RMSE after (nT)</td>";
+  for (double v : ta) h << "<td>" << F("%.4f", v) << "</td>";
+  h << "</tr>\n<tr><td class=\"l\">RMS difference from the " << Esc(refname)
+    << " (nT)</td>";
+  for (double v : ref_rmse) h << "<td>" << F("%.4f", v) << "</td>";
+  h << "</tr></table>\n<table><tr><th class=\"l\">tensor RMSE (nT/m)</th>";
+  for (const char* nm : calib::kTensorNames) h << "<th>" << nm << "</th>";
+  h << "</tr>\n<tr><td class=\"l\">before</td>";
+  for (double v : gb) h << "<td>" << F("%.1f", v) << "</td>";
+  h << "</tr>\n<tr><td class=\"l\">after</td>";
+  for (double v : ga) h << "<td>" << F("%.4f", v) << "</td>";
+  h << "</tr></table>\n<p>RMSEs over the " << used << " postures the fit used.</p>\n";
+
+  h << "<h2>Plots</h2>\n";
+  for (size_t k = 0; k < plots.size(); ++k) {
+    h << "<figure class=\"plot\" id=\"plot-" << k + 1 << "\">" << plots[k].second
+      << "<figcaption>Figure " << k + 1 << ". " << Esc(plots[k].first)
+      << "</figcaption></figure>\n";
+  }
+
+  // Parameters with standard deviations, and the change from a previous calibration.
+  h << "<h2>Parameters</h2>\n<p>Value ± one standard deviation (Ceres covariance, scaled "
+       "by "
+       "the residual variance). Misalignment is relative to the output frame ("
+    << Esc(refname) << ").</p>\n<table><tr><th class=\"l\">parameter</th>";
+  for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << "</th>";
+  if (c.reference) h << "<th>reference</th>";
+  h << "</tr>\n";
+  for (int j = 0; j < calib::kSensorParams; ++j) {
+    h << "<tr><td class=\"l\">" << kSymbols[j]
+      << (kUnits[j][0] ? std::string(" (") + kUnits[j] + ")" : "") << "</td>";
+    for (const calib::SensorCalibration& sc : c.sensors) {
+      std::optional<double> sd;
+      if (sc.stddev) sd = (*sc.stddev)[j];
+      h << "<td>" << ParamCell(j, sc.params.ToArray()[j], sd) << "</td>";
+    }
+    if (c.reference) {
+      if (j < 9) {
+        std::optional<double> sd;
+        if (c.reference->stddev) sd = (*c.reference->stddev)[j];
+        h << "<td>" << ParamCell(j, c.reference->params.ToArray()[j], sd) << "</td>";
+      } else {
+        h << "<td>—</td>";
+      }
+    }
+    h << "</tr>\n";
+  }
+  h << "</table>\n";
+  if (in.previous) {
+    const calib::Calibration& p = in.previous->cal;
+    h << "<h2>Change from the previous calibration</h2>\n<p>Against "
+      << Esc(in.previous_name) << " (" << Esc(in.previous->created)
+      << "): each parameter's change in units of the "
+      << "combined standard deviation √(σ₁² + σ₂²), the paper's Table 6 reproducibility "
+         "check. "
+      << "Changes beyond 3σ are <span class=\"big\">marked</span>.</p>\n<table "
+         "id=\"changes\">"
+      << "<tr><th class=\"l\">parameter</th>";
+    for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << " Δ</th><th>Δ/σ</th>";
+    h << "</tr>\n";
+    for (int j = 0; j < calib::kSensorParams; ++j) {
+      h << "<tr><td class=\"l\">" << kSymbols[j] << "</td>";
+      for (int n = 0; n < kSensors; ++n) {
+        const double a = c.sensors[n].params.ToArray()[j],
+                     b = p.sensors[n].params.ToArray()[j];
+        const double u = calib::IsAngleParam(j) ? 1 / kDeg : 1;
+        h << "<td>" << F("%.4g", (a - b) * u) << "</td>";
+        if (c.sensors[n].stddev && p.sensors[n].stddev) {
+          const double sa = (*c.sensors[n].stddev)[j], sb = (*p.sensors[n].stddev)[j];
+          const double z = (a - b) / std::sqrt(sa * sa + sb * sb);
+          h << "<td" << (std::abs(z) > 3 ? " class=\"big\"" : "") << ">" << F("%.2f", z)
+            << "</td>";
+        } else {
+          h << "<td>—</td>";
+        }
+      }
+      h << "</tr>\n";
+    }
+    h << "</table>\n";
+  }
+
+  // Inputs.
+  double tmin = s.tmi[0], tmax = s.tmi[0], t0 = s.time[0], t1 = s.time[0];
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (size_t k = 0; k < n_post; ++k) {
+    tmin = std::min(tmin, s.tmi[k]);
+    tmax = std::max(tmax, s.tmi[k]);
+    t0 = std::min(t0, s.time[k]);
+    t1 = std::max(t1, s.time[k]);
+    sx += s.time[k];
+    sy += s.tmi[k];
+    sxx += s.time[k] * s.time[k];
+    sxy += s.time[k] * s.tmi[k];
+  }
+  const double den = n_post * sxx - sx * sx;
+  const double slope = den > 0 ? (n_post * sxy - sx * sy) / den * 3600 : 0;
+  h << "<h2>Inputs</h2>\n<table>"
+    << "<tr><td class=\"l\">postures</td><td class=\"l\">" << n_post << " ("
+    << c.outliers.size() << " excluded as outliers" << (c.outliers.empty() ? "" : ": ");
+  for (size_t k = 0; k < c.outliers.size(); ++k) h << (k ? " " : "") << c.outliers[k];
+  h << ")</td></tr>\n<tr><td class=\"l\">time span</td><td class=\"l\">" << F("%.1f", t0)
+    << " s to " << F("%.1f", t1) << " s (" << F("%.1f", (t1 - t0) / 60)
+    << " min)</td></tr>\n"
+    << "<tr><td class=\"l\">TMI range</td><td class=\"l\">" << F("%.2f", tmin) << " to "
+    << F("%.2f", tmax) << " nT (" << F("%.2f", tmax - tmin) << " nT)</td></tr>\n"
+    << "<tr><td class=\"l\">TMI drift (linear fit)</td><td class=\"l\">"
+    << F("%.2f", slope)
+    << " nT/h</td></tr>\n<tr><td class=\"l\">method</td><td class=\"l\">"
+    << calib::MethodName(c.method) << " (output frame: " << Esc(refname)
+    << ")</td></tr>\n"
+    << "<tr><td class=\"l\">baseline</td><td class=\"l\">" << F("%.4f", c.baseline_m)
+    << " m</td></tr>\n"
+    << "<tr><td class=\"l\">coverage, condition</td><td class=\"l\">"
+    << F("%.4f", c.quality.coverage) << ", " << F("%.3g", c.quality.condition)
+    << "</td></tr>\n"
+    << "<tr><td class=\"l\">posture file</td><td class=\"l\">" << Esc(in.postures_name)
+    << ", " << Esc(in.postures_digest) << "</td></tr>\n"
+    << "<tr><td class=\"l\">calibration created</td><td class=\"l\">"
+    << Esc(in.calibration.created)
+    << "</td></tr>\n<tr><td class=\"l\">software</td><td "
+       "class=\"l\">tensorcal " TENSORCAL_VERSION
+       "</td></tr>\n</table>\n</body></html>\n";
+  return h.str();
+}
+
+}  // namespace tensorcal::report
