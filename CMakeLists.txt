@@ -36,6 +36,7 @@ add_subdirectory(calib)
 add_subdirectory(sim)
 add_subdirectory(formats)
 add_subdirectory(report)
+add_subdirectory(drivers)
 add_subdirectory(cli)
 
 if(TENSORCAL_BUILD_TESTS)

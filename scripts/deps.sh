@@ -5,7 +5,8 @@ packages=(
   cmake ninja-build g++ pkg-config clang-format
   libeigen3-dev libceres-dev libgoogle-glog-dev
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libpng-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libpng-dev libpcre2-dev
+  libmodbus-dev socat
   gnuplot-nox fonts-dejavu-core chromium
 )
 missing=()

@@ -1,0 +1,179 @@
+// Operator tools for the rig's devices: what a technician runs on a new rig.
+#include "cli/device_tools.h"
+
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+
+#include "drivers/tmi/sim_tmi.h"
+#include "drivers/tmi/tmi.h"
+
+namespace tensorcal::cli {
+namespace {
+
+namespace tmi = tensorcal::drivers::tmi;
+
+// Exit codes: 0 readings seen, 1 device missing/busy/misconfigured, 2 the device
+// answers nothing or only garbage.
+constexpr int kDeviceError = 1;
+constexpr int kNoData = 2;
+
+volatile std::sig_atomic_t g_stop = 0;
+void OnSignal(int) { g_stop = 1; }
+
+struct TmiArgs {
+  std::string device, format = "gsm19", regex, parity = "N";
+  int baud = 115200, min_quality = 0, count = 0;
+  double seconds = 3;
+} g_tmi;
+CLI::App* g_tmi_cmd = nullptr;
+
+struct SimTmiArgs {
+  double rate = 2, field = 55000, garbage = 0, seconds = 0;
+  std::string format = "gsm19";
+  bool pty = false;
+} g_sim;
+CLI::App* g_sim_cmd = nullptr;
+
+std::optional<tmi::LineFormat> Format(const std::string& s) {
+  if (s == "gsm19") return tmi::LineFormat::kGsm19;
+  if (s == "g882") return tmi::LineFormat::kG882;
+  if (s == "regex") return tmi::LineFormat::kRegex;
+  return std::nullopt;
+}
+
+int RunTmi() {
+  tmi::SerialOptions o;
+  o.device = g_tmi.device;
+  o.baud = g_tmi.baud;
+  o.parity = g_tmi.parity.empty() ? 'N' : g_tmi.parity[0];
+  const auto f = Format(g_tmi.format);
+  if (!f) {
+    std::cerr << "tensorcal tmi: unknown format '" << g_tmi.format
+              << "' (gsm19, g882, regex)\n";
+    return kDeviceError;
+  }
+  o.parser.format = *f;
+  o.parser.regex = g_tmi.regex;
+  o.parser.min_quality = g_tmi.min_quality;
+  auto src = tmi::OpenSerialTmi(o);
+  if (!src) {
+    std::cerr << "tensorcal tmi: " << src.error() << "\n";
+    return kDeviceError;
+  }
+  std::signal(SIGINT, OnSignal);
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto end = t0 + std::chrono::duration<double>(g_tmi.seconds);
+  size_t shown = 0;
+  std::vector<tmi::TmiReading> got;
+  while (!g_stop && std::chrono::steady_clock::now() < end &&
+         (g_tmi.count == 0 || shown < static_cast<size_t>(g_tmi.count))) {
+    got.clear();
+    if (tensorcal::Status s = (*src)->Poll(100, &got); !s) {
+      std::cerr << "tensorcal tmi: " << s.error() << "\n";
+      return kDeviceError;
+    }
+    for (const tmi::TmiReading& r : got) {
+      const double t = (r.at.mono_ns - t0.time_since_epoch().count()) / 1e9;
+      std::printf("%8.3f s  %10.3f nT  quality %d\n", t, r.field_nT, r.quality);
+      ++shown;
+    }
+    std::fflush(stdout);
+  }
+  const double span =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const tmi::TmiCounters& c = (*src)->counters();
+  std::printf(
+      "%s: %llu lines in %.1f s: %llu readings (%.2f/s), %llu below quality %d, %llu "
+      "garbage, %llu overlong\n",
+      (*src)->name().c_str(), (unsigned long long)c.lines, span,
+      (unsigned long long)c.readings, c.readings / std::max(span, 1e-9),
+      (unsigned long long)c.low_quality, g_tmi.min_quality, (unsigned long long)c.garbage,
+      (unsigned long long)c.overlong);
+  if (c.lines == 0 && c.overlong == 0) {
+    std::cerr
+        << "tensorcal tmi: " << (*src)->name() << " sent nothing in " << g_tmi.seconds
+        << " s: check the cable, the baud rate and that the instrument is sending\n";
+    return kNoData;
+  }
+  if (c.readings == 0) {
+    std::cerr << "tensorcal tmi: " << (*src)->name() << " is answering garbage: no line "
+              << "parsed as " << g_tmi.format
+              << " (check the format and the baud rate)\n";
+    return kNoData;
+  }
+  return 0;
+}
+
+int RunSimTmi() {
+  tmi::SimTmiOptions o;
+  o.rate_hz = g_sim.rate;
+  const double f0 = g_sim.field;
+  o.field = [f0](double) { return f0; };
+  o.garbage_fraction = g_sim.garbage;
+  const auto f = Format(g_sim.format);
+  if (!f) {
+    std::cerr << "tensorcal sim-tmi: unknown format '" << g_sim.format << "'\n";
+    return kDeviceError;
+  }
+  o.format = *f;
+  auto sim = tmi::SimTmi::Create(o);
+  if (!sim) {
+    std::cerr << "tensorcal " << sim.error() << "\n";
+    return kDeviceError;
+  }
+  std::printf("%s\n", (*sim)->slave_path().c_str());
+  std::fflush(stdout);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  (*sim)->Start();
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(g_sim.seconds);
+  while (!g_stop && (g_sim.seconds <= 0 || std::chrono::steady_clock::now() < end)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  (*sim)->Stop();
+  std::cerr << "sim-tmi: wrote " << (*sim)->lines_written() << " lines\n";
+  return 0;
+}
+
+}  // namespace
+
+void AddDeviceTools(CLI::App& app) {
+  g_tmi_cmd = app.add_subcommand(
+      "tmi", "read the total-field magnetometer and show its readings");
+  g_tmi_cmd->add_option("--device", g_tmi.device, "serial port, e.g. /dev/ttyUSB0")
+      ->required();
+  g_tmi_cmd->add_option("--format", g_tmi.format, "gsm19 | g882 | regex")
+      ->capture_default_str();
+  g_tmi_cmd->add_option("--regex", g_tmi.regex,
+                        "with --format regex: (?<field>…) (?<quality>…)");
+  g_tmi_cmd->add_option("--baud", g_tmi.baud, "baud rate")->capture_default_str();
+  g_tmi_cmd->add_option("--parity", g_tmi.parity, "N, E or O")->capture_default_str();
+  g_tmi_cmd->add_option("--min-quality", g_tmi.min_quality,
+                        "drop readings below this quality");
+  g_tmi_cmd->add_option("--seconds", g_tmi.seconds, "how long to listen")
+      ->capture_default_str();
+  g_tmi_cmd->add_option("--count", g_tmi.count, "stop after this many readings");
+
+  g_sim_cmd =
+      app.add_subcommand("sim-tmi", "a simulated magnetometer writing into a pty");
+  g_sim_cmd->add_flag("--pty", g_sim.pty,
+                      "create a pty and print its slave path (the default)");
+  g_sim_cmd->add_option("--rate", g_sim.rate, "readings per second")
+      ->capture_default_str();
+  g_sim_cmd->add_option("--field", g_sim.field, "total field, nT")->capture_default_str();
+  g_sim_cmd->add_option("--format", g_sim.format, "gsm19 | g882")->capture_default_str();
+  g_sim_cmd->add_option("--garbage", g_sim.garbage, "share of lines sent as noise");
+  g_sim_cmd->add_option("--seconds", g_sim.seconds, "run this long (0: until SIGTERM)");
+}
+
+int RunDeviceTools() {
+  if (g_tmi_cmd && *g_tmi_cmd) return RunTmi();
+  if (g_sim_cmd && *g_sim_cmd) return RunSimTmi();
+  return -1;
+}
+
+}  // namespace tensorcal::cli

@@ -1,0 +1,9 @@
+# drivers/: one folder per device kind, each a small interface with its real and
+# simulated backends.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PCRE2 REQUIRED IMPORTED_TARGET libpcre2-8)
+
+add_library(tensorcal_drivers STATIC
+  tmi/line_parser.cc tmi/serial_tmi.cc tmi/sim_tmi.cc)
+target_link_libraries(tensorcal_drivers PUBLIC tensorcal_calib Threads::Threads
+  PRIVATE PkgConfig::PCRE2)

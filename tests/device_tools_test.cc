@@ -1,0 +1,87 @@
+// The operator tools as a technician runs them on a new rig.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <string>
+
+namespace tensorcal {
+namespace {
+
+using ::testing::HasSubstr;
+
+struct Out {
+  int code = -1;
+  std::string text;
+};
+
+Out Tc(const std::string& args) {
+  Out o;
+  FILE* p = popen(("'" TENSORCAL_CLI "' " + args + " 2>&1").c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) o.text.append(buf, n);
+  const int st = pclose(p);
+  o.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return o;
+}
+
+// A `tensorcal sim-tmi` process; its pty path is the first line it prints.
+class SimTmiProcess {
+ public:
+  explicit SimTmiProcess(const std::string& args) {
+    pipe_ = popen(("'" TENSORCAL_CLI "' sim-tmi --seconds 3 " + args).c_str(), "r");
+    char line[256] = {};
+    if (pipe_ && std::fgets(line, sizeof line, pipe_)) path_ = line;
+    while (!path_.empty() && (path_.back() == '\n')) path_.pop_back();
+  }
+  ~SimTmiProcess() {
+    if (pipe_) pclose(pipe_);
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  FILE* pipe_ = nullptr;
+  std::string path_;
+};
+
+TEST(TmiTool, ShowsReadingsAndRatesFromTheInstrument) {
+  SimTmiProcess sim("--rate 20 --field 51234.5");
+  ASSERT_THAT(sim.path(), HasSubstr("/dev/pts/"));
+  const Out o = Tc("tmi --device " + sim.path() + " --seconds 1.5");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("51234."));
+  EXPECT_THAT(o.text, HasSubstr("quality 99"));
+  EXPECT_THAT(o.text, HasSubstr("serial:" + sim.path() + ": "));
+  EXPECT_THAT(o.text, HasSubstr(" 0 garbage"));
+}
+
+TEST(TmiTool, AnInstrumentAnsweringGarbageIsNamed) {
+  SimTmiProcess sim("--rate 20 --garbage 1");
+  const Out o = Tc("tmi --device " + sim.path() + " --seconds 1");
+  EXPECT_EQ(o.code, 2) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("is answering garbage"));
+}
+
+TEST(TmiTool, ASilentInstrumentIsNamed) {
+  SimTmiProcess sim("--rate 0.01");
+  const Out o = Tc("tmi --device " + sim.path() + " --seconds 0.5");
+  EXPECT_EQ(o.code, 2) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("sent nothing"));
+}
+
+TEST(TmiTool, AMissingOrMisconfiguredDeviceIsAnError) {
+  Out o = Tc("tmi --device /dev/ttyNOPE0");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("serial:/dev/ttyNOPE0: cannot open"));
+  o = Tc("tmi --device /dev/null");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("not a serial port"));
+  o = Tc("tmi --device /dev/null --format nmea");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("unknown format 'nmea'"));
+}
+
+}  // namespace
+}  // namespace tensorcal
