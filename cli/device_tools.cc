@@ -5,8 +5,12 @@
 #include <csignal>
 #include <cstdio>
 #include <iostream>
+#include <optional>
+#include <sstream>
 #include <thread>
 
+#include "drivers/platform/platform.h"
+#include "drivers/platform/sim_platform.h"
 #include "drivers/tmi/sim_tmi.h"
 #include "drivers/tmi/tmi.h"
 
@@ -14,6 +18,7 @@ namespace tensorcal::cli {
 namespace {
 
 namespace tmi = tensorcal::drivers::tmi;
+namespace platform = tensorcal::drivers::platform;
 
 // Exit codes: 0 readings seen, 1 device missing/busy/misconfigured, 2 the device
 // answers nothing or only garbage.
@@ -36,6 +41,99 @@ struct SimTmiArgs {
   bool pty = false;
 } g_sim;
 CLI::App* g_sim_cmd = nullptr;
+
+struct PlatformArgs {
+  std::string endpoint, move;
+  bool home = false;
+  double timeout = 30;
+  int unit = 1;
+} g_plat;
+CLI::App* g_plat_cmd = nullptr;
+
+struct SimPlatformArgs {
+  std::string listen = "tcp://127.0.0.1:1502", rtu;
+  double rate = 30, settle = 0.3, seconds = 0;
+} g_simplat;
+CLI::App* g_simplat_cmd = nullptr;
+
+void PrintState(const platform::PlatformState& s) {
+  std::printf("roll %9.3f°  pitch %9.3f°  yaw %9.3f°  %s%s%s%s  fault code %u\n",
+              s.attitude_deg.x(), s.attitude_deg.y(), s.attitude_deg.z(),
+              s.moving ? "moving " : "", s.in_position ? "in-position " : "",
+              s.fault ? "FAULT " : "", s.homed ? "homed" : "", s.fault_code);
+}
+
+int RunPlatform() {
+  platform::PlatformOptions o;
+  o.endpoint = g_plat.endpoint;
+  o.map.unit_id = g_plat.unit;
+  auto p = platform::OpenModbusPlatform(o);
+  if (!p) {
+    std::cerr << "tensorcal platform: " << p.error() << "\n";
+    return kDeviceError;
+  }
+  auto st = (*p)->Read();
+  if (!st) {
+    std::cerr << "tensorcal platform: " << st.error() << "\n";
+    return kDeviceError;
+  }
+  PrintState(*st);
+  tensorcal::Status s;
+  if (!g_plat.move.empty()) {
+    double r, q, y;
+    char c1, c2;
+    std::istringstream in(g_plat.move);
+    if (!(in >> r >> c1 >> q >> c2 >> y) || c1 != ',' || c2 != ',') {
+      std::cerr << "tensorcal platform: --move expects ROLL,PITCH,YAW in degrees\n";
+      return kDeviceError;
+    }
+    s = (*p)->MoveTo({r, q, y});
+  } else if (g_plat.home) {
+    s = (*p)->Home();
+  } else {
+    return 0;
+  }
+  if (!s) {
+    std::cerr << "tensorcal platform: " << s.error() << "\n";
+    return kDeviceError;
+  }
+  st = (*p)->WaitInPosition(static_cast<int>(g_plat.timeout * 1000));
+  if (!st) {
+    std::cerr << "tensorcal platform: " << st.error() << "\n";
+    return kDeviceError;
+  }
+  PrintState(*st);
+  return 0;
+}
+
+int RunSimPlatform() {
+  platform::SimPlatformOptions o;
+  o.listen = g_simplat.rtu.empty() ? g_simplat.listen : "rtu:" + g_simplat.rtu;
+  o.rate_deg_s = g_simplat.rate;
+  o.settle_s = g_simplat.settle;
+  auto sim = platform::SimPlatform::Create(o);
+  if (!sim) {
+    std::cerr << "tensorcal " << sim.error() << "\n";
+    return kDeviceError;
+  }
+  if (g_simplat.rtu.empty()) {
+    std::printf("tcp://127.0.0.1:%d\n", (*sim)->port());
+  } else {
+    std::printf("rtu:%s\n", g_simplat.rtu.c_str());
+  }
+  std::fflush(stdout);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  (*sim)->Start();
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(g_simplat.seconds);
+  while (!g_stop && (g_simplat.seconds <= 0 || std::chrono::steady_clock::now() < end)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  (*sim)->Stop();
+  std::cerr << "sim-platform: served " << (*sim)->requests() << " requests\n";
+  return 0;
+}
 
 std::optional<tmi::LineFormat> Format(const std::string& s) {
   if (s == "gsm19") return tmi::LineFormat::kGsm19;
@@ -142,6 +240,33 @@ int RunSimTmi() {
 }  // namespace
 
 void AddDeviceTools(CLI::App& app) {
+  g_plat_cmd = app.add_subcommand("platform", "read (and move) the rotation platform");
+  g_plat_cmd
+      ->add_option("--endpoint", g_plat.endpoint, "tcp://HOST:PORT or rtu:/dev/ttyX")
+      ->required();
+  g_plat_cmd->add_option("--unit", g_plat.unit, "Modbus unit id")->capture_default_str();
+  auto* mv = g_plat_cmd->add_option("--move", g_plat.move,
+                                    "ROLL,PITCH,YAW (degrees): move and wait");
+  g_plat_cmd->add_flag("--home", g_plat.home, "home the platform and wait")->excludes(mv);
+  g_plat_cmd->add_option("--timeout", g_plat.timeout, "seconds to wait for in-position")
+      ->capture_default_str();
+
+  g_simplat_cmd =
+      app.add_subcommand("sim-platform", "a simulated platform: a Modbus server");
+  auto* lis =
+      g_simplat_cmd
+          ->add_option("--listen", g_simplat.listen, "tcp://HOST:PORT (port 0: any)")
+          ->capture_default_str();
+  g_simplat_cmd
+      ->add_option("--rtu", g_simplat.rtu, "serve Modbus RTU on this tty instead")
+      ->excludes(lis);
+  g_simplat_cmd->add_option("--rate", g_simplat.rate, "axis rate, °/s")
+      ->capture_default_str();
+  g_simplat_cmd->add_option("--settle", g_simplat.settle, "settling time, s")
+      ->capture_default_str();
+  g_simplat_cmd->add_option("--seconds", g_simplat.seconds,
+                            "run this long (0: until SIGTERM)");
+
   g_tmi_cmd = app.add_subcommand(
       "tmi", "read the total-field magnetometer and show its readings");
   g_tmi_cmd->add_option("--device", g_tmi.device, "serial port, e.g. /dev/ttyUSB0")
@@ -171,6 +296,8 @@ void AddDeviceTools(CLI::App& app) {
 }
 
 int RunDeviceTools() {
+  if (g_plat_cmd && *g_plat_cmd) return RunPlatform();
+  if (g_simplat_cmd && *g_simplat_cmd) return RunSimPlatform();
   if (g_tmi_cmd && *g_tmi_cmd) return RunTmi();
   if (g_sim_cmd && *g_sim_cmd) return RunSimTmi();
   return -1;

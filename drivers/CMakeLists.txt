@@ -2,8 +2,10 @@
 # simulated backends.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PCRE2 REQUIRED IMPORTED_TARGET libpcre2-8)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET GLOBAL libmodbus)
 
 add_library(tensorcal_drivers STATIC
-  tmi/line_parser.cc tmi/serial_tmi.cc tmi/sim_tmi.cc)
+  tmi/line_parser.cc tmi/serial_tmi.cc tmi/sim_tmi.cc
+  platform/registers.cc platform/modbus_platform.cc platform/sim_platform.cc)
 target_link_libraries(tensorcal_drivers PUBLIC tensorcal_calib Threads::Threads
-  PRIVATE PkgConfig::PCRE2)
+  PRIVATE PkgConfig::PCRE2 PkgConfig::MODBUS)

@@ -85,3 +85,52 @@ TEST(TmiTool, AMissingOrMisconfiguredDeviceIsAnError) {
 
 }  // namespace
 }  // namespace tensorcal
+
+namespace tensorcal {
+namespace {
+
+// A `tensorcal sim-platform` process; its endpoint is the first line it prints.
+class SimPlatformProcess {
+ public:
+  SimPlatformProcess() {
+    pipe_ = popen("'" TENSORCAL_CLI
+                  "' sim-platform --listen tcp://127.0.0.1:0 --rate 300 "
+                  "--settle 0.05 --seconds 3",
+                  "r");
+    char line[256] = {};
+    if (pipe_ && std::fgets(line, sizeof line, pipe_)) endpoint_ = line;
+    while (!endpoint_.empty() && endpoint_.back() == '\n') endpoint_.pop_back();
+  }
+  ~SimPlatformProcess() {
+    if (pipe_) pclose(pipe_);
+  }
+  const std::string& endpoint() const { return endpoint_; }
+
+ private:
+  FILE* pipe_ = nullptr;
+  std::string endpoint_;
+};
+
+TEST(PlatformTool, ReadsAndMovesTheSimulatedPlatform) {
+  SimPlatformProcess sim;
+  ASSERT_THAT(sim.endpoint(), HasSubstr("tcp://127.0.0.1:"));
+  Out o = Tc("platform --endpoint " + sim.endpoint());
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("roll     0.000°  pitch     0.000°  yaw     0.000°"));
+  o = Tc("platform --endpoint " + sim.endpoint() + " --move 20,-10,45 --timeout 5");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(
+      o.text,
+      HasSubstr("roll    20.000°  pitch   -10.000°  yaw    45.000°  in-position"));
+}
+
+TEST(PlatformTool, AMissingPlatformIsNamed) {
+  const Out o = Tc("platform --endpoint tcp://127.0.0.1:1");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text,
+              HasSubstr("platform tcp://127.0.0.1:1: reading input registers 0-7: cannot "
+                        "connect: Connection refused"));
+}
+
+}  // namespace
+}  // namespace tensorcal
