@@ -21,3 +21,16 @@ find_package(PNG REQUIRED)
 target_link_libraries(report_test PRIVATE tensorcal_report PNG::PNG)
 target_link_libraries(tmi_test PRIVATE tensorcal_drivers)
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
+
+# The ADC driver against a card emulated at the usbdevfs level: umockdev's
+# preload library must be in the process, so CTest runs it under umockdev-wrapper.
+pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
+find_program(UMOCKDEV_WRAPPER umockdev-wrapper)
+if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
+  add_executable(adc_usb_test adc_usb_test.cc usb_card_emulator.cc)
+  target_link_libraries(adc_usb_test PRIVATE tensorcal_testing tensorcal_drivers PkgConfig::UMOCKDEV)
+  set_target_properties(adc_usb_test PROPERTIES CROSSCOMPILING_EMULATOR ${UMOCKDEV_WRAPPER})
+  gtest_discover_tests(adc_usb_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+else()
+  message(WARNING "umockdev not found: the USB ADC tests are not built (apt-get install libumockdev-dev umockdev)")
+endif()
