@@ -6,7 +6,7 @@ packages=(
   libeigen3-dev libceres-dev libgoogle-glog-dev
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev libpng-dev libpcre2-dev
-  libmodbus-dev socat libusb-1.0-0-dev libumockdev-dev umockdev
+  libmodbus-dev socat libusb-1.0-0-dev libumockdev-dev umockdev zlib1g-dev
   gnuplot-nox fonts-dejavu-core chromium
 )
 missing=()

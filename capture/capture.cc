@@ -1,0 +1,325 @@
+// The raw capture file: writer, reader, record encoding.
+#include "capture/capture.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include "formats/atomic_file.h"
+
+namespace tensorcal::capture {
+namespace {
+
+// Little-endian fixed-width fields.
+template <typename T>
+void Put(std::string* s, T v) {
+  char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  s->append(b, sizeof(T));
+}
+
+template <typename T>
+bool Get(std::string_view* s, T* v) {
+  if (s->size() < sizeof(T)) return false;
+  std::memcpy(v, s->data(), sizeof(T));
+  s->remove_prefix(sizeof(T));
+  return true;
+}
+
+uint32_t Crc(std::string_view s) {
+  return static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(s.data()), static_cast<uInt>(s.size())));
+}
+
+// sync u32 | type u8 | flags u8 | length u32 | mono i64 | utc i64 | payload | crc u32
+constexpr size_t kHead = 4 + 1 + 1 + 4 + 8 + 8;
+
+std::string Payload(const Record& r) {
+  std::string p;
+  switch (r.type) {
+    case RecordType::kAdcBlock: {
+      const auto& b = r.adc;
+      Put<uint64_t>(&p, b.first_frame);
+      Put<uint16_t>(&p, static_cast<uint16_t>(b.channels));
+      Put<uint8_t>(&p, b.gap_before ? 1 : 0);
+      Put<uint16_t>(&p,
+                    static_cast<uint16_t>(std::min<size_t>(b.gap_reason.size(), 65535)));
+      p.append(b.gap_reason.data(), std::min<size_t>(b.gap_reason.size(), 65535));
+      p.append(reinterpret_cast<const char*>(b.codes.data()), b.codes.size() * 2);
+      break;
+    }
+    case RecordType::kPlatform:
+      Put<double>(&p, r.platform.roll_deg);
+      Put<double>(&p, r.platform.pitch_deg);
+      Put<double>(&p, r.platform.yaw_deg);
+      Put<uint16_t>(&p, r.platform.status);
+      Put<uint16_t>(&p, r.platform.fault_code);
+      break;
+    case RecordType::kTmiLine:
+    case RecordType::kEvent:
+      p = r.text;
+      break;
+  }
+  return p;
+}
+
+}  // namespace
+
+std::string EncodeRecord(const Record& r) {
+  const std::string payload = Payload(r);
+  std::string s;
+  s.reserve(kHead + payload.size() + 4);
+  Put<uint32_t>(&s, kSync);
+  Put<uint8_t>(&s, static_cast<uint8_t>(r.type));
+  Put<uint8_t>(&s, 0);
+  Put<uint32_t>(&s, static_cast<uint32_t>(payload.size()));
+  Put<int64_t>(&s, r.at.mono_ns);
+  Put<int64_t>(&s, r.at.utc_ns);
+  s += payload;
+  Put<uint32_t>(&s, Crc(std::string_view(s).substr(4)));
+  return s;
+}
+
+std::optional<Record> DecodeRecord(std::string_view bytes, size_t* consumed,
+                                   std::string* why) {
+  *consumed = 0;
+  if (bytes.size() < kHead) return std::nullopt;
+  std::string_view s = bytes;
+  uint32_t sync = 0, length = 0;
+  uint8_t type = 0, flags = 0;
+  Record r;
+  Get(&s, &sync);
+  if (sync != kSync) {
+    *consumed = 1;
+    *why = "no record starts here";
+    return std::nullopt;
+  }
+  Get(&s, &type);
+  Get(&s, &flags);
+  Get(&s, &length);
+  Get(&s, &r.at.mono_ns);
+  Get(&s, &r.at.utc_ns);
+  if (length > kMaxPayload || type < 1 || type > 4) {
+    *consumed = 1;
+    *why = length > kMaxPayload
+               ? "record length " + std::to_string(length) + " is implausible"
+               : "unknown record type " + std::to_string(type);
+    return std::nullopt;
+  }
+  if (s.size() < length + 4) return std::nullopt;  // need more bytes
+  std::string_view payload = s.substr(0, length);
+  s.remove_prefix(length);
+  uint32_t crc = 0;
+  Get(&s, &crc);
+  if (crc != Crc(bytes.substr(4, kHead - 4 + length))) {
+    *consumed = 1;
+    *why = "CRC mismatch";
+    return std::nullopt;
+  }
+  r.type = static_cast<RecordType>(type);
+  switch (r.type) {
+    case RecordType::kAdcBlock: {
+      uint16_t channels = 0, reason = 0;
+      uint8_t gap = 0;
+      if (!Get(&payload, &r.adc.first_frame) || !Get(&payload, &channels) ||
+          !Get(&payload, &gap) || !Get(&payload, &reason) || payload.size() < reason ||
+          channels == 0 || channels > 16 ||
+          (payload.size() - reason) % (2u * channels) != 0) {
+        *consumed = kHead + length + 4;
+        *why = "malformed ADC block";
+        return std::nullopt;
+      }
+      r.adc.channels = channels;
+      r.adc.gap_before = gap != 0;
+      r.adc.gap_reason = std::string(payload.substr(0, reason));
+      payload.remove_prefix(reason);
+      r.adc.codes.resize(payload.size() / 2);
+      std::memcpy(r.adc.codes.data(), payload.data(), payload.size());
+      r.adc.at = r.at;
+      break;
+    }
+    case RecordType::kPlatform:
+      if (!Get(&payload, &r.platform.roll_deg) || !Get(&payload, &r.platform.pitch_deg) ||
+          !Get(&payload, &r.platform.yaw_deg) || !Get(&payload, &r.platform.status) ||
+          !Get(&payload, &r.platform.fault_code) || !payload.empty()) {
+        *consumed = kHead + length + 4;
+        *why = "malformed platform reading";
+        return std::nullopt;
+      }
+      break;
+    case RecordType::kTmiLine:
+    case RecordType::kEvent:
+      r.text = std::string(payload);
+      break;
+  }
+  *consumed = kHead + length + 4;
+  return r;
+}
+
+Result<std::unique_ptr<CaptureWriter>> CaptureWriter::Create(
+    const std::string& path, const std::string& header_json, double flush_s) {
+  const int fd = open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) return Error(path + ": cannot create the capture: " + std::strerror(errno));
+  std::unique_ptr<CaptureWriter> w(new CaptureWriter(fd, path, flush_s));
+  std::string h(kMagic, 4);
+  Put<uint16_t>(&h, kVersion);
+  Put<uint32_t>(&h, static_cast<uint32_t>(header_json.size()));
+  h += header_json;
+  Put<uint32_t>(&h, Crc(h));
+  w->buffer_ = std::move(h);
+  if (Status s = w->Flush(); !s) return Error(s.error());
+  return w;
+}
+
+CaptureWriter::~CaptureWriter() {
+  (void)Flush();
+  close(fd_);
+}
+
+void CaptureWriter::Add(const Record& r) { buffer_ += EncodeRecord(r); }
+
+void CaptureWriter::AddAdc(const drivers::adc::AdcBlock& b) {
+  Record r;
+  r.type = RecordType::kAdcBlock;
+  r.at = b.at;
+  r.adc = b;
+  Add(r);
+}
+
+void CaptureWriter::AddTmiLine(const drivers::Timestamp& at, std::string_view line) {
+  Record r;
+  r.type = RecordType::kTmiLine;
+  r.at = at;
+  r.text = std::string(line);
+  Add(r);
+}
+
+void CaptureWriter::AddPlatform(const drivers::Timestamp& at, const PlatformReading& p) {
+  Record r;
+  r.type = RecordType::kPlatform;
+  r.at = at;
+  r.platform = p;
+  Add(r);
+}
+
+void CaptureWriter::AddEvent(const drivers::Timestamp& at, std::string_view json) {
+  Record r;
+  r.type = RecordType::kEvent;
+  r.at = at;
+  r.text = std::string(json);
+  Add(r);
+}
+
+Status CaptureWriter::MaybeFlush() {
+  if (std::chrono::steady_clock::now() - last_flush_ <
+          std::chrono::duration<double>(flush_s_) &&
+      buffer_.size() < (1u << 20)) {
+    return Status::Ok();
+  }
+  return Flush();
+}
+
+Status CaptureWriter::Flush() {
+  last_flush_ = std::chrono::steady_clock::now();
+  size_t off = 0;
+  while (off < buffer_.size()) {
+    const ssize_t n = write(fd_, buffer_.data() + off, buffer_.size() - off);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      buffer_.erase(0, off);
+      return Error(path_ + ": capture write failed: " + std::strerror(errno));
+    }
+    off += static_cast<size_t>(n);
+  }
+  written_ += buffer_.size();
+  buffer_.clear();
+  if (fdatasync(fd_) != 0)
+    return Error(path_ + ": capture fdatasync failed: " + std::strerror(errno));
+  return Status::Ok();
+}
+
+Result<std::unique_ptr<CaptureReader>> CaptureReader::Open(const std::string& path) {
+  Result<std::string> bytes = formats::ReadFile(path);
+  if (!bytes) return Error(bytes.error());
+  return FromBytes(std::move(*bytes), path);
+}
+
+Result<std::unique_ptr<CaptureReader>> CaptureReader::FromBytes(std::string bytes,
+                                                                std::string name) {
+  std::unique_ptr<CaptureReader> r(new CaptureReader(std::move(bytes), std::move(name)));
+  if (Status s = r->ParseHeader(); !s) return Error(s.error());
+  return r;
+}
+
+Status CaptureReader::ParseHeader() {
+  std::string_view s = bytes_;
+  if (s.size() < 10 || std::memcmp(s.data(), kMagic, 4) != 0) {
+    return Error(name_ + ": not a tensorcal capture (no TCAP magic)");
+  }
+  s.remove_prefix(4);
+  uint16_t version = 0;
+  uint32_t len = 0;
+  Get(&s, &version);
+  Get(&s, &len);
+  if (version != kVersion) {
+    return Error(name_ + ": capture version " + std::to_string(version) +
+                 " is not supported (expected 1)");
+  }
+  if (s.size() < static_cast<size_t>(len) + 4)
+    return Error(name_ + ": the header is truncated");
+  header_ = std::string(s.substr(0, len));
+  s.remove_prefix(len);
+  uint32_t crc = 0;
+  Get(&s, &crc);
+  if (crc != Crc(std::string_view(bytes_).substr(0, 10 + len))) {
+    return Error(name_ + ": the header is corrupt (CRC mismatch)");
+  }
+  pos_ = 10 + len + 4;
+  return Status::Ok();
+}
+
+std::optional<Record> CaptureReader::Next() {
+  while (pos_ < bytes_.size()) {
+    size_t used = 0;
+    std::string why;
+    std::optional<Record> r =
+        DecodeRecord(std::string_view(bytes_).substr(pos_), &used, &why);
+    if (r) {
+      r->offset = pos_;
+      pos_ += used;
+      return r;
+    }
+    if (used == 0) {  // what is left cannot be a whole record: a power cut's tail
+      warnings_.push_back(name_ + ": " + std::to_string(bytes_.size() - pos_) +
+                          " bytes at offset " + std::to_string(pos_) +
+                          " are a truncated record; stopping there");
+      skipped_ += bytes_.size() - pos_;
+      pos_ = bytes_.size();
+      return std::nullopt;
+    }
+    const size_t start = pos_;
+    if (used > 1) {  // a whole record whose CRC holds but whose payload does not parse
+      pos_ += used;
+      skipped_ += used;
+      warnings_.push_back(name_ + ": record at offset " + std::to_string(start) +
+                          " skipped (" + why + ")");
+      continue;
+    }
+    // A corrupt record: find the next sync word and go on from there.
+    const char sync[4] = {
+        static_cast<char>(kSync & 0xff), static_cast<char>((kSync >> 8) & 0xff),
+        static_cast<char>((kSync >> 16) & 0xff), static_cast<char>(kSync >> 24)};
+    const size_t next = bytes_.find(std::string_view(sync, 4), pos_ + 1);
+    pos_ = next == std::string::npos ? bytes_.size() : next;
+    skipped_ += pos_ - start;
+    warnings_.push_back(name_ + ": " + std::to_string(pos_ - start) +
+                        " bytes at offset " + std::to_string(start) + " skipped (" + why +
+                        ")");
+  }
+  return std::nullopt;
+}
+
+}  // namespace tensorcal::capture

@@ -1,0 +1,115 @@
+// The raw capture file (docs/capture-format.md): exactly what came off the
+// devices, so that any session can be replayed bit for bit.
+//
+//   Result<std::unique_ptr<CaptureWriter>> w = CaptureWriter::Create(path, header_json);
+//   (*w)->AddTmiLine(at, "115014.0  48484.12 99");
+//   (*w)->MaybeFlush();                          // writes + fdatasync at least once a
+//   second
+//
+//   Result<std::unique_ptr<CaptureReader>> r = CaptureReader::Open(path);
+//   while (auto rec = (*r)->Next()) { ... }     // corrupt records skipped, warnings kept
+//
+// Threading: a writer or a reader belongs to one thread.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/result.h"
+#include "drivers/adc/adc.h"
+#include "drivers/clock.h"
+#include "drivers/platform/registers.h"
+
+namespace tensorcal::capture {
+
+inline constexpr char kMagic[4] = {'T', 'C', 'A', 'P'};
+inline constexpr uint16_t kVersion = 1;
+inline constexpr uint32_t kSync = 0x31524354;  // "TCR1" little-endian
+inline constexpr uint32_t kMaxPayload = 16 << 20;
+
+enum class RecordType : uint8_t {
+  kAdcBlock = 1,  // an ADC block: raw codes, first frame, gap marker
+  kTmiLine = 2,   // a magnetometer line as received (text, no line end)
+  kPlatform = 3,  // a platform reading: angles and status
+  kEvent = 4,     // a session or device event: JSON text
+};
+
+struct PlatformReading {
+  double roll_deg = 0, pitch_deg = 0, yaw_deg = 0;
+  uint16_t status = 0;  // the status register as read
+  uint16_t fault_code = 0;
+};
+
+struct Record {
+  RecordType type = RecordType::kEvent;
+  drivers::Timestamp at;
+  drivers::adc::AdcBlock adc;  // kAdcBlock
+  std::string text;            // kTmiLine, kEvent
+  PlatformReading platform;    // kPlatform
+  uint64_t offset = 0;         // where it starts in the file
+};
+
+// Payload encoding, shared by the writer, the reader and the fuzz target.
+std::string EncodeRecord(const Record& r);
+// Decodes one record at the start of `bytes`. Returns nullopt with *consumed = 0
+// when more bytes are needed; with *consumed > 0 and a reason when it is corrupt.
+std::optional<Record> DecodeRecord(std::string_view bytes, size_t* consumed,
+                                   std::string* why);
+
+class CaptureWriter {
+ public:
+  // Creates the file (never overwrites one) and writes the header.
+  static Result<std::unique_ptr<CaptureWriter>> Create(const std::string& path,
+                                                       const std::string& header_json,
+                                                       double flush_s = 1.0);
+  ~CaptureWriter();
+  void Add(const Record& r);
+  void AddAdc(const drivers::adc::AdcBlock& b);
+  void AddTmiLine(const drivers::Timestamp& at, std::string_view line);
+  void AddPlatform(const drivers::Timestamp& at, const PlatformReading& p);
+  void AddEvent(const drivers::Timestamp& at, std::string_view json);
+  // Writes and fdatasyncs when flush_s has passed since the last flush.
+  Status MaybeFlush();
+  Status Flush();
+  uint64_t bytes_written() const { return written_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  CaptureWriter(int fd, std::string path, double flush_s)
+      : fd_(fd), path_(std::move(path)), flush_s_(flush_s) {}
+  int fd_;
+  std::string path_;
+  double flush_s_;
+  std::string buffer_;
+  uint64_t written_ = 0;
+  std::chrono::steady_clock::time_point last_flush_ = std::chrono::steady_clock::now();
+};
+
+class CaptureReader {
+ public:
+  static Result<std::unique_ptr<CaptureReader>> Open(const std::string& path);
+  // Parses a whole capture held in memory (`name` for messages).
+  static Result<std::unique_ptr<CaptureReader>> FromBytes(std::string bytes,
+                                                          std::string name);
+  const std::string& header_json() const { return header_; }
+  // The next good record; nullopt at the end (or at a truncated tail).
+  std::optional<Record> Next();
+  // What was skipped, each naming the file and byte offset.
+  const std::vector<std::string>& warnings() const { return warnings_; }
+  uint64_t skipped_bytes() const { return skipped_; }
+
+ private:
+  CaptureReader(std::string bytes, std::string name)
+      : bytes_(std::move(bytes)), name_(std::move(name)) {}
+  Status ParseHeader();
+  std::string bytes_, name_, header_;
+  size_t pos_ = 0;
+  uint64_t skipped_ = 0;
+  std::vector<std::string> warnings_;
+};
+
+}  // namespace tensorcal::capture

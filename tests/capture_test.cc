@@ -1,0 +1,150 @@
+// The capture file: round trip, flushing, and what a power cut or a bad sector
+// leaves behind.
+#include "capture/capture.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "formats/atomic_file.h"
+
+namespace tensorcal::capture {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+class Capture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("tensorcal-capture-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // A capture with one record of each kind; returns the path.
+  std::string MakeCapture(int adc_blocks = 3) {
+    const std::string path = (dir_ / "a.tcap").string();
+    auto w = CaptureWriter::Create(path, R"({"rig":"test"})");
+    EXPECT_TRUE(w) << w.error();
+    for (int k = 0; k < adc_blocks; ++k) {
+      drivers::adc::AdcBlock b;
+      b.channels = 12;
+      b.first_frame = 10u * k;
+      for (int i = 0; i < 120; ++i)
+        b.codes.push_back(static_cast<uint16_t>(1000 * k + i));
+      b.at = {1000 + k, 2000 + k};
+      b.gap_before = k == 1;
+      if (b.gap_before) b.gap_reason = "FIFO overrun";
+      (*w)->AddAdc(b);
+    }
+    (*w)->AddTmiLine({5, 6}, "115014.0  48484.12 99");
+    (*w)->AddPlatform({7, 8}, {30.5, -20.25, 90, 2, 0});
+    (*w)->AddEvent({9, 10}, R"({"event":"posture","n":1})");
+    EXPECT_TRUE((*w)->Flush());
+    return path;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(Capture, EveryRecordKindRoundTrips) {
+  auto r = CaptureReader::Open(MakeCapture());
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_EQ((*r)->header_json(), R"({"rig":"test"})");
+  std::vector<Record> recs;
+  while (auto rec = (*r)->Next()) recs.push_back(*rec);
+  ASSERT_EQ(recs.size(), 6u);
+  EXPECT_TRUE((*r)->warnings().empty());
+  EXPECT_EQ(recs[1].adc.first_frame, 10u);
+  EXPECT_TRUE(recs[1].adc.gap_before);
+  EXPECT_EQ(recs[1].adc.gap_reason, "FIFO overrun");
+  EXPECT_EQ(recs[2].adc.codes.size(), 120u);
+  EXPECT_EQ(recs[2].adc.codes[7], 2007);
+  EXPECT_EQ(recs[2].at.mono_ns, 1002);
+  EXPECT_EQ(recs[2].at.utc_ns, 2002);
+  EXPECT_EQ(recs[3].type, RecordType::kTmiLine);
+  EXPECT_EQ(recs[3].text, "115014.0  48484.12 99");
+  EXPECT_EQ(recs[4].platform.pitch_deg, -20.25);
+  EXPECT_EQ(recs[4].platform.status, 2);
+  EXPECT_EQ(recs[5].text, R"({"event":"posture","n":1})");
+}
+
+TEST_F(Capture, AWriterFlushesToDiskAtLeastOnceASecondWithoutClosing) {
+  const std::string path = (dir_ / "live.tcap").string();
+  auto w = CaptureWriter::Create(path, "{}", 0.2);
+  ASSERT_TRUE(w);
+  const auto size0 = fs::file_size(path);
+  (*w)->AddTmiLine({1, 1}, "115014.0  48484.12 99");
+  ASSERT_TRUE((*w)->MaybeFlush());
+  EXPECT_EQ(fs::file_size(path), size0);  // not yet: less than flush_s ago
+  std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  ASSERT_TRUE((*w)->MaybeFlush());
+  EXPECT_GT(fs::file_size(path), size0);  // on disk while the writer is still open
+  auto r = CaptureReader::Open(path);
+  ASSERT_TRUE(r);
+  EXPECT_TRUE((*r)->Next());
+}
+
+TEST_F(Capture, ACorruptRecordIsSkippedWithAWarningAndTheRestRead) {
+  const std::string path = MakeCapture();
+  std::string bytes = *formats::ReadFile(path);
+  auto r0 = CaptureReader::FromBytes(bytes, "x");
+  (*r0)->Next();
+  const uint64_t second = (*r0)->Next()->offset;
+  bytes[second + 40] ^= 0x5a;  // a flipped byte inside the second ADC block
+  auto r = CaptureReader::FromBytes(bytes, "bad.tcap");
+  ASSERT_TRUE(r);
+  std::vector<Record> recs;
+  while (auto rec = (*r)->Next()) recs.push_back(*rec);
+  EXPECT_EQ(recs.size(), 5u);
+  ASSERT_EQ((*r)->warnings().size(), 1u);
+  EXPECT_THAT((*r)->warnings()[0], HasSubstr("bad.tcap: "));
+  EXPECT_THAT((*r)->warnings()[0], HasSubstr("at offset " + std::to_string(second) +
+                                             " skipped (CRC mismatch)"));
+  EXPECT_EQ(recs[1].adc.first_frame, 20u);  // the record after the bad one
+  EXPECT_EQ(recs[2].type, RecordType::kTmiLine);
+}
+
+TEST_F(Capture, ATruncatedTailStopsCleanlyAfterTheLastWholeRecord) {
+  const std::string path = MakeCapture();
+  const std::string bytes = *formats::ReadFile(path);
+  for (size_t cut : {bytes.size() - 1, bytes.size() - 20, bytes.size() - 40}) {
+    auto r = CaptureReader::FromBytes(bytes.substr(0, cut), "cut.tcap");
+    ASSERT_TRUE(r);
+    int n = 0;
+    while ((*r)->Next()) ++n;
+    EXPECT_EQ(n, 5) << "cut at " << cut;
+    ASSERT_EQ((*r)->warnings().size(), 1u);
+    EXPECT_THAT((*r)->warnings()[0], HasSubstr("are a truncated record; stopping there"));
+  }
+}
+
+TEST_F(Capture, BadFilesAreNamedAndAnExistingCaptureIsNeverOverwritten) {
+  const std::string path = MakeCapture();
+  auto w = CaptureWriter::Create(path, "{}");
+  ASSERT_FALSE(w);
+  EXPECT_THAT(w.error(), HasSubstr(path + ": cannot create the capture: File exists"));
+  EXPECT_THAT(CaptureReader::FromBytes("hello world, not a capture", "x.bin").error(),
+              HasSubstr("x.bin: not a tensorcal capture"));
+  std::string bytes = *formats::ReadFile(path);
+  bytes[4] = 9;  // version 9
+  EXPECT_THAT(CaptureReader::FromBytes(bytes, "v.tcap").error(),
+              HasSubstr("capture version 9 is not supported"));
+  bytes = *formats::ReadFile(path);
+  bytes[12] ^= 1;  // inside the header JSON
+  EXPECT_THAT(CaptureReader::FromBytes(bytes, "h.tcap").error(),
+              HasSubstr("the header is corrupt"));
+  EXPECT_THAT(CaptureReader::Open((dir_ / "none.tcap").string()).error(),
+              HasSubstr("cannot open"));
+}
+
+}  // namespace
+}  // namespace tensorcal::capture
