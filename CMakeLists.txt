@@ -38,6 +38,7 @@ add_subdirectory(sim)
 add_subdirectory(formats)
 add_subdirectory(report)
 add_subdirectory(drivers)
+add_subdirectory(daemon)
 add_subdirectory(capture)
 add_subdirectory(cli)
 

@@ -14,6 +14,7 @@
 #include "calib/calibrate.h"
 #include "calib/metrics.h"
 #include "calib/sensor_fit.h"
+#include "cli/capture_tools.h"
 #include "cli/device_tools.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
@@ -503,6 +504,7 @@ int main(int argc, char** argv) {
   rep_cmd->add_option("--out", rp_out, "HTML file to write")->required();
 
   tensorcal::cli::AddDeviceTools(app);
+  tensorcal::cli::AddCaptureTools(app);
 
   try {
     app.parse(argc, argv);
@@ -511,6 +513,7 @@ int main(int argc, char** argv) {
     if (*cal_cmd) return Calibrate(ca);
     if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out);
     if (const int code = tensorcal::cli::RunDeviceTools(); code >= 0) return code;
+    if (const int code = tensorcal::cli::RunCaptureTools(); code >= 0) return code;
     if (*rep_cmd) return Report(rp_cal, rp_post, rp_prev, rp_out);
     if (*cmp_cmd) return Compare(cmp_post, cmp_presets, cmp_baseline, !cmp_no_robust);
   } catch (const CLI::ParseError& e) {

@@ -9,7 +9,7 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 foreach(name model residuals reference calibration paper generalization formats cli report
-    tmi device_tools platform capture)
+    tmi device_tools platform capture replay)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
@@ -21,6 +21,8 @@ find_package(PNG REQUIRED)
 target_link_libraries(report_test PRIVATE tensorcal_report PNG::PNG)
 target_link_libraries(tmi_test PRIVATE tensorcal_drivers)
 target_link_libraries(capture_test PRIVATE tensorcal_capture)
+target_link_libraries(replay_test PRIVATE tensorcal_capture)
+add_dependencies(replay_test tensorcal)
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 
 # The ADC driver against a card emulated at the usbdevfs level: umockdev's

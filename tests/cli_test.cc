@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "formats/posture_csv.h"
+#include "tests/cli_runner.h"
 
 namespace tensorcal {
 namespace {
@@ -34,16 +35,8 @@ class Cli : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   CliRun Tc(const std::string& args) {
-    const std::string cmd =
-        "cd '" + dir_.string() + "' && '" TENSORCAL_CLI "' " + args + " 2>&1";
-    CliRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-    const int st = pclose(p);
-    r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    return r;
+    const testing::CommandResult r = testing::Tensorcal(args, dir_);
+    return {r.code, r.all()};
   }
   std::string Read(const std::string& name) {
     std::ifstream in(dir_ / name);

@@ -6,25 +6,22 @@
 #include <cstdio>
 #include <string>
 
+#include "tests/cli_runner.h"
+
 namespace tensorcal {
 namespace {
 
 using ::testing::HasSubstr;
 
+// The tool's output, stdout and stderr together, and its exit code.
 struct Out {
   int code = -1;
   std::string text;
 };
 
 Out Tc(const std::string& args) {
-  Out o;
-  FILE* p = popen(("'" TENSORCAL_CLI "' " + args + " 2>&1").c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) o.text.append(buf, n);
-  const int st = pclose(p);
-  o.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return o;
+  const testing::CommandResult r = testing::Tensorcal(args);
+  return {r.code, r.all()};
 }
 
 // A `tensorcal sim-tmi` process; its pty path is the first line it prints.

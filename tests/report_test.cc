@@ -17,6 +17,7 @@
 
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
+#include "tests/cli_runner.h"
 
 namespace tensorcal {
 namespace {
@@ -31,23 +32,10 @@ std::string Slurp(const fs::path& p) {
   return ss.str();
 }
 
-struct Shell {
-  int code = -1;
-  std::string out, err;
-};
+using Shell = testing::CommandResult;
 
 Shell Sh(const std::string& cmd, const fs::path& dir) {
-  const fs::path err = dir / "stderr.txt";
-  Shell r;
-  FILE* p = popen(
-      ("cd '" + dir.string() + "' && " + cmd + " 2>'" + err.string() + "'").c_str(), "r");
-  char buf[65536];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.err = Slurp(err);
-  return r;
+  return testing::RunCommand(cmd, dir);
 }
 
 // Headless Chromium as the operator's field laptop would show the page.

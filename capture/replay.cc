@@ -1,0 +1,283 @@
+// Replaying a capture.
+#include "capture/replay.h"
+
+#include <chrono>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "daemon/pipeline.h"
+#include "formats/stream_json.h"
+
+namespace tensorcal::capture {
+namespace {
+
+namespace adc = drivers::adc;
+namespace tmi = drivers::tmi;
+namespace platform = drivers::platform;
+
+// Releases records as their time comes (real time) or all at once.
+class Pacer {
+ public:
+  explicit Pacer(bool real_time) : real_time_(real_time) {}
+  bool Due(const Record& r, int64_t first_mono) {
+    if (!real_time_) return true;
+    if (!started_) {
+      start_ = std::chrono::steady_clock::now();
+      started_ = true;
+    }
+    return std::chrono::steady_clock::now() - start_ >=
+           std::chrono::nanoseconds(r.at.mono_ns - first_mono);
+  }
+
+ private:
+  bool real_time_, started_ = false;
+  std::chrono::steady_clock::time_point start_;
+};
+
+int64_t FirstMono(const Recording& r) {
+  int64_t m = INT64_MAX;
+  for (const auto* v : {&r.adc, &r.tmi, &r.platform, &r.events}) {
+    if (!v->empty()) m = std::min(m, v->front().at.mono_ns);
+  }
+  return m == INT64_MAX ? 0 : m;
+}
+
+class ReplayAdc final : public adc::AdcDevice {
+ public:
+  ReplayAdc(std::shared_ptr<Recording> r, bool rt)
+      : r_(std::move(r)), pace_(rt), first_(FirstMono(*r_)) {}
+  Status Start() override { return Status::Ok(); }
+  Status Stop() override { return Status::Ok(); }
+  Status Poll(int timeout_ms, std::vector<adc::AdcBlock>* blocks,
+              std::vector<adc::AdcEvent>*) override {
+    if (next_ >= r_->adc.size()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
+      return Status::Ok();
+    }
+    bool any = false;
+    while (next_ < r_->adc.size() && pace_.Due(r_->adc[next_], first_)) {
+      const adc::AdcBlock& b = r_->adc[next_++].adc;
+      counters_.frames += b.frames();
+      blocks->push_back(b);
+      any = true;
+    }
+    if (!any)
+      std::this_thread::sleep_for(std::chrono::milliseconds(std::min(timeout_ms, 5)));
+    return Status::Ok();
+  }
+  const adc::AdcCounters& counters() const override { return counters_; }
+  std::string name() const override { return "adc replay"; }
+
+ private:
+  std::shared_ptr<Recording> r_;
+  Pacer pace_;
+  int64_t first_;
+  size_t next_ = 0;
+  adc::AdcCounters counters_;
+};
+
+class ReplayTmi final : public tmi::TmiSource {
+ public:
+  ReplayTmi(std::shared_ptr<Recording> r, bool rt, std::unique_ptr<tmi::LineParser> p)
+      : r_(std::move(r)), pace_(rt), first_(FirstMono(*r_)), parser_(std::move(p)) {}
+  Status Poll(int timeout_ms, std::vector<tmi::TmiReading>* out) override {
+    bool any = false;
+    while (next_ < r_->tmi.size() && pace_.Due(r_->tmi[next_], first_)) {
+      const Record& rec = r_->tmi[next_++];
+      ++counters_.lines;
+      const tmi::TmiParse p = parser_->Parse(rec.text);
+      if (p.outcome == tmi::ParseOutcome::kReading) {
+        ++counters_.readings;
+        out->push_back({p.line.field_nT, p.line.quality, p.line.device_time, rec.at});
+      } else if (p.outcome == tmi::ParseOutcome::kLowQuality) {
+        ++counters_.low_quality;
+      } else {
+        ++counters_.garbage;
+      }
+      any = true;
+    }
+    if (!any)
+      std::this_thread::sleep_for(std::chrono::milliseconds(std::min(timeout_ms, 5)));
+    return Status::Ok();
+  }
+  const tmi::TmiCounters& counters() const override { return counters_; }
+  std::string name() const override { return "tmi replay"; }
+
+ private:
+  std::shared_ptr<Recording> r_;
+  Pacer pace_;
+  int64_t first_;
+  std::unique_ptr<tmi::LineParser> parser_;
+  size_t next_ = 0;
+  tmi::TmiCounters counters_;
+};
+
+// Plays the recorded readings back in order; commands are accepted and ignored
+// (the recording already holds where the platform went).
+class ReplayPlatform final : public platform::Platform {
+ public:
+  explicit ReplayPlatform(std::shared_ptr<Recording> r) : r_(std::move(r)) {}
+  Status MoveTo(const platform::Vec3&) override { return Status::Ok(); }
+  Status Stop() override { return Status::Ok(); }
+  Status Home() override { return Status::Ok(); }
+  Result<platform::PlatformState> Read() override {
+    if (r_->platform.empty())
+      return Error("platform replay: the capture holds no platform readings");
+    const PlatformReading& p =
+        r_->platform[std::min(next_, r_->platform.size() - 1)].platform;
+    if (next_ < r_->platform.size()) ++next_;
+    platform::PlatformState s;
+    s.attitude_deg = {p.roll_deg, p.pitch_deg, p.yaw_deg};
+    s.moving = p.status & 1;
+    s.in_position = p.status & 2;
+    s.fault = p.status & 4;
+    s.homed = p.status & 8;
+    s.fault_code = p.fault_code;
+    return s;
+  }
+  Result<platform::PlatformState> WaitInPosition(int) override {
+    for (;;) {
+      Result<platform::PlatformState> s = Read();
+      if (!s || s->in_position || next_ >= r_->platform.size()) return s;
+    }
+  }
+  std::string name() const override { return "platform replay"; }
+
+ private:
+  std::shared_ptr<Recording> r_;
+  size_t next_ = 0;
+};
+
+std::string Num(double v, const char* fmt = "%.4f") {
+  char b[48];
+  std::snprintf(b, sizeof b, fmt, v);
+  return b;
+}
+
+}  // namespace
+
+Result<std::shared_ptr<Recording>> Recording::Load(const std::string& path) {
+  Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
+  if (!reader) return Error(reader.error());
+  auto rec = std::make_shared<Recording>();
+  Result<daemon::RigConfig> rig =
+      daemon::RigConfig::FromJson((*reader)->header_json(), path);
+  if (!rig) return Error(rig.error());
+  rec->rig_ = *rig;
+  while (std::optional<Record> r = (*reader)->Next()) {
+    switch (r->type) {
+      case RecordType::kAdcBlock:
+        rec->adc.push_back(std::move(*r));
+        break;
+      case RecordType::kTmiLine:
+        rec->tmi.push_back(std::move(*r));
+        break;
+      case RecordType::kPlatform:
+        rec->platform.push_back(std::move(*r));
+        break;
+      case RecordType::kEvent:
+        rec->events.push_back(std::move(*r));
+        break;
+    }
+  }
+  rec->warnings_ = (*reader)->warnings();
+  return rec;
+}
+
+std::unique_ptr<adc::AdcDevice> MakeReplayAdc(std::shared_ptr<Recording> r,
+                                              bool real_time) {
+  return std::make_unique<ReplayAdc>(std::move(r), real_time);
+}
+
+std::unique_ptr<tmi::TmiSource> MakeReplayTmi(std::shared_ptr<Recording> r,
+                                              bool real_time,
+                                              const tmi::ParserOptions& parser) {
+  auto p = tmi::LineParser::Create(parser);
+  if (!p) p = tmi::LineParser::Create(tmi::ParserOptions());
+  return std::make_unique<ReplayTmi>(std::move(r), real_time, std::move(*p));
+}
+
+std::unique_ptr<platform::Platform> MakeReplayPlatform(std::shared_ptr<Recording> r) {
+  return std::make_unique<ReplayPlatform>(std::move(r));
+}
+
+Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
+                             const std::function<void(const std::string&)>& sink) {
+  Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
+  if (!reader) return Error(reader.error());
+  Result<daemon::RigConfig> rig =
+      daemon::RigConfig::FromJson((*reader)->header_json(), path);
+  if (!rig) return Error(rig.error());
+  Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
+  if (!parser) return Error(path + ": " + parser.error());
+  daemon::Processor proc(*rig, o.decimate);
+  if (o.calibration) proc.SetCalibration(*o.calibration, o.calibration_id);
+  ReplaySummary sum;
+  std::optional<int64_t> t0;
+  std::vector<daemon::TensorFrame> frames;
+  while (std::optional<Record> r = (*reader)->Next()) {
+    if (!t0) t0 = r->at.mono_ns;
+    switch (r->type) {
+      case RecordType::kAdcBlock: {
+        ++sum.adc_blocks;
+        sum.frames += r->adc.frames();
+        frames.clear();
+        proc.Process(r->adc, &frames);
+        for (const daemon::TensorFrame& f : frames) {
+          formats::TensorLine l;
+          l.utc_ns = f.utc_ns;
+          l.t = (f.mono_ns - *t0) / 1e9;
+          l.seq = f.seq;
+          l.tensor = f.tensor;
+          l.calibration = f.calibration;
+          l.gap = f.gap_before;
+          l.gap_reason = f.gap_reason;
+          if (l.gap) ++sum.gaps;
+          sink(formats::FormatTensorLine(l));
+          ++sum.tensors;
+        }
+        break;
+      }
+      case RecordType::kTmiLine: {
+        ++sum.tmi_lines;
+        const tmi::TmiParse p = (*parser)->Parse(r->text);
+        nlohmann::ordered_json j;
+        j["class"] = "TMI";
+        j["time"] = formats::IsoTime(r->at.utc_ns);
+        j["t"] = (r->at.mono_ns - *t0) / 1e9;
+        if (p.outcome == tmi::ParseOutcome::kReading) {
+          ++sum.tmi_readings;
+          j["field"] = p.line.field_nT;
+          j["quality"] = p.line.quality;
+        } else {
+          j["dropped"] = p.why;
+        }
+        sink(j.dump());
+        break;
+      }
+      case RecordType::kPlatform: {
+        ++sum.platform;
+        sink("{\"class\":\"PLATFORM\",\"time\":\"" + formats::IsoTime(r->at.utc_ns) +
+             "\",\"roll\":" + Num(r->platform.roll_deg) + ",\"pitch\":" +
+             Num(r->platform.pitch_deg) + ",\"yaw\":" + Num(r->platform.yaw_deg) +
+             ",\"status\":" + std::to_string(r->platform.status) + "}");
+        break;
+      }
+      case RecordType::kEvent: {
+        ++sum.events;
+        nlohmann::ordered_json j;
+        j["class"] = "EVENT";
+        j["time"] = formats::IsoTime(r->at.utc_ns);
+        j["event"] = nlohmann::json::parse(r->text, nullptr, false);
+        if (j["event"].is_discarded()) j["event"] = r->text;
+        sink(j.dump());
+        break;
+      }
+    }
+  }
+  sum.warnings = (*reader)->warnings();
+  return sum;
+}
+
+}  // namespace tensorcal::capture

@@ -1,0 +1,222 @@
+// Capture tools: record the simulated rig, replay a capture.
+#include "cli/capture_tools.h"
+
+#include <cmath>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "capture/capture.h"
+#include "capture/replay.h"
+#include "daemon/rig.h"
+#include "drivers/adc/sim_adc.h"
+#include "drivers/tmi/sim_tmi.h"
+#include "formats/atomic_file.h"
+#include "formats/calibration_json.h"
+#include "formats/scenario_toml.h"
+
+namespace tensorcal::cli {
+namespace {
+
+struct RecordArgs {
+  std::string out, scenario;
+  double seconds = 1, tmi_rate = 2, platform_rate = 10;
+  unsigned rate = 200;
+  uint64_t seed = 7;
+  int64_t gap_at = -1, gap_frames = 25;
+} g_rec;
+CLI::App* g_rec_cmd = nullptr;
+
+struct ReplayArgs {
+  std::string capture, calibration, out = "-", tmi_format = "gsm19";
+  int decimate = 1;
+} g_rep;
+CLI::App* g_rep_cmd = nullptr;
+
+// A fixed clock, so that the same command always writes the same capture.
+constexpr int64_t kMono0 = 1'000'000'000'000;
+constexpr int64_t kUtc0 = 1797120000LL * 1'000'000'000;  // 2026-12-13T00:00:00Z
+
+drivers::Timestamp At(double t) {
+  const auto ns = static_cast<int64_t>(std::llround(t * 1e9));
+  return {kMono0 + ns, kUtc0 + ns};
+}
+
+calib::Vec3 AttitudeDeg(double t) {  // a platform turning about all three axes
+  return {10 * std::sin(0.3 * t), 20 * std::sin(0.5 * t), 30 * t};
+}
+
+int RunRecordSim() {
+  sim::Scenario scenario;
+  if (!g_rec.scenario.empty()) {
+    auto f = formats::ReadScenarioToml(g_rec.scenario);
+    if (!f) {
+      std::cerr << "tensorcal record-sim: " << f.error() << "\n";
+      return 1;
+    }
+    scenario = f->scenario;
+  }
+  daemon::RigConfig rig;
+  rig.last_channel = 11;
+  rig.rate_hz = g_rec.rate;
+  rig.baseline_m = scenario.baseline_m;
+  std::string why;
+  if (!rig.IsValid(&why)) {
+    std::cerr << "tensorcal record-sim: " << why << "\n";
+    return 1;
+  }
+  nlohmann::ordered_json header;
+  header["format"] = "tensorcal-capture/1";
+  header["rig"] = nlohmann::json::parse(rig.ToJson());
+  header["devices"] = {{"adc", "sim"}, {"tmi", "sim (gsm19)"}, {"platform", "sim"}};
+  header["made_by"] =
+      "tensorcal record-sim --seconds " + std::to_string(g_rec.seconds) + " --rate " +
+      std::to_string(g_rec.rate) + " --seed " + std::to_string(g_rec.seed) +
+      (g_rec.gap_at >= 0 ? " --gap-at " + std::to_string(g_rec.gap_at) : "");
+  auto w = capture::CaptureWriter::Create(g_rec.out, header.dump());
+  if (!w) {
+    std::cerr << "tensorcal record-sim: " << w.error() << "\n";
+    return 1;
+  }
+  drivers::adc::SimAdcOptions so;
+  so.adc.first_channel = 0;
+  so.adc.last_channel = 11;
+  so.adc.rate_hz = g_rec.rate;
+  so.scenario = scenario;
+  so.real_time = false;
+  so.seed = g_rec.seed;
+  so.attitude = [](double t) {
+    const calib::Vec3 a = AttitudeDeg(t) * calib::kDeg;
+    return calib::AttitudeMatrix(a.x(), a.y(), a.z());
+  };
+  auto adc = drivers::adc::MakeSimAdc(so);
+  (void)adc->Start();
+  (*w)->AddEvent(At(0), R"({"event":"record-sim start"})");
+  const uint64_t total = static_cast<uint64_t>(g_rec.seconds * g_rec.rate);
+  uint64_t frames = 0, next_tmi = 0, next_plat = 0, dropped = 0;
+  bool gap_pending = false;
+  while (frames < total) {
+    std::vector<drivers::adc::AdcBlock> blocks;
+    (void)adc->Poll(50, &blocks, nullptr);  // 50 ms of frames
+    for (drivers::adc::AdcBlock& b : blocks) {
+      const uint64_t card_first = b.first_frame;
+      const size_t n = b.frames();
+      const double t_end = static_cast<double>(card_first + n) / g_rec.rate;
+      const uint64_t lost_before = dropped;
+      if (g_rec.gap_at >= 0 && card_first >= static_cast<uint64_t>(g_rec.gap_at) &&
+          dropped < static_cast<uint64_t>(g_rec.gap_frames)) {
+        // An overrun, as the driver sees it: frames missing, the gap marked on
+        // the first block after them, frames counted as received.
+        const size_t skip = std::min<size_t>(n, g_rec.gap_frames - dropped);
+        b.codes.erase(b.codes.begin(),
+                      b.codes.begin() + static_cast<std::ptrdiff_t>(skip * b.channels));
+        dropped += skip;
+        gap_pending = true;
+      }
+      b.first_frame = card_first - lost_before;
+      if (gap_pending && !b.codes.empty()) {
+        b.gap_before = true;
+        b.gap_reason = "FIFO overrun";
+        gap_pending = false;
+      }
+      b.at = At(t_end);
+      frames += n;
+      for (; next_tmi / g_rec.tmi_rate <= t_end; ++next_tmi) {
+        const double t = next_tmi / g_rec.tmi_rate;
+        (*w)->AddTmiLine(
+            At(t), drivers::tmi::SimTmi::FormatLine(drivers::tmi::LineFormat::kGsm19, t,
+                                                    sim::TotalFieldAt(scenario, t), 99)
+                       .substr(0, 21));
+      }
+      for (; next_plat / g_rec.platform_rate <= t_end; ++next_plat) {
+        const double t = next_plat / g_rec.platform_rate;
+        const calib::Vec3 a = AttitudeDeg(t);
+        (*w)->AddPlatform(At(t), {a.x(), a.y(), a.z(), 1, 0});
+      }
+      if (!b.codes.empty()) (*w)->AddAdc(b);
+    }
+  }
+  (*w)->AddEvent(At(g_rec.seconds), R"({"event":"record-sim end"})");
+  if (Status s = (*w)->Flush(); !s) {
+    std::cerr << "tensorcal record-sim: " << s.error() << "\n";
+    return 1;
+  }
+  std::cerr << "wrote " << g_rec.out << " (" << (*w)->bytes_written() << " bytes)\n";
+  return 0;
+}
+
+int RunReplay() {
+  capture::ReplayOptions o;
+  o.decimate = g_rep.decimate;
+  if (g_rep.tmi_format == "g882") o.tmi.format = drivers::tmi::LineFormat::kG882;
+  if (!g_rep.calibration.empty()) {
+    auto c = formats::ReadCalibrationJson(g_rep.calibration);
+    if (!c) {
+      std::cerr << "tensorcal replay: " << c.error() << "\n";
+      return 1;
+    }
+    o.calibration = c->cal;
+    o.calibration_id = c->created.empty() ? g_rep.calibration : c->created;
+  }
+  std::string out;
+  auto sum = capture::Replay(g_rep.capture, o, [&](const std::string& line) {
+    if (g_rep.out == "-") {
+      std::cout << line << '\n';
+    } else {
+      out += line + '\n';
+    }
+  });
+  if (!sum) {
+    std::cerr << "tensorcal replay: " << sum.error() << "\n";
+    return 1;
+  }
+  for (const std::string& w : sum->warnings)
+    std::cerr << "tensorcal replay: warning: " << w << "\n";
+  if (g_rep.out != "-") {
+    if (Status s = formats::WriteFileAtomic(g_rep.out, out); !s) {
+      std::cerr << "tensorcal replay: " << s.error() << "\n";
+      return 1;
+    }
+  }
+  std::cerr << g_rep.capture << ": " << sum->adc_blocks << " ADC blocks (" << sum->frames
+            << " frames, " << sum->gaps << " gaps) → " << sum->tensors << " tensors; "
+            << sum->tmi_lines << " magnetometer lines (" << sum->tmi_readings
+            << " readings); " << sum->platform << " platform readings; " << sum->events
+            << " events\n";
+  return 0;
+}
+
+}  // namespace
+
+void AddCaptureTools(CLI::App& app) {
+  g_rec_cmd = app.add_subcommand("record-sim",
+                                 "record a capture of the simulated rig (deterministic)");
+  g_rec_cmd->add_option("--out", g_rec.out, "capture file to create")->required();
+  g_rec_cmd->add_option("--seconds", g_rec.seconds, "length")->capture_default_str();
+  g_rec_cmd->add_option("--rate", g_rec.rate, "ADC frames per second")
+      ->capture_default_str();
+  g_rec_cmd->add_option("--seed", g_rec.seed, "noise seed")->capture_default_str();
+  g_rec_cmd->add_option("--scenario", g_rec.scenario,
+                        "scenario TOML (field, presets, noise)");
+  g_rec_cmd->add_option("--gap-at", g_rec.gap_at,
+                        "drop frames at this frame (an overrun)");
+
+  g_rep_cmd =
+      app.add_subcommand("replay", "run the processing path over a capture (NDJSON out)");
+  g_rep_cmd->add_option("--capture", g_rep.capture, "capture file")->required();
+  g_rep_cmd->add_option("--calibration", g_rep.calibration,
+                        "calibration JSON (none: raw vectors)");
+  g_rep_cmd->add_option("--decimate", g_rep.decimate, "ADC frames averaged per TENSOR")
+      ->capture_default_str();
+  g_rep_cmd->add_option("--tmi-format", g_rep.tmi_format, "gsm19 | g882")
+      ->capture_default_str();
+  g_rep_cmd->add_option("--out", g_rep.out, "NDJSON file, or - for stdout")
+      ->capture_default_str();
+}
+
+int RunCaptureTools() {
+  if (g_rec_cmd && *g_rec_cmd) return RunRecordSim();
+  if (g_rep_cmd && *g_rep_cmd) return RunReplay();
+  return -1;
+}
+
+}  // namespace tensorcal::cli

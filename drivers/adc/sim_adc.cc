@@ -1,0 +1,103 @@
+// A simulated ADC card driven by the physics model.
+#include "drivers/adc/sim_adc.h"
+
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <thread>
+
+#include "drivers/adc/protocol.h"
+
+namespace tensorcal::drivers::adc {
+namespace {
+
+class SimAdc final : public AdcDevice {
+ public:
+  explicit SimAdc(SimAdcOptions o) : o_(std::move(o)), rng_(o_.seed) {}
+
+  Status Start() override {
+    running_ = true;
+    start_ = std::chrono::steady_clock::now();
+    frame_ = 0;
+    return Status::Ok();
+  }
+  Status Stop() override {
+    running_ = false;
+    return Status::Ok();
+  }
+
+  Status Poll(int timeout_ms, std::vector<AdcBlock>* blocks,
+              std::vector<AdcEvent>*) override {
+    if (!running_) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
+      return Status::Ok();
+    }
+    uint64_t due;
+    if (o_.real_time) {
+      const auto now = std::chrono::steady_clock::now();
+      due = static_cast<uint64_t>(std::chrono::duration<double>(now - start_).count() *
+                                  o_.adc.rate_hz);
+      if (due <= frame_) {
+        std::this_thread::sleep_for(
+            std::chrono::milliseconds(std::max(1, timeout_ms / 4)));
+        return Status::Ok();
+      }
+    } else {
+      due = frame_ + std::max<uint64_t>(
+                         1, static_cast<uint64_t>(o_.adc.rate_hz * timeout_ms / 1000.0));
+    }
+    AdcBlock b;
+    b.channels = o_.adc.channels();
+    b.first_frame = frame_;
+    b.codes.reserve((due - frame_) * b.channels);
+    std::normal_distribution<double> g(0, 1);
+    const calib::Vec3 dir =
+        calib::EarthField(1.0, o_.scenario.inclination_deg * calib::kDeg,
+                          o_.scenario.declination_deg * calib::kDeg);
+    const double range = o_.adc.range_v;
+    std::array<double, 16> volts{};
+    for (; frame_ < due; ++frame_) {
+      const double t = frame_ / static_cast<double>(o_.adc.rate_hz);
+      const calib::Vec3 field =
+          o_.attitude(t).transpose() * (sim::TotalFieldAt(o_.scenario, t) * dir);
+      volts.fill(0);
+      for (int n = 0; n < calib::kSensors; ++n) {
+        const calib::Vec3 r = calib::Forward(o_.scenario.sensors[n], field);
+        for (int a = 0; a < 3; ++a) {
+          volts[3 * n + a] =
+              (r[a] + o_.scenario.sensor_noise_nT * g(rng_)) / o_.nt_per_v[3 * n + a];
+        }
+      }
+      volts[12] = o_.temperature_c * 0.01;
+      for (int c = o_.adc.first_channel; c <= o_.adc.last_channel; ++c) {
+        const double code = std::round(volts[c] / range * 32768.0 + 32768.0);
+        b.codes.push_back(static_cast<uint16_t>(std::clamp(code, 0.0, 65535.0)));
+      }
+    }
+    b.at = Timestamp::Now();
+    counters_.frames = frame_;
+    counters_.transfers++;
+    counters_.bytes += b.codes.size() * 2;
+    blocks->push_back(std::move(b));
+    return Status::Ok();
+  }
+
+  const AdcCounters& counters() const override { return counters_; }
+  std::string name() const override { return "adc sim"; }
+
+ private:
+  SimAdcOptions o_;
+  std::mt19937_64 rng_;
+  bool running_ = false;
+  std::chrono::steady_clock::time_point start_;
+  uint64_t frame_ = 0;
+  AdcCounters counters_;
+};
+
+}  // namespace
+
+std::unique_ptr<AdcDevice> MakeSimAdc(const SimAdcOptions& options) {
+  return std::make_unique<SimAdc>(options);
+}
+
+}  // namespace tensorcal::drivers::adc

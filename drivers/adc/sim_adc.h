@@ -1,0 +1,42 @@
+// A simulated ADC card: 16-bit codes from the physics model (field, attitude,
+// the 48 presets, sensor noise, quantisation) at the configured rate, behind the
+// same AdcDevice interface as the USB card, so the daemon runs without hardware.
+//
+//   SimAdcOptions o;
+//   o.attitude = [&](double t) { return platform.AttitudeMatrix(t); };
+//   auto adc = MakeSimAdc(o);
+//
+// Channels 0-11 carry s1x … s4z; 12 carries a temperature (10 mV/°C); the rest 0 V.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <memory>
+
+#include "calib/model.h"
+#include "drivers/adc/adc.h"
+#include "sim/scenario.h"
+
+namespace tensorcal::drivers::adc {
+
+struct SimAdcOptions {
+  AdcOptions adc;                         // channels, range, rate
+  std::array<double, 16> nt_per_v = [] {  // a Mag-03 at ±100 µT: 10 000 nT/V
+    std::array<double, 16> a{};
+    a.fill(10000);
+    return a;
+  }();
+  sim::Scenario scenario;  // field, presets, noise, drift
+  // Platform attitude (P → L) at time t since Start.
+  std::function<calib::Mat3(double t_s)> attitude = [](double) {
+    return calib::Mat3::Identity();
+  };
+  // Pace frames to the wall clock (true), or produce rate·timeout worth per Poll.
+  bool real_time = true;
+  double temperature_c = 25;
+  uint64_t seed = 1;
+};
+
+std::unique_ptr<AdcDevice> MakeSimAdc(const SimAdcOptions& options);
+
+}  // namespace tensorcal::drivers::adc
