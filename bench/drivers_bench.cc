@@ -1,0 +1,134 @@
+// Google Benchmark of the acquisition path: ADC block decoding and scaling,
+// capture reading, and the processing path from codes to tensors (one core).
+#include <benchmark/benchmark.h>
+#include <unistd.h>
+
+#include <cstdio>
+
+#include "capture/capture.h"
+#include "daemon/pipeline.h"
+#include "drivers/adc/decoder.h"
+
+namespace tensorcal {
+namespace {
+
+// 10 ms transfers of 16-channel frames at the card's full 250 kS/s aggregate
+// rate: 156 frames, 4992 bytes each, fed as they arrive (not frame-aligned).
+std::vector<uint8_t> Bytes(size_t frames, int channels) {
+  std::vector<uint8_t> b(frames * channels * 2);
+  for (size_t i = 0; i < b.size(); ++i) b[i] = static_cast<uint8_t>(i * 131 + 7);
+  return b;
+}
+
+void BM_DecodeFrames(benchmark::State& state) {
+  const int channels = static_cast<int>(state.range(0));
+  const std::vector<uint8_t> bytes = Bytes(4096, channels);
+  drivers::adc::FrameDecoder dec(channels);
+  std::vector<uint16_t> codes;
+  codes.reserve(bytes.size());
+  size_t frames = 0;
+  for (auto _ : state) {
+    codes.clear();
+    // 4990-byte pieces: transfers that end inside frames and samples
+    for (size_t at = 0; at < bytes.size(); at += 4990) {
+      frames += dec.Feed({bytes.data() + at, std::min<size_t>(4990, bytes.size() - at)},
+                         &codes);
+    }
+    benchmark::DoNotOptimize(codes.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(frames));
+}
+BENCHMARK(BM_DecodeFrames)->Arg(12)->Arg(16);
+
+void BM_DecodeAndScaleToNt(benchmark::State& state) {
+  const int channels = 16;
+  const std::vector<uint8_t> bytes = Bytes(4096, channels);
+  drivers::adc::FrameDecoder dec(channels);
+  std::vector<uint16_t> codes;
+  codes.reserve(bytes.size());
+  std::vector<double> nt(bytes.size());
+  const std::vector<double> scale(16, 10000.0);
+  size_t frames = 0;
+  for (auto _ : state) {
+    codes.clear();
+    for (size_t at = 0; at < bytes.size(); at += 4990) {
+      frames += dec.Feed({bytes.data() + at, std::min<size_t>(4990, bytes.size() - at)},
+                         &codes);
+    }
+    drivers::adc::ScaleToNt(codes, channels, 10.0, scale, nt.data());
+    benchmark::DoNotOptimize(nt.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(frames));
+}
+BENCHMARK(BM_DecodeAndScaleToNt);
+
+// A capture of `blocks` ADC blocks, made by the real writer, read back as bytes.
+std::string CaptureBytes(int blocks, int frames) {
+  const std::string header = daemon::RigConfig().ToJson();
+  char tmpl[] = "/tmp/tensorcal-bench-XXXXXX";
+  const int fd = mkstemp(tmpl);
+  close(fd);
+  std::remove(tmpl);
+  {
+    auto w = capture::CaptureWriter::Create(tmpl, header);
+    drivers::adc::AdcBlock b;
+    b.channels = 16;
+    b.codes.assign(static_cast<size_t>(frames) * 16, 32768);
+    for (int k = 0; k < blocks; ++k) {
+      b.first_frame = static_cast<uint64_t>(k) * frames;
+      (*w)->AddAdc(b);
+    }
+    (void)(*w)->Flush();
+  }
+  std::string out;
+  {
+    std::FILE* f = std::fopen(tmpl, "rb");
+    char buf[1 << 16];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, n);
+    std::fclose(f);
+  }
+  std::remove(tmpl);
+  return out;
+}
+
+void BM_CaptureRead(benchmark::State& state) {
+  const std::string bytes = CaptureBytes(1000, 156);  // 10 s at the full rate
+  size_t frames = 0;
+  for (auto _ : state) {
+    auto r = capture::CaptureReader::FromBytes(bytes, "bench");
+    while (auto rec = (*r)->Next()) frames += rec->adc.frames();
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(frames));
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) *
+                          static_cast<int64_t>(bytes.size()));
+}
+BENCHMARK(BM_CaptureRead)->Unit(benchmark::kMillisecond);
+
+void BM_ProcessCodesToTensor(benchmark::State& state) {
+  daemon::RigConfig rig;
+  daemon::Processor p(rig, static_cast<int>(state.range(0)));
+  calib::Calibration cal;
+  p.SetCalibration(cal, "bench");
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.assign(156 * 16, 0);
+  for (size_t i = 0; i < b.codes.size(); ++i)
+    b.codes[i] = static_cast<uint16_t>(30000 + i % 5000);
+  std::vector<daemon::TensorFrame> out;
+  out.reserve(256);
+  size_t frames = 0;
+  for (auto _ : state) {
+    out.clear();
+    p.Process(b, &out);
+    frames += b.frames();
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(frames));
+}
+BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
+
+}  // namespace
+}  // namespace tensorcal
+
+BENCHMARK_MAIN();
