@@ -2,6 +2,7 @@
 #include "cli/device_tools.h"
 
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -9,6 +10,10 @@
 #include <sstream>
 #include <thread>
 
+#include "capture/replay.h"
+#include "drivers/adc/adc.h"
+#include "drivers/adc/protocol.h"
+#include "drivers/adc/sim_adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/platform/sim_platform.h"
 #include "drivers/tmi/sim_tmi.h"
@@ -41,6 +46,117 @@ struct SimTmiArgs {
   bool pty = false;
 } g_sim;
 CLI::App* g_sim_cmd = nullptr;
+
+struct AdcArgs {
+  std::string driver = "usb", vid = "3063", pid = "2852", serial, capture;
+  int first = 0, last = 11;
+  double range = 10, seconds = 2;
+  unsigned rate = 1000;
+} g_adc;
+CLI::App* g_adc_cmd = nullptr;
+
+namespace adc = tensorcal::drivers::adc;
+
+int RunAdc() {
+  adc::AdcOptions o;
+  o.vid = static_cast<uint16_t>(std::stoul(g_adc.vid, nullptr, 16));
+  o.pid = static_cast<uint16_t>(std::stoul(g_adc.pid, nullptr, 16));
+  o.serial = g_adc.serial;
+  o.first_channel = g_adc.first;
+  o.last_channel = g_adc.last;
+  o.range_v = g_adc.range;
+  o.rate_hz = g_adc.rate;
+  std::string why;
+  if (!o.IsValid(&why)) {
+    std::cerr << "tensorcal adc: misconfigured: " << why << "\n";
+    return kDeviceError;
+  }
+  std::unique_ptr<adc::AdcDevice> dev;
+  if (g_adc.driver == "usb") {
+    auto d = adc::OpenUsbAdc(o);
+    if (!d) {
+      std::cerr << "tensorcal adc: " << d.error() << "\n";
+      return kDeviceError;
+    }
+    dev = std::move(*d);
+  } else if (g_adc.driver == "sim") {
+    adc::SimAdcOptions so;
+    so.adc = o;
+    dev = adc::MakeSimAdc(so);
+  } else if (g_adc.driver == "replay") {
+    auto rec = tensorcal::capture::Recording::Load(g_adc.capture);
+    if (!rec) {
+      std::cerr << "tensorcal adc: " << rec.error() << "\n";
+      return kDeviceError;
+    }
+    dev = tensorcal::capture::MakeReplayAdc(*rec, true);
+  } else {
+    std::cerr << "tensorcal adc: unknown driver '" << g_adc.driver
+              << "' (usb, sim, replay)\n";
+    return kDeviceError;
+  }
+  if (tensorcal::Status s = dev->Start(); !s) {
+    std::cerr << "tensorcal adc: " << s.error() << "\n";
+    return kDeviceError;
+  }
+  std::signal(SIGINT, OnSignal);
+  const int ch = o.channels();
+  std::vector<double> sum(ch, 0), sq(ch, 0);
+  std::vector<uint16_t> lo(ch, 65535), hi(ch, 0);
+  uint64_t frames = 0;
+  std::vector<adc::AdcBlock> blocks;
+  std::vector<adc::AdcEvent> events;
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto end = t0 + std::chrono::duration<double>(g_adc.seconds);
+  while (!g_stop && std::chrono::steady_clock::now() < end) {
+    blocks.clear();
+    if (tensorcal::Status s = dev->Poll(20, &blocks, &events); !s) {
+      std::cerr << "tensorcal adc: " << s.error() << "\n";
+      return kDeviceError;
+    }
+    for (const adc::AdcBlock& b : blocks) {
+      for (size_t k = 0; k < b.frames(); ++k) {
+        for (int c = 0; c < ch && c < b.channels; ++c) {
+          const uint16_t code = b.codes[k * b.channels + c];
+          const double v = adc::protocol::CodeToVolts(code, o.range_v);
+          sum[c] += v;
+          sq[c] += v * v;
+          lo[c] = std::min(lo[c], code);
+          hi[c] = std::max(hi[c], code);
+        }
+      }
+      frames += b.frames();
+    }
+  }
+  (void)dev->Stop();
+  const double span =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (const adc::AdcEvent& e : events) std::printf("event: %s\n", e.detail.c_str());
+  std::printf("%s: %llu frames in %.2f s (%.1f frames/s, configured %u)\n",
+              dev->name().c_str(), (unsigned long long)frames, span,
+              frames / std::max(span, 1e-9), o.rate_hz);
+  if (frames == 0) {
+    std::cerr << "tensorcal adc: " << dev->name() << " sent no frames in "
+              << g_adc.seconds << " s\n";
+    return kNoData;
+  }
+  bool all_railed = true;
+  for (int c = 0; c < ch; ++c) {
+    const double mean = sum[c] / frames;
+    const double sd = std::sqrt(std::max(0.0, sq[c] / frames - mean * mean));
+    std::printf("  ch%-2d %+9.5f V  sd %8.3f mV  codes %5u..%5u\n", o.first_channel + c,
+                mean, 1000 * sd, lo[c], hi[c]);
+    all_railed =
+        all_railed && ((lo[c] == 0 && hi[c] == 0) || (lo[c] == 65535 && hi[c] == 65535));
+  }
+  if (all_railed) {
+    std::cerr << "tensorcal adc: " << dev->name()
+              << " is answering garbage: every channel is stuck at "
+              << "a rail (unpowered sensors, or a wrong range)\n";
+    return kNoData;
+  }
+  return 0;
+}
 
 struct PlatformArgs {
   std::string endpoint, move;
@@ -240,6 +356,23 @@ int RunSimTmi() {
 }  // namespace
 
 void AddDeviceTools(CLI::App& app) {
+  g_adc_cmd = app.add_subcommand(
+      "adc", "read the ADC card: frames per second and channel levels");
+  g_adc_cmd->add_option("--driver", g_adc.driver, "usb | sim | replay")
+      ->capture_default_str();
+  g_adc_cmd->add_option("--vid", g_adc.vid, "USB vendor id (hex)")->capture_default_str();
+  g_adc_cmd->add_option("--pid", g_adc.pid, "USB product id (hex)")
+      ->capture_default_str();
+  g_adc_cmd->add_option("--serial", g_adc.serial, "the card's serial string");
+  g_adc_cmd->add_option("--first", g_adc.first, "first channel")->capture_default_str();
+  g_adc_cmd->add_option("--last", g_adc.last, "last channel")->capture_default_str();
+  g_adc_cmd->add_option("--range", g_adc.range, "±10, 5 or 2.5 V")->capture_default_str();
+  g_adc_cmd->add_option("--rate", g_adc.rate, "frames per second")->capture_default_str();
+  g_adc_cmd->add_option("--seconds", g_adc.seconds, "how long to read")
+      ->capture_default_str();
+  g_adc_cmd->add_option("--capture", g_adc.capture,
+                        "with --driver replay: the capture file");
+
   g_plat_cmd = app.add_subcommand("platform", "read (and move) the rotation platform");
   g_plat_cmd
       ->add_option("--endpoint", g_plat.endpoint, "tcp://HOST:PORT or rtu:/dev/ttyX")
@@ -296,6 +429,7 @@ void AddDeviceTools(CLI::App& app) {
 }
 
 int RunDeviceTools() {
+  if (g_adc_cmd && *g_adc_cmd) return RunAdc();
   if (g_plat_cmd && *g_plat_cmd) return RunPlatform();
   if (g_simplat_cmd && *g_simplat_cmd) return RunSimPlatform();
   if (g_tmi_cmd && *g_tmi_cmd) return RunTmi();

@@ -131,3 +131,37 @@ TEST(PlatformTool, AMissingPlatformIsNamed) {
 
 }  // namespace
 }  // namespace tensorcal
+
+namespace tensorcal {
+namespace {
+
+TEST(AdcTool, ShowsRatesAndChannelLevelsOfTheSimulatedCard) {
+  const Out o = Tc("adc --driver sim --seconds 0.5 --rate 500");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("adc sim: "));
+  EXPECT_THAT(o.text, HasSubstr("frames/s, configured 500)"));
+  EXPECT_THAT(o.text, HasSubstr("  ch11 "));
+  EXPECT_THAT(o.text, ::testing::Not(HasSubstr("  ch12 ")));
+}
+
+TEST(AdcTool, ReplaysACaptureAtItsOwnPace) {
+  const Out o = Tc("adc --driver replay --capture " TENSORCAL_TEST_DATA
+                   "/sim-rig.tcap --seconds 1.3");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("adc replay: 175 frames"));
+}
+
+TEST(AdcTool, AMissingOrMisconfiguredCardIsNamed) {
+  Out o = Tc("adc --vid 1234 --pid 5678");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("adc 1234:5678: not found"));
+  o = Tc("adc --rate 100000");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("misconfigured: rate × channels = 1200000 samples/s"));
+  o = Tc("adc --driver carrier-pigeon");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("unknown driver 'carrier-pigeon' (usb, sim, replay)"));
+}
+
+}  // namespace
+}  // namespace tensorcal

@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <random>
 #include <thread>
 
 #include "drivers/platform/sim_platform.h"
@@ -230,6 +231,67 @@ TEST(Rtu, MovesOverASerialLine) {
   kill(pid, SIGTERM);
   waitpid(pid, nullptr, 0);
   fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace tensorcal::drivers::platform
+
+#include "drivers/platform/manual_platform.h"
+
+namespace tensorcal::drivers::platform {
+namespace {
+
+TEST(Stillness, IsSeenOnlyAfterTheFieldHoldsStillLongEnough) {
+  StillnessDetector d({.window = 50, .max_sd_nT = 2.0, .hold_s = 0.5});
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> g(0, 0.5);
+  double t = 0;
+  auto feed = [&](double seconds, auto field) {
+    for (const double end = t + seconds; t < end; t += 0.01)
+      d.Add(field(t) + Vec3(g(rng), g(rng), g(rng)), t);
+  };
+  feed(1.0, [](double s) { return Vec3(20000 + 3000 * s, 0, 48000); });  // turning
+  EXPECT_FALSE(d.still());
+  EXPECT_GT(d.spread(), 100);
+  feed(0.6, [](double) {
+    return Vec3(23000, 0, 48000);
+  });  // stopped: window filling, then holding
+  EXPECT_FALSE(d.still());
+  feed(0.5, [](double) { return Vec3(23000, 0, 48000); });
+  EXPECT_TRUE(d.still());
+  EXPECT_LT(d.spread(), 1.0);
+  feed(0.1, [](double s) {
+    return Vec3(23000 + 500 * std::sin(30 * s), 0, 48000);
+  });  // a knock
+  EXPECT_FALSE(d.still());
+}
+
+TEST(ManualPlatform, TellsTheOperatorAndWaitsForStillness) {
+  StillnessDetector d({.window = 20, .max_sd_nT = 2.0, .hold_s = 0.2});
+  std::vector<std::string> said;
+  auto p = MakeManualPlatform(&d, [&](const std::string& s) { said.push_back(s); });
+  ASSERT_TRUE(p->MoveTo({0, 45, 90}));
+  ASSERT_EQ(said.size(), 1u);
+  EXPECT_THAT(said[0], HasSubstr("turn the cross to roll 0.0°, pitch 45.0°, yaw 90.0°"));
+  std::thread feeder([&] {
+    double t = 0;
+    for (int k = 0; k < 30; ++k, t += 0.01)
+      d.Add({20000.0 + 100 * k, 0, 48000}, t);  // moving
+    for (int k = 0; k < 60; ++k, t += 0.01) {
+      d.Add({23000, 0, 48000}, t);  // held still
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  });
+  const Result<PlatformState> st = p->WaitInPosition(3000);
+  feeder.join();
+  ASSERT_TRUE(st) << st.error();
+  EXPECT_TRUE(st->in_position);
+  EXPECT_LT((st->attitude_deg - Vec3(0, 45, 90)).norm(), 1e-12);
+  d.Add({99999, 0, 0}, 10);  // and a field that never settles times out, by name
+  const Result<PlatformState> late = p->WaitInPosition(100);
+  ASSERT_FALSE(late);
+  EXPECT_THAT(late.error(),
+              HasSubstr("platform manual: the field was not still within 0 s"));
 }
 
 }  // namespace

@@ -180,3 +180,145 @@ TEST(SerialTmi, MissingNonSerialAndBusyDevicesAreNamed) {
 
 }  // namespace
 }  // namespace tensorcal::drivers::tmi
+
+#include <modbus/modbus.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <atomic>
+#include <cstring>
+
+#include "drivers/tmi/modbus_tmi.h"
+
+namespace tensorcal::drivers::tmi {
+namespace {
+
+// A magnetometer that speaks Modbus TCP: a libmodbus server with the field in
+// input registers 10-11 and a quality in 12.
+class ModbusMagnetometer {
+ public:
+  ModbusMagnetometer() {
+    ctx_ = modbus_new_tcp("127.0.0.1", 0);
+    map_ = modbus_mapping_new(0, 0, 0, 20);
+    listen_ = modbus_tcp_listen(ctx_, 1);
+    sockaddr_in a{};
+    socklen_t len = sizeof a;
+    getsockname(listen_, reinterpret_cast<sockaddr*>(&a), &len);
+    port_ = ntohs(a.sin_port);
+    thread_ = std::thread([this] {
+      int s = modbus_tcp_accept(ctx_, &listen_);
+      if (s < 0) return;
+      uint8_t q[MODBUS_TCP_MAX_ADU_LENGTH];
+      while (!stop_) {
+        const int rc = modbus_receive(ctx_, q);
+        if (rc > 0) {
+          std::lock_guard<std::mutex> l(mu_);
+          modbus_reply(ctx_, q, rc, map_);
+        } else if (rc == -1) {
+          break;
+        }
+      }
+    });
+  }
+  ~ModbusMagnetometer() {
+    stop_ = true;
+    shutdown(listen_, SHUT_RDWR);
+    modbus_close(ctx_);
+    thread_.join();
+    close(listen_);
+    modbus_mapping_free(map_);
+    modbus_free(ctx_);
+  }
+  void SetFloat(float v, uint16_t quality) {
+    uint32_t u;
+    std::memcpy(&u, &v, 4);
+    Set(u, quality);
+  }
+  void Set(uint32_t u, uint16_t quality) {
+    std::lock_guard<std::mutex> l(mu_);
+    map_->tab_input_registers[10] = static_cast<uint16_t>(u >> 16);
+    map_->tab_input_registers[11] = static_cast<uint16_t>(u & 0xffff);
+    map_->tab_input_registers[12] = quality;
+  }
+  int port() const { return port_; }
+
+ private:
+  modbus_t* ctx_;
+  modbus_mapping_t* map_;
+  int listen_ = -1, port_ = 0;
+  std::mutex mu_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST(ModbusTmi, DecodesFloat32AndScaledInt32InEitherWordOrder) {
+  ModbusTmiOptions o;
+  float f = 55012.5f;
+  uint32_t u;
+  std::memcpy(&u, &f, 4);
+  const std::array<uint16_t, 2> hi_lo = {static_cast<uint16_t>(u >> 16),
+                                         static_cast<uint16_t>(u)};
+  EXPECT_DOUBLE_EQ(*DecodeField(hi_lo, o), 55012.5);
+  o.high_word_first = false;
+  const std::array<uint16_t, 2> lo_hi = {hi_lo[1], hi_lo[0]};
+  EXPECT_DOUBLE_EQ(*DecodeField(lo_hi, o), 55012.5);
+  o = ModbusTmiOptions();
+  o.float32 = false;
+  o.nt_per_count = 0.01;
+  const int32_t counts = 5501250;
+  const std::array<uint16_t, 2> c = {
+      static_cast<uint16_t>(static_cast<uint32_t>(counts) >> 16),
+      static_cast<uint16_t>(counts & 0xffff)};
+  EXPECT_NEAR(*DecodeField(c, o), 55012.5, 1e-9);
+  o.float32 = true;
+  const std::array<uint16_t, 2> nan = {0x7fc0, 0};
+  EXPECT_FALSE(DecodeField(nan, o));
+}
+
+TEST(ModbusTmi, PollsTheInstrumentWithTheQualityFilter) {
+  ModbusMagnetometer mag;
+  mag.SetFloat(54321.25f, 95);
+  ModbusTmiOptions o;
+  o.endpoint = "tcp://127.0.0.1:" + std::to_string(mag.port());
+  o.field_register = 10;
+  o.quality_register = 12;
+  o.min_quality = 50;
+  o.rate_hz = 50;
+  auto src = OpenModbusTmi(o);
+  ASSERT_TRUE(src) << src.error();
+  std::vector<TmiReading> got;
+  const auto poll_for = [&](double s) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(s);
+    while (std::chrono::steady_clock::now() < end) ASSERT_TRUE((*src)->Poll(20, &got));
+  };
+  poll_for(0.3);
+  ASSERT_GE(got.size(), 5u);
+  EXPECT_LE(got.size(), 20u);  // polled at the instrument's rate, not as fast as possible
+  EXPECT_DOUBLE_EQ(got.back().field_nT, 54321.25);
+  EXPECT_EQ(got.back().quality, 95);
+  EXPECT_GT(got.back().at.utc_ns, 0);
+  const size_t before = got.size();
+  mag.SetFloat(54321.25f, 10);  // low quality: dropped and counted
+  poll_for(0.2);
+  EXPECT_EQ(got.size(), before);
+  EXPECT_GT((*src)->counters().low_quality, 3u);
+  mag.Set(0x7fc00000, 99);  // NaN: garbage
+  poll_for(0.2);
+  EXPECT_EQ(got.size(), before);
+  EXPECT_GT((*src)->counters().garbage, 3u);
+}
+
+TEST(ModbusTmi, AMissingInstrumentIsNamed) {
+  ModbusTmiOptions o;
+  o.endpoint = "tcp://127.0.0.1:1";
+  const auto src = OpenModbusTmi(o);
+  ASSERT_FALSE(src);
+  EXPECT_THAT(
+      src.error(),
+      HasSubstr("tmi modbus tcp://127.0.0.1:1: cannot connect: Connection refused"));
+  o.quality_register = 1;
+  EXPECT_THAT(OpenModbusTmi(o).error(), HasSubstr("overlaps the field's two registers"));
+}
+
+}  // namespace
+}  // namespace tensorcal::drivers::tmi
