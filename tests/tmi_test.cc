@@ -322,3 +322,40 @@ TEST(ModbusTmi, AMissingInstrumentIsNamed) {
 
 }  // namespace
 }  // namespace tensorcal::drivers::tmi
+
+#include "drivers/registry.h"
+#include "drivers/template/template_driver.h"
+
+namespace tensorcal::drivers {
+namespace {
+
+TEST(Registry, NamesEveryBackendAndSaysWhatIsMissing) {
+  EXPECT_TRUE(CheckBackend(Kind::kAdc, "usb"));  // this build has libusb
+  EXPECT_TRUE(CheckBackend(Kind::kAdc, "sim"));
+  EXPECT_TRUE(CheckBackend(Kind::kPlatform, "modbus"));
+  EXPECT_TRUE(CheckBackend(Kind::kTmi, "replay"));
+  const Status s = CheckBackend(Kind::kAdc, "firewire");
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.error(), "unknown driver 'firewire' for the adc (known: usb, sim, replay)");
+  int built = 0;
+  for (const Backend& b : Backends()) {
+    EXPECT_FALSE(b.what.empty()) << b.name;
+    built += b.built;
+    if (!b.built) {
+      EXPECT_FALSE(b.needs.empty()) << b.name;
+    }
+  }
+  EXPECT_EQ(built, 10);
+}
+
+TEST(Registry, TheTemplateDriverCompilesAndValidates) {
+  thermometer::Options o;
+  std::string why;
+  EXPECT_TRUE(o.IsValid(&why));
+  o.rate_hz = 0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_EQ(why, "rate_hz must be > 0");
+}
+
+}  // namespace
+}  // namespace tensorcal::drivers
