@@ -190,11 +190,7 @@ void CaptureWriter::AddAdc(const drivers::adc::AdcBlock& b) {
 }
 
 void CaptureWriter::AddTmiLine(const drivers::Timestamp& at, std::string_view line) {
-  Record r;
-  r.type = RecordType::kTmiLine;
-  r.at = at;
-  r.text = std::string(line);
-  Add(r);
+  AddText(RecordType::kTmiLine, at, line);
 }
 
 void CaptureWriter::AddPlatform(const drivers::Timestamp& at, const PlatformReading& p) {
@@ -206,10 +202,15 @@ void CaptureWriter::AddPlatform(const drivers::Timestamp& at, const PlatformRead
 }
 
 void CaptureWriter::AddEvent(const drivers::Timestamp& at, std::string_view json) {
+  AddText(RecordType::kEvent, at, json);
+}
+
+void CaptureWriter::AddText(RecordType type, const drivers::Timestamp& at,
+                            std::string_view text) {
   Record r;
-  r.type = RecordType::kEvent;
+  r.type = type;
   r.at = at;
-  r.text = std::string(json);
+  r.text = std::string(text);
   Add(r);
 }
 

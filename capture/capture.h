@@ -79,6 +79,7 @@ class CaptureWriter {
   const std::string& path() const { return path_; }
 
  private:
+  void AddText(RecordType type, const drivers::Timestamp& at, std::string_view text);
   CaptureWriter(int fd, std::string path, double flush_s)
       : fd_(fd), path_(std::move(path)), flush_s_(flush_s) {}
   int fd_;

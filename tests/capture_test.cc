@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "formats/atomic_file.h"
+#include "tests/temp_dir.h"
 
 namespace tensorcal::capture {
 namespace {
@@ -20,15 +21,6 @@ namespace fs = std::filesystem;
 
 class Capture : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tensorcal-capture-" + std::to_string(getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   // A capture with one record of each kind; returns the path.
   std::string MakeCapture(int adc_blocks = 3) {
     const std::string path = (dir_ / "a.tcap").string();
@@ -52,7 +44,8 @@ class Capture : public ::testing::Test {
     return path;
   }
 
-  fs::path dir_;
+  testing::TempDir tmp_{"capture"};
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(Capture, EveryRecordKindRoundTrips) {

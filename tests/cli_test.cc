@@ -11,6 +11,7 @@
 
 #include "formats/posture_csv.h"
 #include "tests/cli_runner.h"
+#include "tests/temp_dir.h"
 
 namespace tensorcal {
 namespace {
@@ -25,15 +26,6 @@ struct CliRun {
 
 class Cli : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tensorcal-cli-" + std::to_string(getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
   CliRun Tc(const std::string& args) {
     const testing::CommandResult r = testing::Tensorcal(args, dir_);
     return {r.code, r.all()};
@@ -57,7 +49,8 @@ class Cli : public ::testing::Test {
     Write("bad.csv", out);
   }
 
-  fs::path dir_;
+  testing::TempDir tmp_{"cli"};
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(Cli, SimulateCalibrateApplyCompare) {

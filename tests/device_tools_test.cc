@@ -24,46 +24,53 @@ Out Tc(const std::string& args) {
   return {r.code, r.all()};
 }
 
-// A `tensorcal sim-tmi` process; its pty path is the first line it prints.
-class SimTmiProcess {
+// A simulator run by `tensorcal` in the background (sim-tmi, sim-platform) for
+// a few seconds; where to reach it is the first line it prints.
+class BackgroundTool {
  public:
-  explicit SimTmiProcess(const std::string& args) {
-    pipe_ = popen(("'" TENSORCAL_CLI "' sim-tmi --seconds 3 " + args).c_str(), "r");
+  explicit BackgroundTool(const std::string& args) {
+    pipe_ = popen(("'" TENSORCAL_CLI "' " + args).c_str(), "r");
     char line[256] = {};
-    if (pipe_ && std::fgets(line, sizeof line, pipe_)) path_ = line;
-    while (!path_.empty() && (path_.back() == '\n')) path_.pop_back();
+    if (pipe_ && std::fgets(line, sizeof line, pipe_)) address_ = line;
+    while (!address_.empty() && address_.back() == '\n') address_.pop_back();
   }
-  ~SimTmiProcess() {
+  BackgroundTool(const BackgroundTool&) = delete;
+  BackgroundTool& operator=(const BackgroundTool&) = delete;
+  ~BackgroundTool() {
     if (pipe_) pclose(pipe_);
   }
-  const std::string& path() const { return path_; }
+  const std::string& address() const { return address_; }
 
  private:
   FILE* pipe_ = nullptr;
-  std::string path_;
+  std::string address_;
 };
 
+BackgroundTool SimTmi(const std::string& args) {
+  return BackgroundTool("sim-tmi --seconds 3 " + args);
+}
+
 TEST(TmiTool, ShowsReadingsAndRatesFromTheInstrument) {
-  SimTmiProcess sim("--rate 20 --field 51234.5");
-  ASSERT_THAT(sim.path(), HasSubstr("/dev/pts/"));
-  const Out o = Tc("tmi --device " + sim.path() + " --seconds 1.5");
+  BackgroundTool sim = SimTmi("--rate 20 --field 51234.5");
+  ASSERT_THAT(sim.address(), HasSubstr("/dev/pts/"));
+  const Out o = Tc("tmi --device " + sim.address() + " --seconds 1.5");
   EXPECT_EQ(o.code, 0) << o.text;
   EXPECT_THAT(o.text, HasSubstr("51234."));
   EXPECT_THAT(o.text, HasSubstr("quality 99"));
-  EXPECT_THAT(o.text, HasSubstr("serial:" + sim.path() + ": "));
+  EXPECT_THAT(o.text, HasSubstr("serial:" + sim.address() + ": "));
   EXPECT_THAT(o.text, HasSubstr(" 0 garbage"));
 }
 
 TEST(TmiTool, AnInstrumentAnsweringGarbageIsNamed) {
-  SimTmiProcess sim("--rate 20 --garbage 1");
-  const Out o = Tc("tmi --device " + sim.path() + " --seconds 1");
+  BackgroundTool sim = SimTmi("--rate 20 --garbage 1");
+  const Out o = Tc("tmi --device " + sim.address() + " --seconds 1");
   EXPECT_EQ(o.code, 2) << o.text;
   EXPECT_THAT(o.text, HasSubstr("is answering garbage"));
 }
 
 TEST(TmiTool, ASilentInstrumentIsNamed) {
-  SimTmiProcess sim("--rate 0.01");
-  const Out o = Tc("tmi --device " + sim.path() + " --seconds 0.5");
+  BackgroundTool sim = SimTmi("--rate 0.01");
+  const Out o = Tc("tmi --device " + sim.address() + " --seconds 0.5");
   EXPECT_EQ(o.code, 2) << o.text;
   EXPECT_THAT(o.text, HasSubstr("sent nothing"));
 }
@@ -86,35 +93,14 @@ TEST(TmiTool, AMissingOrMisconfiguredDeviceIsAnError) {
 namespace tensorcal {
 namespace {
 
-// A `tensorcal sim-platform` process; its endpoint is the first line it prints.
-class SimPlatformProcess {
- public:
-  SimPlatformProcess() {
-    pipe_ = popen("'" TENSORCAL_CLI
-                  "' sim-platform --listen tcp://127.0.0.1:0 --rate 300 "
-                  "--settle 0.05 --seconds 3",
-                  "r");
-    char line[256] = {};
-    if (pipe_ && std::fgets(line, sizeof line, pipe_)) endpoint_ = line;
-    while (!endpoint_.empty() && endpoint_.back() == '\n') endpoint_.pop_back();
-  }
-  ~SimPlatformProcess() {
-    if (pipe_) pclose(pipe_);
-  }
-  const std::string& endpoint() const { return endpoint_; }
-
- private:
-  FILE* pipe_ = nullptr;
-  std::string endpoint_;
-};
-
 TEST(PlatformTool, ReadsAndMovesTheSimulatedPlatform) {
-  SimPlatformProcess sim;
-  ASSERT_THAT(sim.endpoint(), HasSubstr("tcp://127.0.0.1:"));
-  Out o = Tc("platform --endpoint " + sim.endpoint());
+  BackgroundTool sim(
+      "sim-platform --listen tcp://127.0.0.1:0 --rate 300 --settle 0.05 --seconds 3");
+  ASSERT_THAT(sim.address(), HasSubstr("tcp://127.0.0.1:"));
+  Out o = Tc("platform --endpoint " + sim.address());
   EXPECT_EQ(o.code, 0) << o.text;
   EXPECT_THAT(o.text, HasSubstr("roll     0.000°  pitch     0.000°  yaw     0.000°"));
-  o = Tc("platform --endpoint " + sim.endpoint() + " --move 20,-10,45 --timeout 5");
+  o = Tc("platform --endpoint " + sim.address() + " --move 20,-10,45 --timeout 5");
   EXPECT_EQ(o.code, 0) << o.text;
   EXPECT_THAT(
       o.text,

@@ -17,6 +17,7 @@
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "tests/cli_runner.h"
+#include "tests/temp_dir.h"
 
 namespace tensorcal::capture {
 namespace {
@@ -30,15 +31,8 @@ using testing::Tensorcal;
 
 class Replay : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tensorcal-replay-" + std::to_string(getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  testing::TempDir tmp_{"replay"};
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(Replay, TheCommittedCaptureGivesTheCommittedOutput) {

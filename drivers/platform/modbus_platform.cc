@@ -8,6 +8,7 @@
 #include <thread>
 #include <vector>
 
+#include "drivers/modbus_endpoint.h"
 #include "drivers/platform/platform.h"
 
 namespace tensorcal::drivers::platform {
@@ -138,7 +139,7 @@ class ModbusPlatform final : public Platform {
 }  // namespace
 
 bool PlatformOptions::IsValid(std::string* error) const {
-  if (endpoint.rfind("tcp://", 0) != 0 && endpoint.rfind("rtu:", 0) != 0) {
+  if (!IsModbusEndpoint(endpoint)) {
     *error = "endpoint must be tcp://HOST:PORT or rtu:/dev/ttyX, not '" + endpoint + "'";
     return false;
   }
@@ -156,19 +157,10 @@ bool PlatformOptions::IsValid(std::string* error) const {
 Result<std::unique_ptr<Platform>> OpenModbusPlatform(const PlatformOptions& o) {
   std::string why;
   if (!o.IsValid(&why)) return Error("platform " + o.endpoint + ": " + why);
-  modbus_t* ctx = nullptr;
-  if (o.endpoint.rfind("tcp://", 0) == 0) {
-    const std::string hp = o.endpoint.substr(6);
-    const size_t colon = hp.rfind(':');
-    const int port = colon == std::string::npos ? 502 : std::atoi(hp.c_str() + colon + 1);
-    const std::string host = colon == std::string::npos ? hp : hp.substr(0, colon);
-    if (port <= 0 || port > 65535) return Error("platform " + o.endpoint + ": bad port");
-    ctx = modbus_new_tcp(host.c_str(), port);
-  } else {
-    ctx = modbus_new_rtu(o.endpoint.substr(4).c_str(), o.baud, o.parity, o.data_bits,
-                         o.stop_bits);
-  }
-  if (!ctx) return Error("platform " + o.endpoint + ": " + modbus_strerror(errno));
+  Result<modbus_t*> made =
+      NewModbusContext(o.endpoint, {o.baud, o.parity, o.data_bits, o.stop_bits});
+  if (!made) return Error("platform " + made.error());
+  modbus_t* ctx = *made;
   modbus_set_slave(ctx, o.map.unit_id);
   modbus_set_response_timeout(ctx, o.response_timeout_ms / 1000,
                               static_cast<uint32_t>(o.response_timeout_ms % 1000) * 1000);

@@ -13,6 +13,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "drivers/modbus_endpoint.h"
+
 namespace tensorcal::drivers::platform {
 namespace {
 
@@ -22,7 +24,7 @@ modbus_mapping_t* Map(void* p) { return static_cast<modbus_mapping_t*>(p); }
 }  // namespace
 
 bool SimPlatformOptions::IsValid(std::string* error) const {
-  if (listen.rfind("tcp://", 0) != 0 && listen.rfind("rtu:", 0) != 0) {
+  if (!IsModbusEndpoint(listen)) {
     *error = "listen must be tcp://HOST:PORT or rtu:/dev/ttyX";
     return false;
   }
@@ -41,13 +43,11 @@ Result<std::unique_ptr<SimPlatform>> SimPlatform::Create(const SimPlatformOption
   const int holding = std::max(m.target_base + 6, m.command_register + 1);
   const int input = m.InputFirst() + m.InputCount();
   s->mapping_ = modbus_mapping_new(0, 0, holding, input);
+  Result<modbus_t*> made =
+      NewModbusContext(o.listen, {o.baud, o.parity, o.data_bits, o.stop_bits});
+  if (!made) return Error("sim-platform: " + made.error());
+  s->ctx_ = *made;
   if (o.listen.rfind("tcp://", 0) == 0) {
-    const std::string hp = o.listen.substr(6);
-    const size_t colon = hp.rfind(':');
-    const std::string host = hp.substr(0, colon);
-    const int port = colon == std::string::npos ? 502 : std::atoi(hp.c_str() + colon + 1);
-    s->ctx_ = modbus_new_tcp(host.c_str(), port);
-    if (!s->ctx_) return Error("sim-platform: " + std::string(modbus_strerror(errno)));
     s->listen_fd_ = modbus_tcp_listen(Ctx(s->ctx_), 8);
     if (s->listen_fd_ < 0) {
       return Error("sim-platform: cannot listen on " + o.listen + ": " +
@@ -58,9 +58,7 @@ Result<std::unique_ptr<SimPlatform>> SimPlatform::Create(const SimPlatformOption
     getsockname(s->listen_fd_, reinterpret_cast<sockaddr*>(&a), &len);
     s->port_ = ntohs(a.sin_port);
   } else {
-    s->ctx_ = modbus_new_rtu(o.listen.substr(4).c_str(), o.baud, o.parity, o.data_bits,
-                             o.stop_bits);
-    if (!s->ctx_ || modbus_connect(Ctx(s->ctx_)) != 0) {
+    if (modbus_connect(Ctx(s->ctx_)) != 0) {
       return Error("sim-platform: cannot open " + o.listen + ": " +
                    modbus_strerror(errno));
     }

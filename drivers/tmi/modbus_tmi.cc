@@ -11,6 +11,8 @@
 #include <thread>
 #include <vector>
 
+#include "drivers/modbus_endpoint.h"
+
 namespace tensorcal::drivers::tmi {
 namespace {
 
@@ -85,7 +87,7 @@ class ModbusTmi final : public TmiSource {
 }  // namespace
 
 bool ModbusTmiOptions::IsValid(std::string* error) const {
-  if (endpoint.rfind("tcp://", 0) != 0 && endpoint.rfind("rtu:", 0) != 0) {
+  if (!IsModbusEndpoint(endpoint)) {
     *error = "endpoint must be tcp://HOST:PORT or rtu:/dev/ttyX";
     return false;
   }
@@ -125,17 +127,9 @@ std::optional<double> DecodeField(std::span<const uint16_t, 2> r,
 Result<std::unique_ptr<TmiSource>> OpenModbusTmi(const ModbusTmiOptions& o) {
   std::string why;
   if (!o.IsValid(&why)) return Error("tmi modbus " + o.endpoint + ": " + why);
-  modbus_t* ctx = nullptr;
-  if (o.endpoint.rfind("tcp://", 0) == 0) {
-    const std::string hp = o.endpoint.substr(6);
-    const size_t colon = hp.rfind(':');
-    ctx = modbus_new_tcp(
-        hp.substr(0, colon).c_str(),
-        colon == std::string::npos ? 502 : std::atoi(hp.c_str() + colon + 1));
-  } else {
-    ctx = modbus_new_rtu(o.endpoint.substr(4).c_str(), 19200, 'N', 8, 1);
-  }
-  if (!ctx) return Error("tmi modbus " + o.endpoint + ": " + modbus_strerror(errno));
+  Result<modbus_t*> made = NewModbusContext(o.endpoint);
+  if (!made) return Error("tmi modbus " + made.error());
+  modbus_t* ctx = *made;
   modbus_set_slave(ctx, o.unit_id);
   modbus_set_response_timeout(ctx, o.response_timeout_ms / 1000,
                               static_cast<uint32_t>(o.response_timeout_ms % 1000) * 1000);
