@@ -216,8 +216,12 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
   ReplaySummary sum;
   std::optional<int64_t> t0;
   std::vector<daemon::TensorFrame> frames;
+  const auto wall0 = std::chrono::steady_clock::now();
   while (std::optional<Record> r = (*reader)->Next()) {
     if (!t0) t0 = r->at.mono_ns;
+    if (o.real_time)
+      std::this_thread::sleep_until(wall0 +
+                                    std::chrono::nanoseconds(r->at.mono_ns - *t0));
     switch (r->type) {
       case RecordType::kAdcBlock: {
         ++sum.adc_blocks;

@@ -45,7 +45,8 @@ std::unique_ptr<drivers::platform::Platform> MakeReplayPlatform(
 struct ReplayOptions {
   std::optional<calib::Calibration> calibration;  // none: raw vectors
   std::string calibration_id;
-  int decimate = 1;  // average this many ADC frames per TENSOR
+  int decimate = 1;        // average this many ADC frames per TENSOR
+  bool real_time = false;  // pace the records by their timestamps
   drivers::tmi::ParserOptions tmi;
 };
 

@@ -29,6 +29,7 @@ CLI::App* g_rec_cmd = nullptr;
 struct ReplayArgs {
   std::string capture, calibration, out = "-", tmi_format = "gsm19";
   int decimate = 1;
+  bool real_time = false;
 } g_rep;
 CLI::App* g_rep_cmd = nullptr;
 
@@ -147,6 +148,7 @@ int RunRecordSim() {
 int RunReplay() {
   capture::ReplayOptions o;
   o.decimate = g_rep.decimate;
+  o.real_time = g_rep.real_time;
   if (g_rep.tmi_format == "g882") o.tmi.format = drivers::tmi::LineFormat::kG882;
   if (!g_rep.calibration.empty()) {
     auto c = formats::ReadCalibrationJson(g_rep.calibration);
@@ -211,6 +213,8 @@ void AddCaptureTools(CLI::App& app) {
       ->capture_default_str();
   g_rep_cmd->add_option("--out", g_rep.out, "NDJSON file, or - for stdout")
       ->capture_default_str();
+  g_rep_cmd->add_flag("--real-time", g_rep.real_time,
+                      "pace the output as the capture was recorded");
 }
 
 int RunCaptureTools() {

@@ -41,7 +41,8 @@ struct TmiArgs {
 CLI::App* g_tmi_cmd = nullptr;
 
 struct SimTmiArgs {
-  double rate = 2, field = 55000, garbage = 0, seconds = 0;
+  double rate = 2, field = 55000, garbage = 0, seconds = 0, drift = 0, noise = 0.02,
+         dropouts = 0;
   std::string format = "gsm19";
   bool pty = false;
 } g_sim;
@@ -324,9 +325,11 @@ int RunTmi() {
 int RunSimTmi() {
   tmi::SimTmiOptions o;
   o.rate_hz = g_sim.rate;
-  const double f0 = g_sim.field;
-  o.field = [f0](double) { return f0; };
+  const double f0 = g_sim.field, drift = g_sim.drift;
+  o.field = [f0, drift](double t) { return f0 + drift * t / 3600.0; };
   o.garbage_fraction = g_sim.garbage;
+  o.noise_nT = g_sim.noise;
+  o.dropout_fraction = g_sim.dropouts;
   const auto f = Format(g_sim.format);
   if (!f) {
     std::cerr << "tensorcal sim-tmi: unknown format '" << g_sim.format << "'\n";
@@ -425,6 +428,10 @@ void AddDeviceTools(CLI::App& app) {
   g_sim_cmd->add_option("--field", g_sim.field, "total field, nT")->capture_default_str();
   g_sim_cmd->add_option("--format", g_sim.format, "gsm19 | g882")->capture_default_str();
   g_sim_cmd->add_option("--garbage", g_sim.garbage, "share of lines sent as noise");
+  g_sim_cmd->add_option("--drift", g_sim.drift, "field drift, nT/h");
+  g_sim_cmd->add_option("--noise", g_sim.noise, "Gaussian noise of each reading, nT")
+      ->capture_default_str();
+  g_sim_cmd->add_option("--dropouts", g_sim.dropouts, "share of readings not sent");
   g_sim_cmd->add_option("--seconds", g_sim.seconds, "run this long (0: until SIGTERM)");
 }
 

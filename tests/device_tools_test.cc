@@ -61,6 +61,16 @@ TEST(TmiTool, ShowsReadingsAndRatesFromTheInstrument) {
   EXPECT_THAT(o.text, HasSubstr(" 0 garbage"));
 }
 
+TEST(TmiTool, TheSimulatedFieldDrifts) {
+  BackgroundTool sim =
+      SimTmi("--rate 20 --field 50000 --drift 3600000 --noise 0");  // 1000 nT/s
+  const Out o = Tc("tmi --device " + sim.address() + " --seconds 1");
+  EXPECT_EQ(o.code, 0) << o.text;
+  // Readings from the first tenth of a second, then ones half a second later.
+  EXPECT_THAT(o.text, ::testing::ContainsRegex(" 50[01][0-9][0-9]\\.[0-9]+ nT"));
+  EXPECT_THAT(o.text, ::testing::ContainsRegex(" 50[5-9][0-9][0-9]\\.[0-9]+ nT"));
+}
+
 TEST(TmiTool, AnInstrumentAnsweringGarbageIsNamed) {
   BackgroundTool sim = SimTmi("--rate 20 --garbage 1");
   const Out o = Tc("tmi --device " + sim.address() + " --seconds 1");

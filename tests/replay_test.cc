@@ -44,6 +44,20 @@ TEST_F(Replay, TheCommittedCaptureGivesTheCommittedOutput) {
   EXPECT_THAT(r.err, HasSubstr("18 ADC blocks (175 frames, 1 gaps) → 17 tensors"));
 }
 
+TEST_F(Replay, InRealTimeTheSameOutputTakesAsLongAsTheCapture) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r =
+      Tensorcal("replay --real-time --capture " + kData + "/sim-rig.tcap --calibration " +
+                    kData + "/sim-rig.calibration.json --decimate 10",
+                dir_);
+  const double took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, *formats::ReadFile(kData + "/sim-rig.expected.ndjson"));
+  EXPECT_GT(took, 0.95);
+  EXPECT_LT(took, 2.0);
+}
+
 TEST_F(Replay, TheExpectedOutputIsPhysicallyRight) {
   std::istringstream in(*formats::ReadFile(kData + "/sim-rig.expected.ndjson"));
   int tensors = 0, gaps = 0, tmi = 0;
