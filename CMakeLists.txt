@@ -41,6 +41,7 @@ add_subdirectory(drivers)
 add_subdirectory(daemon)
 add_subdirectory(capture)
 add_subdirectory(cli)
+add_subdirectory(systemd)
 
 if(TENSORCAL_BUILD_TESTS)
   enable_testing()

@@ -9,7 +9,7 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 foreach(name model residuals reference calibration paper generalization formats cli report
-    tmi device_tools platform capture replay config stream)
+    tmi device_tools platform capture replay config stream daemon)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
@@ -24,6 +24,9 @@ target_link_libraries(capture_test PRIVATE tensorcal_capture)
 target_link_libraries(replay_test PRIVATE tensorcal_capture)
 target_link_libraries(config_test PRIVATE tensorcal_daemon)
 target_link_libraries(stream_test PRIVATE tensorcal_daemon)
+add_dependencies(daemon_test tensorcald tensorcal)
+target_compile_definitions(daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
+  TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(config_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(replay_test tensorcal)
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
@@ -40,3 +43,9 @@ if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
 else()
   message(WARNING "umockdev not found: the USB ADC tests are not built (apt-get install libumockdev-dev umockdev)")
 endif()
+
+# cmake --install puts every file in place, and systemd accepts the unit.
+add_test(NAME Install.PutsEveryFileInPlaceAndTheUnitVerifies
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_install.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(Install.PutsEveryFileInPlaceAndTheUnitVerifies PROPERTIES
+  PASS_REGULAR_EXPRESSION "install ok" TIMEOUT 120)

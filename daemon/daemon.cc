@@ -1,0 +1,358 @@
+// tensorcald: the rig daemon.
+#include "daemon/daemon.h"
+
+#include <spdlog/spdlog.h>
+#include <systemd/sd-daemon.h>
+
+#include <chrono>
+#include <filesystem>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "capture/capture.h"
+#include "capture/replay.h"
+#include "daemon/config.h"
+#include "daemon/pipeline.h"
+#include "daemon/spsc_queue.h"
+#include "daemon/stream_server.h"
+#include "drivers/adc/sim_adc.h"
+#include "drivers/platform/sim_platform.h"
+#include "drivers/tmi/modbus_tmi.h"
+#include "drivers/tmi/sim_tmi.h"
+#include "formats/calibration_json.h"
+#include "formats/stream_json.h"
+
+namespace tensorcal::daemon {
+
+volatile std::sig_atomic_t Daemon::stop_ = 0;
+volatile std::sig_atomic_t Daemon::reload_ = 0;
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace adc = drivers::adc;
+namespace tmi = drivers::tmi;
+namespace platform = drivers::platform;
+
+// Everything the devices of a config need, opened; errors name the device.
+struct Rig {
+  std::unique_ptr<platform::SimPlatform>
+      sim_platform;                               // driver = "sim": a Modbus server here
+  std::unique_ptr<tmi::SimTmi> sim_tmi;           // driver = "sim": a pty here
+  std::shared_ptr<capture::Recording> recording;  // driver = "replay"
+  std::unique_ptr<adc::AdcDevice> adc;
+  std::unique_ptr<tmi::TmiSource> tmi;
+};
+
+Result<Rig> OpenRig(const Config& c) {
+  Rig r;
+  if (c.adc_driver == "replay" || c.tmi_driver == "replay") {
+    auto rec = capture::Recording::Load(c.replay_capture);
+    if (!rec) return Error(rec.error());
+    r.recording = *rec;
+  }
+  if (c.platform_driver == "sim") {
+    platform::SimPlatformOptions so;
+    so.listen = c.platform.endpoint;
+    so.rate_deg_s = 360;
+    so.settle_s = 0.05;
+    auto sim = platform::SimPlatform::Create(so);
+    if (!sim) return Error(sim.error());
+    r.sim_platform = std::move(*sim);
+    r.sim_platform->Start();
+  }
+  if (c.adc_driver == "usb") {
+    auto d = adc::OpenUsbAdc(c.adc);
+    if (!d) return Error(d.error());
+    r.adc = std::move(*d);
+  } else if (c.adc_driver == "sim") {
+    adc::SimAdcOptions so;
+    so.adc = c.adc;
+    so.nt_per_v = c.rig.nt_per_v;
+    so.scenario.baseline_m = c.rig.baseline_m;
+    if (r.sim_platform) {  // the simulated card sees the simulated platform turn
+      platform::SimPlatform* p = r.sim_platform.get();
+      so.attitude = [p](double) {
+        const calib::Vec3 a = p->attitude() * calib::kDeg;
+        return calib::AttitudeMatrix(a.x(), a.y(), a.z());
+      };
+    }
+    r.adc = adc::MakeSimAdc(so);
+  } else {
+    r.adc = capture::MakeReplayAdc(r.recording, true);
+  }
+  if (c.tmi_driver == "sim") {
+    tmi::SimTmiOptions so;
+    so.rate_hz = 10;
+    auto sim = tmi::SimTmi::Create(so);
+    if (!sim) return Error(sim.error());
+    r.sim_tmi = std::move(*sim);
+    r.sim_tmi->Start();
+    tmi::SerialOptions o = c.tmi_serial;
+    o.device = r.sim_tmi->slave_path();
+    auto t = tmi::OpenSerialTmi(o);
+    if (!t) return Error(t.error());
+    r.tmi = std::move(*t);
+  } else if (c.tmi_driver == "serial") {
+    auto t = tmi::OpenSerialTmi(c.tmi_serial);
+    if (!t) return Error(t.error());
+    r.tmi = std::move(*t);
+  } else if (c.tmi_driver == "modbus") {
+    auto t = tmi::OpenModbusTmi(c.tmi_modbus);
+    if (!t) return Error(t.error());
+    r.tmi = std::move(*t);
+  } else {
+    r.tmi = capture::MakeReplayTmi(r.recording, true, c.tmi_serial.parser);
+  }
+  return r;
+}
+
+// The active calibration (STATE_DIR/calibrations/active.json), if any.
+std::optional<formats::CalibrationFile> ActiveCalibration(const Config& c,
+                                                          std::string* id) {
+  const fs::path p = fs::path(c.state_dir) / "calibrations" / "active.json";
+  if (!fs::exists(p)) return std::nullopt;
+  auto f = formats::ReadCalibrationJson(p.string());
+  if (!f) {
+    spdlog::error("{}", f.error());
+    return std::nullopt;
+  }
+  if (!f->cal.quality.pass) {
+    spdlog::error("{}: the calibration failed its quality gates; not applied",
+                  p.string());
+    return std::nullopt;
+  }
+  *id = f->created.empty() ? p.string() : f->created;
+  return *f;
+}
+
+std::string CalibrationLine(const std::string& id, const formats::CalibrationFile& f) {
+  nlohmann::ordered_json j;
+  j["class"] = "CALIBRATION";
+  j["id"] = id;
+  j["method"] = std::string(calib::MethodName(f.cal.method));
+  j["verdict"] = f.cal.quality.pass ? "pass" : "fail";
+  j["tmi_rmse_nT"] = f.cal.fit.tmi_rmse_nT;
+  return j.dump();
+}
+
+struct Counters {
+  std::atomic<uint64_t> frames{0}, blocks{0}, gaps{0}, queue_drops{0}, tensors{0}, tmi{0};
+};
+
+}  // namespace
+
+int Daemon::Run() {
+  ConfigCheck check = CheckConfig(config_path_);
+  if (!check.ok()) {
+    for (const std::string& p : check.problems) spdlog::error("{}", p);
+    return 1;
+  }
+  Config cfg = check.config;
+  spdlog::set_level(spdlog::level::from_str(cfg.log_level));
+  std::error_code ec;
+  for (const char* sub : {"captures", "calibrations", "sessions"}) {
+    fs::create_directories(fs::path(cfg.state_dir) / sub, ec);
+    if (ec) {
+      spdlog::error("{}: cannot create {}: {}", cfg.state_dir, sub, ec.message());
+      return 1;
+    }
+  }
+  Result<Rig> rig = OpenRig(cfg);
+  if (!rig) {
+    spdlog::error("{}", rig.error());
+    return 1;
+  }
+  Counters count;
+  std::string cal_id;
+  const int decimate =
+      std::max(1, static_cast<int>(cfg.adc.rate_hz / cfg.output_rate_hz));
+  Processor proc(cfg.rig, decimate);
+  if (auto cal = ActiveCalibration(cfg, &cal_id)) proc.SetCalibration(cal->cal, cal_id);
+  // The id for STATUS, which the stream thread reads while the loop may swap it.
+  std::mutex status_mu;
+  std::string status_cal = cal_id;
+
+  StreamOptions so;
+  so.listen = cfg.listen;
+  so.client_queue = static_cast<size_t>(cfg.client_queue);
+  so.version_line =
+      R"({"class":"VERSION","release":"tensorcal )" TENSORCAL_VERSION R"(","proto":1})";
+  auto stream = StreamServer::Start(so, [&] {
+    nlohmann::ordered_json s;
+    s["session"] = "idle";
+    {
+      std::lock_guard<std::mutex> l(status_mu);
+      s["calibration"] = status_cal;
+    }
+    s["devices"] = {{"adc", rig->adc->name()}, {"tmi", rig->tmi->name()}};
+    s["counters"] = {{"frames", count.frames.load()},
+                     {"gaps", count.gaps.load()},
+                     {"queue_drops", count.queue_drops.load()},
+                     {"tensors", count.tensors.load()},
+                     {"tmi", count.tmi.load()}};
+    return s.dump();
+  });
+  if (!stream) {
+    spdlog::error("{}", stream.error());
+    return 1;
+  }
+  spdlog::info("stream on {} (port {})", cfg.listen, (*stream)->port());
+
+  std::unique_ptr<capture::CaptureWriter> cap;
+  auto open_capture = [&] {
+    cap.reset();
+    const std::string name = "capture-" + formats::NowIso8601() + ".tcap";
+    nlohmann::ordered_json h;
+    h["format"] = "tensorcal-capture/1";
+    h["rig"] = nlohmann::json::parse(cfg.rig.ToJson());
+    h["devices"] = {{"adc", rig->adc->name()}, {"tmi", rig->tmi->name()}};
+    auto w = capture::CaptureWriter::Create(
+        (fs::path(cfg.state_dir) / "captures" / name).string(), h.dump());
+    if (!w) {
+      spdlog::error("{}", w.error());
+      return;
+    }
+    cap = std::move(*w);
+    spdlog::info("capture {}", cap->path());
+  };
+  if (cfg.capture) open_capture();
+  auto capture_opened = std::chrono::steady_clock::now();
+
+  if (Status s = rig->adc->Start(); !s) {
+    spdlog::error("{}", s.error());
+    return 1;
+  }
+  SpscQueue<adc::AdcBlock> blocks(512);
+  SpscQueue<tmi::TmiReading> readings(512);
+  std::atomic<bool> running{true};
+  std::thread adc_thread([&] {
+    std::vector<adc::AdcBlock> got;
+    std::vector<adc::AdcEvent> events;
+    while (running) {
+      got.clear();
+      events.clear();
+      if (Status s = rig->adc->Poll(20, &got, &events); !s)
+        spdlog::error("{}", s.error());
+      for (const adc::AdcEvent& e : events) spdlog::warn("{}", e.detail);
+      for (adc::AdcBlock& b : got) {
+        if (!blocks.Push(std::move(b)))
+          ++count.queue_drops;  // the processing loop fell behind
+      }
+    }
+  });
+  std::thread tmi_thread([&] {
+    std::vector<tmi::TmiReading> got;
+    while (running) {
+      got.clear();
+      if (Status s = rig->tmi->Poll(100, &got); !s) {
+        spdlog::error("{}", s.error());
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      }
+      for (tmi::TmiReading& r : got) {
+        if (!readings.Push(std::move(r))) ++count.queue_drops;
+      }
+    }
+  });
+
+  sd_notify(0, "READY=1\nSTATUS=streaming");
+  spdlog::info("ready: {} → {} frames/s, output {} Hz", rig->adc->name(), cfg.adc.rate_hz,
+               cfg.output_rate_hz);
+  std::vector<TensorFrame> frames;
+  std::optional<int64_t> t0;
+  auto last_beat = std::chrono::steady_clock::now();
+  while (!stop_) {
+    bool idle = true;
+    while (std::optional<adc::AdcBlock> b = blocks.Pop()) {
+      idle = false;
+      ++count.blocks;
+      count.frames += b->frames();
+      if (b->gap_before) ++count.gaps;
+      if (cap) cap->AddAdc(*b);
+      frames.clear();
+      proc.Process(*b, &frames);
+      for (const TensorFrame& f : frames) {
+        if (!t0) t0 = f.mono_ns;
+        formats::TensorLine l;
+        l.utc_ns = f.utc_ns;
+        l.t = (f.mono_ns - *t0) / 1e9;
+        l.seq = f.seq;
+        l.tensor = f.tensor;
+        l.calibration = f.calibration;
+        l.gap = f.gap_before;
+        l.gap_reason = f.gap_reason;
+        (*stream)->Publish(formats::FormatTensorLine(l));
+        ++count.tensors;
+      }
+    }
+    while (std::optional<tmi::TmiReading> r = readings.Pop()) {
+      idle = false;
+      ++count.tmi;
+      char line[160];
+      std::snprintf(line, sizeof line,
+                    R"({"class":"TMI","time":"%s","field":%.3f,"quality":%d})",
+                    formats::IsoTime(r->at.utc_ns).c_str(), r->field_nT, r->quality);
+      (*stream)->Publish(line);
+      if (cap) {
+        char text[64];
+        std::snprintf(text, sizeof text, "%.3f %d", r->field_nT, r->quality);
+        cap->AddEvent(r->at, std::string(R"({"tmi":)") + text + "}");
+      }
+    }
+    if (cap) {
+      if (Status s = cap->MaybeFlush(); !s) spdlog::error("{}", s.error());
+      const bool big = cap->bytes_written() > cfg.capture_rotate_mb * 1e6;
+      const bool old = std::chrono::steady_clock::now() - capture_opened >
+                       std::chrono::duration<double>(cfg.capture_rotate_h * 3600);
+      if (big || old) {
+        open_capture();
+        capture_opened = std::chrono::steady_clock::now();
+      }
+    }
+    if (reload_) {
+      reload_ = 0;
+      sd_notify(0, "RELOADING=1");
+      ConfigCheck again = CheckConfig(config_path_);
+      if (!again.ok()) {
+        for (const std::string& p : again.problems)
+          spdlog::error("reload refused: {}", p);
+      } else {
+        std::string id;
+        if (auto cal = ActiveCalibration(again.config, &id);
+            cal && id != proc.calibration_id()) {
+          proc.SetCalibration(cal->cal, id);  // between two frames
+          {
+            std::lock_guard<std::mutex> l(status_mu);
+            status_cal = id;
+          }
+          (*stream)->Publish(CalibrationLine(id, *cal));
+          spdlog::info("calibration {} now in force", id);
+        }
+      }
+      sd_notify(0, "READY=1");
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_beat > std::chrono::milliseconds(500)) {
+      last_beat = now;
+      sd_notifyf(0, "WATCHDOG=1\nSTATUS=streaming: %llu frames, %llu gaps, %zu clients",
+                 static_cast<unsigned long long>(count.frames.load()),
+                 static_cast<unsigned long long>(count.gaps.load()),
+                 (*stream)->clients());
+    }
+    if (idle) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  sd_notify(0, "STOPPING=1");
+  running = false;
+  adc_thread.join();
+  tmi_thread.join();
+  (void)rig->adc->Stop();
+  if (cap) {
+    if (Status s = cap->Flush(); !s) spdlog::error("{}", s.error());
+  }
+  spdlog::info("stopped: {} frames, {} tensors", count.frames.load(),
+               count.tensors.load());
+  return 0;
+}
+
+}  // namespace tensorcal::daemon

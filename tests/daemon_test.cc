@@ -1,0 +1,231 @@
+// tensorcald as its own process on a simulated rig, through its TCP stream.
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <thread>
+
+#include "formats/atomic_file.h"
+#include "tests/cli_runner.h"
+#include "tests/temp_dir.h"
+
+namespace tensorcal {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+// A running tensorcald; its stderr goes to a file the test reads.
+class Daemon {
+ public:
+  Daemon(const fs::path& config, const fs::path& log) : log_(log) {
+    pid_ = fork();
+    if (pid_ == 0) {
+      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(fd, 2);
+      execl(TENSORCALD, TENSORCALD, "--config", config.c_str(),
+            static_cast<char*>(nullptr));
+      _exit(127);
+    }
+  }
+  ~Daemon() {
+    if (pid_ > 0 && !exited_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  // The stream port, from the log ("stream on … (port N)"); 0 if it never started.
+  int Port() {
+    for (int k = 0; k < 500; ++k) {
+      std::smatch m;
+      const std::string log = Log();
+      if (std::regex_search(log, m, std::regex(R"(\(port (\d+)\))")) &&
+          log.find("ready:") != std::string::npos) {
+        return std::stoi(m[1]);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return 0;
+  }
+  std::string Log() const {
+    return formats::ReadFile(log_.string()).ok() ? *formats::ReadFile(log_.string()) : "";
+  }
+  void Signal(int sig) { kill(pid_, sig); }
+  // Waits for the process to exit; returns its status, or -1 after `seconds`.
+  int Wait(double seconds) {
+    const auto end =
+        std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < end) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        exited_ = true;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return -1;
+  }
+
+ private:
+  fs::path log_;
+  pid_t pid_ = -1;
+  bool exited_ = false;
+};
+
+class Stream {
+ public:
+  explicit Stream(int port) {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    timeval tv{5, 0};
+    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  }
+  ~Stream() { close(fd_); }
+  nlohmann::json Next() {
+    for (;;) {
+      const size_t nl = buf_.find('\n');
+      if (nl != std::string::npos) {
+        const std::string l = buf_.substr(0, nl);
+        buf_.erase(0, nl + 1);
+        return nlohmann::json::parse(l);
+      }
+      char b[65536];
+      const ssize_t n = recv(fd_, b, sizeof b, 0);
+      if (n <= 0) return nlohmann::json();
+      buf_.append(b, static_cast<size_t>(n));
+    }
+  }
+  // The next line of a class.
+  nlohmann::json Next(const std::string& cls) {
+    for (int k = 0; k < 10000; ++k) {
+      nlohmann::json j = Next();
+      if (j.is_null() || j["class"] == cls) return j;
+    }
+    return nlohmann::json();
+  }
+  void Send(const std::string& s) { (void)!send(fd_, s.data(), s.size(), MSG_NOSIGNAL); }
+
+ private:
+  int fd_ = -1;
+  std::string buf_;
+};
+
+// RMS over the six measured components of `n` TENSOR lines.
+double TensorRms(Stream& s, int n, std::string* calibration) {
+  double sum = 0;
+  for (int k = 0; k < n; ++k) {
+    const nlohmann::json j = s.Next("TENSOR");
+    if (j.is_null()) return NAN;
+    *calibration = j["calibration"];
+    for (const char* c : {"Bxx", "Bxy", "Bxz", "Byx", "Byy", "Byz"})
+      sum += j[c].get<double>() * j[c].get<double>();
+  }
+  return std::sqrt(sum / (6.0 * n));
+}
+
+class DaemonTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    state_ = tmp_.path() / "state";
+    std::ofstream(tmp_.path() / "rig.toml")
+        << "[daemon]\nstate_dir = \"" << state_.string()
+        << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
+        << "[platform]\ndriver = \"sim\"\nendpoint = "
+           "\"tcp://127.0.0.1:0\"\n[tmi]\ndriver = \"sim\"\n"
+        << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 10\n";
+  }
+  testing::TempDir tmp_{"daemon"};
+  fs::path state_;
+};
+
+TEST_F(DaemonTest, StreamsRawThenCalibratedTensorsAfterAReloadAndStopsCleanly) {
+  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
+  const int port = d.Port();
+  ASSERT_GT(port, 0) << d.Log();
+  Stream s(port);
+  EXPECT_EQ(s.Next()["class"], "VERSION");
+  std::string cal;
+  const double before = TensorRms(s, 10, &cal);
+  EXPECT_EQ(cal, "");
+  EXPECT_GT(before, 1000);  // raw sensors: thousands of nT/m of error
+
+  // A calibration of this rig (the simulator's presets), made as an operator would.
+  const auto r =
+      testing::Tensorcal("simulate --paper --seed 3 --out p.csv && '" TENSORCAL_CLI
+                         "' calibrate --postures p.csv --out " +
+                             (state_ / "calibrations" / "active.json").string(),
+                         tmp_.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  d.Signal(SIGHUP);
+  const nlohmann::json announced = s.Next("CALIBRATION");
+  ASSERT_FALSE(announced.is_null());
+  EXPECT_EQ(announced["verdict"], "pass");
+  // 1 nT of sensor noise and 3.05 nT ADC steps, averaged over 20 frames, at 0.5 m.
+  const double floor =
+      std::sqrt(1.0 + 3.05 * 3.05 / 12) / std::sqrt(20.0) * std::sqrt(2.0) / 0.5;
+  TensorRms(s, 2, &cal);  // frames already on their way
+  const double after = TensorRms(s, 20, &cal);
+  EXPECT_EQ(cal, announced["id"]);
+  EXPECT_LT(after, 3 * floor) << "floor " << floor;
+  EXPECT_GT(before, 100 * 3 * floor);
+
+  s.Send("{\"cmd\":\"status\"}\n");
+  const nlohmann::json st = s.Next("STATUS");
+  EXPECT_EQ(st["calibration"], announced["id"]);
+  EXPECT_GT(st["counters"]["frames"].get<int>(), 400);
+  EXPECT_EQ(st["counters"]["gaps"], 0);
+  EXPECT_EQ(st["client"]["dropped"], 0);
+
+  const auto t0 = std::chrono::steady_clock::now();
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.Wait(2.0), 0) << d.Log();
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+            2.0);
+  // Nothing recorded was lost: the capture replays every frame the daemon counted.
+  ASSERT_EQ(std::distance(fs::directory_iterator(state_ / "captures"), {}), 1);
+  const fs::path capture = fs::directory_iterator(state_ / "captures")->path();
+  const auto rep =
+      testing::Tensorcal("replay --capture '" + capture.string() + "' --out /dev/null");
+  ASSERT_EQ(rep.code, 0) << rep.err;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(rep.err, m, std::regex(R"(\((\d+) frames)")));
+  const std::string log = d.Log();
+  std::smatch n;
+  ASSERT_TRUE(std::regex_search(log, n, std::regex(R"(stopped: (\d+) frames)"))) << log;
+  EXPECT_EQ(m[1], n[1]);
+}
+
+TEST_F(DaemonTest, ABadConfigIsRefusedWithEveryProblem) {
+  std::ofstream(tmp_.path() / "bad.toml")
+      << "[adc]\ndriver = \"usb3\"\n[stream]\nlisten = \"x\"\n";
+  auto r = testing::RunCommand(
+      std::string("'") + TENSORCALD + "' --check-config bad.toml", tmp_.path());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.err, HasSubstr("bad.toml:2: adc.driver: unknown driver 'usb3'"));
+  EXPECT_THAT(r.err, HasSubstr("bad.toml:4: stream.listen: expected ADDRESS:PORT"));
+  Daemon d(tmp_.path() / "bad.toml", tmp_.path() / "log.txt");
+  EXPECT_EQ(d.Wait(5), 1);
+  EXPECT_THAT(d.Log(), HasSubstr("adc.driver: unknown driver 'usb3'"));
+  r = testing::RunCommand(std::string("'") + TENSORCALD +
+                          "' --check-config " TENSORCAL_SOURCE_DIR
+                          "/config/tensorcal.toml");
+  EXPECT_EQ(r.code, 0) << r.err;
+}
+
+}  // namespace
+}  // namespace tensorcal
