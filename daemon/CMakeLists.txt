@@ -5,8 +5,8 @@ target_link_libraries(tensorcal_daemon PUBLIC tensorcal_drivers tensorcal_calib 
 
 find_package(spdlog REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-add_executable(tensorcald tensorcald.cc daemon.cc)
-target_link_libraries(tensorcald PRIVATE tensorcal_daemon tensorcal_capture spdlog::spdlog
+add_executable(tensorcald tensorcald.cc daemon.cc session.cc)
+target_link_libraries(tensorcald PRIVATE tensorcal_daemon tensorcal_capture tensorcal_report spdlog::spdlog
   PkgConfig::SYSTEMD CLI11::CLI11)
 target_compile_definitions(tensorcald PRIVATE TENSORCAL_VERSION="${PROJECT_VERSION}")
 install(TARGETS tensorcald RUNTIME DESTINATION sbin)

@@ -256,9 +256,12 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
       r.Table(root, "calibration", {"session", "plan", "method", "robust", "quality"});
   r.Get(c2, "calibration", "session", &cfg.session);
   r.Get(c2, "calibration", "plan", &cfg.plan);
-  if (!std::set<std::string>{"experiment", "paper", "sweeps"}.count(cfg.plan)) {
+  const bool random_plan =
+      cfg.plan.rfind("random:", 0) == 0 && std::atoi(cfg.plan.c_str() + 7) >= 10;
+  if (!random_plan &&
+      !std::set<std::string>{"experiment", "paper", "sweeps"}.count(cfg.plan)) {
     r.Problem(c2 ? c2->get("plan") : nullptr, "calibration.plan",
-              "expected experiment, paper or sweeps");
+              "expected experiment, paper, sweeps or random:N (N ≥ 10)");
   }
   std::string method = "artificial";
   r.Get(c2, "calibration", "method", &method);

@@ -45,7 +45,7 @@ struct Config {
   int max_retries = 2;  // of a posture before it is dropped
   // [calibration]
   std::string session;              // a name that has not run yet starts a session
-  std::string plan = "experiment";  // experiment | paper | sweeps
+  std::string plan = "experiment";  // experiment | paper | sweeps | random:N
   calib::CalibrationOptions calibration;
   // [stream]
   std::string listen = "127.0.0.1:4850";

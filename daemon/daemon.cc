@@ -14,6 +14,7 @@
 #include "capture/replay.h"
 #include "daemon/config.h"
 #include "daemon/pipeline.h"
+#include "daemon/session.h"
 #include "daemon/spsc_queue.h"
 #include "daemon/stream_server.h"
 #include "drivers/adc/sim_adc.h"
@@ -108,6 +109,22 @@ Result<Rig> OpenRig(const Config& c) {
   return r;
 }
 
+// A platform driver for a session (each session has its own connection).
+Result<std::unique_ptr<platform::Platform>> OpenPlatform(const Config& c, const Rig& rig,
+                                                         PostureWindow* w) {
+  if (c.platform_driver == "sim" || c.platform_driver == "modbus") {
+    platform::PlatformOptions o = c.platform;
+    if (rig.sim_platform)
+      o.endpoint = "tcp://127.0.0.1:" + std::to_string(rig.sim_platform->port());
+    return platform::OpenModbusPlatform(o);
+  }
+  if (c.platform_driver == "manual") {
+    return platform::MakeManualPlatform(
+        &w->stillness(), [](const std::string& say) { spdlog::warn("{}", say); });
+  }
+  return capture::MakeReplayPlatform(rig.recording);
+}
+
 // The active calibration (STATE_DIR/calibrations/active.json), if any.
 std::optional<formats::CalibrationFile> ActiveCalibration(const Config& c,
                                                           std::string* id) {
@@ -172,7 +189,7 @@ int Daemon::Run() {
   if (auto cal = ActiveCalibration(cfg, &cal_id)) proc.SetCalibration(cal->cal, cal_id);
   // The id for STATUS, which the stream thread reads while the loop may swap it.
   std::mutex status_mu;
-  std::string status_cal = cal_id;
+  std::string status_cal = cal_id, status_session = "idle";
 
   StreamOptions so;
   so.listen = cfg.listen;
@@ -181,7 +198,10 @@ int Daemon::Run() {
       R"({"class":"VERSION","release":"tensorcal )" TENSORCAL_VERSION R"(","proto":1})";
   auto stream = StreamServer::Start(so, [&] {
     nlohmann::ordered_json s;
-    s["session"] = "idle";
+    {
+      std::lock_guard<std::mutex> l(status_mu);
+      s["session"] = status_session;
+    }
     {
       std::lock_guard<std::mutex> l(status_mu);
       s["calibration"] = status_cal;
@@ -200,7 +220,29 @@ int Daemon::Run() {
   }
   spdlog::info("stream on {} (port {})", cfg.listen, (*stream)->port());
 
+  PostureWindow window({static_cast<size_t>(std::max(10.0, cfg.output_rate_hz * 0.5)),
+                        cfg.still_sd_nT, cfg.still_hold_s});
+  std::atomic<bool> activated{false};
+  std::unique_ptr<SessionRunner> runner;
   std::unique_ptr<capture::CaptureWriter> cap;
+  auto maybe_start_session = [&](const Config& c) {
+    if (!SessionRunner::Pending(c) ||
+        (runner && runner->state().rfind("running", 0) == 0))
+      return;
+    auto p = OpenPlatform(c, *rig, &window);
+    if (!p) {
+      spdlog::error("session {}: {}", c.session, p.error());
+      return;
+    }
+    runner.reset();
+    runner = std::make_unique<SessionRunner>(
+        c, &window, std::move(*p), cap ? cap->path() : "",
+        SessionRunner::Hooks{[&](const std::string& l) { (*stream)->Publish(l); },
+                             [&] { activated = true; }});
+    runner->Start();
+    spdlog::info("session {} started (plan {})", c.session, c.plan);
+    sd_notifyf(0, "STATUS=calibration session %s running", c.session.c_str());
+  };
   auto open_capture = [&] {
     cap.reset();
     const std::string name = "capture-" + formats::NowIso8601() + ".tcap";
@@ -257,6 +299,7 @@ int Daemon::Run() {
   });
 
   sd_notify(0, "READY=1\nSTATUS=streaming");
+  maybe_start_session(cfg);
   spdlog::info("ready: {} → {} frames/s, output {} Hz", rig->adc->name(), cfg.adc.rate_hz,
                cfg.output_rate_hz);
   std::vector<TensorFrame> frames;
@@ -274,6 +317,7 @@ int Daemon::Run() {
       proc.Process(*b, &frames);
       for (const TensorFrame& f : frames) {
         if (!t0) t0 = f.mono_ns;
+        window.Feed(f.raw, (f.mono_ns - *t0) / 1e9);
         formats::TensorLine l;
         l.utc_ns = f.utc_ns;
         l.t = (f.mono_ns - *t0) / 1e9;
@@ -289,6 +333,7 @@ int Daemon::Run() {
     while (std::optional<tmi::TmiReading> r = readings.Pop()) {
       idle = false;
       ++count.tmi;
+      window.FeedTmi(r->field_nT, r->at.mono_ns / 1e9);
       char line[160];
       std::snprintf(line, sizeof line,
                     R"({"class":"TMI","time":"%s","field":%.3f,"quality":%d})",
@@ -310,14 +355,17 @@ int Daemon::Run() {
         capture_opened = std::chrono::steady_clock::now();
       }
     }
-    if (reload_) {
+    if (reload_ || activated) {
+      const bool by_signal = reload_;
       reload_ = 0;
-      sd_notify(0, "RELOADING=1");
+      activated = false;
+      if (by_signal) sd_notify(0, "RELOADING=1");
       ConfigCheck again = CheckConfig(config_path_);
       if (!again.ok()) {
         for (const std::string& p : again.problems)
           spdlog::error("reload refused: {}", p);
       } else {
+        if (by_signal) maybe_start_session(again.config);
         std::string id;
         if (auto cal = ActiveCalibration(again.config, &id);
             cal && id != proc.calibration_id()) {
@@ -330,11 +378,15 @@ int Daemon::Run() {
           spdlog::info("calibration {} now in force", id);
         }
       }
-      sd_notify(0, "READY=1");
+      if (by_signal) sd_notify(0, "READY=1");
     }
     const auto now = std::chrono::steady_clock::now();
-    if (now - last_beat > std::chrono::milliseconds(500)) {
+    if (now - last_beat > std::chrono::milliseconds(200)) {
       last_beat = now;
+      if (runner) {
+        std::lock_guard<std::mutex> l(status_mu);
+        status_session = runner->state();
+      }
       sd_notifyf(0, "WATCHDOG=1\nSTATUS=streaming: %llu frames, %llu gaps, %zu clients",
                  static_cast<unsigned long long>(count.frames.load()),
                  static_cast<unsigned long long>(count.gaps.load()),
@@ -343,6 +395,7 @@ int Daemon::Run() {
     if (idle) std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   sd_notify(0, "STOPPING=1");
+  if (runner) runner->Stop();  // its postures so far stay on disk; it resumes on restart
   running = false;
   adc_thread.join();
   tmi_thread.join();

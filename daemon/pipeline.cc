@@ -44,6 +44,7 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
     const int64_t back = static_cast<int64_t>(frames - 1 - k) * period_ns;
     f.mono_ns = block.at.mono_ns - back;
     f.utc_ns = block.at.utc_ns - back;
+    f.raw = raw;
     f.b = correct_ ? (*correct_)(raw) : raw;
     f.tensor = calib::ComputeTensor(f.b, rig_.baseline_m);
     f.calibration = cal_id_;

@@ -106,6 +106,15 @@ std::vector<Mat3> Attitudes(const std::vector<PlanStep>& plan, std::mt19937_64& 
   return out;
 }
 
+}  // namespace
+
+std::vector<Mat3> PlanAttitudes(const std::vector<PlanStep>& plan, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  return Attitudes(plan, rng);
+}
+
+namespace {
+
 Vec3 RandomDirection(std::mt19937_64& rng) {
   std::normal_distribution<double> g(0.0, 1.0);
   return Vec3(g(rng), g(rng), g(rng)).normalized();

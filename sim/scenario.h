@@ -33,6 +33,9 @@ struct PlanStep {
   Vec3 attitude_deg = Vec3::Zero();  // kFixed: roll, pitch, yaw
 };
 
+// The platform attitudes (P → L) of a plan, in order; random steps from `seed`.
+std::vector<Mat3> PlanAttitudes(const std::vector<PlanStep>& plan, uint64_t seed);
+
 // The paper's simulation plan: 18×20° about X, Y, Z, then random to 183.
 std::vector<PlanStep> PaperPlan();
 // The paper's experiment plan: 36×10° about Z, then 100 random (136 postures).

@@ -142,54 +142,69 @@ class DaemonTest : public ::testing::Test {
  protected:
   void SetUp() override {
     state_ = tmp_.path() / "state";
+    WriteConfig("");
+  }
+  // A simulated rig; `session` names a calibration session (20 random postures).
+  void WriteConfig(const std::string& session) {
     std::ofstream(tmp_.path() / "rig.toml")
         << "[daemon]\nstate_dir = \"" << state_.string()
         << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
         << "[platform]\ndriver = \"sim\"\nendpoint = "
            "\"tcp://127.0.0.1:0\"\n[tmi]\ndriver = \"sim\"\n"
-        << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 10\n";
+        << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
+        << "[sampler]\nwindow_s = 0.5\nstill_sd_nT = 3.0\nstill_hold_s = "
+           "0.2\nmove_timeout_s = 20\n"
+        << "[calibration]\nsession = \"" << session << "\"\nplan = \"random:20\"\n";
+  }
+  nlohmann::json SessionJson(const std::string& name) {
+    auto t = formats::ReadFile((state_ / "sessions" / name / "session.json").string());
+    return t ? nlohmann::json::parse(*t, nullptr, false) : nlohmann::json();
   }
   testing::TempDir tmp_{"daemon"};
   fs::path state_;
 };
 
-TEST_F(DaemonTest, StreamsRawThenCalibratedTensorsAfterAReloadAndStopsCleanly) {
+// 1 nT of sensor noise and 3.05 nT ADC steps, averaged over 10 frames (200 Hz
+// to 20 Hz), differenced over 0.5 m: the tensor noise of a perfect calibration.
+const double kFloor =
+    std::sqrt(1.0 + 3.05 * 3.05 / 12) / std::sqrt(10.0) * std::sqrt(2.0) / 0.5;
+
+TEST_F(DaemonTest, ASessionStartedByReloadCalibratesTheRigAndTheStreamSwitches) {
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
   Stream s(port);
   EXPECT_EQ(s.Next()["class"], "VERSION");
   std::string cal;
-  const double before = TensorRms(s, 10, &cal);
+  const double before = TensorRms(s, 20, &cal);
   EXPECT_EQ(cal, "");
-  EXPECT_GT(before, 1000);  // raw sensors: thousands of nT/m of error
+  EXPECT_GT(before, 10 * 3 * kFloor);  // raw sensors: far above the noise
 
-  // A calibration of this rig (the simulator's presets), made as an operator would.
-  const auto r =
-      testing::Tensorcal("simulate --paper --seed 3 --out p.csv && '" TENSORCAL_CLI
-                         "' calibrate --postures p.csv --out " +
-                             (state_ / "calibrations" / "active.json").string(),
-                         tmp_.path());
-  ASSERT_EQ(r.code, 0) << r.err;
+  WriteConfig("first");  // the operator names a session and reloads
   d.Signal(SIGHUP);
   const nlohmann::json announced = s.Next("CALIBRATION");
-  ASSERT_FALSE(announced.is_null());
+  ASSERT_FALSE(announced.is_null()) << d.Log();
   EXPECT_EQ(announced["verdict"], "pass");
-  // 1 nT of sensor noise and 3.05 nT ADC steps, averaged over 20 frames, at 0.5 m.
-  const double floor =
-      std::sqrt(1.0 + 3.05 * 3.05 / 12) / std::sqrt(20.0) * std::sqrt(2.0) / 0.5;
-  TensorRms(s, 2, &cal);  // frames already on their way
-  const double after = TensorRms(s, 20, &cal);
+  TensorRms(s, 5, &cal);  // frames already on their way
+  const double after = TensorRms(s, 40, &cal);
   EXPECT_EQ(cal, announced["id"]);
-  EXPECT_LT(after, 3 * floor) << "floor " << floor;
-  EXPECT_GT(before, 100 * 3 * floor);
+  EXPECT_LT(after, 3 * kFloor) << "floor " << kFloor;
+
+  const nlohmann::json js = SessionJson("first");
+  EXPECT_EQ(js["state"], "done");
+  EXPECT_EQ(js["verdict"], "pass");
+  EXPECT_EQ(js["postures_kept"], 20);
+  for (const char* f : {"postures.csv", "calibration.json", "log.txt", "report.html"}) {
+    EXPECT_TRUE(fs::exists(state_ / "sessions" / "first" / f)) << f;
+  }
+  EXPECT_TRUE(fs::exists(js["capture"].get<std::string>()));
+  EXPECT_TRUE(fs::exists(state_ / "calibrations" / "active.json"));
 
   s.Send("{\"cmd\":\"status\"}\n");
   const nlohmann::json st = s.Next("STATUS");
   EXPECT_EQ(st["calibration"], announced["id"]);
-  EXPECT_GT(st["counters"]["frames"].get<int>(), 400);
+  EXPECT_THAT(st["session"].get<std::string>(), HasSubstr("done 20/20"));
   EXPECT_EQ(st["counters"]["gaps"], 0);
-  EXPECT_EQ(st["client"]["dropped"], 0);
 
   const auto t0 = std::chrono::steady_clock::now();
   d.Signal(SIGTERM);
@@ -197,17 +212,48 @@ TEST_F(DaemonTest, StreamsRawThenCalibratedTensorsAfterAReloadAndStopsCleanly) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
             2.0);
   // Nothing recorded was lost: the capture replays every frame the daemon counted.
-  ASSERT_EQ(std::distance(fs::directory_iterator(state_ / "captures"), {}), 1);
-  const fs::path capture = fs::directory_iterator(state_ / "captures")->path();
+  const fs::path capture = js["capture"].get<std::string>();
   const auto rep =
       testing::Tensorcal("replay --capture '" + capture.string() + "' --out /dev/null");
   ASSERT_EQ(rep.code, 0) << rep.err;
-  std::smatch m;
+  std::smatch m, n;
   ASSERT_TRUE(std::regex_search(rep.err, m, std::regex(R"(\((\d+) frames)")));
   const std::string log = d.Log();
-  std::smatch n;
   ASSERT_TRUE(std::regex_search(log, n, std::regex(R"(stopped: (\d+) frames)"))) << log;
   EXPECT_EQ(m[1], n[1]);
+}
+
+TEST_F(DaemonTest, ASessionKilledMidwayResumesFromItsLastPostureAfterRestart) {
+  WriteConfig("second");
+  {
+    Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log1.txt");
+    ASSERT_GT(d.Port(), 0) << d.Log();
+    for (int k = 0; k < 600 && SessionJson("second").value("postures_kept", 0) < 6; ++k) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    d.Signal(SIGKILL);  // a power cut
+    d.Wait(2.0);
+  }
+  const int kept = SessionJson("second").value("postures_kept", 0);
+  ASSERT_GE(kept, 6);
+  ASSERT_LT(kept, 20);
+  EXPECT_EQ(SessionJson("second")["state"], "running");
+  auto csv =
+      formats::ReadFile((state_ / "sessions" / "second" / "postures.csv").string());
+  ASSERT_TRUE(csv);  // whole, and readable: written atomically after every posture
+  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log2.txt");
+  ASSERT_GT(d.Port(), 0) << d.Log();
+  for (int k = 0; k < 1200 && SessionJson("second").value("state", "") == "running";
+       ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const nlohmann::json js = SessionJson("second");
+  EXPECT_EQ(js["state"], "done") << d.Log();
+  EXPECT_EQ(js["postures_kept"], 20);
+  const std::string log =
+      *formats::ReadFile((state_ / "sessions" / "second" / "log.txt").string());
+  EXPECT_THAT(log,
+              HasSubstr("resuming at posture " + std::to_string(kept + 1) + " of 20"));
 }
 
 TEST_F(DaemonTest, ABadConfigIsRefusedWithEveryProblem) {

@@ -1,0 +1,88 @@
+// Calibration sessions: the sampler that turns the platform through a plan,
+// records a window of data at each still posture, and calibrates at the end.
+//
+// Files, in STATE_DIR/sessions/NAME/: postures.csv (SPEC §9.1, rewritten
+// atomically after every posture, so an interrupted session resumes from the
+// last complete one), session.json (state, timings, postures kept and dropped
+// with reasons, verdict and reasons), calibration.json, report.html, log.txt.
+// A calibration that passes its gates becomes STATE_DIR/calibrations/active.json
+// atomically (the one it replaces is kept); one that fails never does.
+//
+// Threading: the runner has its own thread and owns the platform driver; it
+// meets the processing loop only in PostureWindow (a mutex).
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "calib/metrics.h"
+#include "daemon/config.h"
+#include "drivers/platform/manual_platform.h"
+#include "drivers/platform/platform.h"
+
+namespace tensorcal::daemon {
+
+// What the processing loop feeds and the sampler reads.
+class PostureWindow {
+ public:
+  explicit PostureWindow(drivers::platform::StillnessOptions o) : still_(o) {}
+  // Processing loop: every output frame (raw vectors, nT) and magnetometer reading.
+  void Feed(const calib::PostureVectors& raw, double t_s);
+  void FeedTmi(double field_nT, double t_s);
+  // Sampler: start recording, then stop and take the window.
+  void Begin();
+  struct Window {
+    calib::PostureVectors mean{}, sd{};
+    int frames = 0;
+    double tmi = 0;
+    int tmi_readings = 0;
+    bool still = false;  // still at the end and never moving within it
+  };
+  Window End();
+  drivers::platform::StillnessDetector& stillness() { return still_; }
+
+ private:
+  drivers::platform::StillnessDetector still_;
+  std::mutex mu_;
+  bool recording_ = false, moved_ = false;
+  calib::PostureVectors sum_{}, sq_{};
+  int frames_ = 0, tmi_n_ = 0;
+  double tmi_sum_ = 0;
+};
+
+class SessionRunner {
+ public:
+  struct Hooks {
+    std::function<void(const std::string& line)> publish;  // SESSION lines for the stream
+    std::function<void()> activated;  // a new active.json is in place
+  };
+  SessionRunner(Config cfg, PostureWindow* window,
+                std::unique_ptr<drivers::platform::Platform> platform,
+                std::string capture_path, Hooks hooks);
+  ~SessionRunner();
+  // True when the config names a session that has not finished yet.
+  static bool Pending(const Config& cfg);
+  void Start();
+  void Stop();  // leaves the session resumable
+  std::string state() const;
+
+ private:
+  void Run();
+  void Log(const std::string& line);
+  Config cfg_;
+  PostureWindow* window_;
+  std::unique_ptr<drivers::platform::Platform> platform_;
+  std::string capture_path_;
+  Hooks hooks_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  mutable std::mutex mu_;
+  std::string state_ = "idle";
+};
+
+}  // namespace tensorcal::daemon
