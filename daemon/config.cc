@@ -123,10 +123,11 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
               "expected trace, debug, info, warn or error");
   }
 
-  const toml::table* a = r.Table(
-      root, "adc",
-      {"driver", "vid", "pid", "serial", "first_channel", "last_channel", "range_v",
-       "rate_hz", "transfers", "transfer_ms", "channel_of", "nt_per_v", "capture"});
+  const toml::table* a =
+      r.Table(root, "adc",
+              {"driver", "vid", "pid", "serial", "first_channel", "last_channel",
+               "range_v", "rate_hz", "transfers", "transfer_ms", "channel_of", "nt_per_v",
+               "capture", "sim_unplug_at_s", "sim_unplug_for_s"});
   r.Driver(a, "adc", drivers::Kind::kAdc, &cfg.adc_driver);
   std::string vid = "3063", pid = "2852";
   r.Get(a, "adc", "vid", &vid);
@@ -148,6 +149,8 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
   r.Get(a, "adc", "transfers", &cfg.adc.transfers);
   r.Get(a, "adc", "transfer_ms", &cfg.adc.transfer_ms);
   r.Get(a, "adc", "capture", &cfg.replay_capture);
+  r.Get(a, "adc", "sim_unplug_at_s", &cfg.sim_unplug_at_s);
+  r.Get(a, "adc", "sim_unplug_for_s", &cfg.sim_unplug_for_s);
   std::string why;
   if (!cfg.adc.IsValid(&why)) r.Problem(a, "adc", why);
   if (cfg.adc_driver == "replay" && cfg.replay_capture.empty()) {
@@ -194,7 +197,7 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
   const toml::table* p =
       r.Table(root, "platform",
               {"driver", "endpoint", "unit_id", "high_word_first", "units_per_degree",
-               "timeout_ms", "retries", "tolerance_deg"});
+               "timeout_ms", "retries", "tolerance_deg", "sim_silent_after_s"});
   r.Driver(p, "platform", drivers::Kind::kPlatform, &cfg.platform_driver);
   r.Get(p, "platform", "endpoint", &cfg.platform.endpoint);
   r.Get(p, "platform", "unit_id", &cfg.platform.map.unit_id);
@@ -203,13 +206,14 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
   r.Get(p, "platform", "timeout_ms", &cfg.platform.response_timeout_ms);
   r.Get(p, "platform", "retries", &cfg.platform.retries);
   r.Get(p, "platform", "tolerance_deg", &cfg.platform.tolerance_deg);
+  r.Get(p, "platform", "sim_silent_after_s", &cfg.sim_platform_silent_after_s);
   if (cfg.platform_driver == "modbus" && !cfg.platform.IsValid(&why))
     r.Problem(p, "platform", why);
 
   const toml::table* t =
       r.Table(root, "tmi",
               {"driver", "device", "baud", "parity", "format", "regex", "min_quality",
-               "endpoint", "field_register", "float32"});
+               "endpoint", "field_register", "float32", "sim_garbage"});
   r.Driver(t, "tmi", drivers::Kind::kTmi, &cfg.tmi_driver);
   r.Get(t, "tmi", "device", &cfg.tmi_serial.device);
   r.Get(t, "tmi", "baud", &cfg.tmi_serial.baud);
@@ -232,6 +236,7 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
   r.Get(t, "tmi", "endpoint", &cfg.tmi_modbus.endpoint);
   r.Get(t, "tmi", "field_register", &cfg.tmi_modbus.field_register);
   r.Get(t, "tmi", "float32", &cfg.tmi_modbus.float32);
+  r.Get(t, "tmi", "sim_garbage", &cfg.sim_tmi_garbage);
   cfg.tmi_modbus.min_quality = cfg.tmi_serial.parser.min_quality;
   if (cfg.tmi_driver == "serial" && !cfg.tmi_serial.IsValid(&why))
     r.Problem(t, "tmi", why);

@@ -37,6 +37,10 @@ struct Config {
   std::string tmi_driver = "sim";  // serial | modbus | sim | replay
   drivers::tmi::SerialOptions tmi_serial;
   drivers::tmi::ModbusTmiOptions tmi_modbus;
+  // Fault injection into the simulated devices (tests, demonstrations).
+  double sim_unplug_at_s = -1, sim_unplug_for_s = 1;  // [adc]
+  double sim_platform_silent_after_s = -1;            // [platform]
+  double sim_tmi_garbage = 0;                         // [tmi]
   // [sampler]
   double window_s = 2.0;     // averaging window per posture
   double still_sd_nT = 3.0;  // stillness threshold (per axis)

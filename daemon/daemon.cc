@@ -58,6 +58,7 @@ Result<Rig> OpenRig(const Config& c) {
     so.listen = c.platform.endpoint;
     so.rate_deg_s = 360;
     so.settle_s = 0.05;
+    so.silent_after_s = c.sim_platform_silent_after_s;  // fault injection
     auto sim = platform::SimPlatform::Create(so);
     if (!sim) return Error(sim.error());
     r.sim_platform = std::move(*sim);
@@ -71,6 +72,8 @@ Result<Rig> OpenRig(const Config& c) {
     adc::SimAdcOptions so;
     so.adc = c.adc;
     so.nt_per_v = c.rig.nt_per_v;
+    so.unplug_at_s = c.sim_unplug_at_s;
+    so.unplug_for_s = c.sim_unplug_for_s;
     so.scenario.baseline_m = c.rig.baseline_m;
     if (r.sim_platform) {  // the simulated card sees the simulated platform turn
       platform::SimPlatform* p = r.sim_platform.get();
@@ -86,6 +89,7 @@ Result<Rig> OpenRig(const Config& c) {
   if (c.tmi_driver == "sim") {
     tmi::SimTmiOptions so;
     so.rate_hz = 10;
+    so.garbage_fraction = c.sim_tmi_garbage;
     auto sim = tmi::SimTmi::Create(so);
     if (!sim) return Error(sim.error());
     r.sim_tmi = std::move(*sim);
@@ -156,6 +160,8 @@ std::string CalibrationLine(const std::string& id, const formats::CalibrationFil
 
 struct Counters {
   std::atomic<uint64_t> frames{0}, blocks{0}, gaps{0}, queue_drops{0}, tensors{0}, tmi{0};
+  std::atomic<uint64_t> tmi_garbage{0}, tmi_low_quality{0}, adc_unplugs{0},
+      device_errors{0};
 };
 
 }  // namespace
@@ -196,6 +202,7 @@ int Daemon::Run() {
   so.client_queue = static_cast<size_t>(cfg.client_queue);
   so.version_line =
       R"({"class":"VERSION","release":"tensorcal )" TENSORCAL_VERSION R"(","proto":1})";
+  std::unique_ptr<StreamServer>* stream_ptr = nullptr;
   auto stream = StreamServer::Start(so, [&] {
     nlohmann::ordered_json s;
     {
@@ -209,6 +216,11 @@ int Daemon::Run() {
     s["devices"] = {{"adc", rig->adc->name()}, {"tmi", rig->tmi->name()}};
     s["counters"] = {{"frames", count.frames.load()},
                      {"gaps", count.gaps.load()},
+                     {"tmi_garbage", count.tmi_garbage.load()},
+                     {"tmi_low_quality", count.tmi_low_quality.load()},
+                     {"adc_unplugs", count.adc_unplugs.load()},
+                     {"device_errors", count.device_errors.load()},
+                     {"stream_dropped", (*stream_ptr)->dropped()},
                      {"queue_drops", count.queue_drops.load()},
                      {"tensors", count.tensors.load()},
                      {"tmi", count.tmi.load()}};
@@ -218,6 +230,7 @@ int Daemon::Run() {
     spdlog::error("{}", stream.error());
     return 1;
   }
+  stream_ptr = &*stream;
   spdlog::info("stream on {} (port {})", cfg.listen, (*stream)->port());
 
   PostureWindow window({static_cast<size_t>(std::max(10.0, cfg.output_rate_hz * 0.5)),
@@ -275,9 +288,14 @@ int Daemon::Run() {
     while (running) {
       got.clear();
       events.clear();
-      if (Status s = rig->adc->Poll(20, &got, &events); !s)
+      if (Status s = rig->adc->Poll(20, &got, &events); !s) {
+        ++count.device_errors;
         spdlog::error("{}", s.error());
-      for (const adc::AdcEvent& e : events) spdlog::warn("{}", e.detail);
+      }
+      for (const adc::AdcEvent& e : events) {
+        if (e.kind == adc::AdcEvent::Kind::kUnplugged) ++count.adc_unplugs;
+        spdlog::warn("{}", e.detail);
+      }
       for (adc::AdcBlock& b : got) {
         if (!blocks.Push(std::move(b)))
           ++count.queue_drops;  // the processing loop fell behind
@@ -288,7 +306,11 @@ int Daemon::Run() {
     std::vector<tmi::TmiReading> got;
     while (running) {
       got.clear();
-      if (Status s = rig->tmi->Poll(100, &got); !s) {
+      const Status s = rig->tmi->Poll(100, &got);
+      count.tmi_garbage = rig->tmi->counters().garbage + rig->tmi->counters().overlong;
+      count.tmi_low_quality = rig->tmi->counters().low_quality;
+      if (!s) {
+        ++count.device_errors;
         spdlog::error("{}", s.error());
         std::this_thread::sleep_for(std::chrono::milliseconds(500));
       }

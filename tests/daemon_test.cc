@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <thread>
@@ -144,21 +145,31 @@ class DaemonTest : public ::testing::Test {
     state_ = tmp_.path() / "state";
     WriteConfig("");
   }
-  // A simulated rig; `session` names a calibration session (20 random postures).
-  void WriteConfig(const std::string& session) {
+  // A simulated rig; `session` names a calibration session (20 random postures);
+  // `faults` adds lines per section ("adc", "platform", "tmi").
+  void WriteConfig(const std::string& session,
+                   std::map<std::string, std::string> extra = {}) {
+    const std::string sampler = extra.count("sampler")
+                                    ? extra["sampler"]
+                                    : "window_s = 0.5\nstill_sd_nT = 3.0\nstill_hold_s = "
+                                      "0.2\nmove_timeout_s = 20\n";
     std::ofstream(tmp_.path() / "rig.toml")
-        << "[daemon]\nstate_dir = \"" << state_.string()
-        << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
-        << "[platform]\ndriver = \"sim\"\nendpoint = "
-           "\"tcp://127.0.0.1:0\"\n[tmi]\ndriver = \"sim\"\n"
-        << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
-        << "[sampler]\nwindow_s = 0.5\nstill_sd_nT = 3.0\nstill_hold_s = "
-           "0.2\nmove_timeout_s = 20\n"
-        << "[calibration]\nsession = \"" << session << "\"\nplan = \"random:20\"\n";
+        << "[daemon]\nstate_dir = \"" << state_.string() << "\"\n"
+        << "[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
+        << extra["adc"]
+        << "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n"
+        << extra["platform"] << "[tmi]\ndriver = \"sim\"\n"
+        << extra["tmi"] << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
+        << "[sampler]\n"
+        << sampler << "[calibration]\nsession = \"" << session
+        << "\"\nplan = \"random:20\"\n";
   }
+  // session.json, or an empty object while the daemon has not written it yet.
   nlohmann::json SessionJson(const std::string& name) {
     auto t = formats::ReadFile((state_ / "sessions" / name / "session.json").string());
-    return t ? nlohmann::json::parse(*t, nullptr, false) : nlohmann::json();
+    nlohmann::json j =
+        t ? nlohmann::json::parse(*t, nullptr, false) : nlohmann::json::object();
+    return j.is_object() ? j : nlohmann::json::object();
   }
   testing::TempDir tmp_{"daemon"};
   fs::path state_;
@@ -254,6 +265,93 @@ TEST_F(DaemonTest, ASessionKilledMidwayResumesFromItsLastPostureAfterRestart) {
       *formats::ReadFile((state_ / "sessions" / "second" / "log.txt").string());
   EXPECT_THAT(log,
               HasSubstr("resuming at posture " + std::to_string(kept + 1) + " of 20"));
+}
+
+// The faults a field rig sees: each time the daemon keeps running, reports the
+// fault, and loses no recorded data.
+TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
+  WriteConfig("", {{"adc", "sim_unplug_at_s = 1.5\nsim_unplug_for_s = 0.5\n"},
+                   {"tmi", "sim_garbage = 0.5\n"}});
+  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
+  const int port = d.Port();
+  ASSERT_GT(port, 0) << d.Log();
+  Stream fast(port);
+  Stream stalled(port);  // connects and never reads
+  int gaps = 0, tensors = 0, tmi = 0;
+  std::string gap_reason;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(4);
+  while (std::chrono::steady_clock::now() < end) {
+    const nlohmann::json j = fast.Next();
+    ASSERT_FALSE(j.is_null()) << "the stream stopped";
+    if (j["class"] == "TENSOR") {
+      ++tensors;
+      if (j.value("gap", false)) {
+        ++gaps;
+        gap_reason = j["gap_reason"];
+      }
+    }
+    if (j["class"] == "TMI") ++tmi;
+  }
+  EXPECT_GT(tensors, 50);  // 20 Hz, less the half second unplugged
+  EXPECT_EQ(gaps, 1);      // the unplug, marked in the stream
+  EXPECT_EQ(gap_reason, "unplugged");
+  EXPECT_GT(tmi, 5);  // good magnetometer lines still come through
+  fast.Send("{\"cmd\":\"status\"}\n");
+  const nlohmann::json st = fast.Next("STATUS");
+  EXPECT_EQ(st["counters"]["adc_unplugs"], 1);
+  EXPECT_EQ(st["counters"]["gaps"], 1);
+  EXPECT_GT(st["counters"]["tmi_garbage"].get<int>(), 3);  // garbage counted, not read
+  EXPECT_EQ(st["client"]["dropped"], 0);  // the stalled client slowed no one
+  EXPECT_THAT(d.Log(), HasSubstr("adc sim: the card is gone"));
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.Wait(2.0), 0);
+  // Every frame the daemon counted is in the capture, gap marker included.
+  const fs::path capture = fs::directory_iterator(state_ / "captures")->path();
+  const auto rep =
+      testing::Tensorcal("replay --capture '" + capture.string() + "' --out /dev/null");
+  ASSERT_EQ(rep.code, 0) << rep.err;
+  EXPECT_THAT(rep.err, HasSubstr(" 1 gaps)"));
+  std::smatch m, n;
+  ASSERT_TRUE(std::regex_search(rep.err, m, std::regex(R"(\((\d+) frames)")));
+  const std::string log = d.Log();
+  ASSERT_TRUE(std::regex_search(log, n, std::regex(R"(stopped: (\d+) frames)"))) << log;
+  EXPECT_EQ(m[1], n[1]);
+}
+
+TEST_F(DaemonTest, APlatformThatStopsAnsweringFailsTheSessionNotTheDaemon) {
+  WriteConfig(
+      "hung",
+      {{"platform", "sim_silent_after_s = 3\ntimeout_ms = 200\nretries = 1\n"},
+       {"sampler",
+        "window_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 1\nmax_retries = 0\n"}});
+  fs::create_directories(state_ / "calibrations");
+  std::ofstream(state_ / "calibrations" / "active.json")
+      << "{\"format\": \"tensorcal-calibration/1\"}";  // whatever was there
+  const std::string before =
+      *formats::ReadFile((state_ / "calibrations" / "active.json").string());
+  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
+  const int port = d.Port();
+  ASSERT_GT(port, 0) << d.Log();
+  for (int k = 0; k < 1200 && SessionJson("hung").value("state", "") != "failed"; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const nlohmann::json js = SessionJson("hung");
+  ASSERT_EQ(js["state"], "failed") << d.Log();
+  ASSERT_FALSE(js["dropped"].empty());
+  // Named by endpoint and registers (whichever request was under way), retried.
+  const std::string why = js["dropped"][0]["reason"];
+  EXPECT_THAT(why, HasSubstr("platform tcp://127.0.0.1:"));
+  EXPECT_THAT(why, ::testing::ContainsRegex("(writing holding|reading input) registers"));
+  EXPECT_THAT(why, HasSubstr("(after 2 tries)"));
+  EXPECT_EQ(*formats::ReadFile((state_ / "calibrations" / "active.json").string()),
+            before);  // never replaced
+  Stream s(port);     // and the daemon still streams
+  EXPECT_EQ(s.Next()["class"], "VERSION");
+  EXPECT_FALSE(s.Next("TENSOR").is_null());
+  EXPECT_TRUE(fs::exists(state_ / "sessions" / "hung" /
+                         "postures.csv"));  // what was recorded stays
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.Wait(2.0), 0);
 }
 
 TEST_F(DaemonTest, ABadConfigIsRefusedWithEveryProblem) {

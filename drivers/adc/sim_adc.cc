@@ -27,7 +27,35 @@ class SimAdc final : public AdcDevice {
   }
 
   Status Poll(int timeout_ms, std::vector<AdcBlock>* blocks,
-              std::vector<AdcEvent>*) override {
+              std::vector<AdcEvent>* events) override {
+    if (running_ && o_.real_time && o_.unplug_at_s >= 0) {
+      const double t =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start_)
+              .count();
+      if (!unplugged_ && !replugged_ && t >= o_.unplug_at_s) {
+        unplugged_ = true;
+        ++counters_.unplugs;
+        if (events)
+          events->push_back({AdcEvent::Kind::kUnplugged,
+                             "adc sim: the card is gone (simulated unplug)",
+                             Timestamp::Now()});
+      }
+      if (unplugged_ && t >= o_.unplug_at_s + o_.unplug_for_s) {
+        unplugged_ = false;
+        replugged_ = true;
+        gap_ = true;
+        // The frames of the time away are lost, as with a real unplug.
+        frame_ = static_cast<uint64_t>(t * o_.adc.rate_hz);
+        lost_ = frame_ - counters_.frames;
+        if (events)
+          events->push_back({AdcEvent::Kind::kReconnected, "adc sim: the card is back",
+                             Timestamp::Now()});
+      }
+      if (unplugged_) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
+        return Status::Ok();
+      }
+    }
     if (!running_) {
       std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms));
       return Status::Ok();
@@ -48,7 +76,13 @@ class SimAdc final : public AdcDevice {
     }
     AdcBlock b;
     b.channels = o_.adc.channels();
-    b.first_frame = frame_;
+    b.first_frame = frame_ - lost_;  // frames received, as a driver counts them
+    if (gap_) {
+      b.gap_before = true;
+      b.gap_reason = "unplugged";
+      gap_ = false;
+    }
+    const uint64_t before = frame_;
     b.codes.reserve((due - frame_) * b.channels);
     std::normal_distribution<double> g(0, 1);
     const calib::Vec3 dir =
@@ -75,7 +109,7 @@ class SimAdc final : public AdcDevice {
       }
     }
     b.at = Timestamp::Now();
-    counters_.frames = frame_;
+    counters_.frames += frame_ - before;
     counters_.transfers++;
     counters_.bytes += b.codes.size() * 2;
     blocks->push_back(std::move(b));
@@ -90,7 +124,8 @@ class SimAdc final : public AdcDevice {
   std::mt19937_64 rng_;
   bool running_ = false;
   std::chrono::steady_clock::time_point start_;
-  uint64_t frame_ = 0;
+  uint64_t frame_ = 0, lost_ = 0;
+  bool unplugged_ = false, replugged_ = false, gap_ = false;
   AdcCounters counters_;
 };
 

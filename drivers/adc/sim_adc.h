@@ -34,6 +34,10 @@ struct SimAdcOptions {
   // Pace frames to the wall clock (true), or produce rate·timeout worth per Poll.
   bool real_time = true;
   double temperature_c = 25;
+  // Fault injection: the card is "unplugged" at this time for this long (no
+  // frames, an unplug and a reconnect event, the gap marked); < 0: never.
+  double unplug_at_s = -1;
+  double unplug_for_s = 1;
   uint64_t seed = 1;
 };
 

@@ -86,6 +86,7 @@ SimPlatform::~SimPlatform() {
 void SimPlatform::Start() {
   if (thread_.joinable()) return;
   stop_ = false;
+  started_ = std::chrono::steady_clock::now();
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -141,6 +142,10 @@ void SimPlatform::Step(std::chrono::steady_clock::time_point now) {
 
 void SimPlatform::Handle(const uint8_t* query, int length) {
   ++requests_;
+  if (o_.silent_after_s >= 0 && std::chrono::steady_clock::now() - started_ >
+                                    std::chrono::duration<double>(o_.silent_after_s)) {
+    silent_ = true;
+  }
   if (silent_) return;
   modbus_t* ctx = Ctx(ctx_);
   modbus_mapping_t* m = Map(mapping_);

@@ -33,6 +33,8 @@ struct SimPlatformOptions {
   double rate_deg_s = 90;  // each axis turns at most this fast
   double settle_s = 0.1;   // after arriving, before "in position"
   Vec3 start_deg = Vec3::Zero();
+  // Fault injection: stop answering this long after Start (< 0: never).
+  double silent_after_s = -1;
 
   bool IsValid(std::string* error) const;
 };
@@ -73,7 +75,7 @@ class SimPlatform {
   PlatformState state_;
   Vec3 target_ = Vec3::Zero();
   bool homing_ = false;
-  std::chrono::steady_clock::time_point last_, arrived_;
+  std::chrono::steady_clock::time_point last_, arrived_, started_;
 };
 
 }  // namespace tensorcal::drivers::platform
