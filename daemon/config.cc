@@ -300,11 +300,13 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
   }
 
   const toml::table* st =
-      r.Table(root, "stream", {"listen", "output_rate_hz", "client_queue", "file"});
+      r.Table(root, "stream",
+              {"listen", "output_rate_hz", "client_queue", "file", "file_rotate_mb"});
   r.Get(st, "stream", "listen", &cfg.listen);
   r.Get(st, "stream", "output_rate_hz", &cfg.output_rate_hz);
   r.Get(st, "stream", "client_queue", &cfg.client_queue);
   r.Get(st, "stream", "file", &cfg.stream_file);
+  r.Get(st, "stream", "file_rotate_mb", &cfg.stream_file_rotate_mb);
   const size_t colon = cfg.listen.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 == cfg.listen.size()) {
     r.Problem(st ? st->get("listen") : nullptr, "stream.listen",

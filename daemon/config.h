@@ -54,8 +54,9 @@ struct Config {
   // [stream]
   std::string listen = "127.0.0.1:4850";
   double output_rate_hz = 10;
-  int client_queue = 1024;  // lines held per client before it loses frames
-  std::string stream_file;  // a file sink of the same lines ("" : none)
+  int client_queue = 1024;             // lines held per client before it loses frames
+  std::string stream_file;             // a file sink of the same lines ("" : none)
+  double stream_file_rotate_mb = 256;  // renamed to FILE.<UTC> beyond this
   // [capture]
   bool capture = true;
   double capture_rotate_mb = 512;

@@ -4,7 +4,10 @@
 #include <spdlog/spdlog.h>
 #include <systemd/sd-daemon.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -325,6 +328,17 @@ int Daemon::Run() {
   spdlog::info("ready: {} → {} frames/s, output {} Hz", rig->adc->name(), cfg.adc.rate_hz,
                cfg.output_rate_hz);
   std::vector<TensorFrame> frames;
+  std::vector<std::string> lines;
+  // The file sink: the stream's TENSOR lines for the survey log, rotated by size.
+  std::FILE* sink = nullptr;
+  auto open_sink = [&] {
+    if (cfg.stream_file.empty()) return;
+    sink = std::fopen(cfg.stream_file.c_str(), "a");
+    if (!sink)
+      spdlog::error("{}: cannot open the stream file: {}", cfg.stream_file,
+                    std::strerror(errno));
+  };
+  open_sink();
   std::optional<int64_t> t0;
   auto last_beat = std::chrono::steady_clock::now();
   while (!stop_) {
@@ -336,6 +350,7 @@ int Daemon::Run() {
       if (b->gap_before) ++count.gaps;
       if (cap) cap->AddAdc(*b);
       frames.clear();
+      lines.clear();
       proc.Process(*b, &frames);
       for (const TensorFrame& f : frames) {
         if (!t0) t0 = f.mono_ns;
@@ -348,8 +363,15 @@ int Daemon::Run() {
         l.calibration = f.calibration;
         l.gap = f.gap_before;
         l.gap_reason = f.gap_reason;
-        (*stream)->Publish(formats::FormatTensorLine(l));
+        lines.push_back(formats::FormatTensorLine(l));
         ++count.tensors;
+      }
+      (*stream)->Publish(lines);  // one lock and one wake-up per block
+      if (sink) {
+        for (const std::string& l : lines) {
+          std::fputs(l.c_str(), sink);
+          std::fputc('\n', sink);
+        }
       }
     }
     while (std::optional<tmi::TmiReading> r = readings.Pop()) {
@@ -365,6 +387,14 @@ int Daemon::Run() {
         char text[64];
         std::snprintf(text, sizeof text, "%.3f %d", r->field_nT, r->quality);
         cap->AddEvent(r->at, std::string(R"({"tmi":)") + text + "}");
+      }
+    }
+    if (sink) {
+      std::fflush(sink);
+      if (std::ftell(sink) > cfg.stream_file_rotate_mb * 1e6) {
+        std::fclose(sink);
+        fs::rename(cfg.stream_file, cfg.stream_file + "." + formats::NowIso8601(), ec);
+        open_sink();
       }
     }
     if (cap) {
@@ -425,6 +455,7 @@ int Daemon::Run() {
   if (cap) {
     if (Status s = cap->Flush(); !s) spdlog::error("{}", s.error());
   }
+  if (sink) std::fclose(sink);
   spdlog::info("stopped: {} frames, {} tensors", count.frames.load(),
                count.tensors.load());
   return 0;

@@ -7,6 +7,7 @@
 #include <poll.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -86,25 +87,45 @@ void StreamServer::Enqueue(Client& c, const std::string& line) {
 }
 
 void StreamServer::Publish(const std::string& line) {
+  Publish(std::span<const std::string>(&line, 1));
+}
+
+void StreamServer::Publish(std::span<const std::string> lines) {
   {
     std::lock_guard<std::mutex> l(mu_);
-    for (Client& c : clients_) Enqueue(c, line);
+    for (Client& c : clients_) {
+      for (const std::string& line : lines) Enqueue(c, line);
+    }
   }
   const uint64_t one = 1;
   (void)!write(wake_fd_, &one, sizeof one);
 }
 
 bool StreamServer::Flush(Client& c) {
+  // Up to 64 queued lines per system call.
+  iovec iov[64];
   while (!c.queue.empty()) {
-    const std::string& s = c.queue.front();
-    const ssize_t n =
-        send(c.fd, s.data() + c.offset, s.size() - c.offset, MSG_NOSIGNAL | MSG_DONTWAIT);
+    size_t n_iov = 0;
+    for (auto it = c.queue.begin(); it != c.queue.end() && n_iov < 64; ++it, ++n_iov) {
+      const size_t skip = n_iov == 0 ? c.offset : 0;
+      iov[n_iov] = {const_cast<char*>(it->data()) + skip, it->size() - skip};
+    }
+    msghdr m{};
+    m.msg_iov = iov;
+    m.msg_iovlen = n_iov;
+    ssize_t n = sendmsg(c.fd, &m, MSG_NOSIGNAL | MSG_DONTWAIT);
     if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK;
-    c.offset += static_cast<size_t>(n);
-    if (c.offset < s.size()) return true;
-    c.offset = 0;
-    c.queue.pop_front();
-    ++c.sent;
+    while (n > 0) {  // retire what went out
+      const size_t left = c.queue.front().size() - c.offset;
+      if (static_cast<size_t>(n) < left) {
+        c.offset += static_cast<size_t>(n);
+        return true;  // the socket is full: wait for POLLOUT
+      }
+      n -= static_cast<ssize_t>(left);
+      c.offset = 0;
+      c.queue.pop_front();
+      ++c.sent;
+    }
   }
   return true;
 }

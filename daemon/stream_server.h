@@ -15,6 +15,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <string>
 #include <thread>
 #include <vector>
@@ -39,6 +40,8 @@ class StreamServer {
   ~StreamServer();
   int port() const { return port_; }
   void Publish(const std::string& line);
+  // Many lines under one lock and one wake-up (a block's frames).
+  void Publish(std::span<const std::string> lines);
   size_t clients() const;
   uint64_t dropped() const { return dropped_.load(); }
 

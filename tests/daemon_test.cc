@@ -15,6 +15,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <sstream>
 #include <thread>
 
 #include "formats/atomic_file.h"
@@ -160,7 +161,7 @@ class DaemonTest : public ::testing::Test {
         << "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n"
         << extra["platform"] << "[tmi]\ndriver = \"sim\"\n"
         << extra["tmi"] << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
-        << "[sampler]\n"
+        << extra["stream"] << "[sampler]\n"
         << sampler << "[calibration]\nsession = \"" << session
         << "\"\nplan = \"random:20\"\n";
   }
@@ -270,8 +271,10 @@ TEST_F(DaemonTest, ASessionKilledMidwayResumesFromItsLastPostureAfterRestart) {
 // The faults a field rig sees: each time the daemon keeps running, reports the
 // fault, and loses no recorded data.
 TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
-  WriteConfig("", {{"adc", "sim_unplug_at_s = 1.5\nsim_unplug_for_s = 0.5\n"},
-                   {"tmi", "sim_garbage = 0.5\n"}});
+  WriteConfig(
+      "", {{"adc", "sim_unplug_at_s = 1.5\nsim_unplug_for_s = 0.5\n"},
+           {"tmi", "sim_garbage = 0.5\n"},
+           {"stream", "file = \"" + (tmp_.path() / "survey.ndjson").string() + "\"\n"}});
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
@@ -305,6 +308,16 @@ TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
   EXPECT_THAT(d.Log(), HasSubstr("adc sim: the card is gone"));
   d.Signal(SIGTERM);
   EXPECT_EQ(d.Wait(2.0), 0);
+  // The file sink holds the same TENSOR lines, the gap marked, every line whole.
+  std::istringstream survey(*formats::ReadFile((tmp_.path() / "survey.ndjson").string()));
+  int file_tensors = 0, file_gaps = 0;
+  for (std::string l; std::getline(survey, l);) {
+    const nlohmann::json j = nlohmann::json::parse(l);
+    ++file_tensors;
+    file_gaps += j.value("gap", false);
+  }
+  EXPECT_GE(file_tensors, tensors);
+  EXPECT_EQ(file_gaps, 1);
   // Every frame the daemon counted is in the capture, gap marker included.
   const fs::path capture = fs::directory_iterator(state_ / "captures")->path();
   const auto rep =
