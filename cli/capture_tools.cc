@@ -1,7 +1,15 @@
 // Capture tools: record the simulated rig, replay a capture.
 #include "cli/capture_tools.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
 #include <cmath>
+#include <cstring>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
@@ -25,6 +33,14 @@ struct RecordArgs {
   int64_t gap_at = -1, gap_frames = 25;
 } g_rec;
 CLI::App* g_rec_cmd = nullptr;
+
+struct StreamArgs {
+  std::string connect = "127.0.0.1:4850";
+  int after = -1;      // stop this many TENSOR lines after the first CALIBRATION
+  double seconds = 0;  // stop after this long (0: never)
+  int every = 1;       // print every n-th TENSOR line
+} g_str;
+CLI::App* g_str_cmd = nullptr;
 
 struct ReplayArgs {
   std::string capture, calibration, out = "-", tmi_format = "gsm19";
@@ -145,6 +161,62 @@ int RunRecordSim() {
   return 0;
 }
 
+// A stream client for the operator: one compact line per TENSOR, and every other
+// line (VERSION, SESSION, CALIBRATION, STATUS) as it comes.
+int RunStream() {
+  const size_t colon = g_str.connect.rfind(':');
+  if (colon == std::string::npos) {
+    std::cerr << "tensorcal stream: --connect expects ADDRESS:PORT\n";
+    return 1;
+  }
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(std::atoi(g_str.connect.c_str() + colon + 1)));
+  if (inet_pton(AF_INET, g_str.connect.substr(0, colon).c_str(), &a.sin_addr) != 1 ||
+      connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    std::cerr << "tensorcal stream: cannot connect to " << g_str.connect << ": "
+              << std::strerror(errno) << "\n";
+    close(fd);
+    return 1;
+  }
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(g_str.seconds);
+  std::string buf;
+  int tensors = 0, after = -1;
+  char b[65536];
+  while (g_str.seconds <= 0 || std::chrono::steady_clock::now() < end) {
+    const ssize_t n = recv(fd, b, sizeof b, 0);
+    if (n <= 0) break;
+    buf.append(b, static_cast<size_t>(n));
+    for (size_t nl; (nl = buf.find('\n')) != std::string::npos; buf.erase(0, nl + 1)) {
+      const nlohmann::json j = nlohmann::json::parse(buf.substr(0, nl), nullptr, false);
+      if (!j.is_object()) continue;
+      if (j["class"] == "TENSOR") {
+        if (tensors++ % g_str.every == 0) {
+          std::printf(
+              "%s  tmi %9.2f nT  Bxx %9.2f Bxy %9.2f Bxz %9.2f Byx %9.2f Byy %9.2f Byz "
+              "%9.2f nT/m  %s\n",
+              j["time"].get<std::string>().c_str(), j["tmi"].get<double>(),
+              j["Bxx"].get<double>(), j["Bxy"].get<double>(), j["Bxz"].get<double>(),
+              j["Byx"].get<double>(), j["Byy"].get<double>(), j["Byz"].get<double>(),
+              j["calibration"].get<std::string>().empty() ? "(raw)" : "(calibrated)");
+        }
+        if (after >= 0 && ++after > g_str.after) {
+          close(fd);
+          return 0;
+        }
+      } else if (j["class"] != "TMI") {
+        std::printf("%s\n", j.dump().c_str());
+        if (j["class"] == "CALIBRATION" && g_str.after >= 0) after = 0;
+      }
+      std::fflush(stdout);
+    }
+  }
+  close(fd);
+  return 0;
+}
+
 int RunReplay() {
   capture::ReplayOptions o;
   o.decimate = g_rep.decimate;
@@ -190,6 +262,14 @@ int RunReplay() {
 }  // namespace
 
 void AddCaptureTools(CLI::App& app) {
+  g_str_cmd = app.add_subcommand("stream", "connect to tensorcald's stream and show it");
+  g_str_cmd->add_option("--connect", g_str.connect, "ADDRESS:PORT")
+      ->capture_default_str();
+  g_str_cmd->add_option("--after-calibration", g_str.after,
+                        "stop this many tensors after a CALIBRATION");
+  g_str_cmd->add_option("--seconds", g_str.seconds, "stop after this long");
+  g_str_cmd->add_option("--every", g_str.every, "show every n-th tensor")
+      ->capture_default_str();
   g_rec_cmd = app.add_subcommand("record-sim",
                                  "record a capture of the simulated rig (deterministic)");
   g_rec_cmd->add_option("--out", g_rec.out, "capture file to create")->required();
@@ -218,6 +298,7 @@ void AddCaptureTools(CLI::App& app) {
 }
 
 int RunCaptureTools() {
+  if (g_str_cmd && *g_str_cmd) return RunStream();
   if (g_rec_cmd && *g_rec_cmd) return RunRecordSim();
   if (g_rep_cmd && *g_rep_cmd) return RunReplay();
   return -1;
