@@ -49,24 +49,10 @@ struct Rig {
   std::unique_ptr<tmi::TmiSource> tmi;
 };
 
-Result<Rig> OpenRig(const Config& c) {
-  Rig r;
-  if (c.adc_driver == "replay" || c.tmi_driver == "replay") {
-    auto rec = capture::Recording::Load(c.replay_capture);
-    if (!rec) return Error(rec.error());
-    r.recording = *rec;
-  }
-  if (c.platform_driver == "sim") {
-    platform::SimPlatformOptions so;
-    so.listen = c.platform.endpoint;
-    so.rate_deg_s = 360;
-    so.settle_s = 0.05;
-    so.silent_after_s = c.sim_platform_silent_after_s;  // fault injection
-    auto sim = platform::SimPlatform::Create(so);
-    if (!sim) return Error(sim.error());
-    r.sim_platform = std::move(*sim);
-    r.sim_platform->Start();
-  }
+// Opens the card of the config into r->adc (r's simulators and recording must
+// be set up already).
+Status OpenAdc(const Config& c, Rig* rp) {
+  Rig& r = *rp;
   if (c.adc_driver == "usb") {
     auto d = adc::OpenUsbAdc(c.adc);
     if (!d) return Error(d.error());
@@ -89,6 +75,12 @@ Result<Rig> OpenRig(const Config& c) {
   } else {
     r.adc = capture::MakeReplayAdc(r.recording, true);
   }
+  return Status::Ok();
+}
+
+// Opens the magnetometer of the config into r->tmi.
+Status OpenTmi(const Config& c, Rig* rp) {
+  Rig& r = *rp;
   if (c.tmi_driver == "sim") {
     tmi::SimTmiOptions so;
     so.rate_hz = 10;
@@ -113,7 +105,44 @@ Result<Rig> OpenRig(const Config& c) {
   } else {
     r.tmi = capture::MakeReplayTmi(r.recording, true, c.tmi_serial.parser);
   }
+  return Status::Ok();
+}
+
+Result<Rig> OpenRig(const Config& c) {
+  Rig r;
+  if (c.adc_driver == "replay" || c.tmi_driver == "replay") {
+    auto rec = capture::Recording::Load(c.replay_capture);
+    if (!rec) return Error(rec.error());
+    r.recording = *rec;
+  }
+  if (c.platform_driver == "sim") {
+    platform::SimPlatformOptions so;
+    so.listen = c.platform.endpoint;
+    so.rate_deg_s = 360;
+    so.settle_s = 0.05;
+    so.silent_after_s = c.sim_platform_silent_after_s;  // fault injection
+    auto sim = platform::SimPlatform::Create(so);
+    if (!sim) return Error(sim.error());
+    r.sim_platform = std::move(*sim);
+    r.sim_platform->Start();
+  }
+  if (Status s = OpenAdc(c, &r); !s) return Error(s.error());
+  if (Status s = OpenTmi(c, &r); !s) return Error(s.error());
   return r;
+}
+
+// What must change for a reload to reopen a device.
+std::string AdcKey(const Config& c) {
+  return c.adc_driver + c.rig.ToJson() + std::to_string(c.adc.vid) + ":" +
+         std::to_string(c.adc.pid) + c.adc.serial + std::to_string(c.adc.transfers) +
+         c.replay_capture + std::to_string(c.sim_unplug_at_s);
+}
+std::string TmiKey(const Config& c) {
+  const auto& t = c.tmi_serial;
+  return c.tmi_driver + t.device + std::to_string(t.baud) + t.parity +
+         std::to_string(static_cast<int>(t.parser.format)) + t.parser.regex +
+         std::to_string(t.parser.min_quality) + c.tmi_modbus.endpoint +
+         std::to_string(c.sim_tmi_garbage);
 }
 
 // A platform driver for a session (each session has its own connection).
@@ -199,6 +228,7 @@ int Daemon::Run() {
   // The id for STATUS, which the stream thread reads while the loop may swap it.
   std::mutex status_mu;
   std::string status_cal = cal_id, status_session = "idle";
+  std::string status_adc = rig->adc->name(), status_tmi = rig->tmi->name();
 
   StreamOptions so;
   so.listen = cfg.listen;
@@ -216,7 +246,10 @@ int Daemon::Run() {
       std::lock_guard<std::mutex> l(status_mu);
       s["calibration"] = status_cal;
     }
-    s["devices"] = {{"adc", rig->adc->name()}, {"tmi", rig->tmi->name()}};
+    {
+      std::lock_guard<std::mutex> l(status_mu);
+      s["devices"] = {{"adc", status_adc}, {"tmi", status_tmi}};
+    }
     s["counters"] = {{"frames", count.frames.load()},
                      {"gaps", count.gaps.load()},
                      {"tmi_garbage", count.tmi_garbage.load()},
@@ -284,11 +317,12 @@ int Daemon::Run() {
   }
   SpscQueue<adc::AdcBlock> blocks(512);
   SpscQueue<tmi::TmiReading> readings(512);
-  std::atomic<bool> running{true};
-  std::thread adc_thread([&] {
+  std::atomic<bool> adc_running{true}, tmi_running{true};
+  std::atomic<bool> adc_reopened{false};  // mark a gap on the first block after a reopen
+  auto adc_loop = [&] {
     std::vector<adc::AdcBlock> got;
     std::vector<adc::AdcEvent> events;
-    while (running) {
+    while (adc_running) {
       got.clear();
       events.clear();
       if (Status s = rig->adc->Poll(20, &got, &events); !s) {
@@ -300,14 +334,18 @@ int Daemon::Run() {
         spdlog::warn("{}", e.detail);
       }
       for (adc::AdcBlock& b : got) {
+        if (adc_reopened.exchange(false)) {
+          b.gap_before = true;
+          b.gap_reason = "the card was reopened by a reload";
+        }
         if (!blocks.Push(std::move(b)))
           ++count.queue_drops;  // the processing loop fell behind
       }
     }
-  });
-  std::thread tmi_thread([&] {
+  };
+  auto tmi_loop = [&] {
     std::vector<tmi::TmiReading> got;
-    while (running) {
+    while (tmi_running) {
       got.clear();
       const Status s = rig->tmi->Poll(100, &got);
       count.tmi_garbage = rig->tmi->counters().garbage + rig->tmi->counters().overlong;
@@ -321,7 +359,67 @@ int Daemon::Run() {
         if (!readings.Push(std::move(r))) ++count.queue_drops;
       }
     }
-  });
+  };
+  std::thread adc_thread(adc_loop), tmi_thread(tmi_loop);
+  // A reload that changes a device's settings reopens that device only; the
+  // other keeps streaming. A device that fails to reopen keeps its old settings.
+  auto reopen = [&](const Config& next) {
+    if (TmiKey(next) != TmiKey(cfg)) {
+      tmi_running = false;
+      tmi_thread.join();
+      Rig fresh;
+      fresh.recording = rig->recording;
+      if (Status st = OpenTmi(next, &fresh); !st) {
+        spdlog::error("reload: the magnetometer keeps its settings: {}", st.error());
+      } else {
+        rig->tmi = std::move(fresh.tmi);
+        rig->sim_tmi = std::move(fresh.sim_tmi);
+        cfg.tmi_driver = next.tmi_driver;
+        cfg.tmi_serial = next.tmi_serial;
+        cfg.tmi_modbus = next.tmi_modbus;
+        cfg.sim_tmi_garbage = next.sim_tmi_garbage;
+        spdlog::info("reload: the magnetometer was reopened ({})", rig->tmi->name());
+        std::lock_guard<std::mutex> l(status_mu);
+        status_tmi = rig->tmi->name();
+      }
+      tmi_running = true;
+      tmi_thread = std::thread(tmi_loop);
+    }
+    if (AdcKey(next) != AdcKey(cfg)) {
+      adc_running = false;
+      adc_thread.join();
+      (void)rig->adc->Stop();
+      Rig fresh;
+      fresh.recording = rig->recording;
+      fresh.sim_platform =
+          std::move(rig->sim_platform);  // the card's simulator follows it
+      Status st = OpenAdc(next, &fresh);
+      rig->sim_platform = std::move(fresh.sim_platform);
+      if (st) st = fresh.adc->Start();
+      if (!st) {
+        spdlog::error("reload: the card keeps its settings: {}", st.error());
+        (void)rig->adc->Start();
+      } else {
+        rig->adc = std::move(fresh.adc);
+        cfg.adc_driver = next.adc_driver;
+        cfg.adc = next.adc;
+        cfg.rig = next.rig;
+        cfg.replay_capture = next.replay_capture;
+        cfg.sim_unplug_at_s = next.sim_unplug_at_s;
+        cfg.sim_unplug_for_s = next.sim_unplug_for_s;
+        proc = Processor(
+            cfg.rig, std::max(1, static_cast<int>(cfg.adc.rate_hz / cfg.output_rate_hz)));
+        std::string id;
+        if (auto cal = ActiveCalibration(cfg, &id)) proc.SetCalibration(cal->cal, id);
+        spdlog::info("reload: the card was reopened ({})", rig->adc->name());
+        std::lock_guard<std::mutex> l(status_mu);
+        status_adc = rig->adc->name();
+      }
+      adc_reopened = true;
+      adc_running = true;
+      adc_thread = std::thread(adc_loop);
+    }
+  };
 
   sd_notify(0, "READY=1\nSTATUS=streaming");
   maybe_start_session(cfg);
@@ -417,7 +515,10 @@ int Daemon::Run() {
         for (const std::string& p : again.problems)
           spdlog::error("reload refused: {}", p);
       } else {
-        if (by_signal) maybe_start_session(again.config);
+        if (by_signal) {
+          reopen(again.config);
+          maybe_start_session(again.config);
+        }
         std::string id;
         if (auto cal = ActiveCalibration(again.config, &id);
             cal && id != proc.calibration_id()) {
@@ -448,7 +549,8 @@ int Daemon::Run() {
   }
   sd_notify(0, "STOPPING=1");
   if (runner) runner->Stop();  // its postures so far stay on disk; it resumes on restart
-  running = false;
+  adc_running = false;
+  tmi_running = false;
   adc_thread.join();
   tmi_thread.join();
   (void)rig->adc->Stop();

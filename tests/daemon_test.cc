@@ -367,6 +367,46 @@ TEST_F(DaemonTest, APlatformThatStopsAnsweringFailsTheSessionNotTheDaemon) {
   EXPECT_EQ(d.Wait(2.0), 0);
 }
 
+TEST_F(DaemonTest, AReloadReopensOnlyTheDevicesWhoseSettingsChanged) {
+  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
+  const int port = d.Port();
+  ASSERT_GT(port, 0) << d.Log();
+  Stream s(port);
+  s.Next("TENSOR");
+  // The magnetometer's settings change: it is reopened, the card streams on.
+  WriteConfig("", {{"tmi", "min_quality = 20\n"}});
+  d.Signal(SIGHUP);
+  int last = -1;
+  for (int k = 0; k < 40; ++k) {
+    const nlohmann::json j = s.Next("TENSOR");
+    ASSERT_FALSE(j.is_null());
+    EXPECT_FALSE(j.value("gap", false)) << "the card's stream was interrupted";
+    if (last >= 0) {
+      EXPECT_EQ(j["seq"].get<int>(), last + 1);
+    }
+    last = j["seq"];
+  }
+  EXPECT_THAT(d.Log(), HasSubstr("reload: the magnetometer was reopened"));
+  EXPECT_THAT(d.Log(), ::testing::Not(HasSubstr("the card was reopened")));
+  EXPECT_FALSE(s.Next("TMI").is_null());  // and it reads again
+  // Now the card's: it is reopened and the break is marked.
+  WriteConfig("", {{"tmi", "min_quality = 20\n"}, {"adc", "transfers = 8\n"}});
+  d.Signal(SIGHUP);
+  bool gap = false;
+  for (int k = 0; k < 100 && !gap; ++k) {
+    const nlohmann::json j = s.Next("TENSOR");
+    ASSERT_FALSE(j.is_null());
+    if (j.value("gap", false)) {
+      gap = true;
+      EXPECT_EQ(j["gap_reason"], "the card was reopened by a reload");
+    }
+  }
+  EXPECT_TRUE(gap);
+  EXPECT_THAT(d.Log(), HasSubstr("reload: the card was reopened"));
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.Wait(2.0), 0);
+}
+
 TEST_F(DaemonTest, ABadConfigIsRefusedWithEveryProblem) {
   std::ofstream(tmp_.path() / "bad.toml")
       << "[adc]\ndriver = \"usb3\"\n[stream]\nlisten = \"x\"\n";
