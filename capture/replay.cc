@@ -229,16 +229,8 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
         frames.clear();
         proc.Process(r->adc, &frames);
         for (const daemon::TensorFrame& f : frames) {
-          formats::TensorLine l;
-          l.utc_ns = f.utc_ns;
-          l.t = (f.mono_ns - *t0) / 1e9;
-          l.seq = f.seq;
-          l.tensor = f.tensor;
-          l.calibration = f.calibration;
-          l.gap = f.gap_before;
-          l.gap_reason = f.gap_reason;
-          if (l.gap) ++sum.gaps;
-          sink(formats::FormatTensorLine(l));
+          if (f.gap_before) ++sum.gaps;
+          sink(daemon::TensorLineOf(f, *t0));
           ++sum.tensors;
         }
         break;

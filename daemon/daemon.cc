@@ -453,15 +453,7 @@ int Daemon::Run() {
       for (const TensorFrame& f : frames) {
         if (!t0) t0 = f.mono_ns;
         window.Feed(f.raw, (f.mono_ns - *t0) / 1e9);
-        formats::TensorLine l;
-        l.utc_ns = f.utc_ns;
-        l.t = (f.mono_ns - *t0) / 1e9;
-        l.seq = f.seq;
-        l.tensor = f.tensor;
-        l.calibration = f.calibration;
-        l.gap = f.gap_before;
-        l.gap_reason = f.gap_reason;
-        lines.push_back(formats::FormatTensorLine(l));
+        lines.push_back(TensorLineOf(f, *t0));
         ++count.tensors;
       }
       (*stream)->Publish(lines);  // one lock and one wake-up per block

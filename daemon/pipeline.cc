@@ -1,7 +1,21 @@
 // The processing path: codes → nT → calibration → tensor.
 #include "daemon/pipeline.h"
 
+#include "formats/stream_json.h"
+
 namespace tensorcal::daemon {
+
+std::string TensorLineOf(const TensorFrame& f, int64_t first_mono_ns) {
+  formats::TensorLine l;
+  l.utc_ns = f.utc_ns;
+  l.t = (f.mono_ns - first_mono_ns) / 1e9;
+  l.seq = f.seq;
+  l.tensor = f.tensor;
+  l.calibration = f.calibration;
+  l.gap = f.gap_before;
+  l.gap_reason = f.gap_reason;
+  return formats::FormatTensorLine(l);
+}
 
 Processor::Processor(RigConfig rig, int decimate)
     : rig_(std::move(rig)), decimate_(std::max(1, decimate)) {

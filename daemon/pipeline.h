@@ -33,6 +33,9 @@ struct TensorFrame {
   std::string calibration;  // id of the calibration in force ("" : none, raw)
 };
 
+// The stream's TENSOR line of a frame; t counts from the stream's first frame.
+std::string TensorLineOf(const TensorFrame& f, int64_t first_mono_ns);
+
 class Processor {
  public:
   explicit Processor(RigConfig rig, int decimate = 1);
