@@ -89,7 +89,8 @@ class ReplayTmi final : public tmi::TmiSource {
       const tmi::TmiParse p = parser_->Parse(rec.text);
       if (p.outcome == tmi::ParseOutcome::kReading) {
         ++counters_.readings;
-        out->push_back({p.line.field_nT, p.line.quality, p.line.device_time, rec.at});
+        out->push_back(
+            {p.line.field_nT, p.line.quality, p.line.device_time, rec.at, rec.text});
       } else if (p.outcome == tmi::ParseOutcome::kLowQuality) {
         ++counters_.low_quality;
       } else {

@@ -229,6 +229,11 @@ int Daemon::Run() {
   std::mutex status_mu;
   std::string status_cal = cal_id, status_session = "idle";
   std::string status_adc = rig->adc->name(), status_tmi = rig->tmi->name();
+  std::string status_adc_state = "ok", status_tmi_state = "ok";  // or the last fault
+  auto device_state = [&](std::string* which, const std::string& state) {
+    std::lock_guard<std::mutex> l(status_mu);
+    *which = state;
+  };
 
   StreamOptions so;
   so.listen = cfg.listen;
@@ -248,7 +253,8 @@ int Daemon::Run() {
     }
     {
       std::lock_guard<std::mutex> l(status_mu);
-      s["devices"] = {{"adc", status_adc}, {"tmi", status_tmi}};
+      s["devices"] = {{"adc", {{"name", status_adc}, {"state", status_adc_state}}},
+                      {"tmi", {{"name", status_tmi}, {"state", status_tmi_state}}}};
     }
     s["counters"] = {{"frames", count.frames.load()},
                      {"gaps", count.gaps.load()},
@@ -328,9 +334,15 @@ int Daemon::Run() {
       if (Status s = rig->adc->Poll(20, &got, &events); !s) {
         ++count.device_errors;
         spdlog::error("{}", s.error());
+        device_state(&status_adc_state, "error: " + s.error());
       }
       for (const adc::AdcEvent& e : events) {
-        if (e.kind == adc::AdcEvent::Kind::kUnplugged) ++count.adc_unplugs;
+        if (e.kind == adc::AdcEvent::Kind::kUnplugged) {
+          ++count.adc_unplugs;
+          device_state(&status_adc_state, "unplugged");
+        } else if (e.kind == adc::AdcEvent::Kind::kReconnected) {
+          device_state(&status_adc_state, "ok");
+        }
         spdlog::warn("{}", e.detail);
       }
       for (adc::AdcBlock& b : got) {
@@ -353,7 +365,10 @@ int Daemon::Run() {
       if (!s) {
         ++count.device_errors;
         spdlog::error("{}", s.error());
+        device_state(&status_tmi_state, "error: " + s.error());
         std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      } else if (!got.empty()) {
+        device_state(&status_tmi_state, "ok");
       }
       for (tmi::TmiReading& r : got) {
         if (!readings.Push(std::move(r))) ++count.queue_drops;
@@ -474,9 +489,15 @@ int Daemon::Run() {
                     formats::IsoTime(r->at.utc_ns).c_str(), r->field_nT, r->quality);
       (*stream)->Publish(line);
       if (cap) {
-        char text[64];
-        std::snprintf(text, sizeof text, "%.3f %d", r->field_nT, r->quality);
-        cap->AddEvent(r->at, std::string(R"({"tmi":)") + text + "}");
+        if (!r->line.empty()) {
+          cap->AddTmiLine(r->at,
+                          r->line);  // as received: replays through the same parser
+        } else {  // an instrument with no text (Modbus): the reading itself
+          char text[96];
+          std::snprintf(text, sizeof text, R"({"tmi":%.3f,"quality":%d})", r->field_nT,
+                        r->quality);
+          cap->AddEvent(r->at, text);
+        }
       }
     }
     if (sink) {

@@ -302,6 +302,9 @@ TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
   fast.Send("{\"cmd\":\"status\"}\n");
   const nlohmann::json st = fast.Next("STATUS");
   EXPECT_EQ(st["counters"]["adc_unplugs"], 1);
+  EXPECT_EQ(st["devices"]["adc"]["state"], "ok");  // back after the unplug
+  EXPECT_EQ(st["devices"]["tmi"]["name"].get<std::string>().rfind("serial:/dev/pts/", 0),
+            0u);
   EXPECT_EQ(st["counters"]["gaps"], 1);
   EXPECT_GT(st["counters"]["tmi_garbage"].get<int>(), 3);  // garbage counted, not read
   EXPECT_EQ(st["client"]["dropped"], 0);  // the stalled client slowed no one
@@ -324,6 +327,13 @@ TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
       testing::Tensorcal("replay --capture '" + capture.string() + "' --out /dev/null");
   ASSERT_EQ(rep.code, 0) << rep.err;
   EXPECT_THAT(rep.err, HasSubstr(" 1 gaps)"));
+  // The magnetometer's readings are in it as the lines received, and replay
+  // through its parser (rejected lines are counted, not recorded).
+  std::smatch lines;
+  ASSERT_TRUE(std::regex_search(
+      rep.err, lines, std::regex(R"((\d+) magnetometer lines \((\d+) readings\))")));
+  EXPECT_EQ(lines[1], lines[2]);
+  EXPECT_GT(std::stoi(lines[2]), 5);
   std::smatch m, n;
   ASSERT_TRUE(std::regex_search(rep.err, m, std::regex(R"(\((\d+) frames)")));
   const std::string log = d.Log();

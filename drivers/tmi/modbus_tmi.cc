@@ -69,7 +69,7 @@ class ModbusTmi final : public TmiSource {
       return Status::Ok();
     }
     ++counters_.readings;
-    out->push_back({*field, q, std::nullopt, at});
+    out->push_back({*field, q, std::nullopt, at, ""});
     return Status::Ok();
   }
   const TmiCounters& counters() const override { return counters_; }

@@ -71,7 +71,8 @@ class SerialTmi final : public TmiSource {
         switch (r.outcome) {
           case ParseOutcome::kReading:
             ++counters_.readings;
-            out->push_back({r.line.field_nT, r.line.quality, r.line.device_time, at});
+            out->push_back(
+                {r.line.field_nT, r.line.quality, r.line.device_time, at, line});
             break;
           case ParseOutcome::kLowQuality:
             ++counters_.low_quality;

@@ -26,6 +26,7 @@ struct TmiReading {
   int quality = -1;                   // -1 when the instrument gives none
   std::optional<double> device_time;  // the instrument's clock, seconds of the day
   Timestamp at;                       // when the line arrived
+  std::string line;  // the line as received (serial and replay), for captures
 };
 
 struct TmiCounters {
