@@ -20,6 +20,18 @@ std::vector<uint8_t> Bytes(size_t frames, int channels) {
   return b;
 }
 
+// Feeds the bytes in 4990-byte pieces: transfers that end inside frames and
+// samples, as the card's may. Returns the frames decoded.
+size_t FeedInPieces(drivers::adc::FrameDecoder& dec, const std::vector<uint8_t>& bytes,
+                    std::vector<uint16_t>* codes) {
+  size_t frames = 0;
+  for (size_t at = 0; at < bytes.size(); at += 4990) {
+    frames +=
+        dec.Feed({bytes.data() + at, std::min<size_t>(4990, bytes.size() - at)}, codes);
+  }
+  return frames;
+}
+
 void BM_DecodeFrames(benchmark::State& state) {
   const int channels = static_cast<int>(state.range(0));
   const std::vector<uint8_t> bytes = Bytes(4096, channels);
@@ -29,11 +41,7 @@ void BM_DecodeFrames(benchmark::State& state) {
   size_t frames = 0;
   for (auto _ : state) {
     codes.clear();
-    // 4990-byte pieces: transfers that end inside frames and samples
-    for (size_t at = 0; at < bytes.size(); at += 4990) {
-      frames += dec.Feed({bytes.data() + at, std::min<size_t>(4990, bytes.size() - at)},
-                         &codes);
-    }
+    frames += FeedInPieces(dec, bytes, &codes);
     benchmark::DoNotOptimize(codes.data());
   }
   state.SetItemsProcessed(static_cast<int64_t>(frames));
@@ -51,10 +59,7 @@ void BM_DecodeAndScaleToNt(benchmark::State& state) {
   size_t frames = 0;
   for (auto _ : state) {
     codes.clear();
-    for (size_t at = 0; at < bytes.size(); at += 4990) {
-      frames += dec.Feed({bytes.data() + at, std::min<size_t>(4990, bytes.size() - at)},
-                         &codes);
-    }
+    frames += FeedInPieces(dec, bytes, &codes);
     drivers::adc::ScaleToNt(codes, channels, 10.0, scale, nt.data());
     benchmark::DoNotOptimize(nt.data());
   }

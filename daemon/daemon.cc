@@ -240,7 +240,8 @@ int Daemon::Run() {
   so.client_queue = static_cast<size_t>(cfg.client_queue);
   so.version_line =
       R"({"class":"VERSION","release":"tensorcal )" TENSORCAL_VERSION R"(","proto":1})";
-  std::unique_ptr<StreamServer>* stream_ptr = nullptr;
+  // Set once the server is up; its thread may ask for STATUS before that.
+  std::atomic<StreamServer*> stream_ptr{nullptr};
   auto stream = StreamServer::Start(so, [&] {
     nlohmann::ordered_json s;
     {
@@ -256,23 +257,24 @@ int Daemon::Run() {
       s["devices"] = {{"adc", {{"name", status_adc}, {"state", status_adc_state}}},
                       {"tmi", {{"name", status_tmi}, {"state", status_tmi_state}}}};
     }
-    s["counters"] = {{"frames", count.frames.load()},
-                     {"gaps", count.gaps.load()},
-                     {"tmi_garbage", count.tmi_garbage.load()},
-                     {"tmi_low_quality", count.tmi_low_quality.load()},
-                     {"adc_unplugs", count.adc_unplugs.load()},
-                     {"device_errors", count.device_errors.load()},
-                     {"stream_dropped", (*stream_ptr)->dropped()},
-                     {"queue_drops", count.queue_drops.load()},
-                     {"tensors", count.tensors.load()},
-                     {"tmi", count.tmi.load()}};
+    s["counters"] = {
+        {"frames", count.frames.load()},
+        {"gaps", count.gaps.load()},
+        {"tmi_garbage", count.tmi_garbage.load()},
+        {"tmi_low_quality", count.tmi_low_quality.load()},
+        {"adc_unplugs", count.adc_unplugs.load()},
+        {"device_errors", count.device_errors.load()},
+        {"stream_dropped", stream_ptr.load() ? stream_ptr.load()->dropped() : 0},
+        {"queue_drops", count.queue_drops.load()},
+        {"tensors", count.tensors.load()},
+        {"tmi", count.tmi.load()}};
     return s.dump();
   });
   if (!stream) {
     spdlog::error("{}", stream.error());
     return 1;
   }
-  stream_ptr = &*stream;
+  stream_ptr = stream->get();
   spdlog::info("stream on {} (port {})", cfg.listen, (*stream)->port());
 
   PostureWindow window({static_cast<size_t>(std::max(10.0, cfg.output_rate_hz * 0.5)),

@@ -186,7 +186,7 @@ std::string ParamCell(int j, double v, const std::optional<double>& sd) {
   const double u = angle ? 1 / kDeg : 1;
   const char* fmt = angle ? "%.4f" : (j < 6 ? "%.6f" : "%.2f");
   std::string s = F(fmt, v * u);
-  if (sd) s += " ± " + F(angle ? "%.2g" : "%.2g", *sd * u);
+  if (sd) s += " ± " + F("%.2g", *sd * u);
   return s;
 }
 
