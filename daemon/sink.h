@@ -1,0 +1,73 @@
+// One output of tensorcald (the TCP stream, the rotated file, MQTT, NetCDF): the
+// interface through which the output fan-out hands every stream line to it.
+//
+// A new output is one new file implementing Sink, plus its config table and its
+// test. Example, a sink that counts tensors:
+//
+//   class CountingSink final : public Sink {
+//    public:
+//     std::string_view name() const override { return "count"; }
+//     void Publish(std::span<const Line> lines) override {
+//       for (const Line& l : lines) n_ += l.cls == LineClass::kTensor;
+//     }
+//     SinkHealth Health() const override { return {}; }
+//    private:
+//     std::atomic<uint64_t> n_{0};
+//   };
+//
+// The common mistake: doing I/O that can block inside Publish(). Publish() runs
+// on the processing thread, between two ADC blocks; a sink whose peer can stall
+// (a socket, a broker, a disk) must queue within a bound of its own, hand the
+// lines to a thread it owns, and count what it drops.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+
+namespace tensorcal::daemon {
+
+// The class member of a stream line (SPEC §9.3), so a sink can route, decimate
+// or retain without parsing the JSON.
+enum class LineClass {
+  kVersion,
+  kTensor,
+  kTmi,
+  kPlatform,
+  kSession,
+  kCalibration,
+  kStatus,
+  kDropped,
+  kError,
+};
+
+// One stream line. The text is exactly what the TCP stream sends, without the
+// newline; it lives for the duration of the Publish() call only (copy what you
+// keep).
+struct Line {
+  LineClass cls = LineClass::kTensor;
+  int64_t utc_ns = 0;     // when it was measured (the frame's time, not "now")
+  std::string_view json;  // one JSON object, no newline
+};
+
+// What STATUS shows of a sink: "ok", or "failing: <why>", with the lines it lost.
+struct SinkHealth {
+  bool ok = true;
+  std::string why;       // set when !ok: the last error, in words
+  uint64_t dropped = 0;  // lines lost since start (queue full, peer gone, disk full)
+};
+
+class Sink {
+ public:
+  virtual ~Sink() = default;
+  // The output's name in STATUS and the log ("stream", "file", "mqtt", "netcdf").
+  virtual std::string_view name() const = 0;
+  // Called on the processing thread with a block of lines in time order; must
+  // not block (see above).
+  virtual void Publish(std::span<const Line> lines) = 0;
+  // Safe from any thread.
+  virtual SinkHealth Health() const = 0;
+};
+
+}  // namespace tensorcal::daemon
