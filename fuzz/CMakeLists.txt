@@ -29,11 +29,15 @@ add_executable(modbus_reply_fuzz modbus_reply_fuzz.cc ${ROOT}/drivers/platform/r
 target_link_libraries(modbus_reply_fuzz PRIVATE Eigen3::Eigen)
 
 enable_testing()
+# Crash inputs go to build-fuzz/artifacts/ (scripts/fuzz.sh names them), never
+# into the working directory.
+set(ARTIFACTS ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
+file(MAKE_DIRECTORY ${ARTIFACTS})
 foreach(t capture tmi_line modbus_reply)
   # libFuzzer adds what it finds to the first corpus folder: use a copy.
   file(COPY corpus/${t} DESTINATION ${CMAKE_CURRENT_BINARY_DIR}/corpus)
   add_test(NAME ${t}_fuzz
     COMMAND ${t}_fuzz -max_total_time=${TENSORCAL_FUZZ_SECONDS} -rss_limit_mb=2048
-            ${CMAKE_CURRENT_BINARY_DIR}/corpus/${t})
+            -artifact_prefix=${ARTIFACTS}/${t}- ${CMAKE_CURRENT_BINARY_DIR}/corpus/${t})
   set_tests_properties(${t}_fuzz PROPERTIES TIMEOUT 300)
 endforeach()

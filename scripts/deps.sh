@@ -1,12 +1,19 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages tensorcal builds and tests with, if missing.
+# Installs the Debian 12 packages tensorcal builds, tests, fuzzes, reports and
+# demonstrates with, if missing. Proven on a pristine root: scripts/fresh-root.sh.
 set -euo pipefail
 packages=(
-  cmake ninja-build g++ pkg-config clang-format
+  # the build
+  cmake ninja-build g++ pkg-config git
   libeigen3-dev libceres-dev libgoogle-glog-dev
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libpng-dev libpcre2-dev
-  libmodbus-dev socat libusb-1.0-0-dev libumockdev-dev umockdev zlib1g-dev
+  libpcre2-dev libmodbus-dev libusb-1.0-0-dev libsystemd-dev zlib1g-dev
+  # the tests and benches
+  libgtest-dev libgmock-dev libbenchmark-dev libpng-dev clang-format
+  socat libumockdev-dev umockdev systemd
+  # the fuzz targets (libFuzzer is in clang's runtime, a mere recommend of clang)
+  clang libclang-rt-14-dev
+  # the report, and its screenshot test
   gnuplot-nox fonts-dejavu-core chromium
 )
 missing=()

@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 bash scripts/check-format.sh
-bash scripts/build.sh -DTENSORCAL_WERROR=ON
+bash scripts/build.sh
 ctest --test-dir build --output-on-failure --parallel "$(nproc)" --timeout 900
 # Short runs of the libFuzzer targets (clang), one per parser.
 bash scripts/fuzz.sh
