@@ -1,14 +1,16 @@
 // The posture-set CSV of SPEC §9.1.
 #include "formats/posture_csv.h"
 
+#include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <map>
 #include <optional>
 #include <sstream>
 
 #include "formats/atomic_file.h"
+#include "formats/csv.h"
 
 namespace tensorcal::formats {
 namespace {
@@ -21,154 +23,177 @@ const char* const kRequired[] = {"posture", "time_s",  "tmi_nT",  "s1_x_nT", "s1
 const char* const kRef[] = {"ref_x_nT", "ref_y_nT", "ref_z_nT"};
 const char* const kAtt[] = {"roll_deg", "pitch_deg", "yaw_deg"};
 
-std::string Trim(std::string_view s) {
-  size_t a = 0, b = s.size();
-  while (a < b && (s[a] == ' ' || s[a] == '\t' || s[a] == '\r')) ++a;
-  while (b > a && (s[b - 1] == ' ' || s[b - 1] == '\t' || s[b - 1] == '\r')) --b;
-  return std::string(s.substr(a, b - a));
-}
+constexpr int kNoColumn = -1;
 
-std::vector<std::string> Split(const std::string& line) {
-  std::vector<std::string> out;
-  size_t start = 0;
-  for (size_t i = 0; i <= line.size(); ++i) {
-    if (i == line.size() || line[i] == ',') {
-      out.push_back(Trim(std::string_view(line).substr(start, i - start)));
-      start = i + 1;
-    }
-  }
-  return out;
-}
+// Where each known column is in the header (0-based), kNoColumn when absent.
+struct Columns {
+  std::array<int, std::size(kRequired)> required{};
+  std::array<int, 3> ref{kNoColumn, kNoColumn, kNoColumn};
+  std::array<int, 3> att{kNoColumn, kNoColumn, kNoColumn};
+  int temp = kNoColumn;
+  size_t count = 0;
+  int line = 0;
+};
 
-bool IsSdColumn(const std::string& h) {
+bool IsSdColumn(std::string_view h) {
   // s1_x_sd_nT … s4_z_sd_nT
   return h.size() == 10 && h[0] == 's' && h[1] >= '1' && h[1] <= '4' && h[2] == '_' &&
          (h[3] == 'x' || h[3] == 'y' || h[3] == 'z') && h.substr(4) == "_sd_nT";
 }
 
+// Finds `key` among `names` and records header column j in `slot`.
+template <size_t N>
+bool Place(std::string_view h, const char* const (&names)[N], std::array<int, N>* slots,
+           int j) {
+  for (size_t k = 0; k < N; ++k) {
+    if (h == names[k]) {
+      (*slots)[k] = j;
+      return true;
+    }
+  }
+  return false;
+}
+
+Result<Columns> ReadHeader(const CsvReader& csv, char separator,
+                           std::vector<std::string>* warnings) {
+  Columns c;
+  c.required.fill(kNoColumn);
+  const std::vector<std::string_view>& h = csv.fields();
+  c.count = h.size();
+  c.line = csv.line();
+  for (size_t j = 0; j < h.size(); ++j) {
+    for (size_t k = 0; k < j; ++k) {
+      if (h[k] == h[j]) {
+        return Error(csv.Where(int(j) + 1) + "column '" + std::string(h[j]) +
+                     "' appears twice");
+      }
+    }
+    const int col = static_cast<int>(j);
+    const bool known = Place(h[j], kRequired, &c.required, col) ||
+                       Place(h[j], kRef, &c.ref, col) || Place(h[j], kAtt, &c.att, col) ||
+                       h[j] == "temp_C" || IsSdColumn(h[j]);
+    if (h[j] == "temp_C") c.temp = col;
+    if (!known) {
+      warnings->push_back(csv.Where(col + 1) + "unknown column '" + std::string(h[j]) +
+                          "' ignored");
+    }
+  }
+  for (size_t k = 0; k < std::size(kRequired); ++k) {
+    if (c.required[k] == kNoColumn) {
+      const std::string how =
+          separator == ','
+              ? ""
+              : " (the header was read as " + SeparatorName(separator) + "-separated)";
+      return Error(csv.Where(0) + "missing required column '" + kRequired[k] + "'" + how);
+    }
+  }
+  return c;
+}
+
+// The number in field j of the current record; the error names file, line, column.
+Result<double> Number(const CsvReader& csv, int j, const char* key) {
+  const std::string_view cell = csv.fields()[j];
+  const char* b = cell.data();
+  const char* e = b + cell.size();
+  if (b != e && *b == '+') ++b;  // spreadsheets may write an explicit sign
+  double v = 0;
+  const auto [ptr, ec] = std::from_chars(b, e, v);
+  if (cell.empty() || ec != std::errc() || ptr != e) {
+    const std::string why =
+        cell.find(',') != std::string_view::npos && std::from_chars(b, e, v).ptr != b
+            ? "' uses ',' as the decimal separator: save the file "
+              "with '.' as the decimal separator"
+            : "' is not a number";
+    return Error(csv.Where(j + 1) + "column '" + key + "': '" + std::string(cell) + why);
+  }
+  if (!std::isfinite(v)) {
+    return Error(csv.Where(j + 1) + "column '" + key + "': '" + std::string(cell) +
+                 "' is not finite");
+  }
+  return v;
+}
+
+// Three optional columns as a vector times `unit`, or nullopt when one is absent.
+Result<std::optional<calib::Vec3>> Optional3(const CsvReader& csv,
+                                             const std::array<int, 3>& cols,
+                                             const char* const (&keys)[3], double unit) {
+  if (cols[0] == kNoColumn || cols[1] == kNoColumn || cols[2] == kNoColumn) {
+    return std::optional<calib::Vec3>();
+  }
+  calib::Vec3 v;
+  for (int a = 0; a < 3; ++a) {
+    Result<double> x = Number(csv, cols[a], keys[a]);
+    if (!x) return Error(x.error());
+    v[a] = *x * unit;
+  }
+  return std::optional<calib::Vec3>(v);
+}
+
+Result<calib::Posture> ReadRow(const CsvReader& csv, const Columns& c) {
+  if (csv.fields().size() != c.count) {
+    return Error(csv.Where(0) + "expected " + std::to_string(c.count) +
+                 " fields as in the header (line " + std::to_string(c.line) +
+                 "), found " + std::to_string(csv.fields().size()));
+  }
+  double v[std::size(kRequired)];
+  for (size_t k = 0; k < std::size(kRequired); ++k) {
+    Result<double> x = Number(csv, c.required[k], kRequired[k]);
+    if (!x) return Error(x.error());
+    v[k] = *x;
+  }
+  const int id_col = c.required[0], tmi_col = c.required[2];
+  if (v[0] != std::floor(v[0]) || std::abs(v[0]) > 2e9) {
+    return Error(
+        csv.Where(id_col + 1) + "column 'posture': '" +
+        std::string(csv.fields()[id_col]) +
+        (v[0] == std::floor(v[0]) ? "' is out of range" : "' is not a whole number"));
+  }
+  if (!(v[2] > 0)) {
+    return Error(csv.Where(tmi_col + 1) +
+                 "column 'tmi_nT': the total field must be positive");
+  }
+  calib::Posture p;
+  p.id = static_cast<int>(v[0]);
+  p.time_s = v[1];
+  p.tmi = v[2];
+  for (int n = 0; n < calib::kSensors; ++n) {
+    p.raw[n] = calib::Vec3(v[3 + 3 * n], v[4 + 3 * n], v[5 + 3 * n]);
+  }
+  Result<std::optional<calib::Vec3>> ref = Optional3(csv, c.ref, kRef, 1.0);
+  if (!ref) return Error(ref.error());
+  p.ref = *ref;
+  Result<std::optional<calib::Vec3>> att = Optional3(csv, c.att, kAtt, kDeg);
+  if (!att) return Error(att.error());
+  p.attitude = *att;
+  if (c.temp != kNoColumn) {
+    Result<double> t = Number(csv, c.temp, "temp_C");
+    if (!t) return Error(t.error());
+    p.temp_c = *t;
+  }
+  return p;
+}
+
 }  // namespace
 
-Result<PostureFile> ParsePostureCsv(const std::string& text, const std::string& name) {
+Result<PostureFile> ParsePostureCsv(std::string_view text, const std::string& name) {
   PostureFile out;
-  std::istringstream in(text);
-  std::string line;
-  int line_no = 0;
-  std::vector<std::string> header;
-  std::map<std::string, int> col;
-  int header_line = 0;
-  auto where = [&name](int ln, int c) {
-    return name + ":" + std::to_string(ln) + (c > 0 ? ":" + std::to_string(c) : "") +
-           ": ";
-  };
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // BOM
-    const std::string t = Trim(line);
-    if (t.empty() || t[0] == '#') continue;
-    const std::vector<std::string> cells = Split(t);
-    if (header.empty()) {
-      header = cells;
-      header_line = line_no;
-      for (size_t j = 0; j < header.size(); ++j) {
-        if (col.count(header[j])) {
-          return Error(where(line_no, int(j) + 1) + "column '" + header[j] +
-                       "' appears twice");
-        }
-        col[header[j]] = static_cast<int>(j);
-      }
-      for (const char* r : kRequired) {
-        if (!col.count(r)) {
-          return Error(where(line_no, 0) + "missing required column '" + r + "'");
-        }
-      }
-      for (size_t j = 0; j < header.size(); ++j) {
-        const std::string& h = header[j];
-        bool known = h == "temp_C" || IsSdColumn(h);
-        for (const char* r : kRequired) known = known || h == r;
-        for (const char* r : kRef) known = known || h == r;
-        for (const char* r : kAtt) known = known || h == r;
-        if (!known) {
-          out.warnings.push_back(where(line_no, int(j) + 1) + "unknown column '" + h +
-                                 "' ignored");
-        }
-      }
-      continue;
-    }
-    if (cells.size() != header.size()) {
-      return Error(where(line_no, 0) + "expected " + std::to_string(header.size()) +
-                   " fields as in the header (line " + std::to_string(header_line) +
-                   "), found " + std::to_string(cells.size()));
-    }
-    auto number = [&](const char* key) -> Result<double> {
-      const int j = col.at(key);
-      const std::string& cell = cells[j];
-      double v = 0;
-      const char* b = cell.data();
-      const char* e = b + cell.size();
-      const auto [ptr, ec] = std::from_chars(b, e, v);
-      if (cell.empty() || ec != std::errc() || ptr != e) {
-        return Error(where(line_no, j + 1) + "column '" + key + "': '" + cell +
-                     "' is not a number");
-      }
-      if (!std::isfinite(v)) {
-        return Error(where(line_no, j + 1) + "column '" + key + "': '" + cell +
-                     "' is not finite");
-      }
-      return v;
-    };
-    auto optional3 = [&](const char* const keys[3],
-                         double unit) -> Result<std::optional<calib::Vec3>> {
-      if (!col.count(keys[0]) || !col.count(keys[1]) || !col.count(keys[2])) {
-        return std::optional<calib::Vec3>();
-      }
-      calib::Vec3 v;
-      for (int a = 0; a < 3; ++a) {
-        Result<double> x = number(keys[a]);
-        if (!x) return Error(x.error());
-        v[a] = *x * unit;
-      }
-      return std::optional<calib::Vec3>(v);
-    };
-    calib::Posture p;
-    Result<double> id = number("posture");
-    if (!id) return Error(id.error());
-    if (*id != std::floor(*id)) {
-      return Error(where(line_no, col["posture"] + 1) + "column 'posture': '" +
-                   cells[col["posture"]] + "' is not a whole number");
-    }
-    p.id = static_cast<int>(*id);
-    Result<double> ts = number("time_s");
-    if (!ts) return Error(ts.error());
-    p.time_s = *ts;
-    Result<double> tmi = number("tmi_nT");
-    if (!tmi) return Error(tmi.error());
-    if (!(*tmi > 0)) {
-      return Error(where(line_no, col["tmi_nT"] + 1) +
-                   "column 'tmi_nT': the total "
-                   "field must be positive");
-    }
-    p.tmi = *tmi;
-    for (int n = 0; n < calib::kSensors; ++n) {
-      for (int a = 0; a < 3; ++a) {
-        Result<double> v = number(kRequired[3 + 3 * n + a]);
-        if (!v) return Error(v.error());
-        p.raw[n][a] = *v;
-      }
-    }
-    Result<std::optional<calib::Vec3>> ref = optional3(kRef, 1.0);
-    if (!ref) return Error(ref.error());
-    p.ref = *ref;
-    Result<std::optional<calib::Vec3>> att = optional3(kAtt, kDeg);
-    if (!att) return Error(att.error());
-    p.attitude = *att;
-    if (col.count("temp_C")) {
-      Result<double> v = number("temp_C");
-      if (!v) return Error(v.error());
-      p.temp_c = *v;
-    }
-    out.postures.push_back(std::move(p));
+  const char separator = DetectSeparator(text);
+  CsvReader csv(text, name, {.separator = separator});
+  Result<bool> more = csv.Next();
+  if (!more) return Error(more.error());
+  if (!*more) return Error(name + ": no header row (the file is empty)");
+  Result<Columns> cols = ReadHeader(csv, separator, &out.warnings);
+  if (!cols) return Error(cols.error());
+  // One line per posture, nearly always: one allocation instead of ~17.
+  out.postures.reserve(static_cast<size_t>(std::count(text.begin(), text.end(), '\n')));
+  for (;;) {
+    more = csv.Next();
+    if (!more) return Error(more.error());
+    if (!*more) break;
+    Result<calib::Posture> p = ReadRow(csv, *cols);
+    if (!p) return Error(p.error());
+    out.postures.push_back(std::move(*p));
   }
-  if (header.empty()) return Error(name + ": no header row (the file is empty)");
   return out;
 }
 
@@ -198,7 +223,7 @@ std::string FormatPostureCsv(const calib::PostureSet& postures,
   if (att) out += ",roll_deg,pitch_deg,yaw_deg";
   if (temp) out += ",temp_C";
   out += "\n";
-  char buf[64];
+  char buf[400];  // %.6f of the largest double is 316 characters
   auto num = [&](double v) {
     std::snprintf(buf, sizeof buf, ",%.6f", v);
     out += buf;

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "calib/posture.h"
@@ -14,8 +15,11 @@ struct PostureFile {
   std::vector<std::string> warnings;  // e.g. unknown columns, each naming the file
 };
 
-// Parses CSV text; `name` is the file name used in messages.
-Result<PostureFile> ParsePostureCsv(const std::string& text, const std::string& name);
+// Parses CSV text; `name` is the file name used in messages. Reads what
+// spreadsheets and pandas write (formats/csv.h): a UTF-8 BOM, quoted fields, CRLF,
+// and ';' or tab as the separator, found from the header. A number written with a
+// decimal comma is refused with a message that says so.
+Result<PostureFile> ParsePostureCsv(std::string_view text, const std::string& name);
 Result<PostureFile> ReadPostureCsv(const std::string& path);
 
 // The CSV text of a posture set: required columns, then ref_* when every posture

@@ -27,9 +27,12 @@ target_link_libraries(tmi_line_fuzz PRIVATE PkgConfig::PCRE2)
 add_executable(modbus_reply_fuzz modbus_reply_fuzz.cc ${ROOT}/drivers/platform/registers.cc
   ${ROOT}/drivers/adc/protocol.cc)
 target_link_libraries(modbus_reply_fuzz PRIVATE Eigen3::Eigen)
+add_executable(posture_csv_fuzz posture_csv_fuzz.cc ${ROOT}/formats/csv.cc
+  ${ROOT}/formats/posture_csv.cc ${ROOT}/formats/atomic_file.cc)
+target_link_libraries(posture_csv_fuzz PRIVATE Eigen3::Eigen)
 
 enable_testing()
-foreach(t capture tmi_line modbus_reply)
+foreach(t capture tmi_line modbus_reply posture_csv)
   # libFuzzer adds what it finds to the first corpus folder: use a copy.
   file(COPY corpus/${t} DESTINATION ${CMAKE_CURRENT_BINARY_DIR}/corpus)
   add_test(NAME ${t}_fuzz
