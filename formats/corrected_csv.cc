@@ -1,7 +1,7 @@
 // The corrected-output CSV of SPEC §9.3.
 #include "formats/corrected_csv.h"
 
-#include <cstdio>
+#include <charconv>
 
 #include "calib/tensor.h"
 
@@ -17,10 +17,13 @@ std::string FormatCorrectedCsv(const calib::Calibration& cal,
   }
   out += ",bo_x_nT,bo_y_nT,bo_z_nT,tmi_nT,Bxx,Bxy,Bxz,Byx,Byy,Byz,Bzz\n";
   const calib::Corrector correct(cal);
-  char buf[64];
+  // The shortest text that reads back as the same double: a client that checks
+  // its own correction against this file (clients/python) can agree to the last bit,
+  // which the %.6f used before could not for small tensor components.
+  char buf[32];
   auto num = [&](double v) {
-    std::snprintf(buf, sizeof buf, ",%.6f", v);
-    out += buf;
+    buf[0] = ',';
+    out.append(buf, std::to_chars(buf + 1, buf + sizeof buf, v).ptr);
   };
   for (const calib::Posture& p : postures) {
     const calib::PostureVectors b = correct(p);

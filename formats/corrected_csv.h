@@ -1,4 +1,5 @@
-// The corrected-output CSV of SPEC §9.3, written by `tensorcal apply`.
+// The corrected-output CSV of SPEC §9.3, written by `tensorcal apply`; numbers in
+// their shortest round-trip form.
 #pragma once
 
 #include <string>
