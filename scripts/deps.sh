@@ -8,6 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libpng-dev libpcre2-dev
   libmodbus-dev socat libusb-1.0-0-dev libumockdev-dev umockdev zlib1g-dev
   gnuplot-nox fonts-dejavu-core chromium
+  python3-pytest python3-numpy python3-pandas python3-netcdf4 python3-pip python3-setuptools
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -50,3 +50,18 @@ add_test(NAME Install.PutsEveryFileInPlaceAndTheUnitVerifies
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_install.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(Install.PutsEveryFileInPlaceAndTheUnitVerifies PROPERTIES
   PASS_REGULAR_EXPRESSION "install ok" TIMEOUT 120)
+
+# The Python client's pytest suite (clients/python), against these binaries. The
+# Debian interpreter by default: its python3-numpy, -pandas, -netcdf4 and -pytest
+# are the client's test dependencies. Skipped (77) only without numpy or pandas.
+if(EXISTS /usr/bin/python3)
+  set(_tensorcal_python /usr/bin/python3)
+else()
+  find_package(Python3 COMPONENTS Interpreter REQUIRED)
+  set(_tensorcal_python ${Python3_EXECUTABLE})
+endif()
+set(TENSORCAL_PYTHON ${_tensorcal_python} CACHE FILEPATH "python3 for the client's tests")
+add_test(NAME PythonClient
+  COMMAND ${TENSORCAL_PYTHON} ${PROJECT_SOURCE_DIR}/clients/python/run_tests.py
+          --tensorcal $<TARGET_FILE:tensorcal> --tensorcald $<TARGET_FILE:tensorcald>)
+set_tests_properties(PythonClient PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
