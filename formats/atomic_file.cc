@@ -8,8 +8,6 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 namespace tensorcal::formats {
 
@@ -79,13 +77,35 @@ Status WriteFileAtomic(const std::string& path, const std::string& content) {
   return Status::Ok();
 }
 
+// One allocation of the file's size and read(2) straight into it: a stringstream
+// grew its buffer by doubling and copied it out again, three times the memory
+// traffic and page faults for a 20 MB posture set.
 Result<std::string> ReadFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Error(path + ": cannot open: " + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return Error(path + ": read failed");
-  return ss.str();
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Error(path + ": cannot open: " + std::strerror(errno));
+  struct stat st {};
+  std::string out;
+  if (fstat(fd, &st) == 0 && S_ISREG(st.st_mode)) out.resize(st.st_size);
+  size_t got = 0;
+  char chunk[65536];
+  for (;;) {
+    // Into the string while it has room, then by chunks: a pipe, or a file that grew.
+    const bool room = got < out.size();
+    const ssize_t n = room ? read(fd, out.data() + got, out.size() - got)
+                           : read(fd, chunk, sizeof chunk);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const std::string why = std::strerror(errno);
+      close(fd);
+      return Error(path + ": read failed: " + why);
+    }
+    if (n == 0) break;
+    if (!room) out.append(chunk, static_cast<size_t>(n));
+    got += static_cast<size_t>(n);
+  }
+  out.resize(got);  // a file that shrank
+  close(fd);
+  return out;
 }
 
 }  // namespace tensorcal::formats
