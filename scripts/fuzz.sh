@@ -2,7 +2,7 @@
 # Builds the libFuzzer targets with clang and runs them; a crash fails this script
 # and names the reproducer (kept under build-fuzz/artifacts/).
 #   bash scripts/fuzz.sh               # every target for TENSORCAL_FUZZ_SECONDS (15) via CTest
-#   bash scripts/fuzz.sh capture 600   # one target (capture, tmi_line, modbus_reply) for 600 s
+#   bash scripts/fuzz.sh capture 600   # one target (capture, tmi_line, modbus_reply, posture_csv) for 600 s
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S fuzz -B build-fuzz -G Ninja -DCMAKE_CXX_COMPILER=clang++ >/dev/null

@@ -9,12 +9,13 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 foreach(name model residuals reference calibration paper generalization formats cli report
-    tmi device_tools platform capture replay config stream daemon)
+    tmi device_tools platform capture replay config stream daemon csv)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
 add_dependencies(cli_test tensorcal)
+add_dependencies(csv_test tensorcal)
 add_dependencies(report_test tensorcal)
 add_dependencies(device_tools_test tensorcal)
 find_package(PNG REQUIRED)
@@ -49,3 +50,18 @@ add_test(NAME Install.PutsEveryFileInPlaceAndTheUnitVerifies
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_install.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(Install.PutsEveryFileInPlaceAndTheUnitVerifies PROPERTIES
   PASS_REGULAR_EXPRESSION "install ok" TIMEOUT 120)
+
+# The Python client's pytest suite (clients/python), against these binaries. The
+# Debian interpreter by default: its python3-numpy, -pandas, -netcdf4 and -pytest
+# are the client's test dependencies. Skipped (77) only without numpy or pandas.
+if(EXISTS /usr/bin/python3)
+  set(_tensorcal_python /usr/bin/python3)
+else()
+  find_package(Python3 COMPONENTS Interpreter REQUIRED)
+  set(_tensorcal_python ${Python3_EXECUTABLE})
+endif()
+set(TENSORCAL_PYTHON ${_tensorcal_python} CACHE FILEPATH "python3 for the client's tests")
+add_test(NAME PythonClient
+  COMMAND ${TENSORCAL_PYTHON} ${PROJECT_SOURCE_DIR}/clients/python/run_tests.py
+          --tensorcal $<TARGET_FILE:tensorcal> --tensorcald $<TARGET_FILE:tensorcald>)
+set_tests_properties(PythonClient PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
