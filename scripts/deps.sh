@@ -15,6 +15,7 @@ packages=(
   clang libclang-rt-14-dev
   # the report, and its screenshot test
   gnuplot-nox fonts-dejavu-core chromium
+  # the Python client and its tests
   python3-pytest python3-numpy python3-pandas python3-netcdf4 python3-pip python3-setuptools
 )
 missing=()
