@@ -2,6 +2,7 @@
 #include "cli/capture_tools.h"
 
 #include <arpa/inet.h>
+#include <mosquitto.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -12,10 +13,12 @@
 #include <cstring>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "capture/capture.h"
 #include "capture/replay.h"
 #include "daemon/rig.h"
+#include "daemon/sinks/mqtt_sink.h"
 #include "drivers/adc/sim_adc.h"
 #include "drivers/tmi/sim_tmi.h"
 #include "formats/atomic_file.h"
@@ -39,6 +42,9 @@ struct StreamArgs {
   int after = -1;      // stop this many TENSOR lines after the first CALIBRATION
   double seconds = 0;  // stop after this long (0: never)
   int every = 1;       // print every n-th TENSOR line
+  std::string mqtt;    // HOST:PORT of a broker: show a remote rig instead
+  std::string rig;     // its rig_id
+  std::string ca_file, credentials_file;  // TLS (mqtts) and "user:password"
 } g_str;
 CLI::App* g_str_cmd = nullptr;
 
@@ -161,9 +167,102 @@ int RunRecordSim() {
   return 0;
 }
 
-// A stream client for the operator: one compact line per TENSOR, and every other
-// line (VERSION, SESSION, CALIBRATION, STATUS) as it comes.
+// Shows one stream line: one compact line per TENSOR, every other line (VERSION,
+// SESSION, CALIBRATION, STATUS, ONLINE, DROPPED) as it comes. True: stop now.
+class LineViewer {
+ public:
+  bool Show(const std::string& text) {
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+    if (!j.is_object()) return false;
+    if (j["class"] == "TENSOR") {
+      if (tensors_++ % g_str.every == 0) {
+        std::printf(
+            "%s  tmi %9.2f nT  Bxx %9.2f Bxy %9.2f Bxz %9.2f Byx %9.2f Byy %9.2f Byz "
+            "%9.2f nT/m  %s\n",
+            j["time"].get<std::string>().c_str(), j["tmi"].get<double>(),
+            j["Bxx"].get<double>(), j["Bxy"].get<double>(), j["Bxz"].get<double>(),
+            j["Byx"].get<double>(), j["Byy"].get<double>(), j["Byz"].get<double>(),
+            j["calibration"].get<std::string>().empty() ? "(raw)" : "(calibrated)");
+      }
+      if (after_ >= 0 && ++after_ > g_str.after) return true;
+    } else if (j["class"] != "TMI") {
+      std::printf("%s\n", j.dump().c_str());
+      if (j["class"] == "CALIBRATION" && g_str.after >= 0) after_ = 0;
+    }
+    std::fflush(stdout);
+    return false;
+  }
+
+ private:
+  int tensors_ = 0, after_ = -1;
+};
+
+// `tensorcal stream --mqtt HOST:PORT --rig ID`: the same view of a remote rig,
+// from its topics tensorcal/ID/# (retained ones first: its last status,
+// session, calibration and whether it is online).
+int RunStreamMqtt() {
+  const std::string url = (g_str.ca_file.empty() ? "mqtt://" : "mqtts://") + g_str.mqtt;
+  auto addr = daemon::ParseBroker(url);
+  if (!addr || g_str.rig.empty()) {
+    std::cerr << "tensorcal stream: " << (addr ? "--mqtt needs --rig ID" : addr.error())
+              << "\n";
+    return 1;
+  }
+  std::string user, password;
+  if (!g_str.credentials_file.empty()) {
+    if (Status s = daemon::ReadMqttCredentials(g_str.credentials_file, &user, &password);
+        !s) {
+      std::cerr << "tensorcal stream: " << s.error() << "\n";
+      return 1;
+    }
+  }
+  mosquitto_lib_init();
+  struct State {
+    LineViewer viewer;
+    std::string topic;
+    bool stop = false;
+  } st{{}, "tensorcal/" + g_str.rig + "/#"};
+  mosquitto* m = mosquitto_new(nullptr, true, &st);
+  mosquitto_connect_callback_set(m, [](mosquitto* m, void* p, int rc) {
+    if (rc == 0)
+      mosquitto_subscribe(m, nullptr, static_cast<State*>(p)->topic.c_str(), 1);
+  });
+  mosquitto_message_callback_set(
+      m, [](mosquitto*, void* p, const mosquitto_message* msg) {
+        auto* s = static_cast<State*>(p);
+        s->stop =
+            s->stop || s->viewer.Show(std::string(static_cast<const char*>(msg->payload),
+                                                  static_cast<size_t>(msg->payloadlen)));
+      });
+  if (!user.empty()) mosquitto_username_pw_set(m, user.c_str(), password.c_str());
+  if (addr->tls)
+    mosquitto_tls_set(m, g_str.ca_file.c_str(), nullptr, nullptr, nullptr, nullptr);
+  int rc = mosquitto_connect(m, addr->host.c_str(), addr->port, 30);
+  if (rc != MOSQ_ERR_SUCCESS) {
+    std::cerr << "tensorcal stream: cannot connect to " << url << ": "
+              << (rc == MOSQ_ERR_ERRNO ? std::strerror(errno) : mosquitto_strerror(rc))
+              << "\n";
+    mosquitto_destroy(m);
+    return 1;
+  }
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(g_str.seconds);
+  while (!st.stop && (g_str.seconds <= 0 || std::chrono::steady_clock::now() < end)) {
+    if ((rc = mosquitto_loop(m, 200, 1)) != MOSQ_ERR_SUCCESS) {
+      std::cerr << "tensorcal stream: " << url << ": " << mosquitto_strerror(rc)
+                << "; reconnecting\n";
+      std::this_thread::sleep_for(std::chrono::seconds(1));
+      mosquitto_reconnect(m);
+    }
+  }
+  mosquitto_disconnect(m);
+  mosquitto_destroy(m);
+  return 0;
+}
+
+// A stream client for the operator (see LineViewer).
 int RunStream() {
+  if (!g_str.mqtt.empty()) return RunStreamMqtt();
   const size_t colon = g_str.connect.rfind(':');
   if (colon == std::string::npos) {
     std::cerr << "tensorcal stream: --connect expects ADDRESS:PORT\n";
@@ -183,34 +282,17 @@ int RunStream() {
   const auto end =
       std::chrono::steady_clock::now() + std::chrono::duration<double>(g_str.seconds);
   std::string buf;
-  int tensors = 0, after = -1;
+  LineViewer viewer;
   char b[65536];
   while (g_str.seconds <= 0 || std::chrono::steady_clock::now() < end) {
     const ssize_t n = recv(fd, b, sizeof b, 0);
     if (n <= 0) break;
     buf.append(b, static_cast<size_t>(n));
     for (size_t nl; (nl = buf.find('\n')) != std::string::npos; buf.erase(0, nl + 1)) {
-      const nlohmann::json j = nlohmann::json::parse(buf.substr(0, nl), nullptr, false);
-      if (!j.is_object()) continue;
-      if (j["class"] == "TENSOR") {
-        if (tensors++ % g_str.every == 0) {
-          std::printf(
-              "%s  tmi %9.2f nT  Bxx %9.2f Bxy %9.2f Bxz %9.2f Byx %9.2f Byy %9.2f Byz "
-              "%9.2f nT/m  %s\n",
-              j["time"].get<std::string>().c_str(), j["tmi"].get<double>(),
-              j["Bxx"].get<double>(), j["Bxy"].get<double>(), j["Bxz"].get<double>(),
-              j["Byx"].get<double>(), j["Byy"].get<double>(), j["Byz"].get<double>(),
-              j["calibration"].get<std::string>().empty() ? "(raw)" : "(calibrated)");
-        }
-        if (after >= 0 && ++after > g_str.after) {
-          close(fd);
-          return 0;
-        }
-      } else if (j["class"] != "TMI") {
-        std::printf("%s\n", j.dump().c_str());
-        if (j["class"] == "CALIBRATION" && g_str.after >= 0) after = 0;
+      if (viewer.Show(buf.substr(0, nl))) {
+        close(fd);
+        return 0;
       }
-      std::fflush(stdout);
     }
   }
   close(fd);
@@ -270,6 +352,12 @@ void AddCaptureTools(CLI::App& app) {
   g_str_cmd->add_option("--seconds", g_str.seconds, "stop after this long");
   g_str_cmd->add_option("--every", g_str.every, "show every n-th tensor")
       ->capture_default_str();
+  g_str_cmd->add_option("--mqtt", g_str.mqtt,
+                        "HOST:PORT of an MQTT broker: a remote rig");
+  g_str_cmd->add_option("--rig", g_str.rig, "the remote rig's rig_id (with --mqtt)");
+  g_str_cmd->add_option("--ca-file", g_str.ca_file, "CA (PEM): TLS to the broker");
+  g_str_cmd->add_option("--credentials-file", g_str.credentials_file,
+                        "a file with user:password (mode 0600)");
   g_rec_cmd = app.add_subcommand("record-sim",
                                  "record a capture of the simulated rig (deterministic)");
   g_rec_cmd->add_option("--out", g_rec.out, "capture file to create")->required();

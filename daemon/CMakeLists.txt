@@ -10,3 +10,4 @@ target_link_libraries(tensorcald PRIVATE tensorcal_daemon tensorcal_capture tens
   PkgConfig::SYSTEMD CLI11::CLI11)
 target_compile_definitions(tensorcald PRIVATE TENSORCAL_VERSION="${PROJECT_VERSION}")
 install(TARGETS tensorcald RUNTIME DESTINATION sbin)
+add_subdirectory(sinks)

@@ -7,6 +7,7 @@ packages=(
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev libpng-dev libpcre2-dev
   libmodbus-dev socat libusb-1.0-0-dev libumockdev-dev umockdev zlib1g-dev
+  libmosquitto-dev mosquitto mosquitto-clients openssl
   gnuplot-nox fonts-dejavu-core chromium
 )
 missing=()

@@ -31,6 +31,12 @@ target_compile_definitions(config_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_S
 add_dependencies(replay_test tensorcal)
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 
+# The MQTT sink against a real mosquitto broker; one test keeps it away for 30 s.
+add_executable(mqtt_test mqtt_test.cc)
+target_link_libraries(mqtt_test PRIVATE tensorcal_testing tensorcal_mqtt)
+add_dependencies(mqtt_test tensorcal)
+gtest_discover_tests(mqtt_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS mqtt)
+
 # The ADC driver against a card emulated at the usbdevfs level: umockdev's
 # preload library must be in the process, so CTest runs it under umockdev-wrapper.
 pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
