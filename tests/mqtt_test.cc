@@ -229,6 +229,29 @@ TEST(MqttSink, LinesArriveInOrderOnTheirTopicsDecimatedAndRetained) {
       10));
 }
 
+TEST(MqttSink, TheLastWillMarksALostRigOffline) {
+  TempDir dir("mqtt");
+  Broker broker(dir.path());
+  ASSERT_TRUE(broker.Start());
+  const pid_t rig = fork();  // a daemon that dies without a word
+  if (rig == 0) {
+    auto sink = MqttSink::Start(OptionsFor(broker, dir));
+    for (;;) pause();
+  }
+  auto online = [&](const Subscriber& s, const char* state) {
+    auto m = s.messages();
+    return !m.empty() && m.back().topic == "tensorcal/r1/online" &&
+           m.back().payload.find(state) != std::string::npos;
+  };
+  Subscriber sub(broker.port(), "tensorcal/r1/online");
+  ASSERT_TRUE(WaitFor([&] { return online(sub, "\"online\":true"); }, 20));
+  kill(rig, SIGKILL);
+  waitpid(rig, nullptr, 0);
+  ASSERT_TRUE(WaitFor([&] { return online(sub, "\"online\":false"); }, 20));
+  Subscriber later(broker.port(), "tensorcal/r1/online", "later");  // retained
+  ASSERT_TRUE(WaitFor([&] { return online(later, "\"online\":false"); }, 20));
+}
+
 // The broker away for `outage_s` while the rig publishes 100 lines/s.
 void Outage(double outage_s) {
   TempDir dir("mqtt");

@@ -227,6 +227,7 @@ struct MqttSink::Conn {
   Clock::time_point retry_at{}, connect_started{}, next_sync{};
   double backoff_s = 0;
   std::deque<Flight> inflight;  // in send order
+  size_t ack_hint = 0;          // index after the last acknowledged flight
   int refused = -1;             // CONNACK code of a refused connection
   bool just_connected = false, lost = false;
   std::string library_error;  // the last error libmosquitto logged (TLS details)
@@ -253,6 +254,19 @@ struct MqttSink::Conn {
   Status Connect();
   void Lost(const std::string& why);
   void Network(short revents);
+  // PUBACKs come in send order: the search starts after the last one found, so a
+  // drain of a long backlog stays linear.
+  void Acked(int mid) {
+    for (size_t pass = 0; pass < 2; ++pass) {
+      for (size_t i = pass ? 0 : ack_hint; i < inflight.size(); ++i) {
+        if (inflight[i].mid == mid) {
+          inflight[i].acked = true;
+          ack_hint = i + 1;
+          return;
+        }
+      }
+    }
+  }
   void Retire();
   void Pump();
   void Announce();
@@ -276,11 +290,8 @@ Status MqttSink::Conn::Connect() {
   });
   mosquitto_disconnect_callback_set(
       mosq, [](mosquitto*, void* p, int) { static_cast<Conn*>(p)->lost = true; });
-  mosquitto_publish_callback_set(mosq, [](mosquitto*, void* p, int mid) {
-    for (Flight& f : static_cast<Conn*>(p)->inflight) {
-      if (f.mid == mid) f.acked = true;
-    }
-  });
+  mosquitto_publish_callback_set(
+      mosq, [](mosquitto*, void* p, int mid) { static_cast<Conn*>(p)->Acked(mid); });
   mosquitto_log_callback_set(mosq, [](mosquitto*, void* p, int level, const char* s) {
     if (level & MOSQ_LOG_ERR) static_cast<Conn*>(p)->library_error = s;
   });
@@ -322,6 +333,7 @@ void MqttSink::Conn::Lost(const std::string& why) {
   sink->connected_ = false;
   Retire();
   inflight.clear();
+  ack_hint = 0;
   queue->Rewind();
   backoff_s = std::clamp(backoff_s * 2, o.reconnect_min_s, o.reconnect_max_s);
   retry_at = Clock::now() + std::chrono::duration_cast<Clock::duration>(
@@ -370,6 +382,7 @@ void MqttSink::Conn::Retire() {
     queue->Ack(inflight.front().end);
     inflight.pop_front();
     ++sink->acked_;
+    ack_hint = ack_hint > 0 ? ack_hint - 1 : 0;
   }
 }
 
