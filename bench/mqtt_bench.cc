@@ -28,9 +28,9 @@ struct Dir {
   std::filesystem::path path;
 };
 
-double CpuSeconds() {
+double CpuSeconds(int who = RUSAGE_SELF) {
   rusage u{};
-  getrusage(RUSAGE_SELF, &u);
+  getrusage(who, &u);
   return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
          1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
@@ -147,12 +147,22 @@ void BM_MqttDrain(benchmark::State& state) {
   testing::WaitFor([&] { return (*sink)->queued() == lines; }, 60);
   for (auto _ : state) {
     const auto t0 = Clock::now();
+    const double cpu0 = CpuSeconds(), broker0 = CpuSeconds(RUSAGE_CHILDREN);
     if (!broker.Start()) return state.SkipWithError("mosquitto did not start");
     testing::WaitFor([&] { return (*sink)->sent() >= lines; }, 300);
     const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double sink_cpu = CpuSeconds() - cpu0;
+    broker.Stop();  // its CPU time is known once it is reaped
+    const double broker_cpu = CpuSeconds(RUSAGE_CHILDREN) - broker0;
     state.SetIterationTime(s);
     state.counters["lines"] = static_cast<double>(lines);
     state.counters["msgs_per_s"] = static_cast<double>((*sink)->sent()) / s;
+    // What the CPU allows when the sink and the broker each have a core: on a
+    // loaded machine the wall-clock rate mostly measures the other load.
+    state.counters["sink_cpu_s"] = sink_cpu;
+    state.counters["broker_cpu_s"] = broker_cpu;
+    state.counters["msgs_per_cpu_s"] =
+        static_cast<double>(lines) / std::max(sink_cpu, broker_cpu);
   }
   state.counters["dropped"] = static_cast<double>((*sink)->Health().dropped);
 }

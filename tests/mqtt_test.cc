@@ -314,7 +314,7 @@ TEST(MqttSink, TheQueueLimitDropsTheOldestSegmentsAndSaysHowMany) {
   TempDir dir("mqtt");
   AwayBroker away(dir);
   MqttOptions o = OptionsFor(away.broker, dir);
-  o.queue_mb = 0.25;  // 256 KiB: 4 segments of 64 KiB; 5000 lines are ~2.3 MB
+  o.queue_mb = 0.25;  // 256 KiB: 16 segments of 16 KiB; 5000 lines are ~2.3 MB
   auto sink = MqttSink::Start(o);
   ASSERT_TRUE(sink) << sink.error();
   PublishTensors(**sink, 0, 5000);

@@ -95,7 +95,7 @@ Result<std::unique_ptr<DiskQueue>> DiskQueue::Open(const DiskQueueOptions& optio
   if (!options.IsValid(&why)) return Error("disk queue " + options.dir + ": " + why);
   std::unique_ptr<DiskQueue> q(new DiskQueue(options));
   if (q->o_.segment_bytes == 0) {
-    q->o_.segment_bytes = std::clamp<uint64_t>(options.max_bytes / 16, 64 << 10, 8 << 20);
+    q->o_.segment_bytes = std::clamp<uint64_t>(options.max_bytes / 16, 16 << 10, 8 << 20);
   }
   std::error_code ec;
   fs::create_directories(options.dir, ec);

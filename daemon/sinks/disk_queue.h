@@ -33,7 +33,7 @@ namespace tensorcal::daemon {
 struct DiskQueueOptions {
   std::string dir;                      // created if missing; owned by the queue
   uint64_t max_bytes = 64ull << 20;     // oldest segments dropped beyond this
-  uint64_t segment_bytes = 0;           // 0: max_bytes / 16, clamped to 64 KiB … 8 MiB
+  uint64_t segment_bytes = 0;           // 0: max_bytes / 16, clamped to 16 KiB … 8 MiB
   uint32_t max_record_bytes = 1 << 20;  // longer records are refused
   bool IsValid(std::string* error) const;
 };
