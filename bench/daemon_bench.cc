@@ -14,9 +14,9 @@
 #include <chrono>
 #include <thread>
 
-#include "daemon/pipeline.h"
 #include "daemon/stream_server.h"
-#include "formats/stream_json.h"
+#include "rig/lines.h"
+#include "rig/processor.h"
 
 namespace tensorcal {
 namespace {
@@ -24,9 +24,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 void BM_BlockToClientLatency(benchmark::State& state) {
-  daemon::RigConfig rig;
+  rig::RigConfig rig;
   rig.rate_hz = 15625;
-  daemon::Processor proc(rig, 1);
+  rig::Processor proc(rig, 1);
   calib::Calibration cal;
   proc.SetCalibration(cal, "bench");
   daemon::StreamOptions so;
@@ -62,7 +62,7 @@ void BM_BlockToClientLatency(benchmark::State& state) {
   b.codes.resize(156 * 16);
   for (size_t i = 0; i < b.codes.size(); ++i)
     b.codes[i] = static_cast<uint16_t>(30000 + (i * 7919) % 5000);
-  std::vector<daemon::TensorFrame> frames;
+  std::vector<rig::TensorFrame> frames;
   frames.reserve(256);
   std::vector<double> lat_us;
   std::vector<std::string> lines;
@@ -78,12 +78,8 @@ void BM_BlockToClientLatency(benchmark::State& state) {
     const uint64_t want = marks + 1;
     lines.clear();
     for (size_t k = 0; k < frames.size(); ++k) {
-      formats::TensorLine l;
-      l.utc_ns = frames[k].utc_ns;
-      l.seq = frames[k].seq;
-      l.tensor = frames[k].tensor;
-      l.calibration = k + 1 == frames.size() ? "!" : "bench";
-      lines.push_back(formats::FormatTensorLine(l));
+      frames[k].calibration = k + 1 == frames.size() ? "!" : "bench";
+      lines.push_back(rig::TensorLine(frames[k], frames[0].mono_ns));
     }
     (*server)->Publish(lines);  // as the daemon does: a block's lines at once
     while (marks < want) std::this_thread::sleep_for(std::chrono::microseconds(20));

@@ -6,8 +6,10 @@
 #include <cstdio>
 
 #include "capture/capture.h"
-#include "daemon/pipeline.h"
 #include "drivers/adc/decoder.h"
+#include "formats/stream_json.h"
+#include "rig/lines.h"
+#include "rig/processor.h"
 
 namespace tensorcal {
 namespace {
@@ -69,7 +71,7 @@ BENCHMARK(BM_DecodeAndScaleToNt);
 
 // A capture of `blocks` ADC blocks, made by the real writer, read back as bytes.
 std::string CaptureBytes(int blocks, int frames) {
-  const std::string header = daemon::RigConfig().ToJson();
+  const std::string header = rig::RigConfig().ToJson();
   char tmpl[] = "/tmp/tensorcal-bench-XXXXXX";
   const int fd = mkstemp(tmpl);
   close(fd);
@@ -111,8 +113,8 @@ void BM_CaptureRead(benchmark::State& state) {
 BENCHMARK(BM_CaptureRead)->Unit(benchmark::kMillisecond);
 
 void BM_ProcessCodesToTensor(benchmark::State& state) {
-  daemon::RigConfig rig;
-  daemon::Processor p(rig, static_cast<int>(state.range(0)));
+  rig::RigConfig rig;
+  rig::Processor p(rig, static_cast<int>(state.range(0)));
   calib::Calibration cal;
   p.SetCalibration(cal, "bench");
   drivers::adc::AdcBlock b;
@@ -120,7 +122,7 @@ void BM_ProcessCodesToTensor(benchmark::State& state) {
   b.codes.assign(156 * 16, 0);
   for (size_t i = 0; i < b.codes.size(); ++i)
     b.codes[i] = static_cast<uint16_t>(30000 + i % 5000);
-  std::vector<daemon::TensorFrame> out;
+  std::vector<rig::TensorFrame> out;
   out.reserve(256);
   size_t frames = 0;
   for (auto _ : state) {
@@ -132,6 +134,72 @@ void BM_ProcessCodesToTensor(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<int64_t>(frames));
 }
 BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
+
+// The TENSOR line as built before rig/lines.h (formats/stream_json.cc at
+// ca4be90), kept here as the baseline that rig::TensorLine must not fall behind.
+std::string BaselineTensorLine(const rig::TensorFrame& f, int64_t first_mono_ns) {
+  auto num = [](std::string* s, double v, const char* fmt = "%.4f") {
+    char b[48];
+    std::snprintf(b, sizeof b, fmt, v);
+    *s += b;
+  };
+  std::string s =
+      "{\"class\":\"TENSOR\",\"time\":\"" + formats::IsoTime(f.utc_ns) + "\",\"t\":";
+  num(&s, (f.mono_ns - first_mono_ns) / 1e9, "%.6f");
+  s += ",\"seq\":" + std::to_string(f.seq) + ",\"b\":[";
+  for (int a = 0; a < 3; ++a) {
+    if (a) s += ',';
+    num(&s, f.tensor.centre[a]);
+  }
+  s += "],\"tmi\":";
+  num(&s, f.tensor.tmi);
+  s += ",\"G\":[";
+  for (int i = 0; i < 3; ++i) {
+    s += i ? ",[" : "[";
+    for (int j = 0; j < 3; ++j) {
+      if (j) s += ',';
+      num(&s, f.tensor.g(i, j));
+    }
+    s += ']';
+  }
+  s += ']';
+  const auto m = f.tensor.measured.ToArray();
+  for (int j = 0; j < 6; ++j) {
+    s += ",\"";
+    s += calib::kTensorNames[j];
+    s += "\":";
+    num(&s, m[j]);
+  }
+  s += ",\"calibration\":\"" + f.calibration + "\"}";
+  return s;
+}
+
+// Formatting a block's TENSOR lines: rig::TensorLine (arg 1) against the
+// baseline (arg 0), side by side in the same run; the two must be identical.
+void BM_FormatTensorLines(benchmark::State& state) {
+  rig::Processor p(rig::RigConfig(), 1);
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.assign(156 * 16, 0);
+  for (size_t i = 0; i < b.codes.size(); ++i)
+    b.codes[i] = static_cast<uint16_t>(30000 + (i * 7919) % 5000);
+  b.at.utc_ns = 1'765'584'000'000'000'000;
+  std::vector<rig::TensorFrame> frames;
+  p.Process(b, &frames);
+  for (const rig::TensorFrame& f : frames) {
+    if (rig::TensorLine(f, 0) != BaselineTensorLine(f, 0)) state.SkipWithError("differ");
+  }
+  size_t n = 0;
+  for (auto _ : state) {
+    for (const rig::TensorFrame& f : frames) {
+      std::string l = state.range(0) ? rig::TensorLine(f, 0) : BaselineTensorLine(f, 0);
+      benchmark::DoNotOptimize(l.data());
+      ++n;
+    }
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(n));
+}
+BENCHMARK(BM_FormatTensorLines)->Arg(0)->Arg(1);
 
 }  // namespace
 }  // namespace tensorcal

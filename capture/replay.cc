@@ -2,12 +2,11 @@
 #include "capture/replay.h"
 
 #include <chrono>
-#include <cstdio>
-#include <nlohmann/json.hpp>
 #include <thread>
 
-#include "daemon/pipeline.h"
 #include "formats/stream_json.h"
+#include "rig/lines.h"
+#include "rig/processor.h"
 
 namespace tensorcal::capture {
 namespace {
@@ -150,10 +149,16 @@ class ReplayPlatform final : public platform::Platform {
   size_t next_ = 0;
 };
 
-std::string Num(double v, const char* fmt = "%.4f") {
-  char b[48];
-  std::snprintf(b, sizeof b, fmt, v);
-  return b;
+// A block whose first frame is past where the previous one ended, with no gap
+// of its own: the blocks between were in records the reader skipped as
+// corrupt. Every lost frame is a gap, so that one is marked too.
+void MarkHole(adc::AdcBlock* b, std::optional<uint64_t>* next_frame) {
+  if (*next_frame && b->first_frame > **next_frame && !b->gap_before) {
+    b->gap_before = true;
+    b->gap_reason = std::to_string(b->first_frame - **next_frame) +
+                    " frames missing from the capture (corrupt records skipped)";
+  }
+  *next_frame = b->first_frame + b->frames();
 }
 
 }  // namespace
@@ -162,8 +167,7 @@ Result<std::shared_ptr<Recording>> Recording::Load(const std::string& path) {
   Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
   if (!reader) return Error(reader.error());
   auto rec = std::make_shared<Recording>();
-  Result<daemon::RigConfig> rig =
-      daemon::RigConfig::FromJson((*reader)->header_json(), path);
+  Result<rig::RigConfig> rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
   if (!rig) return Error(rig.error());
   rec->rig_ = *rig;
   while (std::optional<Record> r = (*reader)->Next()) {
@@ -207,16 +211,17 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
                              const std::function<void(const std::string&)>& sink) {
   Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
   if (!reader) return Error(reader.error());
-  Result<daemon::RigConfig> rig =
-      daemon::RigConfig::FromJson((*reader)->header_json(), path);
+  Result<rig::RigConfig> rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
   if (!rig) return Error(rig.error());
   Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
   if (!parser) return Error(path + ": " + parser.error());
-  daemon::Processor proc(*rig, o.decimate);
+  rig::Processor proc(*rig, o.decimate);
   if (o.calibration) proc.SetCalibration(*o.calibration, o.calibration_id);
   ReplaySummary sum;
   std::optional<int64_t> t0;
-  std::vector<daemon::TensorFrame> frames;
+  std::vector<rig::TensorFrame> frames;
+  std::optional<uint64_t>
+      next_frame;  // the card's frame number the next block should start at
   const auto wall0 = std::chrono::steady_clock::now();
   while (std::optional<Record> r = (*reader)->Next()) {
     if (!t0) t0 = r->at.mono_ns;
@@ -227,11 +232,12 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
       case RecordType::kAdcBlock: {
         ++sum.adc_blocks;
         sum.frames += r->adc.frames();
+        MarkHole(&r->adc, &next_frame);
         frames.clear();
         proc.Process(r->adc, &frames);
-        for (const daemon::TensorFrame& f : frames) {
+        for (const rig::TensorFrame& f : frames) {
           if (f.gap_before) ++sum.gaps;
-          sink(daemon::TensorLineOf(f, *t0));
+          sink(rig::TensorLine(f, *t0));
           ++sum.tensors;
         }
         break;
@@ -239,36 +245,27 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
       case RecordType::kTmiLine: {
         ++sum.tmi_lines;
         const tmi::TmiParse p = (*parser)->Parse(r->text);
-        nlohmann::ordered_json j;
-        j["class"] = "TMI";
-        j["time"] = formats::IsoTime(r->at.utc_ns);
-        j["t"] = (r->at.mono_ns - *t0) / 1e9;
+        rig::TmiReport rep{.utc_ns = r->at.utc_ns, .t = (r->at.mono_ns - *t0) / 1e9};
         if (p.outcome == tmi::ParseOutcome::kReading) {
           ++sum.tmi_readings;
-          j["field"] = p.line.field_nT;
-          j["quality"] = p.line.quality;
+          rep.field_nT = p.line.field_nT;
+          rep.quality = p.line.quality;
         } else {
-          j["dropped"] = p.why;
+          rep.reading = false;
+          rep.dropped = p.why;
         }
-        sink(j.dump());
+        sink(rig::TmiLine(rep));
         break;
       }
       case RecordType::kPlatform: {
         ++sum.platform;
-        sink("{\"class\":\"PLATFORM\",\"time\":\"" + formats::IsoTime(r->at.utc_ns) +
-             "\",\"roll\":" + Num(r->platform.roll_deg) + ",\"pitch\":" +
-             Num(r->platform.pitch_deg) + ",\"yaw\":" + Num(r->platform.yaw_deg) +
-             ",\"status\":" + std::to_string(r->platform.status) + "}");
+        sink(rig::PlatformLine({r->at.utc_ns, r->platform.roll_deg, r->platform.pitch_deg,
+                                r->platform.yaw_deg, r->platform.status}));
         break;
       }
       case RecordType::kEvent: {
         ++sum.events;
-        nlohmann::ordered_json j;
-        j["class"] = "EVENT";
-        j["time"] = formats::IsoTime(r->at.utc_ns);
-        j["event"] = nlohmann::json::parse(r->text, nullptr, false);
-        if (j["event"].is_discarded()) j["event"] = r->text;
-        sink(j.dump());
+        sink(rig::EventLine(r->at.utc_ns, r->text));
         break;
       }
     }

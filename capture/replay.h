@@ -12,10 +12,10 @@
 
 #include "calib/calibrate.h"
 #include "capture/capture.h"
-#include "daemon/rig.h"
 #include "drivers/adc/adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/tmi.h"
+#include "rig/rig_config.h"
 
 namespace tensorcal::capture {
 
@@ -23,12 +23,12 @@ namespace tensorcal::capture {
 class Recording {
  public:
   static Result<std::shared_ptr<Recording>> Load(const std::string& path);
-  const daemon::RigConfig& rig() const { return rig_; }
+  const rig::RigConfig& rig() const { return rig_; }
   const std::vector<std::string>& warnings() const { return warnings_; }
   std::vector<Record> adc, tmi, platform, events;
 
  private:
-  daemon::RigConfig rig_;
+  rig::RigConfig rig_;
   std::vector<std::string> warnings_;
 };
 

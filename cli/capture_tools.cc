@@ -15,12 +15,12 @@
 
 #include "capture/capture.h"
 #include "capture/replay.h"
-#include "daemon/rig.h"
 #include "drivers/adc/sim_adc.h"
 #include "drivers/tmi/sim_tmi.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/scenario_toml.h"
+#include "rig/rig_config.h"
 
 namespace tensorcal::cli {
 namespace {
@@ -72,7 +72,7 @@ int RunRecordSim() {
     }
     scenario = f->scenario;
   }
-  daemon::RigConfig rig;
+  rig::RigConfig rig;
   rig.last_channel = 11;
   rig.rate_hz = g_rec.rate;
   rig.baseline_m = scenario.baseline_m;

@@ -1,6 +1,6 @@
 # daemon/: tensorcald, the rig daemon: config, processing path, stream, main.
-add_library(tensorcal_daemon STATIC rig.cc pipeline.cc config.cc stream_server.cc)
-target_link_libraries(tensorcal_daemon PUBLIC tensorcal_drivers tensorcal_calib tensorcal_formats
+add_library(tensorcal_daemon STATIC config.cc stream_server.cc)
+target_link_libraries(tensorcal_daemon PUBLIC tensorcal_rig tensorcal_drivers tensorcal_calib tensorcal_formats
   nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 
 find_package(spdlog REQUIRED)

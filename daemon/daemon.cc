@@ -16,7 +16,6 @@
 #include "capture/capture.h"
 #include "capture/replay.h"
 #include "daemon/config.h"
-#include "daemon/pipeline.h"
 #include "daemon/session.h"
 #include "daemon/spsc_queue.h"
 #include "daemon/stream_server.h"
@@ -26,6 +25,8 @@
 #include "drivers/tmi/sim_tmi.h"
 #include "formats/calibration_json.h"
 #include "formats/stream_json.h"
+#include "rig/lines.h"
+#include "rig/processor.h"
 
 namespace tensorcal::daemon {
 
@@ -181,13 +182,8 @@ std::optional<formats::CalibrationFile> ActiveCalibration(const Config& c,
 }
 
 std::string CalibrationLine(const std::string& id, const formats::CalibrationFile& f) {
-  nlohmann::ordered_json j;
-  j["class"] = "CALIBRATION";
-  j["id"] = id;
-  j["method"] = std::string(calib::MethodName(f.cal.method));
-  j["verdict"] = f.cal.quality.pass ? "pass" : "fail";
-  j["tmi_rmse_nT"] = f.cal.fit.tmi_rmse_nT;
-  return j.dump();
+  return rig::CalibrationLine(id, calib::MethodName(f.cal.method), f.cal.quality.pass,
+                              f.cal.fit.tmi_rmse_nT);
 }
 
 struct Counters {
@@ -223,7 +219,7 @@ int Daemon::Run() {
   std::string cal_id;
   const int decimate =
       std::max(1, static_cast<int>(cfg.adc.rate_hz / cfg.output_rate_hz));
-  Processor proc(cfg.rig, decimate);
+  rig::Processor proc(cfg.rig, decimate);
   if (auto cal = ActiveCalibration(cfg, &cal_id)) proc.SetCalibration(cal->cal, cal_id);
   // The id for STATUS, which the stream thread reads while the loop may swap it.
   std::mutex status_mu;
@@ -238,8 +234,7 @@ int Daemon::Run() {
   StreamOptions so;
   so.listen = cfg.listen;
   so.client_queue = static_cast<size_t>(cfg.client_queue);
-  so.version_line =
-      R"({"class":"VERSION","release":"tensorcal )" TENSORCAL_VERSION R"(","proto":1})";
+  so.version_line = rig::VersionLine("tensorcal " TENSORCAL_VERSION);
   // Set once the server is up; its thread may ask for STATUS before that.
   std::atomic<StreamServer*> stream_ptr{nullptr};
   auto stream = StreamServer::Start(so, [&] {
@@ -424,7 +419,7 @@ int Daemon::Run() {
         cfg.replay_capture = next.replay_capture;
         cfg.sim_unplug_at_s = next.sim_unplug_at_s;
         cfg.sim_unplug_for_s = next.sim_unplug_for_s;
-        proc = Processor(
+        proc = rig::Processor(
             cfg.rig, std::max(1, static_cast<int>(cfg.adc.rate_hz / cfg.output_rate_hz)));
         std::string id;
         if (auto cal = ActiveCalibration(cfg, &id)) proc.SetCalibration(cal->cal, id);
@@ -442,7 +437,7 @@ int Daemon::Run() {
   maybe_start_session(cfg);
   spdlog::info("ready: {} → {} frames/s, output {} Hz", rig->adc->name(), cfg.adc.rate_hz,
                cfg.output_rate_hz);
-  std::vector<TensorFrame> frames;
+  std::vector<rig::TensorFrame> frames;
   std::vector<std::string> lines;
   // The file sink: the stream's TENSOR lines for the survey log, rotated by size.
   std::FILE* sink = nullptr;
@@ -467,10 +462,10 @@ int Daemon::Run() {
       frames.clear();
       lines.clear();
       proc.Process(*b, &frames);
-      for (const TensorFrame& f : frames) {
+      for (const rig::TensorFrame& f : frames) {
         if (!t0) t0 = f.mono_ns;
         window.Feed(f.raw, (f.mono_ns - *t0) / 1e9);
-        lines.push_back(TensorLineOf(f, *t0));
+        lines.push_back(rig::TensorLine(f, *t0));
         ++count.tensors;
       }
       (*stream)->Publish(lines);  // one lock and one wake-up per block
@@ -485,11 +480,10 @@ int Daemon::Run() {
       idle = false;
       ++count.tmi;
       window.FeedTmi(r->field_nT, r->at.mono_ns / 1e9);
-      char line[160];
-      std::snprintf(line, sizeof line,
-                    R"({"class":"TMI","time":"%s","field":%.3f,"quality":%d})",
-                    formats::IsoTime(r->at.utc_ns).c_str(), r->field_nT, r->quality);
-      (*stream)->Publish(line);
+      rig::TmiReport rep{
+          .utc_ns = r->at.utc_ns, .field_nT = r->field_nT, .quality = r->quality};
+      if (t0) rep.t = (r->at.mono_ns - *t0) / 1e9;
+      (*stream)->Publish(rig::TmiLine(rep));
       if (cap) {
         if (!r->line.empty()) {
           cap->AddTmiLine(r->at,

@@ -109,6 +109,38 @@ TEST_F(Replay, ADamagedCaptureIsReplayedAroundTheDamage) {
   EXPECT_GT(lines, 150);
 }
 
+// Issue 10 item 2: an ADC record skipped as corrupt is a hole in the data, and
+// the replay says so on the next TENSOR line, as the daemon does for its drops.
+TEST_F(Replay, ASkippedAdcRecordIsMarkedAsAGap) {
+  std::string bytes = *formats::ReadFile(kData + "/sim-rig.tcap");
+  auto reader = CaptureReader::FromBytes(bytes, "sim-rig.tcap");
+  ASSERT_TRUE(reader) << reader.error();
+  std::vector<Record> adc;
+  while (auto r = (*reader)->Next())
+    if (r->type == RecordType::kAdcBlock) adc.push_back(*r);
+  ASSERT_GT(adc.size(), 10u);
+  const Record& victim = adc[adc.size() / 4];  // well before the recorded overrun
+  ASSERT_FALSE(victim.adc.gap_before);
+  bytes[victim.offset + 40] ^= 0x55;  // inside its payload: a CRC mismatch
+  std::ofstream(dir_ / "hole.tcap", std::ios::binary) << bytes;
+  const auto r = Tensorcal("replay --capture hole.tcap", dir_);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_THAT(r.err, HasSubstr("skipped (CRC mismatch)"));
+  std::istringstream out(r.out);
+  int holes = 0;
+  for (std::string l; std::getline(out, l);) {
+    const nlohmann::json j = nlohmann::json::parse(l);
+    if (j.value("gap", false) && j["gap_reason"].get<std::string>().find(
+                                     "corrupt records skipped") != std::string::npos) {
+      ++holes;
+      EXPECT_THAT(j["gap_reason"].get<std::string>(),
+                  HasSubstr(std::to_string(victim.adc.frames()) + " frames missing"));
+    }
+  }
+  EXPECT_EQ(holes, 1);
+  EXPECT_THAT(r.err, HasSubstr("2 gaps"));  // the recorded overrun and the hole
+}
+
 TEST_F(Replay, AMissingOrForeignFileIsAnError) {
   auto r = Tensorcal("replay --capture none.tcap", dir_);
   EXPECT_EQ(r.code, 1);

@@ -1,9 +1,9 @@
 // The rig as the processing path sees it.
-#include "daemon/rig.h"
+#include "rig/rig_config.h"
 
 #include <nlohmann/json.hpp>
 
-namespace tensorcal::daemon {
+namespace tensorcal::rig {
 
 bool RigConfig::IsValid(std::string* error) const {
   if (first_channel < 0 || last_channel > 15 || first_channel > last_channel) {
@@ -66,4 +66,4 @@ Result<RigConfig> RigConfig::FromJson(const std::string& json, const std::string
   }
 }
 
-}  // namespace tensorcal::daemon
+}  // namespace tensorcal::rig

@@ -1,6 +1,7 @@
 // The processing path: ADC codes → nT → the active calibration → calibrated
 // vectors, centre field, TMI and tensor (SPEC §5), optionally averaged down to
-// an output rate. Used by the daemon and by `tensorcal replay`.
+// an output rate. Used by the daemon and by `tensorcal replay`; the TENSOR line
+// of a frame is rig::TensorLine (rig/lines.h).
 //
 //   Processor p(rig, /*decimate=*/10);
 //   p.SetCalibration(cal, "2026-12-13T04:05:06Z");   // takes effect at the next frame
@@ -16,25 +17,11 @@
 
 #include "calib/calibrate.h"
 #include "calib/tensor.h"
-#include "daemon/rig.h"
 #include "drivers/adc/adc.h"
+#include "rig/rig_config.h"
+#include "rig/tensor_frame.h"
 
-namespace tensorcal::daemon {
-
-struct TensorFrame {
-  uint64_t seq = 0;     // output frame number
-  int64_t mono_ns = 0;  // time of the (last averaged) ADC frame
-  int64_t utc_ns = 0;
-  calib::PostureVectors raw;  // the raw vectors (ADC-scaled, averaged), nT
-  calib::PostureVectors b;    // calibrated vectors of sensors 1..4, nT
-  calib::Tensor tensor;
-  bool gap_before = false;  // input frames were lost just before this one
-  std::string gap_reason;
-  std::string calibration;  // id of the calibration in force ("" : none, raw)
-};
-
-// The stream's TENSOR line of a frame; t counts from the stream's first frame.
-std::string TensorLineOf(const TensorFrame& f, int64_t first_mono_ns);
+namespace tensorcal::rig {
 
 class Processor {
  public:
@@ -57,4 +44,4 @@ class Processor {
   uint64_t seq_ = 0;
 };
 
-}  // namespace tensorcal::daemon
+}  // namespace tensorcal::rig

@@ -1,21 +1,9 @@
 // The processing path: codes → nT → calibration → tensor.
-#include "daemon/pipeline.h"
+#include "rig/processor.h"
 
-#include "formats/stream_json.h"
+#include <algorithm>
 
-namespace tensorcal::daemon {
-
-std::string TensorLineOf(const TensorFrame& f, int64_t first_mono_ns) {
-  formats::TensorLine l;
-  l.utc_ns = f.utc_ns;
-  l.t = (f.mono_ns - first_mono_ns) / 1e9;
-  l.seq = f.seq;
-  l.tensor = f.tensor;
-  l.calibration = f.calibration;
-  l.gap = f.gap_before;
-  l.gap_reason = f.gap_reason;
-  return formats::FormatTensorLine(l);
-}
+namespace tensorcal::rig {
 
 Processor::Processor(RigConfig rig, int decimate)
     : rig_(std::move(rig)), decimate_(std::max(1, decimate)) {
@@ -71,4 +59,4 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
   }
 }
 
-}  // namespace tensorcal::daemon
+}  // namespace tensorcal::rig

@@ -1,0 +1,152 @@
+// The stream's lines, one formatter per class.
+#include "rig/lines.h"
+
+#include <algorithm>
+#include <nlohmann/json.hpp>
+
+#include "formats/stream_json.h"
+#include "rig/json_writer.h"
+
+namespace tensorcal::rig {
+namespace {
+
+// {"class":CLS,"time":… — the opening every timed line shares.
+JsonWriter& Open(JsonWriter& w, std::string_view cls, int64_t utc_ns) {
+  return w.Begin().Key("class").Str(cls).Key("time").Str(formats::IsoTime(utc_ns));
+}
+
+void WritePart(JsonWriter& w, const PartState& p, bool device) {
+  w.Key(p.key).Begin();
+  if (device) w.Key("last_error").Str(p.last_error).Key("name").Str(p.name);
+  if (!device) w.Key("dropped").Uint(p.dropped);
+  w.Key("state").Str(p.state).End();
+}
+
+void WriteParts(JsonWriter& w, std::string_view key, std::vector<PartState> parts,
+                bool device) {
+  std::sort(parts.begin(), parts.end(),
+            [](const PartState& a, const PartState& b) { return a.key < b.key; });
+  w.Key(key).Begin();
+  for (const PartState& p : parts) WritePart(w, p, device);
+  w.End();
+}
+
+void WriteCounters(JsonWriter& w, std::vector<std::pair<std::string, uint64_t>> c) {
+  std::sort(c.begin(), c.end());
+  w.Key("counters").Begin();
+  for (const auto& [k, v] : c) w.Key(k).Uint(v);
+  w.End();
+}
+
+}  // namespace
+
+std::string VersionLine(std::string_view release) {
+  JsonWriter w;
+  w.Begin().Key("class").Str("VERSION").Key("release").Str(release);
+  return w.Key("proto").Int(1).End().Take();
+}
+
+void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* out) {
+  JsonWriter w;
+  Open(w, "TENSOR", f.utc_ns).Key("t").Fixed((f.mono_ns - first_mono_ns) / 1e9, 6);
+  w.Key("seq").Uint(f.seq).Key("b").BeginArray();
+  for (int a = 0; a < 3; ++a) w.Fixed(f.tensor.centre[a], 4);
+  w.EndArray().Key("tmi").Fixed(f.tensor.tmi, 4).Key("G").BeginArray();
+  for (int i = 0; i < 3; ++i) {
+    w.BeginArray();
+    for (int j = 0; j < 3; ++j) w.Fixed(f.tensor.g(i, j), 4);
+    w.EndArray();
+  }
+  w.EndArray();
+  const auto m = f.tensor.measured.ToArray();
+  for (int j = 0; j < 6; ++j) w.Key(calib::kTensorNames[j]).Fixed(m[j], 4);
+  w.Key("calibration").Str(f.calibration);
+  if (f.gap_before) w.Key("gap").Bool(true).Key("gap_reason").Str(f.gap_reason);
+  *out += w.End().text();
+}
+
+std::string TensorLine(const TensorFrame& f, int64_t first_mono_ns) {
+  std::string s;
+  AppendTensorLine(f, first_mono_ns, &s);
+  return s;
+}
+
+std::string TmiLine(const TmiReport& r) {
+  JsonWriter w;
+  Open(w, "TMI", r.utc_ns);
+  if (r.reading) {
+    w.Key("field").Fixed(r.field_nT, 3).Key("quality").Int(r.quality);
+  } else {
+    w.Key("dropped").Str(r.dropped);
+  }
+  if (r.t) w.Key("t").Fixed(*r.t, 6);
+  return w.End().Take();
+}
+
+std::string PlatformLine(const PlatformReport& p) {
+  JsonWriter w;
+  Open(w, "PLATFORM", p.utc_ns).Key("roll").Fixed(p.roll_deg, 4);
+  w.Key("pitch").Fixed(p.pitch_deg, 4).Key("yaw").Fixed(p.yaw_deg, 4);
+  return w.Key("status").Int(p.status).End().Take();
+}
+
+std::string SessionLine(std::string_view name, std::string_view state, uint64_t posture,
+                        uint64_t of) {
+  JsonWriter w;
+  w.Begin().Key("class").Str("SESSION").Key("name").Str(name).Key("state").Str(state);
+  return w.Key("posture").Uint(posture).Key("of").Uint(of).End().Take();
+}
+
+std::string CalibrationLine(std::string_view id, std::string_view method, bool pass,
+                            std::span<const double> tmi_rmse_nT) {
+  JsonWriter w;
+  w.Begin().Key("class").Str("CALIBRATION").Key("id").Str(id).Key("method").Str(method);
+  w.Key("verdict").Str(pass ? "pass" : "fail").Key("tmi_rmse_nT").BeginArray();
+  for (double v : tmi_rmse_nT) w.Number(v);
+  return w.EndArray().End().Take();
+}
+
+std::string StatusMembers(const StatusReport& s) {
+  JsonWriter w;
+  w.Begin().Key("session").Str(s.session).Key("calibration").Str(s.calibration);
+  WriteParts(w, "devices", s.devices, true);
+  WriteCounters(w, s.counters);
+  WriteParts(w, "outputs", s.outputs, false);
+  return w.End().Take();
+}
+
+std::string StatusLine(const StatusReport& s, const ClientReport& c) {
+  JsonWriter w;
+  w.Begin().Key("class").Str("STATUS").Key("calibration").Str(s.calibration);
+  WriteCounters(w, s.counters);
+  WriteParts(w, "devices", s.devices, true);
+  WriteParts(w, "outputs", s.outputs, false);
+  w.Key("session").Str(s.session).Key("client").Begin().Key("sent").Uint(c.sent);
+  w.Key("dropped").Uint(c.dropped).Key("queued").Uint(c.queued).End();
+  return w.Key("clients").Uint(c.clients).End().Take();
+}
+
+std::string DroppedLine(uint64_t lines) {
+  JsonWriter w;
+  return w.Begin().Key("class").Str("DROPPED").Key("lines").Uint(lines).End().Take();
+}
+
+std::string ErrorLine(std::string_view message) {
+  JsonWriter w;
+  return w.Begin().Key("class").Str("ERROR").Key("message").Str(message).End().Take();
+}
+
+std::string EventLine(int64_t utc_ns, std::string_view text) {
+  JsonWriter w;
+  Open(w, "EVENT", utc_ns).Key("event");
+  // A recorded event is JSON written by the daemon; anything else is kept as text.
+  const nlohmann::json e = nlohmann::json::parse(text, nullptr, false);
+  if (e.is_discarded()) {
+    w.Str(text);
+  } else {
+    w.Raw(e.dump());
+  }
+  return w.End().Take();
+}
+
+}  // namespace tensorcal::rig

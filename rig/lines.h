@@ -1,0 +1,98 @@
+// The stream's lines (SPEC §9.3): one formatter per line class, the only code
+// that builds a line the daemon sends or `tensorcal replay` writes, so the
+// replay's output pins down what the daemon sends. All of them use JsonWriter.
+//
+//   sink.Publish(rig::TmiLine({.utc_ns = r.at.utc_ns, .field_nT = r.field_nT,
+//                              .quality = r.quality}));
+//
+// Members are only ever ADDED at the end of a line (SPEC: clients read by name,
+// but tests and tools compare bytes), never renamed, reordered or reformatted.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "rig/tensor_frame.h"
+
+namespace tensorcal::rig {
+
+// {"class":"VERSION","release":RELEASE,"proto":1}
+std::string VersionLine(std::string_view release);
+
+// Times are ISO 8601 UTC with milliseconds (formats::IsoTime).
+
+// {"class":"TENSOR","time":…,"t":…,"seq":…,"b":[…],"tmi":…,"G":[[…]…],
+//  "Bxx":…,"Bxy":…,"Bxz":…,"Byx":…,"Byy":…,"Byz":…,"calibration":…[,"gap":true,
+//  "gap_reason":…]}; t counts from first_mono_ns (the stream's first frame).
+std::string TensorLine(const TensorFrame& f, int64_t first_mono_ns);
+// The same, appended to *out (the per-frame path reuses one string's capacity).
+void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* out);
+
+struct TmiReport {
+  int64_t utc_ns = 0;
+  std::optional<double> t{};  // seconds on the stream's clock, when it has started
+  bool reading = true;        // false: a line the parser rejected
+  double field_nT = 0;        // when reading
+  int quality = 0;            // when reading
+  std::string dropped{};      // when !reading: why the line was rejected
+};
+// {"class":"TMI","time":…,"field":…,"quality":…[,"t":…]}, or for a rejected
+// line {"class":"TMI","time":…,"dropped":WHY[,"t":…]}.
+std::string TmiLine(const TmiReport& r);
+
+struct PlatformReport {
+  int64_t utc_ns = 0;
+  double roll_deg = 0, pitch_deg = 0, yaw_deg = 0;
+  int status = 0;  // SPEC §10.2 status bits
+};
+// {"class":"PLATFORM","time":…,"roll":…,"pitch":…,"yaw":…,"status":…}
+std::string PlatformLine(const PlatformReport& p);
+
+// {"class":"SESSION","name":…,"state":…,"posture":…,"of":…}
+std::string SessionLine(std::string_view name, std::string_view state, uint64_t posture,
+                        uint64_t of);
+
+// {"class":"CALIBRATION","id":…,"method":…,"verdict":"pass"|"fail","tmi_rmse_nT":[…]}
+// tmi_rmse_nT: one per sensor.
+std::string CalibrationLine(std::string_view id, std::string_view method, bool pass,
+                            std::span<const double> tmi_rmse_nT);
+
+// What STATUS says of one device or output: "ok", or what went wrong.
+struct PartState {
+  std::string key{};         // "adc", "tmi", "platform"; "stream", "file", "capture"
+  std::string name{};        // the backend ("adc sim"); empty for an output
+  std::string state{};       // "ok", "unplugged", "error: …", "failing: …"
+  std::string last_error{};  // the last error seen, even after recovery ("" : none)
+  uint64_t dropped = 0;      // outputs: lines or records lost
+};
+struct StatusReport {
+  std::string session = "idle";
+  std::string calibration{};
+  std::vector<PartState> devices{};
+  std::vector<PartState> outputs{};
+  std::vector<std::pair<std::string, uint64_t>> counters{};  // in this order
+};
+struct ClientReport {
+  uint64_t sent = 0, dropped = 0, queued = 0, clients = 0;
+};
+// The daemon's members of a STATUS line as one JSON object:
+// {"session":…,"calibration":…,"devices":{…},"counters":{…},"outputs":{…}}.
+std::string StatusMembers(const StatusReport& s);
+// The whole line, as the stream sends it today (members sorted by name, as the
+// server's JSON round trip left them): {"class":"STATUS","calibration":…,
+// "counters":{…},"devices":{…},"outputs":{…},"session":…,"client":{…},"clients":N}
+std::string StatusLine(const StatusReport& s, const ClientReport& c);
+
+// {"class":"DROPPED","lines":N}
+std::string DroppedLine(uint64_t lines);
+// {"class":"ERROR","message":…}
+std::string ErrorLine(std::string_view message);
+// {"class":"EVENT","time":…,"event":E}: E is the recorded JSON (normalised), or
+// the text as a string when it is not JSON.
+std::string EventLine(int64_t utc_ns, std::string_view text);
+
+}  // namespace tensorcal::rig

@@ -1,0 +1,124 @@
+// rig/: the stream's line formatters against the bytes the daemon sent before
+// they existed (nlohmann dumps, snprintf, the server's STATUS round trip).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "formats/stream_json.h"
+#include "rig/json_writer.h"
+#include "rig/lines.h"
+
+namespace tensorcal::rig {
+namespace {
+
+std::string Nl(double v) { return nlohmann::json(v).dump(); }
+std::string Ours(double v) {
+  std::string s;
+  AppendJsonNumber(&s, v);
+  return s;
+}
+
+TEST(JsonWriter, NumbersAreWrittenAsNlohmannWritesThem) {
+  for (double v : {0.0, -0.0, 1.0, -5.0, 0.1, 1e-4, 1.5e-5, 1e-5, 123456789012345.0, 1e15,
+                   1e16, 1.25e17, 1e300, 5e-324, 48484.12, 55000.0, 0.30000000000000004})
+    EXPECT_EQ(Ours(v), Nl(v)) << v;
+  std::mt19937_64 g(7);
+  std::uniform_real_distribution<double> mant(-10, 10);
+  std::uniform_int_distribution<int> ex(-30, 30);
+  for (int k = 0; k < 20000; ++k) {
+    const double v = mant(g) * std::pow(10.0, ex(g));
+    ASSERT_EQ(Ours(v), Nl(v)) << v;
+  }
+  EXPECT_EQ(Ours(std::nan("")), "null");
+}
+
+TEST(JsonWriter, StringsAreEscapedAsNlohmannEscapesThem) {
+  const std::string nasty = std::string("a\"b\\c\n\t\r\b\f") + '\x01' + '\x1f' + "é/";
+  std::string s;
+  AppendJsonString(&s, nasty);
+  EXPECT_EQ(s, nlohmann::json(nasty).dump());
+}
+
+TEST(Lines, CalibrationAndSessionKeepTheBytesOfTheirNlohmannDumps) {
+  nlohmann::ordered_json j;
+  j["class"] = "CALIBRATION";
+  j["id"] = "2026-12-13T04:05:06Z";
+  j["method"] = "artificial";
+  j["verdict"] = "fail";
+  const std::array<double, 4> rmse = {0.123456789, 2.0, 1e-5, 3.25};
+  j["tmi_rmse_nT"] = rmse;
+  EXPECT_EQ(CalibrationLine("2026-12-13T04:05:06Z", "artificial", false, rmse), j.dump());
+  nlohmann::ordered_json s;
+  s["class"] = "SESSION";
+  s["name"] = "s1";
+  s["state"] = "running";
+  s["posture"] = 3;
+  s["of"] = 136;
+  EXPECT_EQ(SessionLine("s1", "running", 3, 136), s.dump());
+}
+
+TEST(Lines, FixedLinesKeepTheirBytes) {
+  EXPECT_EQ(VersionLine("tensorcal 0.1.0"),
+            R"({"class":"VERSION","release":"tensorcal 0.1.0","proto":1})");
+  EXPECT_EQ(DroppedLine(42), R"({"class":"DROPPED","lines":42})");
+  EXPECT_EQ(
+      ErrorLine(R"(unknown command; send {"cmd":"status"})"),
+      R"({"class":"ERROR","message":"unknown command; send {\"cmd\":\"status\"}"})");
+  // The daemon's TMI line before rig/ existed, with "t" added at the end.
+  EXPECT_EQ(
+      TmiLine({.utc_ns = 1'765'584'000'250'000'000, .field_nT = 48484.12, .quality = 99}),
+      R"({"class":"TMI","time":"2025-12-13T00:00:00.250Z","field":48484.120,"quality":99})");
+  EXPECT_EQ(
+      TmiLine({.utc_ns = 0, .t = 1.5, .reading = false, .dropped = "no field"}),
+      R"({"class":"TMI","time":"1970-01-01T00:00:00.000Z","dropped":"no field","t":1.500000})");
+}
+
+TEST(Lines, TheStatusLineIsWhatTheServerSentForTheSameMembers) {
+  StatusReport r;
+  r.session = "running 3/136";
+  r.calibration = "cal-1";
+  r.devices = {
+      {.key = "tmi", .name = "tmi serial", .state = "ok"},
+      {.key = "adc", .name = "adc sim", .state = "unplugged", .last_error = "x"}};
+  r.outputs = {{.key = "stream", .state = "ok", .dropped = 7}};
+  r.counters = {{"frames", 1000}, {"gaps", 1}, {"tensors", 100}};
+  // What daemon/stream_server.cc does with the daemon's members: a round trip
+  // through nlohmann::json (sorted keys), then the client's own counters.
+  nlohmann::ordered_json st;
+  st["class"] = "STATUS";
+  const nlohmann::json members = nlohmann::json::parse(StatusMembers(r));
+  for (auto& [k, v] : members.items()) st[k] = v;
+  st["client"] = {{"sent", 5}, {"dropped", 2}, {"queued", 1}};
+  st["clients"] = 2;
+  EXPECT_EQ(StatusLine(r, {.sent = 5, .dropped = 2, .queued = 1, .clients = 2}),
+            st.dump());
+}
+
+TEST(Lines, ATensorLineHasEveryMemberOfSpec93AndTheGapWhenThereIsOne) {
+  TensorFrame f;
+  f.seq = 12;
+  f.mono_ns = 2'500'000'000;
+  f.utc_ns = 1'765'584'000'000'000'000;
+  for (auto& v : f.b) v.setZero();
+  f.tensor.centre = calib::Vec3(1, 2, 3);
+  f.tensor.tmi = 4;
+  f.tensor.g.setZero();
+  f.calibration = "c";
+  f.gap_before = true;
+  f.gap_reason = "3 blocks dropped";
+  const nlohmann::json j = nlohmann::json::parse(TensorLine(f, 500'000'000));
+  EXPECT_EQ(j["class"], "TENSOR");
+  EXPECT_EQ(j["time"], formats::IsoTime(f.utc_ns));
+  EXPECT_DOUBLE_EQ(j["t"].get<double>(), 2.0);
+  EXPECT_EQ(j["seq"], 12);
+  EXPECT_EQ(j["b"], nlohmann::json::parse("[1,2,3]"));
+  for (const char* k :
+       {"tmi", "G", "Bxx", "Bxy", "Bxz", "Byx", "Byy", "Byz", "calibration"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_EQ(j["gap"], true);
+  EXPECT_EQ(j["gap_reason"], "3 blocks dropped");
+}
+
+}  // namespace
+}  // namespace tensorcal::rig
