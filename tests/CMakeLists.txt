@@ -9,7 +9,7 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 foreach(name model residuals reference calibration paper generalization formats cli report
-    tmi device_tools platform capture replay config stream daemon rig)
+    tmi device_tools platform capture replay config stream daemon rig parts)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
@@ -23,6 +23,7 @@ target_link_libraries(tmi_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 target_link_libraries(capture_test PRIVATE tensorcal_capture)
 target_link_libraries(replay_test PRIVATE tensorcal_capture)
 target_link_libraries(rig_test PRIVATE tensorcal_rig)
+target_link_libraries(parts_test PRIVATE tensorcal_daemon)
 target_link_libraries(config_test PRIVATE tensorcal_daemon)
 target_link_libraries(stream_test PRIVATE tensorcal_daemon)
 add_dependencies(daemon_test tensorcald tensorcal)

@@ -1,0 +1,93 @@
+// DeviceSet: the devices of a config, opened, each with its acquisition thread
+// and the lock-free queue that carries its data to the processing loop, and
+// their state on the status board.
+//
+//   StatusBoard board;
+//   auto devices = DeviceSet::Open(config, &board);     // errors name the device
+//   (*devices)->Start();
+//   while (auto b = (*devices)->PopBlock()) { ... }     // processing thread
+//
+// A block that finds the queue full is dropped and the next one that gets in
+// carries the gap (gap_before, with how many blocks and frames were lost), so
+// every lost frame is a gap downstream: in TENSOR, STATUS and the capture.
+//
+// Threading: one thread per device (the card, the magnetometer) owns its driver
+// between Start() and Stop(); PopBlock/PopReading on one consumer thread; the
+// rest on the thread that owns the DeviceSet. The simulators (a Modbus platform
+// server, a magnetometer on a pty) run threads of their own.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "capture/replay.h"
+#include "common/result.h"
+#include "daemon/config.h"
+#include "daemon/spsc_queue.h"
+#include "daemon/status_board.h"
+#include "drivers/adc/adc.h"
+#include "drivers/platform/platform.h"
+#include "drivers/platform/sim_platform.h"
+#include "drivers/tmi/sim_tmi.h"
+#include "drivers/tmi/tmi.h"
+
+namespace tensorcal::daemon {
+
+class PostureWindow;
+
+class DeviceSet {
+ public:
+  // queue: blocks (and readings) held between a device and the processing loop.
+  static Result<std::unique_ptr<DeviceSet>> Open(const Config& c, StatusBoard* board,
+                                                 size_t queue = 512);
+  ~DeviceSet();
+  // Starts the card and both acquisition threads.
+  Status Start();
+  void Stop();
+  std::optional<drivers::adc::AdcBlock> PopBlock() { return blocks_.Pop(); }
+  std::optional<drivers::tmi::TmiReading> PopReading() { return readings_.Pop(); }
+  // Reopen one device with next's settings while the other keeps streaming. On
+  // failure the device keeps its old settings and the error says why.
+  Status ReopenAdc(const Config& next);
+  Status ReopenTmi(const Config& next);
+  // The platform for a session (each session has its own connection).
+  Result<std::unique_ptr<drivers::platform::Platform>> OpenPlatform(
+      const Config& c, PostureWindow* window) const;
+  std::string adc_name() const { return adc_->name(); }
+  std::string tmi_name() const { return tmi_->name(); }
+  // The settings in force (the device sections of the config last opened).
+  const Config& config() const { return cfg_; }
+
+ private:
+  DeviceSet(const Config& c, StatusBoard* board, size_t queue);
+  Status OpenSimPlatform();
+  Result<std::unique_ptr<drivers::adc::AdcDevice>> MakeAdc(const Config& c) const;
+  Status OpenTmi(const Config& c);
+  void StartAdcThread();
+  void StartTmiThread();
+  void StopAdcThread();
+  void StopTmiThread();
+  void AdcLoop();
+  void AdcEvents(const std::vector<drivers::adc::AdcEvent>& events);
+  void PushBlock(drivers::adc::AdcBlock&& b);  // the ADC thread
+  void TmiLoop();
+
+  Config cfg_;
+  StatusBoard* board_;                                            // lent, outlives this
+  std::shared_ptr<capture::Recording> recording_;                 // driver = "replay"
+  std::unique_ptr<drivers::platform::SimPlatform> sim_platform_;  // driver = "sim"
+  std::unique_ptr<drivers::tmi::SimTmi> sim_tmi_;                 // driver = "sim"
+  std::unique_ptr<drivers::adc::AdcDevice> adc_;
+  std::unique_ptr<drivers::tmi::TmiSource> tmi_;
+  SpscQueue<drivers::adc::AdcBlock> blocks_;
+  SpscQueue<drivers::tmi::TmiReading> readings_;
+  std::atomic<bool> adc_running_{false}, tmi_running_{false};
+  std::atomic<bool> adc_reopened_{false};       // mark a gap on the first block after
+  uint64_t lost_blocks_ = 0, lost_frames_ = 0;  // the ADC thread: not yet reported
+  std::thread adc_thread_, tmi_thread_;
+};
+
+}  // namespace tensorcal::daemon

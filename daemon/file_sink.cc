@@ -1,0 +1,83 @@
+// FileSink: TENSOR lines to a rotated file.
+#include "daemon/file_sink.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+
+#include "formats/calibration_json.h"
+
+namespace tensorcal::daemon {
+
+bool FileSinkOptions::IsValid(std::string* error) const {
+  if (path.empty() || !(rotate_mb > 0)) {
+    *error = "[stream] file needs a path and file_rotate_mb > 0";
+    return false;
+  }
+  return true;
+}
+
+FileSink::FileSink(FileSinkOptions o) : o_(std::move(o)) { Open(); }
+
+FileSink::~FileSink() {
+  if (f_) std::fclose(f_);
+}
+
+void FileSink::Open() {
+  f_ = std::fopen(o_.path.c_str(), "a");
+  if (!f_)
+    return Fail("cannot open the stream file: " + std::string(std::strerror(errno)));
+  std::lock_guard<std::mutex> l(mu_);
+  health_.ok = true;
+  health_.why.clear();
+}
+
+void FileSink::Fail(const std::string& why) {
+  std::lock_guard<std::mutex> l(mu_);
+  if (health_.ok)
+    spdlog::error("{}: {}", o_.path, why);  // once per failure, not per line
+  health_.ok = false;
+  health_.why = why;
+}
+
+void FileSink::Publish(std::span<const Line> lines) {
+  if (!f_) Open();
+  uint64_t lost = 0;
+  for (const Line& l : lines) {
+    if (l.cls != LineClass::kTensor) continue;
+    if (!f_ || std::fwrite(l.json.data(), 1, l.json.size(), f_) != l.json.size() ||
+        std::fputc('\n', f_) == EOF)
+      ++lost;
+  }
+  if (f_ && std::fflush(f_) != 0) Fail(std::strerror(errno));
+  if (lost) {
+    std::lock_guard<std::mutex> l(mu_);
+    health_.dropped += lost;
+  }
+  if (f_) MaybeRotate();
+}
+
+void FileSink::MaybeRotate() {
+  if (std::ftell(f_) <= o_.rotate_mb * 1e6) return;
+  std::fclose(f_);
+  f_ = nullptr;
+  std::string to = o_.path + "." + formats::NowIso8601();
+  for (int n = 1; std::filesystem::exists(to); ++n)  // two rotations in one second
+    to = o_.path + "." + formats::NowIso8601() + "." + std::to_string(n);
+  std::error_code ec;
+  std::filesystem::rename(o_.path, to, ec);
+  if (ec)
+    Fail("cannot rotate to " + to + ": " + ec.message());
+  else
+    rotated_.push_back(to);
+  Open();
+}
+
+SinkHealth FileSink::Health() const {
+  std::lock_guard<std::mutex> l(mu_);
+  return health_;
+}
+
+}  // namespace tensorcal::daemon

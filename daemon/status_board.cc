@@ -1,0 +1,95 @@
+// StatusBoard: what STATUS says, behind one lock.
+#include "daemon/status_board.h"
+
+#include <algorithm>
+
+namespace tensorcal::daemon {
+
+const char* CounterName(Counter c) {
+  static constexpr const char* kNames[] = {
+      "frames",      "blocks",          "gaps",        "queue_drops",  "tensors", "tmi",
+      "tmi_garbage", "tmi_low_quality", "adc_unplugs", "device_errors"};
+  static_assert(std::size(kNames) == static_cast<size_t>(Counter::kCount));
+  return kNames[static_cast<size_t>(c)];
+}
+
+rig::PartState* StatusBoard::Device(const std::string& key) {
+  for (rig::PartState& d : devices_)
+    if (d.key == key) return &d;
+  devices_.push_back({.key = key, .state = "ok"});
+  return &devices_.back();
+}
+
+void StatusBoard::SetDevice(const std::string& key, const std::string& name) {
+  std::lock_guard<std::mutex> l(mu_);
+  Device(key)->name = name;
+}
+
+void StatusBoard::DeviceState(const std::string& key, const std::string& state) {
+  std::lock_guard<std::mutex> l(mu_);
+  Device(key)->state = state;
+}
+
+void StatusBoard::DeviceError(const std::string& key, const std::string& why) {
+  std::lock_guard<std::mutex> l(mu_);
+  rig::PartState* d = Device(key);
+  d->state = "error: " + why;
+  d->last_error = why;
+}
+
+void StatusBoard::Watch(const Sink* sink) {
+  std::lock_guard<std::mutex> l(mu_);
+  sinks_.push_back(sink);
+}
+
+void StatusBoard::Unwatch(const Sink* sink) {
+  std::lock_guard<std::mutex> l(mu_);
+  sinks_.erase(std::remove(sinks_.begin(), sinks_.end(), sink), sinks_.end());
+}
+
+void StatusBoard::SetSession(const std::string& state) {
+  std::lock_guard<std::mutex> l(mu_);
+  session_ = state;
+}
+
+void StatusBoard::SetCalibration(const std::string& id) {
+  std::lock_guard<std::mutex> l(mu_);
+  calibration_ = id;
+}
+
+void StatusBoard::Add(Counter c, uint64_t n) {
+  std::lock_guard<std::mutex> l(mu_);
+  counters_[static_cast<size_t>(c)] += n;
+}
+
+void StatusBoard::Set(Counter c, uint64_t v) {
+  std::lock_guard<std::mutex> l(mu_);
+  counters_[static_cast<size_t>(c)] = v;
+}
+
+uint64_t StatusBoard::Get(Counter c) const {
+  std::lock_guard<std::mutex> l(mu_);
+  return counters_[static_cast<size_t>(c)];
+}
+
+rig::StatusReport StatusBoard::Report() const {
+  std::lock_guard<std::mutex> l(mu_);
+  rig::StatusReport r;
+  r.session = session_;
+  r.calibration = calibration_;
+  r.devices = devices_;
+  uint64_t stream_dropped = 0;
+  for (const Sink* s : sinks_) {
+    const SinkHealth h = s->Health();
+    r.outputs.push_back({.key = std::string(s->name()),
+                         .state = h.ok ? "ok" : "failing: " + h.why,
+                         .dropped = h.dropped});
+    if (s->name() == "stream") stream_dropped = h.dropped;
+  }
+  for (size_t c = 0; c < counters_.size(); ++c)
+    r.counters.emplace_back(CounterName(static_cast<Counter>(c)), counters_[c]);
+  r.counters.emplace_back("stream_dropped", stream_dropped);
+  return r;
+}
+
+}  // namespace tensorcal::daemon

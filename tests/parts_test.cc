@@ -1,0 +1,297 @@
+// The daemon's parts, each built in-process against the simulated backends (no
+// fork): the fan-out, the status board, the device set, the rotating capture,
+// and the whole daemon over a real loopback socket.
+#include <arpa/inet.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "capture/capture.h"
+#include "daemon/daemon.h"
+#include "daemon/device_set.h"
+#include "daemon/fan_out.h"
+#include "daemon/file_sink.h"
+#include "daemon/rotating_capture.h"
+#include "daemon/status_board.h"
+#include "rig/lines.h"
+#include "rig/processor.h"
+#include "temp_dir.h"
+
+namespace tensorcal::daemon {
+namespace {
+
+using ::testing::HasSubstr;
+using Clock = std::chrono::steady_clock;
+
+// A sink that keeps what it was given.
+class KeepingSink final : public Sink {
+ public:
+  explicit KeepingSink(std::string name) : name_(std::move(name)) {}
+  std::string_view name() const override { return name_; }
+  void Publish(std::span<const Line> lines) override {
+    for (const Line& l : lines) got.emplace_back(l.cls, std::string(l.json));
+  }
+  SinkHealth Health() const override { return health; }
+  std::vector<std::pair<LineClass, std::string>> got;
+  SinkHealth health;
+
+ private:
+  std::string name_;
+};
+
+TEST(FanOut, EveryLineReachesEverySinkInOrder) {
+  FanOut out;
+  auto a = std::make_unique<KeepingSink>("a");
+  auto b = std::make_unique<KeepingSink>("b");
+  KeepingSink *pa = a.get(), *pb = b.get();
+  out.Add(std::move(a));
+  out.Add(std::move(b));
+  const std::string t1 = "{\"n\":1}", t2 = "{\"n\":2}";
+  const Line block[] = {{LineClass::kTensor, 1, t1}, {LineClass::kTensor, 2, t2}};
+  out.Publish(block);
+  out.Publish(LineClass::kTmi, 3, rig::DroppedLine(1));
+  for (const KeepingSink* s : {pa, pb}) {
+    ASSERT_EQ(s->got.size(), 3u) << s->name();
+    EXPECT_EQ(s->got[0].second, t1);
+    EXPECT_EQ(s->got[1].second, t2);
+    EXPECT_EQ(s->got[2].first, LineClass::kTmi);
+  }
+}
+
+TEST(StatusBoard, ShowsEveryDeviceWithItsLastErrorAndEveryOutput) {
+  StatusBoard board;
+  board.SetDevice("adc", "adc sim");
+  board.SetDevice("platform", "platform modbus");
+  board.DeviceError("platform", "platform: no reply from unit 1");
+  board.DeviceState("platform", "ok");  // it came back; the error stays known
+  KeepingSink file("file");
+  file.health = {.ok = false, .why = "No space left on device", .dropped = 12};
+  board.Watch(&file);
+  board.Add(Counter::kFrames, 156);
+  board.Add(Counter::kQueueDrops);
+  const nlohmann::json j = nlohmann::json::parse(board.Members());
+  EXPECT_EQ(j["devices"]["platform"]["state"], "ok");
+  EXPECT_EQ(j["devices"]["platform"]["last_error"], "platform: no reply from unit 1");
+  EXPECT_EQ(j["devices"]["adc"]["name"], "adc sim");
+  EXPECT_EQ(j["outputs"]["file"]["state"], "failing: No space left on device");
+  EXPECT_EQ(j["outputs"]["file"]["dropped"], 12);
+  EXPECT_EQ(j["counters"]["frames"], 156);
+  EXPECT_EQ(j["counters"]["queue_drops"], 1);
+  board.Unwatch(&file);
+  EXPECT_FALSE(nlohmann::json::parse(board.Members())["outputs"].contains("file"));
+}
+
+Config SimConfig(const std::filesystem::path& dir) {
+  Config c;
+  c.state_dir = dir.string();
+  c.adc_driver = "sim";
+  c.adc.first_channel = 0;
+  c.adc.last_channel = 11;
+  c.rig.last_channel = 11;
+  c.tmi_driver = "sim";
+  c.platform_driver = "manual";
+  c.listen = "127.0.0.1:0";
+  return c;
+}
+
+// Pops until a block (or the timeout).
+std::optional<drivers::adc::AdcBlock> NextBlock(DeviceSet& d, double timeout_s = 10) {
+  const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
+  while (Clock::now() < until) {
+    if (auto b = d.PopBlock()) return b;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return std::nullopt;
+}
+
+TEST(DeviceSet, StreamsTheSimulatedCardAndMagnetometer) {
+  testing::TempDir dir("parts");
+  StatusBoard board;
+  auto d = DeviceSet::Open(SimConfig(dir.path()), &board);
+  ASSERT_TRUE(d) << d.error();
+  ASSERT_TRUE((*d)->Start());
+  auto b = NextBlock(**d);
+  ASSERT_TRUE(b);
+  EXPECT_EQ(b->channels, 12);
+  bool reading = false;
+  for (auto until = Clock::now() + std::chrono::seconds(10);
+       !reading && Clock::now() < until;) {
+    reading = (*d)->PopReading().has_value();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_TRUE(reading);
+  const nlohmann::json j = nlohmann::json::parse(board.Members());
+  EXPECT_EQ(j["devices"]["adc"]["name"], (*d)->adc_name());
+  EXPECT_TRUE(j["devices"].contains("tmi"));
+  EXPECT_TRUE(j["devices"].contains("platform"));
+}
+
+// Issue 10 item 2: a slow consumer makes the queue drop blocks; the next block
+// that gets through carries the gap, and so does its TENSOR line.
+TEST(DeviceSet, BlocksDroppedOnAFullQueueLeaveAGapMarker) {
+  testing::TempDir dir("parts");
+  StatusBoard board;
+  auto d = DeviceSet::Open(SimConfig(dir.path()), &board, /*queue=*/4);
+  ASSERT_TRUE(d) << d.error();
+  ASSERT_TRUE((*d)->Start());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the loop "stalls"
+  ASSERT_GT(board.Get(Counter::kQueueDrops), 0u);
+  std::optional<drivers::adc::AdcBlock> gap;
+  uint64_t expected_next = 0, missing = 0;
+  for (int k = 0; k < 50 && !gap; ++k) {
+    auto b = NextBlock(**d);
+    ASSERT_TRUE(b);
+    if (k > 0 && b->first_frame > expected_next) missing = b->first_frame - expected_next;
+    expected_next = b->first_frame + b->frames();
+    if (b->gap_before) gap = std::move(b);
+  }
+  ASSERT_TRUE(gap) << "no block carried the gap";
+  EXPECT_THAT(gap->gap_reason, HasSubstr("dropped: the processing loop fell behind"));
+  EXPECT_THAT(gap->gap_reason, HasSubstr(std::to_string(missing) + " frames"));
+  rig::Processor proc(SimConfig(dir.path()).rig);
+  std::vector<rig::TensorFrame> frames;
+  proc.Process(*gap, &frames);
+  ASSERT_FALSE(frames.empty());
+  const nlohmann::json t = nlohmann::json::parse(rig::TensorLine(frames[0], 0));
+  EXPECT_EQ(t["gap"], true);
+  EXPECT_THAT(t["gap_reason"].get<std::string>(), HasSubstr("blocks ("));
+}
+
+TEST(RotatingCapture, ABigFileIsFollowedByANewOneThatReplaysOnItsOwn) {
+  testing::TempDir dir("parts");
+  const std::string header =
+      R"({"format":"tensorcal-capture/1","rig":)" + rig::RigConfig().ToJson() + "}";
+  RotatingCapture cap({.folder = dir.path().string(), .rotate_mb = 1e-4}, header);
+  ASSERT_TRUE(cap.Open());
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.assign(16 * 10, 32768);
+  cap.Writer()->AddAdc(b);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // a flush is due
+  ASSERT_TRUE(cap.Tick());
+  ASSERT_EQ(cap.files().size(), 2u);
+  EXPECT_NE(cap.files()[0], cap.files()[1]);
+  EXPECT_EQ(cap.path(), cap.files()[1]);
+  for (const std::string& f : cap.files()) {
+    auto r = capture::CaptureReader::Open(f);
+    ASSERT_TRUE(r) << r.error();
+    EXPECT_EQ((*r)->header_json(), header);
+  }
+  auto first = capture::CaptureReader::Open(cap.files()[0]);
+  auto rec = (*first)->Next();
+  ASSERT_TRUE(rec);
+  EXPECT_EQ(rec->adc.frames(), 10u);
+}
+
+TEST(FileSink, WritesTensorLinesOnlyAndRotatesBySize) {
+  testing::TempDir dir("parts");
+  const std::string path = (dir.path() / "stream.ndjson").string();
+  FileSink sink({.path = path, .rotate_mb = 1e-4});
+  const std::string tensor = std::string(120, 'x'), tmi = "{\"class\":\"TMI\"}";
+  const Line lines[] = {{LineClass::kTensor, 0, tensor}, {LineClass::kTmi, 0, tmi}};
+  sink.Publish(lines);
+  ASSERT_EQ(sink.rotated().size(), 1u);
+  std::ifstream in(sink.rotated()[0]);
+  std::string all((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_EQ(all, tensor + "\n");
+  EXPECT_TRUE(sink.Health().ok);
+}
+
+// A stream client on loopback: reads lines.
+class Client {
+ public:
+  explicit Client(int port) {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    ok_ = connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    timeval tv{0, 20000};
+    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  }
+  ~Client() { close(fd_); }
+  bool ok() const { return ok_; }
+  void Send(const std::string& s) { (void)!write(fd_, s.data(), s.size()); }
+  // The next whole line, if one came within the receive timeout.
+  std::optional<std::string> Line() {
+    for (;;) {
+      const size_t nl = buf_.find('\n');
+      if (nl != std::string::npos) {
+        std::string l = buf_.substr(0, nl);
+        buf_.erase(0, nl + 1);
+        return l;
+      }
+      char b[4096];
+      const ssize_t n = recv(fd_, b, sizeof b, 0);
+      if (n <= 0) return std::nullopt;
+      buf_.append(b, static_cast<size_t>(n));
+    }
+  }
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+  std::string buf_;
+};
+
+// The whole daemon in this process: Open, then Step as Run would, with a
+// client on loopback; then its capture holds every frame STATUS counted.
+TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
+  testing::TempDir dir("parts");
+  const std::string cfg = (dir.path() / "t.toml").string();
+  std::ofstream(cfg) << "[daemon]\nstate_dir = \"" << dir.path().string()
+                     << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
+                        "[platform]\ndriver = \"manual\"\n"
+                        "[tmi]\ndriver = \"sim\"\n"
+                        "[stream]\nlisten = \"127.0.0.1:0\"\n";
+  auto d = std::make_unique<Daemon>(cfg);
+  ASSERT_TRUE(d->Open());
+  Client c(d->port());
+  ASSERT_TRUE(c.ok());
+  std::map<std::string, nlohmann::json> seen;
+  bool asked = false;
+  for (auto until = Clock::now() + std::chrono::seconds(30);
+       Clock::now() < until && !seen.count("STATUS");) {
+    d->Step();
+    while (auto l = c.Line()) {
+      const nlohmann::json j = nlohmann::json::parse(*l);
+      seen[j["class"].get<std::string>()] = j;
+    }
+    if (seen.count("TENSOR") && seen.count("TMI") && !asked) {
+      c.Send("{\"cmd\":\"status\"}\n");
+      asked = true;
+    }
+  }
+  ASSERT_TRUE(seen.count("VERSION"));
+  ASSERT_TRUE(seen.count("STATUS")) << "no STATUS";
+  const nlohmann::json& s = seen["STATUS"];
+  EXPECT_GT(s["counters"]["tensors"].get<uint64_t>(), 0u);
+  for (const char* dev : {"adc", "tmi", "platform"})
+    EXPECT_TRUE(s["devices"].contains(dev));
+  EXPECT_EQ(s["outputs"]["stream"]["state"], "ok");
+  EXPECT_TRUE(seen["TMI"].contains("t"));
+  d.reset();  // flushes the capture
+  uint64_t lines = 0, frames = 0;
+  for (const auto& f : std::filesystem::directory_iterator(dir.path() / "captures")) {
+    auto r = capture::CaptureReader::Open(f.path().string());
+    ASSERT_TRUE(r) << r.error();
+    while (auto rec = (*r)->Next()) {
+      lines += rec->type == capture::RecordType::kTmiLine;
+      frames += rec->adc.frames();
+    }
+  }
+  EXPECT_GT(lines, 0u);
+  EXPECT_GE(frames, s["counters"]["frames"].get<uint64_t>());  // every counted frame
+}
+
+}  // namespace
+}  // namespace tensorcal::daemon
