@@ -264,6 +264,8 @@ TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
     d->Step();
     while (auto l = c.Line()) {
       const nlohmann::json j = nlohmann::json::parse(*l);
+      // A reading before the first frame has no t (the stream's clock starts there).
+      if (j["class"] == "TMI" && !seen.count("TENSOR")) continue;
       seen[j["class"].get<std::string>()] = j;
     }
     if (seen.count("TENSOR") && seen.count("TMI") && !asked) {
