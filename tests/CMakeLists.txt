@@ -24,6 +24,11 @@ target_link_libraries(capture_test PRIVATE tensorcal_capture)
 target_link_libraries(replay_test PRIVATE tensorcal_capture)
 target_link_libraries(config_test PRIVATE tensorcal_daemon)
 target_link_libraries(stream_test PRIVATE tensorcal_daemon)
+# The stream server in a child process with few file descriptors.
+add_executable(stream_fd_probe stream_fd_probe.cc)
+target_link_libraries(stream_fd_probe PRIVATE tensorcal_daemon)
+add_dependencies(stream_test stream_fd_probe)
+target_compile_definitions(stream_test PRIVATE STREAM_FD_PROBE="$<TARGET_FILE:stream_fd_probe>")
 add_dependencies(daemon_test tensorcald tensorcal)
 target_compile_definitions(daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
   TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
