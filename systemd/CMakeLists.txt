@@ -6,5 +6,17 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tensorcald.service DESTINATION lib/sys
 install(FILES 60-tensorcal.rules DESTINATION lib/udev/rules.d)
 install(FILES tensorcal.sysusers DESTINATION lib/sysusers.d RENAME tensorcal.conf)
 install(FILES tensorcal.tmpfiles DESTINATION lib/tmpfiles.d RENAME tensorcal.conf)
-install(FILES ${PROJECT_SOURCE_DIR}/config/tensorcal.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/tensorcal)
+# The config goes where the unit reads it, systemd's ConfigurationDirectory=
+# /etc/tensorcal (also tensorcald's default --config), whatever the prefix:
+# GNUInstallDirs would put it in /usr/local/etc for /usr/local, where systemd
+# never looks. An existing one is the operator's and is kept; the example is
+# also in the doc folder.
+install(FILES ${PROJECT_SOURCE_DIR}/config/tensorcal.toml DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+install(CODE "
+  set(dir \"\$ENV{DESTDIR}/etc/tensorcal\")
+  if(EXISTS \"\${dir}/tensorcal.toml\")
+    message(STATUS \"Kept: \${dir}/tensorcal.toml\")
+  else()
+    file(INSTALL \"${PROJECT_SOURCE_DIR}/config/tensorcal.toml\" DESTINATION \"\${dir}\")
+  endif()")
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -54,3 +54,10 @@ add_test(NAME Install.PutsEveryFileInPlaceAndTheUnitVerifies
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_install.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(Install.PutsEveryFileInPlaceAndTheUnitVerifies PROPERTIES
   PASS_REGULAR_EXPRESSION "install ok" TIMEOUT 120)
+
+# The unit's hardening, as systemd scores it.
+add_test(NAME Unit.HardeningExposureIsAtMost2_5
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_unit_security.sh
+    ${CMAKE_BINARY_DIR}/systemd/tensorcald.service)
+set_tests_properties(Unit.HardeningExposureIsAtMost2_5 PROPERTIES
+  SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "≤ 2.5" TIMEOUT 60)
