@@ -20,8 +20,11 @@ if(TENSORCAL_WERROR)
   add_compile_options(-Werror)
 endif()
 if(TENSORCAL_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # -fno-sanitize-recover: undefined behaviour fails the test that meets it
+  # instead of printing a line no one reads.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+    -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
 endif()
 
 # Every dependency is a Debian 12 package (scripts/deps.sh installs them).

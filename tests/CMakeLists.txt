@@ -43,7 +43,20 @@ find_program(UMOCKDEV_WRAPPER umockdev-wrapper)
 if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
   add_executable(adc_usb_test adc_usb_test.cc usb_card_emulator.cc)
   target_link_libraries(adc_usb_test PRIVATE tensorcal_testing tensorcal_drivers PkgConfig::UMOCKDEV)
-  set_target_properties(adc_usb_test PROPERTIES CROSSCOMPILING_EMULATOR ${UMOCKDEV_WRAPPER})
+  set(umockdev_run ${UMOCKDEV_WRAPPER})
+  if(TENSORCAL_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # umockdev-wrapper puts its preload library first in LD_PRELOAD, and GCC's
+    # shared ASan runtime then aborts ("ASan runtime does not come first"):
+    # it must be loaded before any library that can intercept or allocate. So
+    # the sanitizer build preloads both itself, ASan first. umockdev still sees
+    # every call it fakes: ASan's interceptors forward to the next definition,
+    # umockdev's, which forwards to libc (each through dlsym(RTLD_NEXT)).
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+      OUTPUT_VARIABLE asan_runtime OUTPUT_STRIP_TRAILING_WHITESPACE)
+    file(REAL_PATH "${asan_runtime}" asan_runtime)
+    set(umockdev_run env LD_PRELOAD=${asan_runtime}:libumockdev-preload.so.0)
+  endif()
+  set_target_properties(adc_usb_test PROPERTIES CROSSCOMPILING_EMULATOR "${umockdev_run}")
   gtest_discover_tests(adc_usb_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 else()
   message(WARNING "umockdev not found: the USB ADC tests are not built (apt-get install libumockdev-dev umockdev)")

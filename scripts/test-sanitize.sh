@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The sanitizer build: configures build-asan/ with TENSORCAL_SANITIZE=ON (ASan and
+# UBSan, any report fails its test), builds it and runs its tests. Extra
+# arguments go to ctest, e.g. `-R 'Stream|Daemon'` for a subset. The timings of
+# docs/performance.md are this script's.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+launcher=()
+if command -v ccache >/dev/null; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache); fi
+cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTENSORCAL_WERROR=ON \
+  -DTENSORCAL_SANITIZE=ON -DTENSORCAL_BUILD_BENCH=OFF "${launcher[@]}" >/dev/null
+cmake --build build-asan --parallel "$(nproc)"
+# Leaks are bugs here too; a report aborts so that the test fails with its stack.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" --timeout 1800 "$@"
