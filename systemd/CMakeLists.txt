@@ -13,10 +13,9 @@ install(FILES tensorcal.tmpfiles DESTINATION lib/tmpfiles.d RENAME tensorcal.con
 # also in the doc folder.
 install(FILES ${PROJECT_SOURCE_DIR}/config/tensorcal.toml DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
 install(CODE "
-  set(dir \"\$ENV{DESTDIR}/etc/tensorcal\")
-  if(EXISTS \"\${dir}/tensorcal.toml\")
-    message(STATUS \"Kept: \${dir}/tensorcal.toml\")
-  else()
-    file(INSTALL \"${PROJECT_SOURCE_DIR}/config/tensorcal.toml\" DESTINATION \"\${dir}\")
+  if(EXISTS \"\$ENV{DESTDIR}/etc/tensorcal/tensorcal.toml\")
+    message(STATUS \"Kept: \$ENV{DESTDIR}/etc/tensorcal/tensorcal.toml\")
+  else()  # file(INSTALL) adds DESTDIR itself
+    file(INSTALL \"${PROJECT_SOURCE_DIR}/config/tensorcal.toml\" DESTINATION /etc/tensorcal)
   endif()")
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
