@@ -27,6 +27,11 @@ target_link_libraries(rig_test PRIVATE tensorcal_rig)
 target_link_libraries(parts_test PRIVATE tensorcal_daemon)
 target_link_libraries(config_test PRIVATE tensorcal_daemon)
 target_link_libraries(stream_test PRIVATE tensorcal_daemon)
+# The stream server in a child process with few file descriptors.
+add_executable(stream_fd_probe stream_fd_probe.cc)
+target_link_libraries(stream_fd_probe PRIVATE tensorcal_daemon)
+add_dependencies(stream_test stream_fd_probe)
+target_compile_definitions(stream_test PRIVATE STREAM_FD_PROBE="$<TARGET_FILE:stream_fd_probe>")
 add_dependencies(daemon_test tensorcald tensorcal)
 target_compile_definitions(daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
   TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -47,7 +52,20 @@ find_program(UMOCKDEV_WRAPPER umockdev-wrapper)
 if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
   add_executable(adc_usb_test adc_usb_test.cc usb_card_emulator.cc)
   target_link_libraries(adc_usb_test PRIVATE tensorcal_testing tensorcal_drivers PkgConfig::UMOCKDEV)
-  set_target_properties(adc_usb_test PROPERTIES CROSSCOMPILING_EMULATOR ${UMOCKDEV_WRAPPER})
+  set(umockdev_run ${UMOCKDEV_WRAPPER})
+  if(TENSORCAL_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # umockdev-wrapper puts its preload library first in LD_PRELOAD, and GCC's
+    # shared ASan runtime then aborts ("ASan runtime does not come first"):
+    # it must be loaded before any library that can intercept or allocate. So
+    # the sanitizer build preloads both itself, ASan first. umockdev still sees
+    # every call it fakes: ASan's interceptors forward to the next definition,
+    # umockdev's, which forwards to libc (each through dlsym(RTLD_NEXT)).
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+      OUTPUT_VARIABLE asan_runtime OUTPUT_STRIP_TRAILING_WHITESPACE)
+    file(REAL_PATH "${asan_runtime}" asan_runtime)
+    set(umockdev_run env LD_PRELOAD=${asan_runtime}:libumockdev-preload.so.0)
+  endif()
+  set_target_properties(adc_usb_test PROPERTIES CROSSCOMPILING_EMULATOR "${umockdev_run}")
   gtest_discover_tests(adc_usb_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 else()
   message(WARNING "umockdev not found: the USB ADC tests are not built (apt-get install libumockdev-dev umockdev)")
@@ -73,3 +91,10 @@ add_test(NAME PythonClient
   COMMAND ${TENSORCAL_PYTHON} ${PROJECT_SOURCE_DIR}/clients/python/run_tests.py
           --tensorcal $<TARGET_FILE:tensorcal> --tensorcald $<TARGET_FILE:tensorcald>)
 set_tests_properties(PythonClient PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# The unit's hardening, as systemd scores it.
+add_test(NAME Unit.HardeningExposureIsAtMost2_5
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_unit_security.sh
+    ${CMAKE_BINARY_DIR}/systemd/tensorcald.service)
+set_tests_properties(Unit.HardeningExposureIsAtMost2_5 PROPERTIES
+  SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "≤ 2.5" TIMEOUT 60)
