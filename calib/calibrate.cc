@@ -2,6 +2,7 @@
 #include "calib/calibrate.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -299,6 +300,88 @@ Result<std::vector<Vec3>> VectorReference(const PostureSet& ps,
   return ref;
 }
 
+// The joint fit from the artificial solution in cal; bref becomes its centre field.
+Status RefineJoint(const PostureSet& ps, const std::vector<double>& w,
+                   const CalibrationOptions& opt, Calibration* cal,
+                   std::vector<Vec3>* bref) {
+  JointStart start;
+  for (int n = 0; n < kSensors; ++n) start.sensors[n] = cal->sensors[n].params;
+  start.field = *bref;
+  JointFitOptions jo = opt.joint;
+  jo.baseline_m = opt.baseline_m;
+  jo.covariance = opt.covariance;
+  jo.max_iterations = opt.max_iterations;
+  Result<JointFit> fit = FitJoint(ps, w, start, jo);
+  if (!fit) return Error("joint fit: " + fit.error());
+  for (int n = 0; n < kSensors; ++n) {
+    SensorCalibration& s = cal->sensors[n];
+    s.params = fit->sensors[n];
+    s.stddev.reset();
+    if (fit->stddev) s.stddev = (*fit->stddev)[n];
+    s.noise_nT = fit->noise_nT[n];
+  }
+  SiteGradient site;
+  site.estimated = fit->gradient_estimated;
+  site.g_L = fit->gradient_L;
+  site.stddev = fit->gradient_sd;
+  site.max_correlation = fit->gradient_correlation;
+  site.confounded = fit->gradient_confounded;
+  site.unmodelled_nT_per_m = fit->unmodelled_gradient_nT_per_m;
+  site.unmodelled_z = fit->unmodelled_z;
+  site.frame_to_platform_deg = fit->frame_to_platform_deg;
+  site.platform_to_output = fit->platform_to_output;
+  cal->site = site;
+  cal->fit.converged = cal->fit.converged && fit->converged;
+  *bref = std::move(fit->field);
+  return Status::Ok();
+}
+
+// The gradient gates of the joint method: identifiability fails, size warns.
+void JudgeSite(const Calibration& cal, const CalibrationOptions& opt, Quality* q) {
+  const SiteGradient& s = *cal.site;
+  const QualityGates& g = opt.gates;
+  if (!s.estimated) {
+    q->warnings.push_back(
+        "no platform angles: the site gradient was held at zero (a uniform field "
+        "assumed)");
+    if (s.unmodelled_z > 4) {
+      q->warnings.push_back(
+          Format("the residuals of opposite sensors show an unmodelled gradient of "
+                 "about %.1f nT/m (%.0f standard errors): record the platform angles so "
+                 "that it can be fitted",
+                 s.unmodelled_nT_per_m, s.unmodelled_z));
+    }
+    return;
+  }
+  if (s.stddev) {
+    const double worst = s.stddev->maxCoeff();
+    if (!(worst <= g.max_gradient_sd_nT_per_m) ||
+        !(s.max_correlation <= g.max_gradient_correlation)) {
+      q->pass = false;
+      q->reasons.push_back(
+          Format("the postures do not identify the site gradient (largest σ %.2f nT/m, "
+                 "gate %.2f; correlation %.3f, gate %.3f, ",
+                 worst, g.max_gradient_sd_nT_per_m, s.max_correlation,
+                 g.max_gradient_correlation) +
+          s.confounded +
+          "): tilt the platform in roll and pitch; rotations mostly about yaw confound "
+          "the vertical gradient with the z axes' bias, scale and non-orthogonality");
+    }
+  }
+  std::vector<double> noise;
+  for (const SensorCalibration& sc : cal.sensors)
+    noise.push_back(sc.noise_nT.value_or(0));
+  const double median = detail::Median(noise);
+  const double effect = s.g_L.jacobiSvd().singularValues()(0) * cal.baseline_m / 2;
+  if (effect > g.gradient_warning_fraction * median) {
+    q->warnings.push_back(Format(
+        "site gradient of %.1f nT/m: %.1f nT across half the baseline, %.1f× the "
+        "sensors' median noise; the paper's method (artificial), which assumes a "
+        "uniform field, would have been biased",
+        s.g_L.jacobiSvd().singularValues()(0), effect, effect / std::max(median, 1e-9)));
+  }
+}
+
 }  // namespace
 
 std::string_view MethodName(Method m) {
@@ -313,6 +396,8 @@ std::string_view MethodName(Method m) {
       return "first-order";
     case Method::kSingleSensor:
       return "single-sensor";
+    case Method::kJoint:
+      return "joint";
   }
   return "?";
 }
@@ -323,6 +408,8 @@ std::optional<Method> ParseMethod(std::string_view name) {
   }
   return std::nullopt;
 }
+
+Method DefaultMethod() { return Method::kArtificial; }
 
 int MinPostures(Method m) { return m == Method::kVector ? 5 : 10; }
 
@@ -339,6 +426,7 @@ bool CalibrationOptions::IsValid(std::string* error) const {
     *error = "max_iterations must be ≥ 0";
     return false;
   }
+  if (!joint.IsValid(error)) return false;
   return gates.IsValid(error);
 }
 
@@ -360,6 +448,12 @@ bool QualityGates::IsValid(std::string* error) const {
     *error = "quality gate max_outlier_fraction must be within 0..1";
     return false;
   }
+  if (!(max_gradient_sd_nT_per_m > 0)) return bad("max_gradient_sd_nT_per_m");
+  if (!(max_gradient_correlation > 0 && max_gradient_correlation <= 1)) {
+    *error = "quality gate max_gradient_correlation must be within 0..1";
+    return false;
+  }
+  if (!(gradient_warning_fraction > 0)) return bad("gradient_warning_fraction");
   return true;
 }
 
@@ -425,6 +519,7 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
 
   switch (opt.method) {
     case Method::kArtificial:
+    case Method::kJoint:
     case Method::kVector: {
       std::vector<Vec3> fixed;
       if (opt.method == Method::kVector) {
@@ -449,9 +544,15 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
         rank_deficient = rank_deficient || ref->rank_deficient;
         bref = ApplyScalar(*ref, c.centre);
       }
-      if (Status s = FitAllSensors(c, bref, w, opt, 0, &cal, &condition, &rank_deficient);
+      CalibrationOptions start = opt;
+      start.covariance = opt.covariance && opt.method != Method::kJoint;
+      if (Status s =
+              FitAllSensors(c, bref, w, start, 0, &cal, &condition, &rank_deficient);
           !s) {
         return Error(s.error());
+      }
+      if (opt.method == Method::kJoint) {
+        if (Status s = RefineJoint(ps, w, opt, &cal, &bref); !s) return Error(s.error());
       }
       break;
     }
@@ -518,7 +619,15 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
   field.reserve(c.size());
   for (size_t k = 0; k < c.size(); ++k) {
     if (w[k] <= 0) continue;
-    acc.Add(correct(ps[k]), c.tmi[k]);
+    PostureVectors b = correct(ps[k]);
+    // With a modelled site gradient, the RMSEs are those of the residual from it:
+    // the sensors legitimately differ from the centre's TMI and from each other.
+    if (cal.site && cal.site->estimated && ps[k].attitude) {
+      const Mat3 r =
+          AttitudeMatrix(ps[k].attitude->x(), ps[k].attitude->y(), ps[k].attitude->z());
+      for (int n = 0; n < kSensors; ++n) b[n] -= cal.site->AtSensor(n, r, opt.baseline_m);
+    }
+    acc.Add(b, c.tmi[k]);
     field.push_back(bref[k]);
   }
   cal.fit.tmi_rmse_nT = acc.Tmi();
@@ -527,6 +636,7 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
   Vec3 least_axis;
   const double coverage = Coverage(field, &least_axis);
   Judge(cal, opt.gates, coverage, least_axis, condition, rank_deficient, &cal.quality);
+  if (cal.site) JudgeSite(cal, opt, &cal.quality);
   cal.fit.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
           .count();

@@ -2,7 +2,7 @@
 //
 // This is the entry point the CLI, the daemon and the benches use:
 //
-//   CalibrationOptions opt;                  // artificial method, robust, gates
+//   CalibrationOptions opt;                  // DefaultMethod(), robust, gates
 //   opt.baseline_m = 0.5;
 //   Result<Calibration> cal = Calibrate(postures, opt);
 //   if (!cal) fail(cal.error());             // input cannot determine the fit
@@ -19,6 +19,7 @@
 #include <string_view>
 #include <vector>
 
+#include "calib/joint.h"
 #include "calib/metrics.h"
 #include "calib/model.h"
 #include "calib/posture.h"
@@ -27,17 +28,22 @@
 
 namespace tensorcal::calib {
 
-enum class Method { kArtificial, kVector, kTwoStep, kFirstOrder, kSingleSensor };
-inline constexpr std::array<Method, 5> kAllMethods = {
-    Method::kArtificial, Method::kVector, Method::kTwoStep, Method::kFirstOrder,
-    Method::kSingleSensor};
+// kJoint: the joint maximum-likelihood fit of joint.h, started from kArtificial.
+enum class Method { kArtificial, kVector, kTwoStep, kFirstOrder, kSingleSensor, kJoint };
+inline constexpr std::array<Method, 6> kAllMethods = {
+    Method::kJoint,   Method::kArtificial, Method::kVector,
+    Method::kTwoStep, Method::kFirstOrder, Method::kSingleSensor};
 std::string_view MethodName(Method m);
 std::optional<Method> ParseMethod(std::string_view name);
 // How many postures a method needs at the least.
 int MinPostures(Method m);
 
+// The method CalibrationOptions starts with, for the CLI and the daemon's sessions
+// alike (defined in calibrate.cc, so that changing it rebuilds one file).
+Method DefaultMethod();
+
 struct CalibrationOptions {
-  Method method = Method::kArtificial;
+  Method method = DefaultMethod();
   // Baseline d between opposite sensors, m.
   double baseline_m = 0.5;
   // Find outlier postures (robust IRLS), exclude them, refit by least squares.
@@ -53,6 +59,9 @@ struct CalibrationOptions {
   // For `vector` without ref columns: the known field in L (nT), used with the
   // postures' platform angles.
   std::optional<Vec3> known_field_L;
+  // The joint method's own settings; its baseline, covariance and iteration cap
+  // are taken from the members above.
+  JointFitOptions joint;
   QualityGates gates;
 
   bool IsValid(std::string* error) const;
@@ -62,6 +71,26 @@ struct SensorCalibration {
   int id = 0;
   SensorParams params;
   std::optional<std::array<double, kSensorParams>> stddev;  // rad, 1, nT
+  std::optional<double> noise_nT;  // joint: the sensor's noise per axis, raw
+};
+
+// The site gradient the joint method models (constant in the level frame L).
+struct SiteGradient {
+  bool estimated = false;            // false: held at zero (no platform angles)
+  Mat3 g_L = Mat3::Zero();           // nT/m, row i = ∂Bi/∂(x, y, z) in L
+  std::optional<Mat3> stddev;        // of g_L, nT/m
+  double max_correlation = 0;        // largest |ρ| of a component and a sensor parameter
+  std::string confounded;            // which pair, e.g. "Gzz with sensor 3 iz"
+  double unmodelled_nT_per_m = 0;    // held at zero: the gradient the residuals show
+  double unmodelled_z = 0;           // ... and its significance, standard errors
+  double frame_to_platform_deg = 0;  // output frame's rotation from P (with angles)
+  Mat3 platform_to_output = Mat3::Identity();  // b_out = this·b_P (with angles)
+
+  // The gradient's share of sensor n's field in a posture of attitude r (P → L),
+  // in the output frame, nT.
+  Vec3 AtSensor(int n, const Mat3& r, double baseline_m) const {
+    return platform_to_output * r.transpose() * g_L * r * SensorPosition(n, baseline_m);
+  }
 };
 
 struct ReferenceCalibration {
@@ -84,6 +113,7 @@ struct Calibration {
   int postures = 0;                               // postures in the input
   std::vector<int> outliers;                      // posture ids excluded from the fit
   std::optional<ReferenceCalibration> reference;  // methods with a scalar reference
+  std::optional<SiteGradient> site;               // joint
   std::array<SensorCalibration, kSensors> sensors;
   FitSummary fit;
   Quality quality;

@@ -58,6 +58,12 @@ Vec3 EarthField(double total, double inclination, double declination) {
                       std::sin(inclination));
 }
 
+Vec3 SensorPosition(int n, double baseline_m) {
+  const double h = baseline_m / 2;
+  const Vec3 pos[kSensors] = {{h, 0, 0}, {-h, 0, 0}, {0, h, 0}, {0, -h, 0}};
+  return pos[n];
+}
+
 Mat3 Misalignment(const SensorParams& p) {
   return AttitudeMatrix(p.alpha, p.beta, p.gamma);
 }

@@ -61,6 +61,9 @@ Vec3 AttitudeAngles(const Mat3& r);
 // Earth field in L from total F (nT), inclination and declination (rad).
 Vec3 EarthField(double total, double inclination, double declination);
 
+// Sensor n's (0-based) position in P on the planar cross (SPEC §1), m.
+Vec3 SensorPosition(int n, double baseline_m);
+
 // Misalignment rotation T = Rz(γ)·Ry(β)·Rx(α).
 Mat3 Misalignment(const SensorParams& p);
 // Correction matrix M = (C·A)⁻¹ in the closed form of SPEC §2.

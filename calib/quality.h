@@ -29,15 +29,25 @@ struct QualityGates {
   double max_bias_nT = 5000.0;  // |ix|, |iy|, |iz|
   // Largest fraction of postures excluded as outliers.
   double max_outlier_fraction = 0.2;
+  // joint: largest standard deviation of any site-gradient component, nT/m, and
+  // largest |correlation| of a component with a sensor parameter. A plan mostly
+  // about yaw confounds the vertical gradient with the z axes' parameters.
+  double max_gradient_sd_nT_per_m = 1.0;
+  double max_gradient_correlation = 0.98;
+  // joint: warn when the gradient's field difference across half the baseline
+  // exceeds this fraction of the sensors' median noise (the paper's method, which
+  // assumes a uniform field, would then have been biased).
+  double gradient_warning_fraction = 0.5;
 
   bool IsValid(std::string* error) const;
 };
 
 struct Quality {
   bool pass = true;
-  std::vector<std::string> reasons;  // plain words, one per failed gate
-  double coverage = 0;               // see QualityGates::min_coverage
-  double condition = 0;              // the largest of the linear systems'
+  std::vector<std::string> reasons;   // plain words, one per failed gate
+  std::vector<std::string> warnings;  // plain words; a warning does not fail
+  double coverage = 0;                // see QualityGates::min_coverage
+  double condition = 0;               // the largest of the linear systems'
 };
 
 }  // namespace tensorcal::calib

@@ -1,8 +1,12 @@
-// Ceres residual functors for the two fits: a posture chunk per residual block.
+// Ceres residual functors: the two fits of the paper's method (a posture chunk per
+// residual block) and the joint maximum-likelihood fit (one posture per block).
 //
-// Each functor holds a chunk of postures (pointers into arrays the caller keeps
-// alive for the Problem's lifetime) and writes one residual per posture and
+// The chunked functors hold a chunk of postures (pointers into arrays the caller
+// keeps alive for the Problem's lifetime) and write one residual per posture and
 // component. Chunking keeps Ceres' per-block overhead small at 100 000 postures.
+// The joint fit's functors each touch one posture's field vector, because the
+// Schur elimination of those vectors needs every residual block to hold at most
+// one of them.
 #pragma once
 
 #include <cmath>
@@ -65,6 +69,117 @@ struct VectorResidual {
   const std::span<const Vec3> u_;
   const std::span<const double> s_;  // empty: all 1
   const std::span<const Vec3> c_;
+};
+
+// The site gradient in L from its 5 free parameters (symmetric, trace-free):
+// g = (Gxx, Gxy, Gxz, Gyy, Gyz), Gzz = −Gxx − Gyy. Row-major out[9], nT/m.
+template <typename T>
+void GradientFromParams(const T* g, T* out) {
+  out[0] = g[0];
+  out[1] = g[1];
+  out[2] = g[2];
+  out[3] = g[1];
+  out[4] = g[3];
+  out[5] = g[4];
+  out[6] = g[2];
+  out[7] = g[4];
+  out[8] = -g[0] - g[3];
+}
+
+// One sensor's raw reading in one posture of the joint fit, in raw units:
+//   (r − K·(b + Rᵀ·G·R·x) − i) / σ
+// The sensor block k[12] is the forward map K = C·A·Tᵀ (row-major, 9) and the bias
+// i (3): the model is bilinear in them, so no trigonometry runs per posture, and
+// K ↦ (θ, φ, ψ, c, α, β, γ) is a bijection onto det K > 0 (sensor_fit.cc), so the
+// optimum is that of the 12 physical parameters. g[5]: the site gradient in L
+// (GradientFromParams); b[3]: the field at the array centre in P. R (P → L) and x
+// (the sensor's position in P, m) are the posture's and the layout's; σ is read
+// through a pointer so the noise can be re-estimated between solves.
+struct JointSensorResidual {
+  JointSensorResidual(const Vec3& raw, const Mat3& rot, const Vec3& pos,
+                      const double* inv_sigma)
+      : raw_(raw), rot_(rot), lever_(rot * pos), inv_sigma_(inv_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* k, const T* g, const T* b, T* residuals) const {
+    T gl[9];
+    GradientFromParams(g, gl);
+    T dl[3];  // G·(R·x): the field difference at the sensor, in L
+    for (int a = 0; a < 3; ++a) {
+      dl[a] = gl[3 * a] * lever_.x() + gl[3 * a + 1] * lever_.y() +
+              gl[3 * a + 2] * lever_.z();
+    }
+    T bs[3];  // b + Rᵀ·dl: the field at the sensor, in P
+    for (int a = 0; a < 3; ++a) {
+      bs[a] = b[a] + rot_(0, a) * dl[0] + rot_(1, a) * dl[1] + rot_(2, a) * dl[2];
+    }
+    const T w(*inv_sigma_);
+    for (int a = 0; a < 3; ++a) {
+      const T pred =
+          k[3 * a] * bs[0] + k[3 * a + 1] * bs[1] + k[3 * a + 2] * bs[2] + k[9 + a];
+      residuals[a] = (T(raw_[a]) - pred) * w;
+    }
+    return true;
+  }
+
+  const Vec3 raw_;
+  const Mat3 rot_;    // R, P → L
+  const Vec3 lever_;  // R·x, m
+  const double* const inv_sigma_;
+};
+
+// The magnetometer's TMI against the field at the array centre: (‖b‖ − F)/σ.
+struct TmiResidual {
+  TmiResidual(double tmi, double inv_sigma) : tmi_(tmi), inv_sigma_(inv_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* b, T* residuals) const {
+    using std::sqrt;
+    residuals[0] =
+        (sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]) - T(tmi_)) * T(inv_sigma_);
+    return true;
+  }
+
+  const double tmi_;
+  const double inv_sigma_;
+};
+
+// The joint fit's gauge with platform angles: a loose prior tying the centre field
+// to the platform angles times one constant field vector f (in L),
+// (b − Rᵀ·f)/σ. With σ of tens of nT it fixes the output frame's rotation (which
+// no other residual does in a uniform field) without forcing the angles' noise
+// onto the fit.
+struct AttitudePriorResidual {
+  AttitudePriorResidual(const Mat3& rot, double inv_sigma)
+      : rot_(rot), inv_sigma_(inv_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* f, const T* b, T* residuals) const {
+    for (int a = 0; a < 3; ++a) {
+      const T pred = rot_(0, a) * f[0] + rot_(1, a) * f[1] + rot_(2, a) * f[2];
+      residuals[a] = (b[a] - pred) * T(inv_sigma_);
+    }
+    return true;
+  }
+
+  const Mat3 rot_;  // R, P → L
+  const double inv_sigma_;
+};
+
+// The gauge without platform angles: a loose prior (b − b_ref)/σ towards a given
+// vector (the artificial reference), which fixes the frame to that reference's.
+struct VectorPriorResidual {
+  VectorPriorResidual(const Vec3& target, double inv_sigma)
+      : target_(target), inv_sigma_(inv_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* b, T* residuals) const {
+    for (int a = 0; a < 3; ++a) residuals[a] = (b[a] - T(target_[a])) * T(inv_sigma_);
+    return true;
+  }
+
+  const Vec3 target_;
+  const double inv_sigma_;
 };
 
 }  // namespace tensorcal::calib

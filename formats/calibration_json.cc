@@ -28,6 +28,52 @@ json ParamsJson(const std::array<double, kSensorParams>& p, int count) {
   return o;
 }
 
+json MatrixJson(const calib::Mat3& m) {
+  json a = json::array();
+  for (int r = 0; r < 3; ++r) a.push_back({m(r, 0), m(r, 1), m(r, 2)});
+  return a;
+}
+
+calib::Mat3 MatrixFromJson(const json& a) {
+  calib::Mat3 m;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) m(r, c) = a.at(r).at(c).get<double>();
+  }
+  return m;
+}
+
+// The joint method's site: gradient in L with its σ and identifiability.
+json SiteJson(const calib::SiteGradient& s) {
+  json o;
+  o["gradient_estimated"] = s.estimated;
+  o["gradient_nT_per_m"] = MatrixJson(s.g_L);
+  if (s.stddev) o["gradient_stddev_nT_per_m"] = MatrixJson(*s.stddev);
+  if (s.estimated) {
+    o["gradient_max_correlation"] = s.max_correlation;
+    o["gradient_confounded"] = s.confounded;
+    o["frame_to_platform_deg"] = s.frame_to_platform_deg;
+  } else {
+    o["unmodelled_gradient_nT_per_m"] = s.unmodelled_nT_per_m;
+    o["unmodelled_gradient_z"] = s.unmodelled_z;
+  }
+  return o;
+}
+
+calib::SiteGradient SiteFromJson(const json& o) {
+  calib::SiteGradient s;
+  s.estimated = o.value("gradient_estimated", false);
+  s.g_L = MatrixFromJson(o.at("gradient_nT_per_m"));
+  if (o.contains("gradient_stddev_nT_per_m")) {
+    s.stddev = MatrixFromJson(o["gradient_stddev_nT_per_m"]);
+  }
+  s.max_correlation = o.value("gradient_max_correlation", 0.0);
+  s.confounded = o.value("gradient_confounded", "");
+  s.frame_to_platform_deg = o.value("frame_to_platform_deg", 0.0);
+  s.unmodelled_nT_per_m = o.value("unmodelled_gradient_nT_per_m", 0.0);
+  s.unmodelled_z = o.value("unmodelled_gradient_z", 0.0);
+  return s;
+}
+
 std::string FrameOf(calib::Method m) {
   switch (m) {
     case calib::Method::kVector:
@@ -85,6 +131,7 @@ std::string FormatCalibrationJson(const CalibrationFile& file) {
     json o = {{"id", s.id}};
     o.update(ParamsJson(s.params.ToArray(), kSensorParams));
     if (s.stddev) o["stddev"] = ParamsJson(*s.stddev, kSensorParams);
+    if (s.noise_nT) o["noise_nT"] = *s.noise_nT;
     j["sensors"].push_back(o);
   }
   json fit;
@@ -95,9 +142,11 @@ std::string FormatCalibrationJson(const CalibrationFile& file) {
   fit["converged"] = c.fit.converged;
   fit["solve_ms"] = c.fit.solve_ms;
   j["fit"] = fit;
+  if (c.site) j["site"] = SiteJson(*c.site);
   j["outliers"] = c.outliers;
   j["quality"] = {{"verdict", c.quality.pass ? "pass" : "fail"},
                   {"reasons", c.quality.reasons},
+                  {"warnings", c.quality.warnings},
                   {"coverage", c.quality.coverage},
                   {"condition", c.quality.condition}};
   if (!file.input_digest.empty()) j["input_digest"] = file.input_digest;
@@ -167,7 +216,9 @@ Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
         }
         c.sensors[n].stddev = sd;
       }
+      if (s.contains("noise_nT")) c.sensors[n].noise_nT = s["noise_nT"].get<double>();
     }
+    if (j.contains("site")) c.site = SiteFromJson(j["site"]);
     if (j.contains("reference")) {
       const json& r = j["reference"];
       double p[kSensorParams] = {};
@@ -200,6 +251,7 @@ Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
       const json& q = j["quality"];
       c.quality.pass = q.value("verdict", "fail") == "pass";
       c.quality.reasons = q.value("reasons", std::vector<std::string>{});
+      c.quality.warnings = q.value("warnings", std::vector<std::string>{});
       c.quality.coverage = q.value("coverage", 0.0);
       c.quality.condition = q.value("condition", 0.0);
     }

@@ -70,6 +70,23 @@ class Reader {
     return Error(At(*n, path + key) + "expected true or false");
   }
 
+  // A list of `count` numbers.
+  Status Numbers(const toml::table& t, const char* key, const std::string& path,
+                 size_t count, double* out) const {
+    const toml::node* n = t.get(key);
+    if (!n) return Status::Ok();
+    const toml::array* a = n->as_array();
+    bool ok = a && a->size() == count;
+    for (size_t j = 0; ok && j < count; ++j) {
+      ok = (*a)[j].value<double>().has_value();
+      if (ok) out[j] = *(*a)[j].value<double>();
+    }
+    if (!ok) {
+      return Error(At(*n, path + key) + "expected " + std::to_string(count) + " numbers");
+    }
+    return Status::Ok();
+  }
+
   const toml::table* Table(const toml::table& t, const char* key, Status* st) const {
     const toml::node* n = t.get(key);
     if (!n) return nullptr;
@@ -84,6 +101,42 @@ class Reader {
 constexpr const char* kParamKeys[12] = {
     "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
     "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
+
+// [site]: the gradient as a full tensor (row-major, 9 numbers, nT/m) or as a
+// magnitude and a seed for a random one.
+Status ReadSite(const Reader& rd, const toml::table& t, sim::Scenario* s) {
+  if (Status st =
+          rd.Keys(t, "site.",
+                  {"gradient_nT_per_m", "gradient_magnitude_nT_per_m", "gradient_seed"});
+      !st) {
+    return st;
+  }
+  if (t.contains("gradient_nT_per_m") && t.contains("gradient_magnitude_nT_per_m")) {
+    return Error(rd.At(*t.get("gradient_nT_per_m"), "site.gradient_nT_per_m") +
+                 "give either the tensor or a magnitude, not both");
+  }
+  if (t.contains("gradient_nT_per_m")) {
+    Eigen::Matrix<double, 3, 3, Eigen::RowMajor> g;
+    if (Status st = rd.Numbers(t, "gradient_nT_per_m", "site.", 9, g.data()); !st) {
+      return st;
+    }
+    s->gradient_nT_per_m = g;
+  }
+  double magnitude = 0, seed = 1;
+  if (Status st = rd.Number(t, "gradient_magnitude_nT_per_m", "site.", &magnitude); !st) {
+    return st;
+  }
+  if (Status st = rd.Number(t, "gradient_seed", "site.", &seed); !st) return st;
+  if (!(magnitude >= 0) || !(seed >= 0) || seed != static_cast<uint64_t>(seed)) {
+    return Error(
+        rd.At(t, "site") +
+        "expected gradient_magnitude_nT_per_m ≥ 0 and a whole gradient_seed ≥ 0");
+  }
+  if (magnitude > 0) {
+    s->gradient_nT_per_m = sim::RandomGradient(magnitude, static_cast<uint64_t>(seed));
+  }
+  return Status::Ok();
+}
 
 }  // namespace
 
@@ -104,7 +157,7 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
   } while (0)
   TRY(rd.Keys(root, "",
               {"seed", "presets", "field", "geometry", "noise", "drift", "plan",
-               "outliers", "output", "sensor"}));
+               "outliers", "output", "sensor", "site"}));
   if (const toml::node* n = root.get("seed")) {
     auto v = n->value<int64_t>();
     if (!v || *v < 0) return Error(rd.At(*n, "seed") + "expected a whole number ≥ 0");
@@ -131,11 +184,21 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
   }
   TRY(st);
   if (const toml::table* t = rd.Table(root, "noise", &st)) {
-    TRY(rd.Keys(*t, "noise.", {"sensor_nT", "tmi_nT", "reference_nT", "adc_lsb_nT"}));
+    TRY(rd.Keys(*t, "noise.",
+                {"sensor_nT", "sensor_each_nT", "tmi_nT", "reference_nT", "adc_lsb_nT"}));
     TRY(rd.Number(*t, "sensor_nT", "noise.", &s.sensor_noise_nT));
+    if (t->contains("sensor_each_nT")) {
+      std::array<double, calib::kSensors> each{};
+      TRY(rd.Numbers(*t, "sensor_each_nT", "noise.", each.size(), each.data()));
+      s.sensor_noise_each_nT = each;
+    }
     TRY(rd.Number(*t, "tmi_nT", "noise.", &s.tmi_noise_nT));
     TRY(rd.Number(*t, "reference_nT", "noise.", &s.reference_noise_nT));
     TRY(rd.Number(*t, "adc_lsb_nT", "noise.", &s.adc_lsb_nT));
+  }
+  TRY(st);
+  if (const toml::table* t = rd.Table(root, "site", &st)) {
+    TRY(ReadSite(rd, *t, &s));
   }
   TRY(st);
   if (const toml::table* t = rd.Table(root, "drift", &st)) {

@@ -2,6 +2,7 @@
 #include "sim/scenario.h"
 
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <cmath>
 #include <random>
 
@@ -50,6 +51,17 @@ bool Scenario::IsValid(std::string* error) const {
   if (!(baseline_m > 0)) return bad("geometry.baseline_m must be > 0");
   if (!(sensor_noise_nT >= 0 && tmi_noise_nT >= 0 && reference_noise_nT >= 0)) {
     return bad("noise values must be ≥ 0");
+  }
+  if (sensor_noise_each_nT) {
+    for (double v : *sensor_noise_each_nT) {
+      if (!(v >= 0)) return bad("noise.sensor_each_nT values must be ≥ 0");
+    }
+  }
+  if (!gradient_nT_per_m.allFinite() ||
+      (gradient_nT_per_m - gradient_nT_per_m.transpose()).norm() > 1e-9 ||
+      std::abs(gradient_nT_per_m.trace()) > 1e-9) {
+    return bad(
+        "site.gradient_nT_per_m must be symmetric and trace-free (∇·B = 0, ∇×B = 0)");
   }
   if (!(outlier_fraction >= 0 && outlier_fraction <= 1)) {
     return bad("outliers.fraction must be within 0..1");
@@ -122,6 +134,19 @@ Vec3 RandomDirection(std::mt19937_64& rng) {
 
 }  // namespace
 
+Mat3 RandomGradient(double magnitude, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Mat3 a;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) a(r, c) = g(rng);
+  }
+  Mat3 s = (a + a.transpose()) / 2;
+  s -= s.trace() / 3 * Mat3::Identity();
+  const double top = s.jacobiSvd().singularValues()(0);
+  return top > 0 ? Mat3(s * (magnitude / top)) : Mat3::Zero();
+}
+
 SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0.0, 1.0);
@@ -137,9 +162,14 @@ SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
     p.time_s = static_cast<double>(k) * s.seconds_per_posture;
     const double f = TotalFieldAt(s, p.time_s);
     const Vec3 b = att[k].transpose() * (f * dir_l);
+    const Mat3 tensor = att[k].transpose() * s.gradient_nT_per_m * att[k];
+    std::array<Vec3, calib::kSensors> at_sensor;
     for (int n = 0; n < calib::kSensors; ++n) {
-      Vec3 r = calib::Forward(s.sensors[n], b);
-      for (int j = 0; j < 3; ++j) r[j] += s.sensor_noise_nT * g(rng);
+      at_sensor[n] = b + tensor * calib::SensorPosition(n, s.baseline_m);
+      Vec3 r = calib::Forward(s.sensors[n], at_sensor[n]);
+      const double noise =
+          s.sensor_noise_each_nT ? (*s.sensor_noise_each_nT)[n] : s.sensor_noise_nT;
+      for (int j = 0; j < 3; ++j) r[j] += noise * g(rng);
       if (s.adc_lsb_nT > 0) {
         for (int j = 0; j < 3; ++j) r[j] = s.adc_lsb_nT * std::round(r[j] / s.adc_lsb_nT);
       }
@@ -165,6 +195,8 @@ SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
     }
     if (s.write_attitude) p.attitude = calib::AttitudeAngles(att[k]);
     out.truth.push_back(b);
+    out.truth_at_sensor.push_back(at_sensor);
+    out.true_tensor.push_back(tensor);
     out.true_tmi.push_back(f);
     out.postures.push_back(std::move(p));
   }

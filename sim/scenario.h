@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -51,8 +52,13 @@ struct Scenario {
   double baseline_m = 0.5;
   std::array<SensorParams, calib::kSensors> sensors = PaperPresets();
   std::vector<PlanStep> plan = PaperPlan();
-  double seconds_per_posture = 10;    // time between postures
-  double sensor_noise_nT = 1.0;       // Gaussian, per axis of each raw reading
+  double seconds_per_posture = 10;  // time between postures
+  double sensor_noise_nT = 1.0;     // Gaussian, per axis of each raw reading
+  // Per-sensor noise (sensors 1..4), nT; when set it replaces sensor_noise_nT.
+  std::optional<std::array<double, calib::kSensors>> sensor_noise_each_nT;
+  // The site gradient in L (symmetric, trace-free), nT/m, row i = ∂Bi/∂(x, y, z):
+  // the field at sensor n is F_L + G·R·x_n; the magnetometer reads the centre's.
+  Mat3 gradient_nT_per_m = Mat3::Zero();
   double tmi_noise_nT = 0.0;          // Gaussian, on the magnetometer reading
   double reference_noise_nT = 0.0;    // Gaussian, per axis of the ref_* columns
   double drift_nT_per_h = 0.0;        // linear change of |F| over the session
@@ -68,11 +74,17 @@ struct Scenario {
   bool IsValid(std::string* error) const;
 };
 
+// A random symmetric trace-free gradient whose largest |eigenvalue| (the largest
+// field change per metre in any direction) is magnitude, nT/m.
+Mat3 RandomGradient(double magnitude, uint64_t seed);
+
 struct SimulatedSet {
   calib::PostureSet postures;
-  std::vector<Vec3> truth;       // true field in P per posture, nT
-  std::vector<double> true_tmi;  // true |F| per posture, nT
-  std::vector<int> outliers;     // posture ids that were given a fault
+  std::vector<Vec3> truth;  // true field in P at the array centre per posture, nT
+  std::vector<std::array<Vec3, calib::kSensors>> truth_at_sensor;  // ... at each sensor
+  std::vector<Mat3> true_tensor;  // true gradient in P per posture, nT/m
+  std::vector<double> true_tmi;   // true |F| per posture, nT
+  std::vector<int> outliers;      // posture ids that were given a fault
 };
 
 SimulatedSet Simulate(const Scenario& s, uint64_t seed);

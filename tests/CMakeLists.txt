@@ -8,7 +8,7 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_CLI="$<TARGET_FILE:tensorcal>"
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
-foreach(name model residuals reference calibration paper generalization formats cli report
+foreach(name model residuals reference calibration paper generalization joint formats cli report
     tmi device_tools platform capture replay config stream daemon)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <Eigen/SVD>
 #include <filesystem>
 #include <regex>
 
@@ -236,6 +237,61 @@ TEST_F(AtomicFile, AMissingFolderIsAnErrorNamingThePath) {
   const Status s = WriteFileAtomic((dir_ / "no" / "x.json").string(), "x");
   ASSERT_FALSE(s);
   EXPECT_THAT(s.error(), HasSubstr("no/x.json: cannot create a temporary file"));
+}
+
+TEST(CalibrationJson, JointSiteGradientAndNoiseRoundTrip) {
+  sim::Scenario s;
+  s.gradient_nT_per_m = sim::RandomGradient(20, 3);
+  calib::CalibrationOptions o;
+  o.method = calib::Method::kJoint;
+  const calib::Calibration c = *calib::Calibrate(sim::Simulate(s, 2).postures, o);
+  ASSERT_TRUE(c.site && c.site->stddev);
+  const std::string text = FormatCalibrationJson({c, "", ""});
+  EXPECT_THAT(text, HasSubstr("\"gradient_nT_per_m\": ["));
+  EXPECT_THAT(text, HasSubstr("\"gradient_stddev_nT_per_m\": ["));
+  EXPECT_THAT(text, HasSubstr("\"noise_nT\": "));
+  EXPECT_THAT(text, HasSubstr("\"warnings\": ["));
+  const Result<CalibrationFile> f = ParseCalibrationJson(text, "c.json");
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_EQ(f->cal.method, calib::Method::kJoint);
+  ASSERT_TRUE(f->cal.site && f->cal.site->stddev);
+  EXPECT_TRUE(f->cal.site->estimated);
+  EXPECT_NEAR((f->cal.site->g_L - c.site->g_L).norm(), 0, 1e-9);
+  EXPECT_NEAR((*f->cal.site->stddev - *c.site->stddev).norm(), 0, 1e-9);
+  EXPECT_EQ(f->cal.quality.warnings, c.quality.warnings);
+  for (int n = 0; n < 4; ++n) {
+    ASSERT_TRUE(f->cal.sensors[n].noise_nT);
+    EXPECT_DOUBLE_EQ(*f->cal.sensors[n].noise_nT, *c.sensors[n].noise_nT);
+  }
+}
+
+TEST(ScenarioToml, SiteGradientAndPerSensorNoise) {
+  Result<ScenarioFile> f = ParseScenarioToml(
+      "[site]\ngradient_nT_per_m = [12, -5, 8, -5, -7, 3, 8, 3, -5]\n"
+      "[noise]\nsensor_each_nT = [0.3, 0.3, 0.3, 5]\n",
+      "s.toml");
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_EQ(f->scenario.gradient_nT_per_m(0, 2), 8);
+  EXPECT_EQ(f->scenario.gradient_nT_per_m(2, 2), -5);
+  ASSERT_TRUE(f->scenario.sensor_noise_each_nT);
+  EXPECT_EQ((*f->scenario.sensor_noise_each_nT)[3], 5);
+  f = ParseScenarioToml("[site]\ngradient_magnitude_nT_per_m = 20\ngradient_seed = 4\n",
+                        "s.toml");
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_NEAR(f->scenario.gradient_nT_per_m.jacobiSvd().singularValues()(0), 20, 1e-9);
+  f = ParseScenarioToml("[site]\ngradient_nT_per_m = [1, 0, 0, 0, 1, 0, 0, 0, 1]\n",
+                        "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("trace-free"));
+  f = ParseScenarioToml("[noise]\n\nsensor_each_nT = [1, 2]\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "s.toml:3: noise.sensor_each_nT: expected 4 numbers");
+  for (const char* name : {"sim-uniform", "sim-gradient-20", "sim-gradient-50-experiment",
+                           "sim-noisy-head", "sim-paper"}) {
+    const Result<ScenarioFile> ex = ReadScenarioToml(std::string(TENSORCAL_TEST_DATA) +
+                                                     "/../../config/" + name + ".toml");
+    EXPECT_TRUE(ex) << name << ": " << ex.error();
+  }
 }
 
 }  // namespace

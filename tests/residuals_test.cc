@@ -12,6 +12,41 @@
 namespace tensorcal::calib {
 namespace {
 
+// Jacobians of a cost function with several parameter blocks at x (autodiff)
+// against central differences, block by block.
+void CheckJacobians(const ceres::CostFunction& cost, std::vector<std::vector<double>> x,
+                    double rel_tol) {
+  const int m = cost.num_residuals();
+  std::vector<double> r(m);
+  std::vector<std::vector<double>> jac(x.size());
+  std::vector<const double*> params;
+  std::vector<double*> jacs;
+  for (size_t b = 0; b < x.size(); ++b) {
+    jac[b].resize(m * x[b].size());
+    params.push_back(x[b].data());
+    jacs.push_back(jac[b].data());
+  }
+  ASSERT_TRUE(cost.Evaluate(params.data(), r.data(), jacs.data()));
+  for (size_t b = 0; b < x.size(); ++b) {
+    const int size = static_cast<int>(x[b].size());
+    for (int j = 0; j < size; ++j) {
+      const double keep = x[b][j];
+      const double h = 1e-6 * std::max(1.0, std::abs(keep));
+      std::vector<double> rp(m), rm(m);
+      x[b][j] = keep + h;
+      ASSERT_TRUE(cost.Evaluate(params.data(), rp.data(), nullptr));
+      x[b][j] = keep - h;
+      ASSERT_TRUE(cost.Evaluate(params.data(), rm.data(), nullptr));
+      x[b][j] = keep;
+      for (int i = 0; i < m; ++i) {
+        const double fd = (rp[i] - rm[i]) / (2 * h);
+        EXPECT_NEAR(jac[b][i * size + j], fd, rel_tol * std::max(1.0, std::abs(fd)))
+            << "block " << b << ", residual " << i << ", parameter " << j;
+      }
+    }
+  }
+}
+
 // Jacobian of a cost function at x (autodiff) and by central differences.
 template <int kParams>
 void CheckJacobian(const ceres::CostFunction& cost, std::array<double, kParams> x,
@@ -82,6 +117,73 @@ TEST(Residuals, ScalarResidualValueAndJacobian) {
     EXPECT_NEAR(r[k], (mo * (raw[k] - Vec3(q[6], q[7], q[8]))).norm() - tmi[k], 1e-8);
   }
   CheckJacobian<9>(cost, q, 1e-6);
+}
+
+// A forward-map block (K row-major, i) of the joint fit from a preset.
+std::vector<double> ForwardBlock(const SensorParams& p) {
+  const Mat3 k = CalibrationMatrix(p).inverse();
+  std::vector<double> out;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) out.push_back(k(r, c));
+  }
+  for (int a = 0; a < 3; ++a) out.push_back(p.i[a]);
+  return out;
+}
+
+TEST(Residuals, JointSensorResidualIsTheRawReadingMinusTheForwardModel) {
+  const SensorParams p = sim::PaperPresets()[1];
+  const Mat3 rot = AttitudeMatrix(0.3, -0.7, 2.1);
+  const Vec3 pos(-0.25, 0, 0);
+  const double g[5] = {12, -7, 30, -20, 5};  // Gzz = 8
+  Mat3 gl;
+  gl << 12, -7, 30, -7, -20, 5, 30, 5, 8;
+  const Vec3 b(21000, -3000, 47000);
+  const Vec3 raw(23000, -2500, 41000);
+  const double inv_sigma = 1 / 0.7;
+  ceres::AutoDiffCostFunction<JointSensorResidual, 3, 12, 5, 3> cost(
+      new JointSensorResidual(raw, rot, pos, &inv_sigma));
+  const std::vector<double> k = ForwardBlock(p);
+  const double* params[] = {k.data(), g, b.data()};
+  double r[3];
+  ASSERT_TRUE(cost.Evaluate(params, r, nullptr));
+  // The field at the sensor: b plus the gradient across its lever, turned into P.
+  const Vec3 at_sensor = b + rot.transpose() * gl * rot * pos;
+  const Vec3 want = (raw - Forward(p, at_sensor)) * inv_sigma;
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[a], want[a], 1e-7);
+  CheckJacobians(cost, {k, {g, g + 5}, {b.x(), b.y(), b.z()}}, 1e-6);
+}
+
+TEST(Residuals, TmiResidualValueAndJacobian) {
+  ceres::AutoDiffCostFunction<TmiResidual, 1, 3> cost(new TmiResidual(54000, 1 / 0.1));
+  const std::vector<double> b = {21000, -3000, 47000};
+  const double* params[] = {b.data()};
+  double r[1];
+  ASSERT_TRUE(cost.Evaluate(params, r, nullptr));
+  EXPECT_NEAR(r[0], (Vec3(b[0], b[1], b[2]).norm() - 54000) / 0.1, 1e-6);
+  CheckJacobians(cost, {b}, 1e-6);
+}
+
+TEST(Residuals, GaugePriorsValueAndJacobian) {
+  const Mat3 rot = AttitudeMatrix(-1.1, 0.4, 0.9);
+  const Vec3 f = EarthField(55000, 60 * kDeg, -7 * kDeg);
+  const std::vector<double> fv = {f.x(), f.y(), f.z()};
+  const std::vector<double> b = {21000, -3000, 47000};
+  ceres::AutoDiffCostFunction<AttitudePriorResidual, 3, 3, 3> att(
+      new AttitudePriorResidual(rot, 1 / 30.0));
+  const double* params[] = {fv.data(), b.data()};
+  double r[3];
+  ASSERT_TRUE(att.Evaluate(params, r, nullptr));
+  const Vec3 want = (Vec3(b[0], b[1], b[2]) - rot.transpose() * f) / 30.0;
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[a], want[a], 1e-9);
+  CheckJacobians(att, {fv, b}, 1e-6);
+
+  const Vec3 target(20000, -2000, 46000);
+  ceres::AutoDiffCostFunction<VectorPriorResidual, 3, 3> vec(
+      new VectorPriorResidual(target, 1 / 30.0));
+  const double* pb[] = {b.data()};
+  ASSERT_TRUE(vec.Evaluate(pb, r, nullptr));
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[a], (b[a] - target[a]) / 30.0, 1e-9);
+  CheckJacobians(vec, {b}, 1e-6);
 }
 
 }  // namespace
