@@ -1,6 +1,8 @@
 // Google Benchmark of the whole calibration: reference fit + 48-parameter fit +
-// outlier search + covariance, on one core. Also counts the peak heap the call
-// uses, to show memory linear in postures (counters peak_MB, bytes_per_posture).
+// outlier search + covariance, on one core, the paper's method (artificial) and
+// joint side by side in the same run (joint=1 runs artificial first as its start). Also
+// counts the peak heap the call uses, to show memory linear in postures (counters
+// peak_MB, bytes_per_posture).
 #include <benchmark/benchmark.h>
 #include <glog/logging.h>
 
@@ -54,8 +56,9 @@ PostureSet Postures(int n) {
 
 void BM_Calibrate(benchmark::State& state) {
   const PostureSet ps = Postures(static_cast<int>(state.range(0)));
-  CalibrationOptions opt;  // the default: artificial, robust, covariance
+  CalibrationOptions opt;  // robust, covariance
   opt.robust = state.range(1) != 0;
+  opt.method = state.range(2) != 0 ? Method::kJoint : Method::kArtificial;
   long peak = 0;
   for (auto _ : state) {
     const long before = g_current.load();
@@ -70,8 +73,8 @@ void BM_Calibrate(benchmark::State& state) {
   state.counters["bytes_per_posture"] = static_cast<double>(peak) / ps.size();
 }
 BENCHMARK(BM_Calibrate)
-    ->ArgsProduct({{183, 1000, 10000, 100000}, {1, 0}})
-    ->ArgNames({"postures", "robust"})
+    ->ArgsProduct({{183, 1000, 10000, 100000}, {1, 0}, {0, 1}})
+    ->ArgNames({"postures", "robust", "joint"})
     ->Unit(benchmark::kMillisecond);
 
 void BM_Correct(benchmark::State& state) {

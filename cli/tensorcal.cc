@@ -83,7 +83,10 @@ calib::QualityGates LoadGates(const std::string& path) {
       {"min_scale", &g.min_scale},
       {"max_scale", &g.max_scale},
       {"max_bias_nT", &g.max_bias_nT},
-      {"max_outlier_fraction", &g.max_outlier_fraction}};
+      {"max_outlier_fraction", &g.max_outlier_fraction},
+      {"max_gradient_sd_nT_per_m", &g.max_gradient_sd_nT_per_m},
+      {"max_gradient_correlation", &g.max_gradient_correlation},
+      {"gradient_warning_fraction", &g.gradient_warning_fraction}};
   for (const auto& [k, v] : *q) {
     bool found = false;
     for (const auto& [name, ptr] : keys) {
@@ -143,7 +146,9 @@ int Simulate(const SimulateArgs& a) {
 // ---- calibrate --------------------------------------------------------------
 
 struct CalibrateArgs {
-  std::string postures, out, method = "artificial", gates, field;
+  // The default method is calib's (the daemon's sessions use the same one).
+  std::string postures, out,
+      method{calib::MethodName(calib::CalibrationOptions().method)}, gates, field;
   double baseline = 0.5;
   bool no_robust = false;
   bool no_covariance = false;
@@ -169,6 +174,20 @@ void PrintSummary(const calib::Calibration& c) {
   std::cout << "\nsolved in " << Fmt("%.3f", c.fit.solve_ms)
             << " ms\nverdict: " << (c.quality.pass ? "pass" : "fail") << "\n";
   for (const std::string& r : c.quality.reasons) std::cout << "  - " << r << "\n";
+  for (const std::string& w : c.quality.warnings) std::cout << "  warning: " << w << "\n";
+  if (c.site) {
+    const calib::SiteGradient& s = *c.site;
+    std::cout << "site gradient nT/m (L, " << (s.estimated ? "estimated" : "held at zero")
+              << "):";
+    for (int r = 0; r < 3; ++r) {
+      for (int k = 0; k < 3; ++k) std::cout << " " << Fmt("%.2f", s.g_L(r, k));
+    }
+    std::cout << "\nnoise nT:";
+    for (const calib::SensorCalibration& sc : c.sensors) {
+      std::cout << " " << Fmt("%.3f", sc.noise_nT.value_or(0));
+    }
+    std::cout << "\n";
+  }
 }
 
 int Calibrate(const CalibrateArgs& a) {
@@ -467,7 +486,7 @@ int main(int argc, char** argv) {
   cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
   cal_cmd
       ->add_option("--method", ca.method,
-                   "artificial | vector | two-step | first-order | single-sensor")
+                   "joint | artificial | vector | two-step | first-order | single-sensor")
       ->capture_default_str();
   cal_cmd->add_option("--baseline", ca.baseline, "baseline d, m")->capture_default_str();
   cal_cmd->add_option("--gates", ca.gates, "TOML with a [quality] table of gates");

@@ -194,6 +194,45 @@ const char* kUnits[] = {"°", "°", "°", "", "", "", "nT", "nT", "nT", "°", "�
 const char* kSymbols[] = {"θ",  "φ",  "ψ",  "cx", "cy", "cz",
                           "ix", "iy", "iz", "α",  "β",  "γ"};
 
+// The joint method's site gradient (in L, ± σ) and each sensor's noise level.
+std::string SiteSection(const calib::Calibration& c) {
+  const calib::SiteGradient& s = *c.site;
+  std::ostringstream h;
+  h << "<h2 id=\"site\">Site gradient and sensor noise</h2>\n<p>";
+  if (s.estimated) {
+    h << "The site gradient in the level frame L (x north, y east, z down), "
+         "estimated with the sensors, nT/m ± one standard deviation; the largest "
+         "correlation with a sensor parameter is "
+      << F("%.3f", s.max_correlation) << " (" << Esc(s.confounded) << ").";
+  } else {
+    h << "No platform angles: the site gradient was held at zero. The residuals of "
+         "opposite sensors show "
+      << F("%.1f", s.unmodelled_nT_per_m) << " nT/m (" << F("%.1f", s.unmodelled_z)
+      << " standard errors; above 4 is a finding).";
+  }
+  h << "</p>\n<table id=\"gradient\"><tr><th class=\"l\">nT/m</th><th>∂/∂x</th>"
+       "<th>∂/∂y</th><th>∂/∂z</th></tr>\n";
+  const char* rows[] = {"Bx", "By", "Bz"};
+  for (int r = 0; r < 3; ++r) {
+    h << "<tr><td class=\"l\">" << rows[r] << "</td>";
+    for (int k = 0; k < 3; ++k) {
+      h << "<td>" << F("%.2f", s.g_L(r, k));
+      if (s.stddev) h << " ± " << F("%.2g", (*s.stddev)(r, k));
+      h << "</td>";
+    }
+    h << "</tr>\n";
+  }
+  h << "</table>\n<table id=\"noise\"><tr><th class=\"l\"></th>";
+  for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << "</th>";
+  h << "</tr>\n<tr><td class=\"l\">noise per axis, raw (nT): the joint fit's "
+       "weights</td>";
+  for (const calib::SensorCalibration& sc : c.sensors) {
+    h << "<td>" << (sc.noise_nT ? F("%.3f", *sc.noise_nT) : std::string("–")) << "</td>";
+  }
+  h << "</tr></table>\n";
+  return h.str();
+}
+
 }  // namespace
 
 Status CheckMatch(const ReportInputs& in) {
@@ -425,6 +464,11 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
     for (const std::string& r : c.quality.reasons) h << "<li>" << Esc(r) << "</li>";
     h << "</ol>";
   }
+  if (!c.quality.warnings.empty()) {
+    h << "<p>Warnings:</p><ul id=\"warnings\">";
+    for (const std::string& w : c.quality.warnings) h << "<li>" << Esc(w) << "</li>";
+    h << "</ul>";
+  }
   h << "</div>\n";
 
   h << "<h2>Summary</h2>\n<table><tr><th class=\"l\"></th><th>sensor 1</th><th>sensor "
@@ -445,6 +489,7 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
   for (double v : ga) h << "<td>" << F("%.4f", v) << "</td>";
   h << "</tr></table>\n<p>RMSEs over the " << used << " postures the fit used.</p>\n";
 
+  if (c.site) h << SiteSection(c);
   h << "<h2>Plots</h2>\n";
   for (size_t k = 0; k < plots.size(); ++k) {
     h << "<figure class=\"plot\" id=\"plot-" << k + 1 << "\">" << plots[k].second
