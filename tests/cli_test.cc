@@ -91,10 +91,44 @@ TEST_F(Cli, SimulateCalibrateApplyCompare) {
   r = Tc("compare --postures p.csv --presets paper");
   ASSERT_EQ(r.code, 0) << r.out;
   for (const char* s :
-       {"Table 1. TMI RMSE", "Table 2.", "Table 3.", "| artificial |", "| first-order |",
-        "| Oracle (presets) |", "| Before calibration |"}) {
+       {"Table 1. TMI RMSE", "Table 2.", "Table 3.", "| joint |", "| artificial |",
+        "| first-order |", "| Oracle (presets) |", "| Before calibration |"}) {
     EXPECT_THAT(r.out, HasSubstr(s));
   }
+}
+
+TEST_F(Cli, JointFitsTheSiteGradientOfAnExampleScenario) {
+  const std::string config = std::string(TENSORCAL_TEST_DATA) + "/../../config/";
+  CliRun r = Tc("simulate --config " + config + "sim-gradient-20.toml --out g.csv");
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = Tc("calibrate --postures g.csv --out g.json --method joint");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("site gradient nT/m (L, estimated)"));
+  EXPECT_THAT(r.out, HasSubstr("warning: site gradient of "));
+  const nlohmann::json j = nlohmann::json::parse(Read("g.json"));
+  EXPECT_EQ(j["method"], "joint");
+  ASSERT_TRUE(j["site"]["gradient_estimated"].get<bool>());
+  ASSERT_EQ(j["site"]["gradient_nT_per_m"].size(), 3u);
+  ASSERT_EQ(j["site"]["gradient_stddev_nT_per_m"].size(), 3u);
+  // The trace of the estimated gradient is zero by construction, its size ~20.
+  double trace = 0, largest = 0;
+  for (int k = 0; k < 3; ++k) {
+    trace += j["site"]["gradient_nT_per_m"][k][k].get<double>();
+    for (int c = 0; c < 3; ++c) {
+      largest =
+          std::max(largest, std::abs(j["site"]["gradient_nT_per_m"][k][c].get<double>()));
+    }
+  }
+  EXPECT_NEAR(trace, 0, 1e-9);
+  EXPECT_GT(largest, 5);
+  EXPECT_LT(largest, 20.5);
+  for (int n = 0; n < 4; ++n)
+    EXPECT_NEAR(j["sensors"][n]["noise_nT"].get<double>(), 1, 0.15);
+  r = Tc("report --calibration g.json --postures g.csv --out g.html");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string html = Read("g.html");
+  EXPECT_THAT(html, HasSubstr("Site gradient and sensor noise"));
+  EXPECT_THAT(html, HasSubstr("id=\"warnings\""));
 }
 
 TEST_F(Cli, ScenarioFileAndSeedAreHonoured) {
