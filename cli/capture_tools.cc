@@ -221,7 +221,13 @@ int RunReplay() {
   capture::ReplayOptions o;
   o.decimate = g_rep.decimate;
   o.real_time = g_rep.real_time;
-  if (g_rep.tmi_format == "g882") o.tmi.format = drivers::tmi::LineFormat::kG882;
+  if (auto f = drivers::tmi::ParseLineFormat(g_rep.tmi_format)) {
+    o.tmi.format = *f;
+  } else {  // "regex" has no --regex here, and a typo must not read as gsm19
+    std::cerr << "tensorcal replay: --tmi-format " << g_rep.tmi_format
+              << ": expected gsm19, g882 or regex\n";
+    return 1;
+  }
   if (!g_rep.calibration.empty()) {
     auto c = formats::ReadCalibrationJson(g_rep.calibration);
     if (!c) {

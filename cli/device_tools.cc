@@ -253,10 +253,7 @@ int RunSimPlatform() {
 }
 
 std::optional<tmi::LineFormat> Format(const std::string& s) {
-  if (s == "gsm19") return tmi::LineFormat::kGsm19;
-  if (s == "g882") return tmi::LineFormat::kG882;
-  if (s == "regex") return tmi::LineFormat::kRegex;
-  return std::nullopt;
+  return tmi::ParseLineFormat(s);
 }
 
 int RunTmi() {

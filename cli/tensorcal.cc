@@ -1,6 +1,5 @@
 // The `tensorcal` command: simulate, calibrate, apply and compare posture sets.
 #include <glog/logging.h>
-#include <toml++/toml.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -20,6 +19,7 @@
 #include "formats/calibration_json.h"
 #include "formats/corrected_csv.h"
 #include "formats/posture_csv.h"
+#include "formats/quality_gates_toml.h"
 #include "formats/scenario_toml.h"
 #include "report/report.h"
 #include "sim/scenario.h"
@@ -63,48 +63,7 @@ formats::PostureFile LoadPostures(const std::string& path) {
 
 // Reads quality gates from the [quality] table of a TOML file.
 calib::QualityGates LoadGates(const std::string& path) {
-  calib::QualityGates g;
-  toml::table t;
-  try {
-    t = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    throw CliError(path + ":" + std::to_string(e.source().begin.line) + ": " +
-                   std::string(e.description()));
-  }
-  const toml::table* q = t["quality"].as_table();
-  if (!q) throw CliError(path + ": no [quality] table");
-  const std::pair<const char*, double*> keys[] = {
-      {"max_tmi_rmse_nT", &g.max_tmi_rmse_nT},
-      {"max_tensor_rmse_nT_per_m", &g.max_tensor_rmse_nT_per_m},
-      {"min_coverage", &g.min_coverage},
-      {"max_condition", &g.max_condition},
-      {"max_nonorthogonality_deg", &g.max_nonorthogonality_deg},
-      {"max_misalignment_deg", &g.max_misalignment_deg},
-      {"min_scale", &g.min_scale},
-      {"max_scale", &g.max_scale},
-      {"max_bias_nT", &g.max_bias_nT},
-      {"max_outlier_fraction", &g.max_outlier_fraction}};
-  for (const auto& [k, v] : *q) {
-    bool found = false;
-    for (const auto& [name, ptr] : keys) {
-      if (k.str() == name) {
-        const auto d = v.value<double>();
-        if (!d) {
-          throw CliError(path + ":" + std::to_string(v.source().begin.line) +
-                         ": quality." + name + ": expected a number");
-        }
-        *ptr = *d;
-        found = true;
-      }
-    }
-    if (!found) {
-      throw CliError(path + ":" + std::to_string(v.source().begin.line) + ": quality." +
-                     std::string(k.str()) + ": unknown key");
-    }
-  }
-  std::string why;
-  if (!g.IsValid(&why)) throw CliError(path + ": " + why);
-  return g;
+  return Need(formats::ReadGatesToml(path));
 }
 
 // ---- simulate -------------------------------------------------------------

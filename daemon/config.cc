@@ -1,103 +1,513 @@
-// The daemon's configuration.
+// The daemon's configuration: its key table, and reading, checking and comparing.
 #include "daemon/config.h"
 
-#include <toml++/toml.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <set>
 
+#include "drivers/modbus_endpoint.h"
 #include "drivers/registry.h"
+#include "drivers/tmi/line_parser.h"
 #include "formats/atomic_file.h"
+#include "formats/quality_gates_toml.h"
 
 namespace tensorcal::daemon {
 namespace {
 
-// Reads typed values out of a table, collecting every problem.
-class Reader {
- public:
-  Reader(std::string name, std::vector<std::string>* problems)
-      : name_(std::move(name)), p_(problems) {}
+namespace fs = std::filesystem;
+using formats::Boolean;
+using formats::Choice;
+using formats::Integer;
+using formats::Key;
+using formats::KeyRange;
+using formats::KeyValue;
+using formats::Number;
+using formats::Reload;
+using formats::Text;
 
-  void Problem(const toml::node* n, const std::string& key, const std::string& what) {
-    const int line = n ? static_cast<int>(n->source().begin.line) : 0;
-    p_->push_back(name_ + (line ? ":" + std::to_string(line) : "") + ": " + key + ": " +
-                  what);
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr KeyRange kPositive{0, kInf, true};
+constexpr KeyRange kNonNegative{0, kInf, false};
+constexpr KeyRange kOffOrAfter{-1, kInf, false};  // -1: never
+// The largest posture plan a session takes (random:N): beyond it a session
+// would run for weeks and its plan alone would not fit in memory.
+constexpr int kMaxPlan = 10000;
+
+// "12" → 12 when the whole text is a number within lo..hi.
+std::optional<long> WholeNumber(const std::string& s, long lo, long hi) {
+  if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos)
+    return std::nullopt;
+  const long v = std::stol(s);
+  if (v < lo || v > hi) return std::nullopt;
+  return v;
+}
+
+// "" when s is ADDRESS:PORT with a numeric IPv4 address and a port 0..65535.
+std::string CheckIpv4Port(const std::string& s) {
+  const size_t colon = s.rfind(':');
+  in_addr a{};
+  if (colon == std::string::npos || colon == 0 ||
+      inet_pton(AF_INET, s.substr(0, colon).c_str(), &a) != 1)
+    return "expected ADDRESS:PORT with a numeric IPv4 address, e.g. 127.0.0.1:4850";
+  if (!WholeNumber(s.substr(colon + 1), 0, 65535))
+    return "expected ADDRESS:PORT with a port 0..65535, e.g. 127.0.0.1:4850";
+  return "";
+}
+
+// "" when e is tcp://HOST[:PORT] (port 1..65535) or rtu:/dev/….
+std::string CheckEndpoint(const std::string& e) {
+  if (e.rfind("rtu:", 0) == 0) return e.size() > 4 ? "" : "expected rtu:/dev/ttyX";
+  if (e.rfind("tcp://", 0) != 0) return "expected tcp://HOST:PORT or rtu:/dev/ttyX";
+  const std::string hp = e.substr(6);
+  const size_t colon = hp.rfind(':');
+  if (hp.empty() || colon == 0) return "expected tcp://HOST:PORT, with a host";
+  if (colon != std::string::npos && !WholeNumber(hp.substr(colon + 1), 0, 65535))
+    return "expected tcp://HOST:PORT with a port 0..65535";
+  return "";
+}
+
+std::string CheckPlan(const std::string& p) {
+  if (p == "experiment" || p == "paper" || p == "sweeps") return "";
+  if (p.rfind("random:", 0) == 0 && WholeNumber(p.substr(7), 10, kMaxPlan)) return "";
+  return "expected experiment, paper, sweeps or random:N (N in 10.." +
+         std::to_string(kMaxPlan) + ")";
+}
+
+std::string CheckSessionName(const std::string& s) {
+  if (s.find('/') != std::string::npos || s == "." || s == "..")
+    return "a session name is a folder name: no '/', not . or ..";
+  return "";
+}
+
+std::string CheckHex16(const std::string& s) {
+  if (s.size() != 4 || s.find_first_not_of("0123456789abcdefABCDEF") != std::string::npos)
+    return "expected 4 hex digits, as lsusb shows";
+  return "";
+}
+
+template <typename F>
+Key<Config> Hex16(std::string name, F field, std::string def, std::string comment) {
+  Key<Config> k = Text<Config>(
+      std::move(name), [](auto& c) -> auto& { return c.session; }, std::move(def), {},
+      std::move(comment), Reload::kReopen);
+  k.spec.check = [](const KeyValue& v) { return CheckHex16(std::get<std::string>(v)); };
+  k.get = [field](const Config& c) {
+    char b[8];
+    std::snprintf(b, sizeof b, "%04x", static_cast<unsigned>(field(c)));
+    return KeyValue(std::string(b));
+  };
+  k.set = [field](Config* c, const KeyValue& v) {
+    field(*c) = static_cast<uint16_t>(std::stoul(std::get<std::string>(v), nullptr, 16));
+  };
+  return k;
+}
+
+// A string with a check of its own.
+Key<Config> Checked(Key<Config> k, std::string (*check)(const std::string&)) {
+  k.spec.check = [check](const KeyValue& v) { return check(std::get<std::string>(v)); };
+  return k;
+}
+
+// adc.channel_of: 12 distinct channels (s1x, s1y, s1z, s2x, … s4z).
+Key<Config> ChannelOf() {
+  formats::KeySpec s{"adc.channel_of",
+                     formats::KeyType::kIntList,
+                     std::vector<int64_t>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11},
+                     {0, 15},
+                     12,
+                     {},
+                     "s1x s1y s1z s2x … s4z",
+                     Reload::kReopen,
+                     {}};
+  s.check = [](const KeyValue& v) {
+    const auto& l = std::get<std::vector<int64_t>>(v);
+    return std::set<int64_t>(l.begin(), l.end()).size() == l.size()
+               ? std::string()
+               : std::string("expected 12 different channels: each axis has its own");
+  };
+  return {std::move(s),
+          [](const Config& c) {
+            return KeyValue(
+                std::vector<int64_t>(c.rig.channel_of.begin(), c.rig.channel_of.end()));
+          },
+          [](Config* c, const KeyValue& v) {
+            const auto& l = std::get<std::vector<int64_t>>(v);
+            for (size_t k = 0; k < 12; ++k) c->rig.channel_of[k] = static_cast<int>(l[k]);
+          }};
+}
+
+// adc.nt_per_v: one scale for every channel, or 16.
+Key<Config> NtPerV() {
+  formats::KeySpec s{"adc.nt_per_v",
+                     formats::KeyType::kNumberList,
+                     std::vector<double>{10000},
+                     kPositive,
+                     16,
+                     {},
+                     "or 16 values, one per channel",
+                     Reload::kReopen,
+                     {}};
+  return {std::move(s),
+          [](const Config& c) {
+            const auto& a = c.rig.nt_per_v;
+            if (std::all_of(a.begin(), a.end(), [&](double x) { return x == a[0]; }))
+              return KeyValue(std::vector<double>{a[0]});
+            return KeyValue(std::vector<double>(a.begin(), a.end()));
+          },
+          [](Config* c, const KeyValue& v) {
+            const auto& l = std::get<std::vector<double>>(v);
+            for (size_t k = 0; k < 16; ++k)
+              c->rig.nt_per_v[k] = l.size() == 1 ? l[0] : l[k];
+          }};
+}
+
+template <typename F>
+Key<Config> DriverKey(std::string name, drivers::Kind kind, F field, std::string def,
+                      std::string comment, Reload reload) {
+  Key<Config> k = Text<Config>(std::move(name), field, std::move(def), {},
+                               std::move(comment), reload);
+  k.spec.check = [kind](const KeyValue& v) {
+    const Status s = drivers::CheckBackend(kind, std::get<std::string>(v));
+    return s ? std::string() : s.error();
+  };
+  return k;
+}
+
+std::vector<Key<Config>> DaemonAndAdcKeys() {
+  return {
+      Checked(Text<Config>(
+                  "daemon.state_dir", [](auto& c) -> auto& { return c.state_dir; },
+                  "/var/lib/tensorcal", {}, "sessions/, calibrations/, captures/"),
+              [](const std::string& s) {
+                return s.empty() ? std::string("expected a folder, not \"\"")
+                                 : std::string();
+              }),
+      Text<Config>(
+          "daemon.log_level", [](auto& c) -> auto& { return c.log_level; }, "info",
+          {"trace", "debug", "info", "warn", "error"}, "trace, debug, info, warn, error",
+          Reload::kLive),
+      DriverKey(
+          "adc.driver", drivers::Kind::kAdc,
+          [](auto& c) -> auto& { return c.adc_driver; }, "usb", "usb | sim | replay",
+          Reload::kReopen),
+      Hex16(
+          "adc.vid", [](auto& c) -> auto& { return c.adc.vid; }, "3063", "from lsusb"),
+      Hex16(
+          "adc.pid", [](auto& c) -> auto& { return c.adc.pid; }, "2852", ""),
+      Text<Config>(
+          "adc.serial", [](auto& c) -> auto& { return c.adc.serial; }, "", {},
+          "empty: the first card with VID:PID", Reload::kReopen),
+      Integer<Config>(
+          "adc.first_channel", [](auto& c) -> auto& { return c.adc.first_channel; }, 0,
+          {0, 15}, "", Reload::kReopen),
+      Integer<Config>(
+          "adc.last_channel", [](auto& c) -> auto& { return c.adc.last_channel; }, 11,
+          {0, 15}, "", Reload::kReopen),
+      Number<Config>(
+          "adc.range_v", [](auto& c) -> auto& { return c.adc.range_v; }, 10, kPositive,
+          "10, 5 or 2.5", Reload::kReopen),
+      Integer<Config>(
+          "adc.rate_hz", [](auto& c) -> auto& { return c.adc.rate_hz; }, 1000,
+          {1, 250000}, "frames per second", Reload::kReopen),
+      Integer<Config>(
+          "adc.transfers", [](auto& c) -> auto& { return c.adc.transfers; }, 4, {1, 64},
+          "bulk transfers in flight", Reload::kReopen),
+      Number<Config>(
+          "adc.transfer_ms", [](auto& c) -> auto& { return c.adc.transfer_ms; }, 10,
+          {0, 1000, true}, "data per transfer", Reload::kReopen),
+      ChannelOf(),
+      NtPerV(),
+      Text<Config>(
+          "adc.capture", [](auto& c) -> auto& { return c.replay_capture; }, "", {},
+          "driver = \"replay\": the capture to play", Reload::kReopen),
+      Number<Config>(
+          "adc.sim_unplug_at_s", [](auto& c) -> auto& { return c.sim_unplug_at_s; }, -1,
+          kOffOrAfter, "sim: unplug the card this long after start (-1: never)",
+          Reload::kReopen),
+      Number<Config>(
+          "adc.sim_unplug_for_s", [](auto& c) -> auto& { return c.sim_unplug_for_s; }, 1,
+          kPositive, "sim: and plug it back after this long", Reload::kReopen),
+  };
+}
+
+// tmi.baud: a rate the serial driver can set.
+Key<Config> Baud() {
+  Key<Config> k = Integer<Config>(
+      "tmi.baud", [](auto& c) -> auto& { return c.tmi_serial.baud; }, 115200,
+      {50, 4000000}, "", Reload::kReopen);
+  k.spec.check = [](const KeyValue& v) {
+    drivers::tmi::SerialOptions o;
+    o.device = "-";
+    o.baud = static_cast<int>(std::get<int64_t>(v));
+    std::string why;
+    return o.IsValid(&why) ? std::string() : why;
+  };
+  return k;
+}
+
+std::vector<Key<Config>> DeviceKeys() {
+  using drivers::tmi::LineFormat;
+  const Reload kSession = Reload::kNextSession;
+  return {
+      Text<Config>(
+          "geometry.layout", [](auto& c) -> auto& { return c.layout; }, "planar-cross",
+          {"planar-cross"}, "the only one supported", Reload::kReopen),
+      Number<Config>(
+          "geometry.baseline_m", [](auto& c) -> auto& { return c.rig.baseline_m; }, 0.5,
+          kPositive, "between opposite sensors", Reload::kReopen),
+      DriverKey(
+          "platform.driver", drivers::Kind::kPlatform,
+          [](auto& c) -> auto& { return c.platform_driver; }, "modbus",
+          "modbus | sim | manual | replay", Reload::kRestart),
+      Checked(
+          Text<Config>(
+              "platform.endpoint", [](auto& c) -> auto& { return c.platform.endpoint; },
+              "tcp://192.168.1.20:502", {},
+              "or \"rtu:/dev/ttyUSB1\"; sim: where it listens", kSession),
+          CheckEndpoint),
+      Integer<Config>(
+          "platform.unit_id", [](auto& c) -> auto& { return c.platform.map.unit_id; }, 1,
+          {0, 247}, "Modbus unit", kSession),
+      Boolean<Config>(
+          "platform.high_word_first",
+          [](auto& c) -> auto& { return c.platform.map.high_word_first; }, true, "",
+          kSession),
+      Number<Config>(
+          "platform.units_per_degree",
+          [](auto& c) -> auto& { return c.platform.map.units_per_degree; }, 1000,
+          kPositive, "millidegrees", kSession),
+      Integer<Config>(
+          "platform.timeout_ms",
+          [](auto& c) -> auto& { return c.platform.response_timeout_ms; }, 500,
+          {1, 60000}, "for one reply", kSession),
+      Integer<Config>(
+          "platform.retries", [](auto& c) -> auto& { return c.platform.retries; }, 3,
+          {0, 100}, "after a timeout", kSession),
+      Number<Config>(
+          "platform.tolerance_deg",
+          [](auto& c) -> auto& { return c.platform.tolerance_deg; }, 0.05, kPositive,
+          "arrived when this close", kSession),
+      Number<Config>(
+          "platform.sim_silent_after_s",
+          [](auto& c) -> auto& { return c.sim_platform_silent_after_s; }, -1, kOffOrAfter,
+          "sim: stop answering this long after start (-1: never)"),
+      Number<Config>(
+          "platform.sim_silent_for_s",
+          [](auto& c) -> auto& { return c.sim_platform_silent_for_s; }, -1, kOffOrAfter,
+          "sim: and answer again after this long (-1: never)"),
+      DriverKey(
+          "tmi.driver", drivers::Kind::kTmi,
+          [](auto& c) -> auto& { return c.tmi_driver; }, "serial",
+          "serial | modbus | sim | replay", Reload::kReopen),
+      Text<Config>(
+          "tmi.device", [](auto& c) -> auto& { return c.tmi_serial.device; },
+          "/dev/ttyUSB0", {}, "", Reload::kReopen),
+      Baud(),
+      Choice<Config>(
+          "tmi.parity", [](auto& c) -> auto& { return c.tmi_serial.parity; },
+          std::vector<std::pair<std::string, char>>{{"N", 'N'}, {"E", 'E'}, {"O", 'O'}},
+          "N", "N, E or O", Reload::kReopen),
+      Choice<Config>(
+          "tmi.format", [](auto& c) -> auto& { return c.tmi_serial.parser.format; },
+          drivers::tmi::LineFormatNames(), "gsm19", "gsm19 | g882 | regex",
+          Reload::kReopen),
+      Text<Config>(
+          "tmi.regex", [](auto& c) -> auto& { return c.tmi_serial.parser.regex; }, "", {},
+          "with format = \"regex\": (?<field>…) (?<quality>…)", Reload::kReopen),
+      Integer<Config>(
+          "tmi.min_quality",
+          [](auto& c) -> auto& { return c.tmi_serial.parser.min_quality; }, 50,
+          {0, 100000}, "readings below are dropped", Reload::kReopen),
+      Checked(Text<Config>(
+                  "tmi.endpoint", [](auto& c) -> auto& { return c.tmi_modbus.endpoint; },
+                  "tcp://127.0.0.1:1503", {}, "driver = \"modbus\"", Reload::kReopen),
+              CheckEndpoint),
+      Integer<Config>(
+          "tmi.field_register",
+          [](auto& c) -> auto& { return c.tmi_modbus.field_register; }, 0, {0, 65534},
+          "input registers N, N+1", Reload::kReopen),
+      Boolean<Config>(
+          "tmi.float32", [](auto& c) -> auto& { return c.tmi_modbus.float32; }, true,
+          "false: int32 counts", Reload::kReopen),
+      Number<Config>(
+          "tmi.sim_garbage", [](auto& c) -> auto& { return c.sim_tmi_garbage; }, 0,
+          {0, 1}, "sim: fraction of lines that are noise", Reload::kReopen),
+  };
+}
+
+std::vector<Key<Config>> SessionAndOutputKeys() {
+  const Reload kSession = Reload::kNextSession;
+  std::vector<std::pair<std::string, calib::Method>> methods;
+  for (const char* m :
+       {"artificial", "vector", "two-step", "first-order", "single-sensor"})
+    methods.emplace_back(m, *calib::ParseMethod(m));
+  std::vector<Key<Config>> k = {
+      Number<Config>(
+          "sampler.window_s", [](auto& c) -> auto& { return c.window_s; }, 2.0,
+          {0, 3600, true}, "averaging window per posture", kSession),
+      Number<Config>(
+          "sampler.still_sd_nT", [](auto& c) -> auto& { return c.still_sd_nT; }, 3.0,
+          kPositive, "still: every axis' sd below this …"),
+      Number<Config>(
+          "sampler.still_hold_s", [](auto& c) -> auto& { return c.still_hold_s; }, 0.5,
+          {0, 3600}, "… for this long"),
+      Number<Config>(
+          "sampler.move_timeout_s", [](auto& c) -> auto& { return c.move_timeout_s; }, 60,
+          {0, 86400, true}, "", kSession),
+      Integer<Config>(
+          "sampler.max_retries", [](auto& c) -> auto& { return c.max_retries; }, 2,
+          {0, 100}, "of a posture before it is dropped", kSession),
+      Number<Config>(
+          "sampler.outage_s", [](auto& c) -> auto& { return c.outage_s; }, 120,
+          {0, 86400}, "a platform that fails is tried again this long", kSession),
+      Checked(Text<Config>(
+                  "calibration.session", [](auto& c) -> auto& { return c.session; }, "",
+                  {}, "a new name starts a calibration session", kSession),
+              CheckSessionName),
+      Checked(Text<Config>(
+                  "calibration.plan", [](auto& c) -> auto& { return c.plan; },
+                  "experiment", {}, "experiment | paper | sweeps | random:N", kSession),
+              CheckPlan),
+      Choice<Config>(
+          "calibration.method", [](auto& c) -> auto& { return c.calibration.method; },
+          methods, "artificial", "", kSession),
+      Boolean<Config>(
+          "calibration.robust", [](auto& c) -> auto& { return c.calibration.robust; },
+          true, "find and exclude outlier postures", kSession),
+  };
+  for (Key<Config>& g : formats::GateKeys<Config>(
+           "calibration.quality.",
+           [](auto& c) -> auto& { return c.calibration.gates; })) {
+    g.spec.reload = kSession;
+    k.push_back(std::move(g));
   }
+  std::vector<Key<Config>> out = {
+      Checked(Text<Config>(
+                  "stream.listen", [](auto& c) -> auto& { return c.listen; },
+                  "127.0.0.1:4850", {}, "other addresses only when set here"),
+              CheckIpv4Port),
+      Number<Config>(
+          "stream.output_rate_hz", [](auto& c) -> auto& { return c.output_rate_hz; }, 10,
+          kPositive, "≤ adc.rate_hz", Reload::kLive),
+      Integer<Config>(
+          "stream.client_queue", [](auto& c) -> auto& { return c.client_queue; }, 1024,
+          {16, 1 << 20}, "lines per client before it loses frames"),
+      Text<Config>(
+          "stream.file", [](auto& c) -> auto& { return c.stream_file; }, "", {},
+          "a file sink of the same lines"),
+      Number<Config>(
+          "stream.file_rotate_mb",
+          [](auto& c) -> auto& { return c.stream_file_rotate_mb; }, 256, kPositive,
+          "renamed to FILE.<UTC> beyond this"),
+      Boolean<Config>(
+          "capture.enabled", [](auto& c) -> auto& { return c.capture; }, true,
+          "record what the devices said"),
+      Number<Config>(
+          "capture.rotate_mb", [](auto& c) -> auto& { return c.capture_rotate_mb; }, 512,
+          kPositive, ""),
+      Number<Config>(
+          "capture.rotate_h", [](auto& c) -> auto& { return c.capture_rotate_h; }, 6,
+          kPositive, ""),
+  };
+  for (Key<Config>& o : out) k.push_back(std::move(o));
+  return k;
+}
 
-  // Checks a table's keys and returns it (nullptr when absent or not a table).
-  const toml::table* Table(const toml::table& root, const char* key,
-                           std::initializer_list<const char*> allowed) {
-    const toml::node* n = root.get(key);
-    if (!n) return nullptr;
-    const toml::table* t = n->as_table();
-    if (!t) {
-      Problem(n, key, "expected a table");
-      return nullptr;
-    }
-    const std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (const auto& [k, v] : *t) {
-      if (!ok.count(std::string(k.str())))
-        Problem(&v, std::string(key) + "." + std::string(k.str()), "unknown key");
-    }
-    return t;
+// The checks that need more than one key, once every key is read.
+void CheckTogether(const Config& c, formats::KeyReport* r) {
+  std::string why;
+  if ((c.adc_driver == "replay" || c.tmi_driver == "replay" ||
+       c.platform_driver == "replay") &&
+      c.replay_capture.empty())
+    r->Problem("adc.capture", "driver replay needs the capture file to play");
+  if (!c.adc.IsValid(&why)) r->Problem("adc.rate_hz", why);
+  if (!c.rig.IsValid(&why)) r->Problem("adc.channel_of", why);
+  if (c.output_rate_hz > c.adc.rate_hz)
+    r->Problem("stream.output_rate_hz",
+               "must be ≤ adc.rate_hz (" + std::to_string(c.adc.rate_hz) + ")");
+  if (c.platform_driver == "modbus" && !c.platform.IsValid(&why))
+    r->Problem("platform.endpoint", why);
+  if (c.platform_driver == "sim" && c.platform.endpoint.rfind("tcp://", 0) != 0)
+    r->Problem("platform.endpoint",
+               "the simulated platform listens on tcp://ADDRESS:PORT");
+  if (c.tmi_driver == "serial" && !c.tmi_serial.IsValid(&why))
+    r->Problem("tmi.device", why);
+  if (c.tmi_driver == "modbus" && !c.tmi_modbus.IsValid(&why))
+    r->Problem("tmi.endpoint", why);
+  if (c.tmi_driver != "modbus") {
+    auto parser = drivers::tmi::LineParser::Create(c.tmi_serial.parser);
+    if (!parser) r->Problem("tmi.regex", parser.error());
   }
+  if (!c.calibration.gates.IsValid(&why)) r->Problem("calibration.quality", why);
+}
 
-  template <typename T>
-  void Get(const toml::table* t, const std::string& section, const char* key, T* out) {
-    if (!t) return;
-    const toml::node* n = t->get(key);
-    if (!n) return;
-    if constexpr (std::is_same_v<T, std::string>) {
-      if (auto v = n->value<std::string>())
-        *out = *v;
-      else
-        Problem(n, section + "." + key, "expected a string");
-    } else if constexpr (std::is_same_v<T, bool>) {
-      if (auto v = n->value<bool>())
-        *out = *v;
-      else
-        Problem(n, section + "." + key, "expected true or false");
-    } else if constexpr (std::is_integral_v<T>) {
-      if (auto v = n->value<int64_t>())
-        *out = static_cast<T>(*v);
-      else
-        Problem(n, section + "." + key, "expected a whole number");
-    } else {
-      if (auto v = n->value<double>())
-        *out = *v;
-      else
-        Problem(n, section + "." + key, "expected a number");
-    }
-  }
+// What the keys imply for other members.
+void Derive(Config* c) {
+  c->rig.first_channel = c->adc.first_channel;
+  c->rig.last_channel = c->adc.last_channel;
+  c->rig.range_v = c->adc.range_v;
+  c->rig.rate_hz = c->adc.rate_hz;
+  c->calibration.baseline_m = c->rig.baseline_m;
+  c->tmi_modbus.min_quality = c->tmi_serial.parser.min_quality;
+}
 
-  void Driver(const toml::table* t, const std::string& section, drivers::Kind kind,
-              std::string* out) {
-    Get(t, section, "driver", out);
-    if (Status s = drivers::CheckBackend(kind, *out); !s)
-      Problem(t ? t->get("driver") : nullptr, section + ".driver", s.error());
-  }
+// "" when a TCP socket can be bound to the address of ADDRESS:PORT (port 0: the
+// daemon's own port may be taken by the daemon itself, on reload).
+std::string CanBind(const std::string& address) {
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  if (inet_pton(AF_INET, address.c_str(), &a.sin_addr) != 1) return "not an IPv4 address";
+  const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return std::strerror(errno);
+  const int rc = bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  const int err = errno;
+  close(fd);
+  return rc == 0 ? "" : "cannot listen on " + address + ": " + std::strerror(err);
+}
 
- private:
-  std::string name_;
-  std::vector<std::string>* p_;
-};
+// "" when files can be made in dir, or in the nearest folder above it that exists.
+std::string CanWriteFolder(const fs::path& dir) {
+  std::error_code ec;
+  fs::path p = fs::absolute(dir, ec);
+  while (!p.empty() && !fs::exists(p, ec) && p != p.parent_path()) p = p.parent_path();
+  if (!fs::is_directory(p, ec)) return p.string() + " is not a folder";
+  const std::string probe = (p / ".tensorcal-probe-XXXXXX").string();
+  std::vector<char> name(probe.begin(), probe.end());
+  name.push_back('\0');
+  const int fd = mkstemp(name.data());
+  if (fd < 0)
+    return "cannot " +
+           std::string(p == fs::absolute(dir, ec) ? "write in " : "create it in ") +
+           p.string() + ": " + std::strerror(errno);
+  close(fd);
+  unlink(name.data());
+  return "";
+}
 
-uint16_t Hex16(const std::string& s, bool* ok) {
-  try {
-    size_t used = 0;
-    const unsigned long v = std::stoul(s, &used, 16);
-    *ok = used == s.size() && v <= 0xffff;
-    return static_cast<uint16_t>(v);
-  } catch (...) {
-    *ok = false;
-    return 0;
+// The checks of what would otherwise fail only at start.
+void CheckHost(const Config& c, formats::KeyReport* r) {
+  if (std::string why = CanWriteFolder(c.state_dir); !why.empty() && !c.state_dir.empty())
+    r->Problem("daemon.state_dir", why);
+  const std::string host = c.listen.substr(0, c.listen.rfind(':'));
+  if (std::string why = CanBind(host); !why.empty() && CheckIpv4Port(c.listen).empty())
+    r->Problem("stream.listen", why);
+  if (c.platform_driver == "sim" && c.platform.endpoint.rfind("tcp://", 0) == 0) {
+    const std::string hp = c.platform.endpoint.substr(6);
+    if (std::string why = CanBind(hp.substr(0, hp.rfind(':'))); !why.empty())
+      r->Problem("platform.endpoint", "the simulated platform: " + why);
   }
 }
 
-}  // namespace
-
-ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
+ConfigCheck Check(const std::string& text, const std::string& name, bool host) {
   ConfigCheck c;
-  Config& cfg = c.config;
   toml::table root;
   try {
     root = toml::parse(text, name);
@@ -106,226 +516,34 @@ ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
                          std::string(e.description()));
     return c;
   }
-  Reader r(name, &c.problems);
-  const std::set<std::string> sections = {"daemon",      "adc",      "platform",
-                                          "tmi",         "geometry", "sampler",
-                                          "calibration", "stream",   "capture"};
-  for (const auto& [k, v] : root) {
-    if (!sections.count(std::string(k.str())))
-      r.Problem(&v, std::string(k.str()), "unknown section");
-  }
-  const toml::table* d = r.Table(root, "daemon", {"state_dir", "log_level"});
-  r.Get(d, "daemon", "state_dir", &cfg.state_dir);
-  r.Get(d, "daemon", "log_level", &cfg.log_level);
-  if (!std::set<std::string>{"trace", "debug", "info", "warn", "error"}.count(
-          cfg.log_level)) {
-    r.Problem(d ? d->get("log_level") : nullptr, "daemon.log_level",
-              "expected trace, debug, info, warn or error");
-  }
-
-  const toml::table* a =
-      r.Table(root, "adc",
-              {"driver", "vid", "pid", "serial", "first_channel", "last_channel",
-               "range_v", "rate_hz", "transfers", "transfer_ms", "channel_of", "nt_per_v",
-               "capture", "sim_unplug_at_s", "sim_unplug_for_s"});
-  r.Driver(a, "adc", drivers::Kind::kAdc, &cfg.adc_driver);
-  std::string vid = "3063", pid = "2852";
-  r.Get(a, "adc", "vid", &vid);
-  r.Get(a, "adc", "pid", &pid);
-  bool ok = true;
-  cfg.adc.vid = Hex16(vid, &ok);
-  if (!ok)
-    r.Problem(a ? a->get("vid") : nullptr, "adc.vid",
-              "expected 4 hex digits, as lsusb shows");
-  cfg.adc.pid = Hex16(pid, &ok);
-  if (!ok)
-    r.Problem(a ? a->get("pid") : nullptr, "adc.pid",
-              "expected 4 hex digits, as lsusb shows");
-  r.Get(a, "adc", "serial", &cfg.adc.serial);
-  r.Get(a, "adc", "first_channel", &cfg.adc.first_channel);
-  r.Get(a, "adc", "last_channel", &cfg.adc.last_channel);
-  r.Get(a, "adc", "range_v", &cfg.adc.range_v);
-  r.Get(a, "adc", "rate_hz", &cfg.adc.rate_hz);
-  r.Get(a, "adc", "transfers", &cfg.adc.transfers);
-  r.Get(a, "adc", "transfer_ms", &cfg.adc.transfer_ms);
-  r.Get(a, "adc", "capture", &cfg.replay_capture);
-  r.Get(a, "adc", "sim_unplug_at_s", &cfg.sim_unplug_at_s);
-  r.Get(a, "adc", "sim_unplug_for_s", &cfg.sim_unplug_for_s);
-  std::string why;
-  if (!cfg.adc.IsValid(&why)) r.Problem(a, "adc", why);
-  if (cfg.adc_driver == "replay" && cfg.replay_capture.empty()) {
-    r.Problem(a, "adc.capture", "driver replay needs the capture file to play");
-  }
-  cfg.rig.first_channel = cfg.adc.first_channel;
-  cfg.rig.last_channel = cfg.adc.last_channel;
-  cfg.rig.range_v = cfg.adc.range_v;
-  cfg.rig.rate_hz = cfg.adc.rate_hz;
-  if (a) {
-    if (const toml::node* n = a->get("channel_of")) {
-      const toml::array* arr = n->as_array();
-      if (!arr || arr->size() != 12) {
-        r.Problem(n, "adc.channel_of",
-                  "expected 12 channel numbers (s1x, s1y, s1z, … s4z)");
-      } else {
-        for (size_t k = 0; k < 12; ++k)
-          cfg.rig.channel_of[k] = static_cast<int>((*arr)[k].value_or<int64_t>(-1));
-      }
-    }
-    if (const toml::node* n = a->get("nt_per_v")) {
-      if (auto v = n->value<double>()) {
-        cfg.rig.nt_per_v.fill(*v);
-      } else if (const toml::array* arr = n->as_array(); arr && arr->size() == 16) {
-        for (size_t k = 0; k < 16; ++k)
-          cfg.rig.nt_per_v[k] = (*arr)[k].value_or<double>(0);
-      } else {
-        r.Problem(n, "adc.nt_per_v",
-                  "expected a number, or 16 numbers (one per channel)");
-      }
-    }
-  }
-
-  const toml::table* g = r.Table(root, "geometry", {"layout", "baseline_m"});
-  std::string layout = "planar-cross";
-  r.Get(g, "geometry", "layout", &layout);
-  if (layout != "planar-cross")
-    r.Problem(g ? g->get("layout") : nullptr, "geometry.layout",
-              "only planar-cross is supported");
-  r.Get(g, "geometry", "baseline_m", &cfg.rig.baseline_m);
-  cfg.calibration.baseline_m = cfg.rig.baseline_m;
-  if (!cfg.rig.IsValid(&why)) r.Problem(a, "adc", why);
-
-  const toml::table* p =
-      r.Table(root, "platform",
-              {"driver", "endpoint", "unit_id", "high_word_first", "units_per_degree",
-               "timeout_ms", "retries", "tolerance_deg", "sim_silent_after_s"});
-  r.Driver(p, "platform", drivers::Kind::kPlatform, &cfg.platform_driver);
-  r.Get(p, "platform", "endpoint", &cfg.platform.endpoint);
-  r.Get(p, "platform", "unit_id", &cfg.platform.map.unit_id);
-  r.Get(p, "platform", "high_word_first", &cfg.platform.map.high_word_first);
-  r.Get(p, "platform", "units_per_degree", &cfg.platform.map.units_per_degree);
-  r.Get(p, "platform", "timeout_ms", &cfg.platform.response_timeout_ms);
-  r.Get(p, "platform", "retries", &cfg.platform.retries);
-  r.Get(p, "platform", "tolerance_deg", &cfg.platform.tolerance_deg);
-  r.Get(p, "platform", "sim_silent_after_s", &cfg.sim_platform_silent_after_s);
-  if (cfg.platform_driver == "modbus" && !cfg.platform.IsValid(&why))
-    r.Problem(p, "platform", why);
-
-  const toml::table* t =
-      r.Table(root, "tmi",
-              {"driver", "device", "baud", "parity", "format", "regex", "min_quality",
-               "endpoint", "field_register", "float32", "sim_garbage"});
-  r.Driver(t, "tmi", drivers::Kind::kTmi, &cfg.tmi_driver);
-  r.Get(t, "tmi", "device", &cfg.tmi_serial.device);
-  r.Get(t, "tmi", "baud", &cfg.tmi_serial.baud);
-  std::string parity = "N", format = "gsm19";
-  r.Get(t, "tmi", "parity", &parity);
-  cfg.tmi_serial.parity = parity.empty() ? '?' : parity[0];
-  r.Get(t, "tmi", "format", &format);
-  if (format == "gsm19") {
-    cfg.tmi_serial.parser.format = drivers::tmi::LineFormat::kGsm19;
-  } else if (format == "g882") {
-    cfg.tmi_serial.parser.format = drivers::tmi::LineFormat::kG882;
-  } else if (format == "regex") {
-    cfg.tmi_serial.parser.format = drivers::tmi::LineFormat::kRegex;
-  } else {
-    r.Problem(t ? t->get("format") : nullptr, "tmi.format",
-              "expected gsm19, g882 or regex");
-  }
-  r.Get(t, "tmi", "regex", &cfg.tmi_serial.parser.regex);
-  r.Get(t, "tmi", "min_quality", &cfg.tmi_serial.parser.min_quality);
-  r.Get(t, "tmi", "endpoint", &cfg.tmi_modbus.endpoint);
-  r.Get(t, "tmi", "field_register", &cfg.tmi_modbus.field_register);
-  r.Get(t, "tmi", "float32", &cfg.tmi_modbus.float32);
-  r.Get(t, "tmi", "sim_garbage", &cfg.sim_tmi_garbage);
-  cfg.tmi_modbus.min_quality = cfg.tmi_serial.parser.min_quality;
-  if (cfg.tmi_driver == "serial" && !cfg.tmi_serial.IsValid(&why))
-    r.Problem(t, "tmi", why);
-  if (cfg.tmi_driver == "modbus" && !cfg.tmi_modbus.IsValid(&why))
-    r.Problem(t, "tmi", why);
-
-  const toml::table* s = r.Table(
-      root, "sampler",
-      {"window_s", "still_sd_nT", "still_hold_s", "move_timeout_s", "max_retries"});
-  r.Get(s, "sampler", "window_s", &cfg.window_s);
-  r.Get(s, "sampler", "still_sd_nT", &cfg.still_sd_nT);
-  r.Get(s, "sampler", "still_hold_s", &cfg.still_hold_s);
-  r.Get(s, "sampler", "move_timeout_s", &cfg.move_timeout_s);
-  r.Get(s, "sampler", "max_retries", &cfg.max_retries);
-  if (!(cfg.window_s > 0 && cfg.still_sd_nT > 0 && cfg.move_timeout_s > 0 &&
-        cfg.max_retries >= 0)) {
-    r.Problem(s, "sampler",
-              "window_s, still_sd_nT and move_timeout_s must be > 0, max_retries ≥ 0");
-  }
-
-  const toml::table* c2 =
-      r.Table(root, "calibration", {"session", "plan", "method", "robust", "quality"});
-  r.Get(c2, "calibration", "session", &cfg.session);
-  r.Get(c2, "calibration", "plan", &cfg.plan);
-  const bool random_plan =
-      cfg.plan.rfind("random:", 0) == 0 && std::atoi(cfg.plan.c_str() + 7) >= 10;
-  if (!random_plan &&
-      !std::set<std::string>{"experiment", "paper", "sweeps"}.count(cfg.plan)) {
-    r.Problem(c2 ? c2->get("plan") : nullptr, "calibration.plan",
-              "expected experiment, paper, sweeps or random:N (N ≥ 10)");
-  }
-  std::string method = "artificial";
-  r.Get(c2, "calibration", "method", &method);
-  if (auto m = calib::ParseMethod(method)) {
-    cfg.calibration.method = *m;
-  } else {
-    r.Problem(c2 ? c2->get("method") : nullptr, "calibration.method",
-              "expected artificial, vector, two-step, first-order or single-sensor");
-  }
-  r.Get(c2, "calibration", "robust", &cfg.calibration.robust);
-  if (c2) {
-    if (const toml::table* q =
-            r.Table(*c2, "quality",
-                    {"max_tmi_rmse_nT", "max_tensor_rmse_nT_per_m", "min_coverage",
-                     "max_condition", "max_nonorthogonality_deg", "max_misalignment_deg",
-                     "min_scale", "max_scale", "max_bias_nT", "max_outlier_fraction"})) {
-      calib::QualityGates& gq = cfg.calibration.gates;
-      const std::string sec = "calibration.quality";
-      r.Get(q, sec, "max_tmi_rmse_nT", &gq.max_tmi_rmse_nT);
-      r.Get(q, sec, "max_tensor_rmse_nT_per_m", &gq.max_tensor_rmse_nT_per_m);
-      r.Get(q, sec, "min_coverage", &gq.min_coverage);
-      r.Get(q, sec, "max_condition", &gq.max_condition);
-      r.Get(q, sec, "max_nonorthogonality_deg", &gq.max_nonorthogonality_deg);
-      r.Get(q, sec, "max_misalignment_deg", &gq.max_misalignment_deg);
-      r.Get(q, sec, "min_scale", &gq.min_scale);
-      r.Get(q, sec, "max_scale", &gq.max_scale);
-      r.Get(q, sec, "max_bias_nT", &gq.max_bias_nT);
-      r.Get(q, sec, "max_outlier_fraction", &gq.max_outlier_fraction);
-      if (!gq.IsValid(&why)) r.Problem(q, sec, why);
-    }
-  }
-
-  const toml::table* st =
-      r.Table(root, "stream",
-              {"listen", "output_rate_hz", "client_queue", "file", "file_rotate_mb"});
-  r.Get(st, "stream", "listen", &cfg.listen);
-  r.Get(st, "stream", "output_rate_hz", &cfg.output_rate_hz);
-  r.Get(st, "stream", "client_queue", &cfg.client_queue);
-  r.Get(st, "stream", "file", &cfg.stream_file);
-  r.Get(st, "stream", "file_rotate_mb", &cfg.stream_file_rotate_mb);
-  const size_t colon = cfg.listen.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 == cfg.listen.size()) {
-    r.Problem(st ? st->get("listen") : nullptr, "stream.listen",
-              "expected ADDRESS:PORT, e.g. 127.0.0.1:4850");
-  }
-  if (!(cfg.output_rate_hz > 0 && cfg.output_rate_hz <= cfg.adc.rate_hz) ||
-      cfg.client_queue < 16) {
-    r.Problem(st, "stream",
-              "output_rate_hz must be within (0, adc.rate_hz] and client_queue ≥ 16");
-  }
-
-  const toml::table* cp = r.Table(root, "capture", {"enabled", "rotate_mb", "rotate_h"});
-  r.Get(cp, "capture", "enabled", &cfg.capture);
-  r.Get(cp, "capture", "rotate_mb", &cfg.capture_rotate_mb);
-  r.Get(cp, "capture", "rotate_h", &cfg.capture_rotate_h);
-  if (!(cfg.capture_rotate_mb > 0 && cfg.capture_rotate_h > 0)) {
-    r.Problem(cp, "capture", "rotate_mb and rotate_h must be > 0");
-  }
+  formats::KeyReport report(name);
+  ConfigKeys().Read(root, &c.config, &report);
+  Derive(&c.config);
+  if (report.problems().empty()) CheckTogether(c.config, &report);
+  if (report.problems().empty() && host) CheckHost(c.config, &report);
+  c.problems = report.problems();
   return c;
+}
+
+}  // namespace
+
+Config::Config() {
+  ConfigKeys().ApplyDefaults(this);
+  Derive(this);
+}
+
+const formats::KeyTable<Config>& ConfigKeys() {
+  static const formats::KeyTable<Config> table = [] {
+    std::vector<Key<Config>> keys = DaemonAndAdcKeys();
+    for (auto* part : {&DeviceKeys, &SessionAndOutputKeys})
+      for (Key<Config>& k : (*part)()) keys.push_back(std::move(k));
+    return formats::KeyTable<Config>(std::move(keys));
+  }();
+  return table;
+}
+
+ConfigCheck CheckConfigText(const std::string& text, const std::string& name) {
+  return Check(text, name, false);
 }
 
 ConfigCheck CheckConfig(const std::string& path) {
@@ -335,7 +553,7 @@ ConfigCheck CheckConfig(const std::string& path) {
     c.problems.push_back(text.error());
     return c;
   }
-  return CheckConfigText(*text, path);
+  return Check(*text, path, true);
 }
 
 Result<Config> LoadConfig(const std::string& path) {
@@ -346,6 +564,34 @@ Result<Config> LoadConfig(const std::string& path) {
     return Error(all);
   }
   return c.config;
+}
+
+std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next) {
+  std::vector<KeyChange> out;
+  for (const Key<Config>& k : ConfigKeys().keys()) {
+    const KeyValue a = k.get(running), b = k.get(next);
+    if (a == b) continue;
+    KeyChange ch{k.spec.name, formats::FormatKeyValue(a), formats::FormatKeyValue(b),
+                 k.spec.reload, k.spec.reload == Reload::kRestart};
+    // The simulated platform is a server the daemon started: its address is fixed.
+    if (k.spec.name == "platform.endpoint" &&
+        (running.platform_driver == "sim" || next.platform_driver == "sim")) {
+      ch.reload = Reload::kRestart;
+      ch.needs_restart = true;
+    }
+    out.push_back(std::move(ch));
+  }
+  return out;
+}
+
+bool Reopens(const std::vector<KeyChange>& changes, const std::string& section) {
+  for (const KeyChange& c : changes) {
+    const std::string s = formats::KeySection(c.key);
+    if (c.reload == Reload::kReopen &&
+        (s == section || (section == "adc" && s == "geometry")))
+      return true;
+  }
+  return false;
 }
 
 }  // namespace tensorcal::daemon

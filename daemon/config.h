@@ -1,10 +1,15 @@
 // The daemon's configuration: one TOML file (/etc/tensorcal/tensorcal.toml).
-// Every problem is reported, each with the file, line and key; unknown keys are
-// problems too, so a typo never silently falls back to a default.
+// Every key is declared once, in ConfigKeys() (name, type, range, default,
+// comment, what a reload does with it); the reader, --check-config, the
+// defaults of Config{} and the reload comparison all come from there, and a
+// test holds config/tensorcal.toml to it. Every problem is reported, each with
+// the file, line and key; unknown keys are problems too, so a typo never
+// silently falls back to a default.
 //
 //   Result<Config> c = LoadConfig("/etc/tensorcal/tensorcal.toml");
 //   // or, to list every problem (tensorcald --check-config):
 //   ConfigCheck check = CheckConfig(path);   // check.problems, check.config
+//   for (const KeyChange& k : DiffConfigs(running, check.config)) …
 #pragma once
 
 #include <optional>
@@ -18,18 +23,23 @@
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/modbus_tmi.h"
 #include "drivers/tmi/tmi.h"
+#include "formats/key_table.h"
 
 namespace tensorcal::daemon {
 
+// The defaults below are those of ConfigKeys(), which the constructor applies;
+// the initialisers only matter for members that are no key.
 struct Config {
+  Config();
   // [daemon]
   std::string state_dir = "/var/lib/tensorcal";
   std::string log_level = "info";  // trace, debug, info, warn, error
   // [adc]
   std::string adc_driver = "usb";  // usb | sim | replay
   drivers::adc::AdcOptions adc;
-  std::string replay_capture;  // [adc] capture, for driver = "replay"
-  RigConfig rig;               // channel map, scales, range, rate, baseline
+  std::string replay_capture;           // [adc] capture, for driver = "replay"
+  RigConfig rig;                        // channel map, scales, range, rate, baseline
+  std::string layout = "planar-cross";  // [geometry]
   // [platform]
   std::string platform_driver = "sim";  // modbus | sim | manual | replay
   drivers::platform::PlatformOptions platform;
@@ -40,13 +50,15 @@ struct Config {
   // Fault injection into the simulated devices (tests, demonstrations).
   double sim_unplug_at_s = -1, sim_unplug_for_s = 1;  // [adc]
   double sim_platform_silent_after_s = -1;            // [platform]
+  double sim_platform_silent_for_s = -1;              // -1: for good
   double sim_tmi_garbage = 0;                         // [tmi]
   // [sampler]
   double window_s = 2.0;     // averaging window per posture
   double still_sd_nT = 3.0;  // stillness threshold (per axis)
   double still_hold_s = 0.5;
   double move_timeout_s = 60;
-  int max_retries = 2;  // of a posture before it is dropped
+  int max_retries = 2;    // of a posture before it is dropped
+  double outage_s = 120;  // a platform that fails is tried again this long
   // [calibration]
   std::string session;              // a name that has not run yet starts a session
   std::string plan = "experiment";  // experiment | paper | sweeps | random:N
@@ -69,8 +81,29 @@ struct ConfigCheck {
   bool ok() const { return problems.empty(); }
 };
 
+// Every key of the daemon's file, in the order of config/tensorcal.toml.
+const formats::KeyTable<Config>& ConfigKeys();
+
+// Reads and checks the text alone (types, ranges, keys that depend on each
+// other); names nothing outside the text.
 ConfigCheck CheckConfigText(const std::string& text, const std::string& name);
+// CheckConfigText of the file, then what would fail only at start: the listen
+// address and the simulated platform's can be bound, the state folder can be
+// written or created.
 ConfigCheck CheckConfig(const std::string& path);
 Result<Config> LoadConfig(const std::string& path);
+
+// One key whose value differs between two configs.
+struct KeyChange {
+  std::string key;       // "tmi.field_register"
+  std::string from, to;  // as TOML literals
+  formats::Reload reload = formats::Reload::kRestart;
+  bool needs_restart = true;  // a reload cannot apply it
+};
+// Every key that differs between the running config and the one reloaded,
+// in table order.
+std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next);
+// True when one of the changes is in `section` ("adc", "tmi", …) and reopens it.
+bool Reopens(const std::vector<KeyChange>& changes, const std::string& section);
 
 }  // namespace tensorcal::daemon

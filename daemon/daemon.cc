@@ -121,6 +121,7 @@ Result<Rig> OpenRig(const Config& c) {
     so.rate_deg_s = 360;
     so.settle_s = 0.05;
     so.silent_after_s = c.sim_platform_silent_after_s;  // fault injection
+    so.silent_for_s = c.sim_platform_silent_for_s;
     auto sim = platform::SimPlatform::Create(so);
     if (!sim) return Error(sim.error());
     r.sim_platform = std::move(*sim);
@@ -129,20 +130,6 @@ Result<Rig> OpenRig(const Config& c) {
   if (Status s = OpenAdc(c, &r); !s) return Error(s.error());
   if (Status s = OpenTmi(c, &r); !s) return Error(s.error());
   return r;
-}
-
-// What must change for a reload to reopen a device.
-std::string AdcKey(const Config& c) {
-  return c.adc_driver + c.rig.ToJson() + std::to_string(c.adc.vid) + ":" +
-         std::to_string(c.adc.pid) + c.adc.serial + std::to_string(c.adc.transfers) +
-         c.replay_capture + std::to_string(c.sim_unplug_at_s);
-}
-std::string TmiKey(const Config& c) {
-  const auto& t = c.tmi_serial;
-  return c.tmi_driver + t.device + std::to_string(t.baud) + t.parity +
-         std::to_string(static_cast<int>(t.parser.format)) + t.parser.regex +
-         std::to_string(t.parser.min_quality) + c.tmi_modbus.endpoint +
-         std::to_string(c.sim_tmi_garbage);
 }
 
 // A platform driver for a session (each session has its own connection).
@@ -188,6 +175,22 @@ std::string CalibrationLine(const std::string& id, const formats::CalibrationFil
   j["verdict"] = f.cal.quality.pass ? "pass" : "fail";
   j["tmi_rmse_nT"] = f.cal.fit.tmi_rmse_nT;
   return j.dump();
+}
+
+// One line per changed key: what the reload does with it.
+void LogReload(const std::vector<KeyChange>& changes) {
+  for (const KeyChange& c : changes) {
+    const char* what = c.reload == formats::Reload::kLive     ? "in effect now"
+                       : c.reload == formats::Reload::kReopen ? "its device is reopened"
+                       : c.reload == formats::Reload::kNextSession
+                           ? "in effect from the next session"
+                           : "needs a restart; the running value stays";
+    if (c.needs_restart) {
+      spdlog::warn("reload: {}: {} -> {}: {}", c.key, c.from, c.to, what);
+    } else {
+      spdlog::info("reload: {}: {} -> {}: {}", c.key, c.from, c.to, what);
+    }
+  }
 }
 
 struct Counters {
@@ -381,7 +384,9 @@ int Daemon::Run() {
   // A reload that changes a device's settings reopens that device only; the
   // other keeps streaming. A device that fails to reopen keeps its old settings.
   auto reopen = [&](const Config& next) {
-    if (TmiKey(next) != TmiKey(cfg)) {
+    const std::vector<KeyChange> changes = DiffConfigs(cfg, next);
+    LogReload(changes);
+    if (Reopens(changes, "tmi")) {
       tmi_running = false;
       tmi_thread.join();
       Rig fresh;
@@ -402,7 +407,7 @@ int Daemon::Run() {
       tmi_running = true;
       tmi_thread = std::thread(tmi_loop);
     }
-    if (AdcKey(next) != AdcKey(cfg)) {
+    if (Reopens(changes, "adc")) {
       adc_running = false;
       adc_thread.join();
       (void)rig->adc->Stop();
@@ -435,6 +440,18 @@ int Daemon::Run() {
       adc_reopened = true;
       adc_running = true;
       adc_thread = std::thread(adc_loop);
+    }
+    // Keys in effect at once (config.cc: Reload::kLive).
+    if (next.output_rate_hz != cfg.output_rate_hz) {
+      cfg.output_rate_hz = next.output_rate_hz;
+      std::string id = proc.calibration_id();
+      proc = Processor(
+          cfg.rig, std::max(1, static_cast<int>(cfg.adc.rate_hz / cfg.output_rate_hz)));
+      if (auto cal = ActiveCalibration(cfg, &id)) proc.SetCalibration(cal->cal, id);
+    }
+    if (next.log_level != cfg.log_level) {
+      cfg.log_level = next.log_level;
+      spdlog::set_level(spdlog::level::from_str(cfg.log_level));
     }
   };
 

@@ -135,173 +135,273 @@ void SessionRunner::Log(const std::string& line) {
       << formats::NowIso8601() << " " << line << "\n";
 }
 
-void SessionRunner::Run() {
-  const fs::path dir = fs::path(cfg_.state_dir) / "sessions" / cfg_.session;
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  const auto t0 = std::chrono::steady_clock::now();
-  // Resume: the postures of an interrupted run are kept.
+struct SessionRunner::Progress {
+  fs::path dir;
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
   calib::PostureSet postures;
-  if (auto f = formats::ReadPostureCsv((dir / "postures.csv").string()))
-    postures = f->postures;
+  std::vector<calib::Mat3> plan;
+  size_t first = 0;            // the posture this run starts at
+  bool platform_lost = false;  // unreachable for longer than sampler.outage_s
   nlohmann::ordered_json js;
-  js["name"] = cfg_.session;
-  js["plan"] = cfg_.plan;
-  js["started"] = formats::NowIso8601();
-  js["capture"] = capture_path_;
-  js["dropped"] = nlohmann::json::array();
-  if (auto old = formats::ReadFile((dir / "session.json").string())) {
-    const nlohmann::json o = nlohmann::json::parse(*old, nullptr, false);
-    if (o.is_object()) {
-      js["started"] = o.value("started", js["started"].get<std::string>());
-      if (o.contains("dropped")) js["dropped"] = o["dropped"];
-    }
-  }
-  const std::vector<calib::Mat3> plan =
-      sim::PlanAttitudes(PlanSteps(cfg_.plan), Seed(cfg_.session));
-  const size_t first = postures.size() + js["dropped"].size();
-  if (first > 0)
-    Log("resuming at posture " + std::to_string(first + 1) + " of " +
-        std::to_string(plan.size()));
-  auto save = [&](const std::string& state) {
-    js["state"] = state;
-    js["postures_planned"] = plan.size();
-    js["postures_kept"] = postures.size();
-    js["elapsed_s"] =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    (void)formats::WriteFileAtomic((dir / "session.json").string(), js.dump(2) + "\n");
-    std::lock_guard<std::mutex> l(mu_);
-    state_ =
-        state + " " + std::to_string(postures.size()) + "/" + std::to_string(plan.size());
-  };
-  auto publish = [&](const std::string& state, size_t k) {
-    if (!hooks_.publish) return;
-    nlohmann::ordered_json j;
-    j["class"] = "SESSION";
-    j["name"] = cfg_.session;
-    j["state"] = state;
-    j["posture"] = k;
-    j["of"] = plan.size();
-    hooks_.publish(j.dump());
-  };
-  save("running");
-  for (size_t k = first; k < plan.size() && !stop_; ++k) {
-    const Vec3 att = calib::AttitudeAngles(plan[k]) / calib::kDeg;
-    bool kept = false;
-    std::string why;
-    for (int attempt = 0; attempt <= cfg_.max_retries && !kept && !stop_; ++attempt) {
-      if (Status s = platform_->MoveTo(att); !s) {
-        why = s.error();
-        continue;
-      }
-      Result<drivers::platform::PlatformState> st =
-          platform_->WaitInPosition(static_cast<int>(cfg_.move_timeout_s * 1000));
-      if (!st) {
-        why = st.error();
-        continue;
-      }
-      const auto end = std::chrono::steady_clock::now() +
-                       std::chrono::duration<double>(cfg_.move_timeout_s);
-      while (!window_->stillness().still() && std::chrono::steady_clock::now() < end &&
-             !stop_) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-      }
-      if (!window_->stillness().still()) {
-        why = "the field was not still (spread " +
-              std::to_string(window_->stillness().spread()) + " nT)";
-        continue;
-      }
-      window_->Begin();
-      std::this_thread::sleep_for(std::chrono::duration<double>(cfg_.window_s));
-      const PostureWindow::Window w = window_->End();
-      const int expected = static_cast<int>(cfg_.window_s * cfg_.output_rate_hz);
-      if (!w.still) {
-        why = "motion during the window";
-      } else if (w.frames < std::max(2, expected * 3 / 4)) {
-        why = "too few samples (" + std::to_string(w.frames) + " of " +
-              std::to_string(expected) + ")";
-      } else if (w.tmi_readings == 0) {
-        why = "no magnetometer reading in the window";
-      } else {
-        calib::Posture p;
-        p.id = static_cast<int>(k + 1);
-        p.time_s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        p.tmi = w.tmi;
-        p.raw = w.mean;
-        p.attitude = st->attitude_deg * calib::kDeg;
-        postures.push_back(p);
-        kept = true;
-      }
-      if (!kept)
-        Log("posture " + std::to_string(k + 1) + ": " + why +
-            (attempt < cfg_.max_retries ? "; again" : ""));
-    }
+};
+
+void SessionRunner::Run() {
+  Progress p;
+  if (Status s = Begin(&p); !s) return Fail(&p, s.error());
+  for (size_t k = p.first; k < p.plan.size() && !stop_; ++k) {
+    Result<calib::Posture> got = Sample(k, &p);
     if (stop_) break;
-    if (!kept) {
-      js["dropped"].push_back({{"posture", k + 1}, {"reason", why}});
-      Log("posture " + std::to_string(k + 1) + " dropped: " + why);
+    if (got) {
+      p.postures.push_back(*got);
+    } else {
+      p.js["dropped"].push_back({{"posture", k + 1}, {"reason", got.error()}});
+      Log("posture " + std::to_string(k + 1) + " dropped: " + got.error());
     }
-    (void)formats::WriteFileAtomic(
-        (dir / "postures.csv").string(),
-        formats::FormatPostureCsv(postures, "session " + cfg_.session));
-    save("running");
-    publish("posture", k + 1);
+    if (p.platform_lost) {
+      if (Status s = SavePostures(p); !s) return Fail(&p, s.error());
+      return Fail(&p, "the platform was unreachable for more than " +
+                          std::to_string(static_cast<int>(cfg_.outage_s)) +
+                          " s: " + got.error());
+    }
+    Status s = SavePostures(p);
+    if (s) s = Save(&p, "running");
+    if (!s) return Fail(&p, s.error());
+    Publish(p, "posture", k + 1);
   }
   if (stop_) {
-    save("running");
-    Log("interrupted after " + std::to_string(postures.size()) +
+    if (Status s = Save(&p, "running"); !s)
+      spdlog::error("session {}: {}", cfg_.session, s.error());
+    Log("interrupted after " + std::to_string(p.postures.size()) +
         " postures; it resumes on the next start");
     return;
   }
-  Result<calib::Calibration> cal = calib::Calibrate(postures, cfg_.calibration);
-  if (!cal) {
-    js["verdict"] = "fail";
-    js["reasons"] = {cal.error()};
-    save("failed");
-    Log("calibration impossible: " + cal.error());
-    publish("failed", postures.size());
-    return;
+  if (Status s = Finish(&p); !s) Fail(&p, s.error());
+}
+
+// The folder, the postures of an interrupted run (kept: it resumes), the plan.
+Status SessionRunner::Begin(Progress* pp) {
+  Progress& p = *pp;
+  p.dir = fs::path(cfg_.state_dir) / "sessions" / cfg_.session;
+  std::error_code ec;
+  fs::create_directories(p.dir, ec);
+  if (ec)
+    return Error(p.dir.string() + ": cannot create the session folder: " + ec.message());
+  const std::string csv = (p.dir / "postures.csv").string();
+  if (fs::is_regular_file(csv)) {  // what an interrupted run kept
+    auto f = formats::ReadPostureCsv(csv);
+    if (!f) return Error("cannot resume: " + f.error());
+    p.postures = f->postures;
   }
-  const std::string text = *formats::ReadFile((dir / "postures.csv").string());
-  formats::CalibrationFile file{*cal, formats::NowIso8601(), formats::Digest(text)};
-  (void)formats::WriteFileAtomic((dir / "calibration.json").string(),
-                                 formats::FormatCalibrationJson(file));
-  js["verdict"] = cal->quality.pass ? "pass" : "fail";
-  js["reasons"] = cal->quality.reasons;
-  js["outliers"] = cal->outliers;
-  js["tmi_rmse_nT"] = cal->fit.tmi_rmse_nT;
+  p.js["name"] = cfg_.session;
+  p.js["plan"] = cfg_.plan;
+  p.js["started"] = formats::NowIso8601();
+  p.js["capture"] = capture_path_;
+  p.js["dropped"] = nlohmann::json::array();
+  if (auto old = formats::ReadFile((p.dir / "session.json").string())) {
+    const nlohmann::json o = nlohmann::json::parse(*old, nullptr, false);
+    if (o.is_object()) {
+      p.js["started"] = o.value("started", p.js["started"].get<std::string>());
+      if (o.contains("dropped")) p.js["dropped"] = o["dropped"];
+    }
+  }
+  p.plan = sim::PlanAttitudes(PlanSteps(cfg_.plan), Seed(cfg_.session));
+  p.first = p.postures.size() + p.js["dropped"].size();
+  if (p.first > 0)
+    Log("resuming at posture " + std::to_string(p.first + 1) + " of " +
+        std::to_string(p.plan.size()));
+  return Save(&p, "running");
+}
+
+Result<calib::Posture> SessionRunner::Sample(size_t k, Progress* p) {
+  const Vec3 att = calib::AttitudeAngles(p->plan[k]) / calib::kDeg;
+  std::string why;
+  for (int attempt = 0; attempt <= cfg_.max_retries && !stop_; ++attempt) {
+    if (attempt > 0) Log("posture " + std::to_string(k + 1) + ": " + why + "; again");
+    Result<drivers::platform::PlatformState> st = Move(att, p);
+    if (!st) {
+      why = st.error();
+      if (p->platform_lost) break;
+      continue;
+    }
+    const auto end = std::chrono::steady_clock::now() +
+                     std::chrono::duration<double>(cfg_.move_timeout_s);
+    while (!window_->stillness().still() && std::chrono::steady_clock::now() < end &&
+           !stop_)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (!window_->stillness().still()) {
+      why = "the field was not still (spread " +
+            std::to_string(window_->stillness().spread()) + " nT)";
+      continue;
+    }
+    window_->Begin();
+    std::this_thread::sleep_for(std::chrono::duration<double>(cfg_.window_s));
+    const PostureWindow::Window w = window_->End();
+    const int expected = static_cast<int>(cfg_.window_s * cfg_.output_rate_hz);
+    if (!w.still) {
+      why = "motion during the window";
+    } else if (w.frames < std::max(2, expected * 3 / 4)) {
+      why = "too few samples (" + std::to_string(w.frames) + " of " +
+            std::to_string(expected) + ")";
+    } else if (w.tmi_readings == 0) {
+      why = "no magnetometer reading in the window";
+    } else {
+      calib::Posture q;
+      q.id = static_cast<int>(k + 1);
+      q.time_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - p->t0).count();
+      q.tmi = w.tmi;
+      q.raw = w.mean;
+      q.attitude = st->attitude_deg * calib::kDeg;
+      return q;
+    }
+  }
+  return Error(why);
+}
+
+// To the attitude and in position. A platform that does not answer (or
+// fails) is tried again every second for up to sampler.outage_s, so an outage
+// of the platform's network or power delays the session instead of ending it.
+Result<drivers::platform::PlatformState> SessionRunner::Move(const Vec3& att,
+                                                             Progress* p) {
+  const auto first = std::chrono::steady_clock::now();
+  const auto give_up = first + std::chrono::duration<double>(cfg_.outage_s);
+  for (bool told = false;;) {
+    Status s = platform_->MoveTo(att);
+    Result<drivers::platform::PlatformState> st =
+        s ? platform_->WaitInPosition(static_cast<int>(cfg_.move_timeout_s * 1000))
+          : Result<drivers::platform::PlatformState>(Error(s.error()));
+    const double out_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - first).count();
+    if (st) {
+      if (told)
+        Log("the platform answers again, after " +
+            std::to_string(static_cast<int>(out_s)) + " s");
+      return st;
+    }
+    if (stop_ || std::chrono::steady_clock::now() >= give_up) {
+      p->platform_lost = told;
+      return st;
+    }
+    if (!told) {
+      Log("the platform fails (" + st.error() + "); trying again for up to " +
+          std::to_string(static_cast<int>(cfg_.outage_s)) + " s");
+      told = true;
+    }
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+  }
+}
+
+Status SessionRunner::SavePostures(const Progress& p) {
+  return formats::WriteFileAtomic(
+      (p.dir / "postures.csv").string(),
+      formats::FormatPostureCsv(p.postures, "session " + cfg_.session));
+}
+
+Status SessionRunner::Save(Progress* pp, const std::string& state) {
+  Progress& p = *pp;
+  p.js["state"] = state;
+  p.js["postures_planned"] = p.plan.size();
+  p.js["postures_kept"] = p.postures.size();
+  p.js["elapsed_s"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - p.t0).count();
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    state_ = state + " " + std::to_string(p.postures.size()) + "/" +
+             std::to_string(p.plan.size());
+  }
+  return formats::WriteFileAtomic((p.dir / "session.json").string(), p.js.dump(2) + "\n");
+}
+
+void SessionRunner::Publish(const Progress& p, const std::string& state, size_t k,
+                            const std::string& reason) {
+  if (!hooks_.publish) return;
+  nlohmann::ordered_json j;
+  j["class"] = "SESSION";
+  j["name"] = cfg_.session;
+  j["state"] = state;
+  j["posture"] = k;
+  j["of"] = p.plan.size();
+  if (!reason.empty()) j["reason"] = reason;
+  hooks_.publish(j.dump());
+}
+
+// The end of every session that cannot go on: said everywhere it can be.
+void SessionRunner::Fail(Progress* p, const std::string& reason) {
+  p->js["reason"] = reason;
+  p->js["finished"] = formats::NowIso8601();
+  if (Status s = Save(p, "failed"); !s)
+    spdlog::error("session {}: session.json: {}", cfg_.session, s.error());
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    state_ = "failed: " + reason;
+  }
+  spdlog::error("session {} failed: {}", cfg_.session, reason);
+  Log("failed: " + reason);
+  Publish(*p, "failed", p->postures.size(), reason);
+}
+
+// Calibrates, writes the calibration and its report, and activates it if it passes.
+Status SessionRunner::Finish(Progress* pp) {
+  Progress& p = *pp;
+  Result<calib::Calibration> cal = calib::Calibrate(p.postures, cfg_.calibration);
+  if (!cal) {
+    p.js["verdict"] = "fail";
+    p.js["reasons"] = {cal.error()};
+    return Error("calibration impossible: " + cal.error());
+  }
+  Result<std::string> text = formats::ReadFile((p.dir / "postures.csv").string());
+  if (!text) return Error(text.error());
+  formats::CalibrationFile file{*cal, formats::NowIso8601(), formats::Digest(*text)};
+  if (Status s = formats::WriteFileAtomic((p.dir / "calibration.json").string(),
+                                          formats::FormatCalibrationJson(file));
+      !s)
+    return s;
+  p.js["verdict"] = cal->quality.pass ? "pass" : "fail";
+  p.js["reasons"] = cal->quality.reasons;
+  p.js["outliers"] = cal->outliers;
+  p.js["tmi_rmse_nT"] = cal->fit.tmi_rmse_nT;
   report::ReportInputs ri{
-      file,         postures, (dir / "postures.csv").string(), file.input_digest,
+      file,         p.postures, (p.dir / "postures.csv").string(), file.input_digest,
       std::nullopt, ""};
   if (auto html = report::RenderReport(ri, report::ReportOptions())) {
-    (void)formats::WriteFileAtomic((dir / "report.html").string(), *html);
+    if (Status s = formats::WriteFileAtomic((p.dir / "report.html").string(), *html); !s)
+      return s;
   } else {
-    Log("no report: " + html.error());
+    Log("no report: " + html.error());  // the calibration stands without it
   }
   if (cal->quality.pass) {
-    const fs::path cals = fs::path(cfg_.state_dir) / "calibrations";
-    fs::create_directories(cals, ec);
-    const fs::path active = cals / "active.json";
-    if (fs::exists(active))
-      fs::copy_file(active, cals / ("previous-" + file.created + ".json"),
-                    fs::copy_options::overwrite_existing, ec);
-    if (Status s = formats::WriteFileAtomic(active.string(),
-                                            formats::FormatCalibrationJson(file));
-        !s) {
-      Log("activation failed: " + s.error());
-    } else {
-      js["activated"] = active.string();
-      Log("calibration " + file.created + " passed and is now active");
-      if (hooks_.activated) hooks_.activated();
-    }
+    if (Status s = Activate(file, &p); !s) return s;
   } else {
     Log("calibration failed its gates; the active one stays: " +
         (cal->quality.reasons.empty() ? std::string() : cal->quality.reasons.front()));
   }
-  js["finished"] = formats::NowIso8601();
-  save(cal->quality.pass ? "done" : "failed");
-  publish(cal->quality.pass ? "done" : "failed", postures.size());
+  p.js["finished"] = formats::NowIso8601();
+  const std::string state = cal->quality.pass ? "done" : "failed";
+  if (Status s = Save(&p, state); !s) return s;
+  Publish(p, state, p.postures.size());
+  return Status::Ok();
+}
+
+Status SessionRunner::Activate(const formats::CalibrationFile& file, Progress* p) {
+  const fs::path cals = fs::path(cfg_.state_dir) / "calibrations";
+  std::error_code ec;
+  fs::create_directories(cals, ec);
+  if (ec) return Error(cals.string() + ": cannot create: " + ec.message());
+  const fs::path active = cals / "active.json";
+  if (fs::exists(active)) {
+    fs::copy_file(active, cals / ("previous-" + file.created + ".json"),
+                  fs::copy_options::overwrite_existing, ec);
+    if (ec)
+      return Error(active.string() + ": cannot keep the previous one: " + ec.message());
+  }
+  if (Status s =
+          formats::WriteFileAtomic(active.string(), formats::FormatCalibrationJson(file));
+      !s)
+    return Error("activation failed: " + s.error());
+  p->js["activated"] = active.string();
+  Log("calibration " + file.created + " passed and is now active");
+  if (hooks_.activated) hooks_.activated();
+  return Status::Ok();
 }
 
 }  // namespace tensorcal::daemon

@@ -8,6 +8,10 @@
 // A calibration that passes its gates becomes STATE_DIR/calibrations/active.json
 // atomically (the one it replaces is kept); one that fails never does.
 //
+// Every file write is checked: one that fails ends the session as
+// "failed: <reason>" (state(), the SESSION line's `reason`, and session.json's
+// `reason` when that file can still be written).
+//
 // Threading: the runner has its own thread and owns the platform driver; it
 // meets the processing loop only in PostureWindow (a mutex).
 #pragma once
@@ -24,6 +28,7 @@
 #include "daemon/config.h"
 #include "drivers/platform/manual_platform.h"
 #include "drivers/platform/platform.h"
+#include "formats/calibration_json.h"
 
 namespace tensorcal::daemon {
 
@@ -72,7 +77,20 @@ class SessionRunner {
   std::string state() const;
 
  private:
+  struct Progress;  // what one run has done so far (session.cc)
   void Run();
+  Status Begin(Progress* p);
+  // One posture, tried up to 1 + max_retries times: kept, or why not.
+  Result<calib::Posture> Sample(size_t k, Progress* p);
+  Result<drivers::platform::PlatformState> Move(const calib::Vec3& attitude_deg,
+                                                Progress* p);
+  Status Save(Progress* p, const std::string& state);
+  Status SavePostures(const Progress& p);
+  Status Finish(Progress* p);
+  Status Activate(const formats::CalibrationFile& f, Progress* p);
+  void Fail(Progress* p, const std::string& reason);
+  void Publish(const Progress& p, const std::string& state, size_t k,
+               const std::string& reason = "");
   void Log(const std::string& line);
   Config cfg_;
   PostureWindow* window_;

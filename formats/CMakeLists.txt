@@ -1,6 +1,7 @@
 # formats/: the files of SPEC §9 and the simulation scenario TOML.
 add_library(tensorcal_formats STATIC
-  atomic_file.cc calibration_json.cc corrected_csv.cc posture_csv.cc scenario_toml.cc
+  atomic_file.cc calibration_json.cc corrected_csv.cc key_table.cc posture_csv.cc
+  quality_gates_toml.cc scenario_toml.cc
   stream_json.cc)
 target_link_libraries(tensorcal_formats PUBLIC tensorcal_calib tensorcal_sim
   nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)

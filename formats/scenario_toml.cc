@@ -6,6 +6,7 @@
 #include <set>
 
 #include "formats/atomic_file.h"
+#include "formats/key_table.h"
 
 namespace tensorcal::formats {
 namespace {
@@ -44,32 +45,6 @@ class Reader {
     return Error(At(*n, path + key) + "expected a number");
   }
 
-  Status Pair(const toml::table& t, const char* key, const std::string& path,
-              std::array<double, 2>* out) const {
-    const toml::node* n = t.get(key);
-    if (!n) return Status::Ok();
-    const toml::array* a = n->as_array();
-    if (!a || a->size() != 2 || !(*a)[0].value<double>() || !(*a)[1].value<double>()) {
-      return Error(At(*n, path + key) + "expected [low, high] numbers");
-    }
-    *out = {*(*a)[0].value<double>(), *(*a)[1].value<double>()};
-    if (!((*out)[0] >= 0 && (*out)[1] >= (*out)[0])) {
-      return Error(At(*n, path + key) + "expected 0 ≤ low ≤ high");
-    }
-    return Status::Ok();
-  }
-
-  Status Bool(const toml::table& t, const char* key, const std::string& path,
-              bool* out) const {
-    const toml::node* n = t.get(key);
-    if (!n) return Status::Ok();
-    if (auto v = n->value<bool>()) {
-      *out = *v;
-      return Status::Ok();
-    }
-    return Error(At(*n, path + key) + "expected true or false");
-  }
-
   const toml::table* Table(const toml::table& t, const char* key, Status* st) const {
     const toml::node* n = t.get(key);
     if (!n) return nullptr;
@@ -84,6 +59,102 @@ class Reader {
 constexpr const char* kParamKeys[12] = {
     "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
     "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
+
+// The scenario's plain keys; seed, presets, plan.builtin, [[plan.step]] and
+// [[sensor]] are read by hand below (they depend on each other or repeat).
+const KeyTable<sim::Scenario>& ScenarioKeys() {
+  using S = sim::Scenario;
+  static const KeyTable<S> table = [] {
+    const S d;
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    const KeyRange any, positive{0, kInf, true}, non_negative{0, kInf, false};
+    auto pair = [](std::string name, auto field, std::array<double, 2> def,
+                   std::string comment) {
+      KeySpec s{std::move(name),
+                KeyType::kNumberList,
+                std::vector<double>{def[0], def[1]},
+                KeyRange{0, kInf, false},
+                2,
+                {},
+                std::move(comment),
+                Reload::kRestart,
+                {}};
+      s.check = [](const KeyValue& v) {
+        const auto& l = std::get<std::vector<double>>(v);
+        return l.size() == 2 && l[0] <= l[1]
+                   ? std::string()
+                   : std::string("expected [low, high] numbers, 0 ≤ low ≤ high");
+      };
+      return Key<S>{std::move(s),
+                    [field](const S& t) {
+                      const auto& a = field(t);
+                      return KeyValue(std::vector<double>{a[0], a[1]});
+                    },
+                    [field](S* t, const KeyValue& v) {
+                      const auto& l = std::get<std::vector<double>>(v);
+                      field(*t) = {l[0], l[1]};
+                    }};
+    };
+    std::vector<Key<S>> k = {
+        Number<S>(
+            "field.total_nT", [](auto& s) -> auto& { return s.total_nT; }, d.total_nT,
+            positive, "|F| at the start"),
+        Number<S>(
+            "field.inclination_deg", [](auto& s) -> auto& { return s.inclination_deg; },
+            d.inclination_deg, {-90, 90}, ""),
+        Number<S>(
+            "field.declination_deg", [](auto& s) -> auto& { return s.declination_deg; },
+            d.declination_deg, {-180, 360}, ""),
+        Number<S>(
+            "geometry.baseline_m", [](auto& s) -> auto& { return s.baseline_m; },
+            d.baseline_m, positive, ""),
+        Number<S>(
+            "noise.sensor_nT", [](auto& s) -> auto& { return s.sensor_noise_nT; },
+            d.sensor_noise_nT, non_negative, ""),
+        Number<S>(
+            "noise.tmi_nT", [](auto& s) -> auto& { return s.tmi_noise_nT; },
+            d.tmi_noise_nT, non_negative, ""),
+        Number<S>(
+            "noise.reference_nT", [](auto& s) -> auto& { return s.reference_noise_nT; },
+            d.reference_noise_nT, non_negative, ""),
+        Number<S>(
+            "noise.adc_lsb_nT", [](auto& s) -> auto& { return s.adc_lsb_nT; },
+            d.adc_lsb_nT, non_negative, "0: off"),
+        Number<S>(
+            "drift.rate_nT_per_h", [](auto& s) -> auto& { return s.drift_nT_per_h; },
+            d.drift_nT_per_h, any, ""),
+        Number<S>(
+            "drift.diurnal_amplitude_nT",
+            [](auto& s) -> auto& { return s.diurnal_amplitude_nT; },
+            d.diurnal_amplitude_nT, any, ""),
+        Number<S>(
+            "drift.diurnal_period_h", [](auto& s) -> auto& { return s.diurnal_period_h; },
+            d.diurnal_period_h, positive, ""),
+        Number<S>(
+            "outliers.fraction", [](auto& s) -> auto& { return s.outlier_fraction; },
+            d.outlier_fraction, {0, 1}, ""),
+        pair(
+            "outliers.kick_nT", [](auto& s) -> auto& { return s.kick_nT; }, d.kick_nT,
+            "a sensor kicked"),
+        pair(
+            "outliers.tmi_error_nT", [](auto& s) -> auto& { return s.tmi_error_nT; },
+            d.tmi_error_nT, "a bad reading"),
+        Boolean<S>(
+            "output.reference", [](auto& s) -> auto& { return s.write_reference; },
+            d.write_reference, ""),
+        Boolean<S>(
+            "output.attitude", [](auto& s) -> auto& { return s.write_attitude; },
+            d.write_attitude, ""),
+        Number<S>(
+            "plan.seconds_per_posture",
+            [](auto& s) -> auto& { return s.seconds_per_posture; }, d.seconds_per_posture,
+            non_negative, ""),
+    };
+    return KeyTable<S>(std::move(k),
+                       {"seed", "presets", "plan.builtin", "plan.step", "sensor"});
+  }();
+  return table;
+}
 
 }  // namespace
 
@@ -102,11 +173,13 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
   do {                                                        \
     if (Status st_ = (expr); !st_) return Error(st_.error()); \
   } while (0)
-  TRY(rd.Keys(root, "",
-              {"seed", "presets", "field", "geometry", "noise", "drift", "plan",
-               "outliers", "output", "sensor"}));
+  {
+    KeyReport report(name);
+    ScenarioKeys().Read(root, &s, &report);
+    if (!report.problems().empty()) return Error(report.problems().front());
+  }
   if (const toml::node* n = root.get("seed")) {
-    auto v = n->value<int64_t>();
+    auto v = n->value_exact<int64_t>();
     if (!v || *v < 0) return Error(rd.At(*n, "seed") + "expected a whole number ≥ 0");
     f.seed = static_cast<uint64_t>(*v);
   }
@@ -118,50 +191,7 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
     if (*v == "ideal") s.sensors.fill(calib::SensorParams::Ideal());
   }
   Status st;
-  if (const toml::table* t = rd.Table(root, "field", &st)) {
-    TRY(rd.Keys(*t, "field.", {"total_nT", "inclination_deg", "declination_deg"}));
-    TRY(rd.Number(*t, "total_nT", "field.", &s.total_nT));
-    TRY(rd.Number(*t, "inclination_deg", "field.", &s.inclination_deg));
-    TRY(rd.Number(*t, "declination_deg", "field.", &s.declination_deg));
-  }
-  TRY(st);
-  if (const toml::table* t = rd.Table(root, "geometry", &st)) {
-    TRY(rd.Keys(*t, "geometry.", {"baseline_m"}));
-    TRY(rd.Number(*t, "baseline_m", "geometry.", &s.baseline_m));
-  }
-  TRY(st);
-  if (const toml::table* t = rd.Table(root, "noise", &st)) {
-    TRY(rd.Keys(*t, "noise.", {"sensor_nT", "tmi_nT", "reference_nT", "adc_lsb_nT"}));
-    TRY(rd.Number(*t, "sensor_nT", "noise.", &s.sensor_noise_nT));
-    TRY(rd.Number(*t, "tmi_nT", "noise.", &s.tmi_noise_nT));
-    TRY(rd.Number(*t, "reference_nT", "noise.", &s.reference_noise_nT));
-    TRY(rd.Number(*t, "adc_lsb_nT", "noise.", &s.adc_lsb_nT));
-  }
-  TRY(st);
-  if (const toml::table* t = rd.Table(root, "drift", &st)) {
-    TRY(rd.Keys(*t, "drift.",
-                {"rate_nT_per_h", "diurnal_amplitude_nT", "diurnal_period_h"}));
-    TRY(rd.Number(*t, "rate_nT_per_h", "drift.", &s.drift_nT_per_h));
-    TRY(rd.Number(*t, "diurnal_amplitude_nT", "drift.", &s.diurnal_amplitude_nT));
-    TRY(rd.Number(*t, "diurnal_period_h", "drift.", &s.diurnal_period_h));
-  }
-  TRY(st);
-  if (const toml::table* t = rd.Table(root, "outliers", &st)) {
-    TRY(rd.Keys(*t, "outliers.", {"fraction", "kick_nT", "tmi_error_nT"}));
-    TRY(rd.Number(*t, "fraction", "outliers.", &s.outlier_fraction));
-    TRY(rd.Pair(*t, "kick_nT", "outliers.", &s.kick_nT));
-    TRY(rd.Pair(*t, "tmi_error_nT", "outliers.", &s.tmi_error_nT));
-  }
-  TRY(st);
-  if (const toml::table* t = rd.Table(root, "output", &st)) {
-    TRY(rd.Keys(*t, "output.", {"reference", "attitude"}));
-    TRY(rd.Bool(*t, "reference", "output.", &s.write_reference));
-    TRY(rd.Bool(*t, "attitude", "output.", &s.write_attitude));
-  }
-  TRY(st);
   if (const toml::table* t = rd.Table(root, "plan", &st)) {
-    TRY(rd.Keys(*t, "plan.", {"builtin", "seconds_per_posture", "step"}));
-    TRY(rd.Number(*t, "seconds_per_posture", "plan.", &s.seconds_per_posture));
     std::string builtin = t->contains("step") ? "none" : "paper";
     if (const toml::node* n = t->get("builtin")) {
       auto v = n->value<std::string>();

@@ -27,7 +27,17 @@ target_link_libraries(stream_test PRIVATE tensorcal_daemon)
 add_dependencies(daemon_test tensorcald tensorcal)
 target_compile_definitions(daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
   TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_compile_definitions(config_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(config_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TENSORCALD="$<TARGET_FILE:tensorcald>")
+add_dependencies(config_test tensorcald)
+# Through a real tensorcald on the simulated rig: session errors, reload key by key.
+foreach(name session reload)
+  add_executable(${name}_test ${name}_test.cc)
+  target_link_libraries(${name}_test PRIVATE tensorcal_testing tensorcal_daemon)
+  gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  add_dependencies(${name}_test tensorcald)
+  target_compile_definitions(${name}_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
+endforeach()
 add_dependencies(replay_test tensorcal)
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 

@@ -20,112 +20,16 @@
 
 #include "formats/atomic_file.h"
 #include "tests/cli_runner.h"
+#include "tests/daemon_runner.h"
 #include "tests/temp_dir.h"
 
 namespace tensorcal {
 namespace {
 
+using testing::Daemon;
 using ::testing::HasSubstr;
+using testing::Stream;
 namespace fs = std::filesystem;
-
-// A running tensorcald; its stderr goes to a file the test reads.
-class Daemon {
- public:
-  Daemon(const fs::path& config, const fs::path& log) : log_(log) {
-    pid_ = fork();
-    if (pid_ == 0) {
-      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 2);
-      execl(TENSORCALD, TENSORCALD, "--config", config.c_str(),
-            static_cast<char*>(nullptr));
-      _exit(127);
-    }
-  }
-  ~Daemon() {
-    if (pid_ > 0 && !exited_) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-  }
-  // The stream port, from the log ("stream on … (port N)"); 0 if it never started.
-  int Port() {
-    for (int k = 0; k < 500; ++k) {
-      std::smatch m;
-      const std::string log = Log();
-      if (std::regex_search(log, m, std::regex(R"(\(port (\d+)\))")) &&
-          log.find("ready:") != std::string::npos) {
-        return std::stoi(m[1]);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return 0;
-  }
-  std::string Log() const {
-    return formats::ReadFile(log_.string()).ok() ? *formats::ReadFile(log_.string()) : "";
-  }
-  void Signal(int sig) { kill(pid_, sig); }
-  // Waits for the process to exit; returns its status, or -1 after `seconds`.
-  int Wait(double seconds) {
-    const auto end =
-        std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    while (std::chrono::steady_clock::now() < end) {
-      int st = 0;
-      if (waitpid(pid_, &st, WNOHANG) == pid_) {
-        exited_ = true;
-        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return -1;
-  }
-
- private:
-  fs::path log_;
-  pid_t pid_ = -1;
-  bool exited_ = false;
-};
-
-class Stream {
- public:
-  explicit Stream(int port) {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    timeval tv{5, 0};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  }
-  ~Stream() { close(fd_); }
-  nlohmann::json Next() {
-    for (;;) {
-      const size_t nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        const std::string l = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return nlohmann::json::parse(l);
-      }
-      char b[65536];
-      const ssize_t n = recv(fd_, b, sizeof b, 0);
-      if (n <= 0) return nlohmann::json();
-      buf_.append(b, static_cast<size_t>(n));
-    }
-  }
-  // The next line of a class.
-  nlohmann::json Next(const std::string& cls) {
-    for (int k = 0; k < 10000; ++k) {
-      nlohmann::json j = Next();
-      if (j.is_null() || j["class"] == cls) return j;
-    }
-    return nlohmann::json();
-  }
-  void Send(const std::string& s) { (void)!send(fd_, s.data(), s.size(), MSG_NOSIGNAL); }
-
- private:
-  int fd_ = -1;
-  std::string buf_;
-};
 
 // RMS over the six measured components of `n` TENSOR lines.
 double TensorRms(Stream& s, int n, std::string* calibration) {
@@ -346,7 +250,8 @@ TEST_F(DaemonTest, APlatformThatStopsAnsweringFailsTheSessionNotTheDaemon) {
       "hung",
       {{"platform", "sim_silent_after_s = 3\ntimeout_ms = 200\nretries = 1\n"},
        {"sampler",
-        "window_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 1\nmax_retries = 0\n"}});
+        "window_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 1\nmax_retries = 0\n"
+        "outage_s = 2\n"}});
   fs::create_directories(state_ / "calibrations");
   std::ofstream(state_ / "calibrations" / "active.json")
       << "{\"format\": \"tensorcal-calibration/1\"}";  // whatever was there

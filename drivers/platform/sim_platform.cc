@@ -142,9 +142,10 @@ void SimPlatform::Step(std::chrono::steady_clock::time_point now) {
 
 void SimPlatform::Handle(const uint8_t* query, int length) {
   ++requests_;
-  if (o_.silent_after_s >= 0 && std::chrono::steady_clock::now() - started_ >
-                                    std::chrono::duration<double>(o_.silent_after_s)) {
-    silent_ = true;
+  const double up_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  if (o_.silent_after_s >= 0 && up_s > o_.silent_after_s) {
+    silent_ = o_.silent_for_s < 0 || up_s < o_.silent_after_s + o_.silent_for_s;
   }
   if (silent_) return;
   modbus_t* ctx = Ctx(ctx_);

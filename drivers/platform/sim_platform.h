@@ -35,6 +35,8 @@ struct SimPlatformOptions {
   Vec3 start_deg = Vec3::Zero();
   // Fault injection: stop answering this long after Start (< 0: never).
   double silent_after_s = -1;
+  // … and answer again this long after that (< 0: never): an outage that ends.
+  double silent_for_s = -1;
 
   bool IsValid(std::string* error) const;
 };

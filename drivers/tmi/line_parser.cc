@@ -53,6 +53,20 @@ std::vector<std::string_view> Fields(std::string_view s) {
 
 }  // namespace
 
+const std::vector<std::pair<std::string, LineFormat>>& LineFormatNames() {
+  static const std::vector<std::pair<std::string, LineFormat>> names = {
+      {"gsm19", LineFormat::kGsm19},
+      {"g882", LineFormat::kG882},
+      {"regex", LineFormat::kRegex}};
+  return names;
+}
+
+std::optional<LineFormat> ParseLineFormat(std::string_view name) {
+  for (const auto& [n, f] : LineFormatNames())
+    if (n == name) return f;
+  return std::nullopt;
+}
+
 bool ParserOptions::IsValid(std::string* error) const {
   if (format == LineFormat::kRegex && regex.empty()) {
     *error = "format \"regex\" needs a regex with a (?<field>...) group";

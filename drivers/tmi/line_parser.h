@@ -14,6 +14,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "common/result.h"
@@ -25,6 +26,11 @@ enum class LineFormat {
   kG882,   // "$nnnnn.nnn,ssss": field nT, signal strength
   kRegex,  // a user regular expression with named groups field, quality, time
 };
+
+// The one mapping between a format's name in configs and options and its
+// value: gsm19, g882, regex. Anything else is nullopt (an error to report).
+const std::vector<std::pair<std::string, LineFormat>>& LineFormatNames();
+std::optional<LineFormat> ParseLineFormat(std::string_view name);
 
 struct ParserOptions {
   LineFormat format = LineFormat::kGsm19;
