@@ -9,7 +9,8 @@ namespace tensorcal::formats {
 namespace {
 
 std::string Num(double v) {
-  if (v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string(static_cast<int64_t>(v));
+  if (v == std::floor(v) && std::fabs(v) < 1e15)
+    return std::to_string(static_cast<int64_t>(v));
   char b[32];
   std::snprintf(b, sizeof b, "%.10g", v);
   return b;
@@ -48,14 +49,15 @@ std::variant<double, std::string> ParseNumber(const KeySpec& s, const toml::node
 std::variant<int64_t, std::string> ParseInteger(const KeySpec& s, const toml::node& n) {
   if (!n.is_integer()) return std::string("expected a whole number");
   const int64_t v = *n.value<int64_t>();
-  if (!InRange(s.range, static_cast<double>(v))) return "expected a whole number" + RangeText(s.range);
+  if (!InRange(s.range, static_cast<double>(v)))
+    return "expected a whole number" + RangeText(s.range);
   return v;
 }
 
 // A list of `count` elements, each read by `one`; kNumberList also takes one number.
 template <typename E, typename F>
-std::variant<KeyValue, std::string> ParseList(const KeySpec& s, const toml::node& n, F one,
-                                              const char* what) {
+std::variant<KeyValue, std::string> ParseList(const KeySpec& s, const toml::node& n,
+                                              F one, const char* what) {
   std::vector<E> out;
   const toml::array* a = n.as_array();
   if (!a) {
@@ -67,10 +69,12 @@ std::variant<KeyValue, std::string> ParseList(const KeySpec& s, const toml::node
     return "expected " + std::to_string(s.count) + " " + what;
   }
   if (s.count && a->size() != s.count)
-    return "expected " + std::to_string(s.count) + " " + what + ", not " + std::to_string(a->size());
+    return "expected " + std::to_string(s.count) + " " + what + ", not " +
+           std::to_string(a->size());
   for (const toml::node& e : *a) {
     auto v = one(s, e);
-    if (const std::string* err = std::get_if<std::string>(&v)) return "element " + std::to_string(out.size() + 1) + ": " + *err;
+    if (const std::string* err = std::get_if<std::string>(&v))
+      return "element " + std::to_string(out.size() + 1) + ": " + *err;
     out.push_back(std::get<E>(v));
   }
   return KeyValue(std::move(out));
@@ -122,7 +126,8 @@ namespace {
 template <typename E>
 std::string ListText(const std::vector<E>& l) {
   std::string s = "[";
-  for (size_t k = 0; k < l.size(); ++k) s += (k ? ", " : "") + Num(static_cast<double>(l[k]));
+  for (size_t k = 0; k < l.size(); ++k)
+    s += (k ? ", " : "") + Num(static_cast<double>(l[k]));
   return s + "]";
 }
 
@@ -163,8 +168,8 @@ void KeyReport::Problem(const std::string& key, const std::string& what) {
 }
 
 void KeyReport::ProblemAt(int line, const std::string& key, const std::string& what) {
-  problems_.push_back(file_ + (line ? ":" + std::to_string(line) : "") + ": " + key + ": " +
-                      what);
+  problems_.push_back(file_ + (line ? ":" + std::to_string(line) : "") + ": " + key +
+                      ": " + what);
 }
 
 namespace {
@@ -185,7 +190,8 @@ struct Walk {
 
   void Table(const toml::table& t, const std::string& prefix) {
     for (const auto& [k, v] : t) {
-      const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+      const std::string path =
+          prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
       const int line = static_cast<int>(v.source().begin.line);
       report->Saw(path, line);
       if (IsFree(path)) continue;
@@ -203,7 +209,9 @@ struct Walk {
           report->ProblemAt(line, path, "expected a table");
         }
       } else {
-        report->ProblemAt(line, path, prefix.empty() && v.is_table() ? "unknown section" : "unknown key");
+        report->ProblemAt(
+            line, path,
+            prefix.empty() && v.is_table() ? "unknown section" : "unknown key");
       }
     }
   }
@@ -211,13 +219,15 @@ struct Walk {
 
 }  // namespace
 
-void ReadKeys(const std::vector<const KeySpec*>& specs, const std::vector<std::string>& free,
-              const toml::table& root, KeyReport* report,
+void ReadKeys(const std::vector<const KeySpec*>& specs,
+              const std::vector<std::string>& free, const toml::table& root,
+              KeyReport* report,
               const std::function<void(size_t, const KeyValue&)>& apply) {
   Walk w;
   for (size_t i = 0; i < specs.size(); ++i) {
     w.keys[specs[i]->name] = i;
-    for (std::string s = KeySection(specs[i]->name); !s.empty(); s = KeySection(s)) w.tables.insert(s);
+    for (std::string s = KeySection(specs[i]->name); !s.empty(); s = KeySection(s))
+      w.tables.insert(s);
   }
   w.free.insert(free.begin(), free.end());
   for (const std::string& f : free)

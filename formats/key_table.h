@@ -33,8 +33,8 @@
 
 namespace tensorcal::formats {
 
-using KeyValue =
-    std::variant<bool, int64_t, double, std::string, std::vector<int64_t>, std::vector<double>>;
+using KeyValue = std::variant<bool, int64_t, double, std::string, std::vector<int64_t>,
+                              std::vector<double>>;
 
 enum class KeyType { kBool, kInt, kNumber, kString, kIntList, kNumberList };
 
@@ -69,7 +69,8 @@ struct KeySpec {
 };
 
 // The value of n for spec, or what is wrong with it ("expected …").
-std::variant<KeyValue, std::string> ParseKeyValue(const KeySpec& spec, const toml::node& n);
+std::variant<KeyValue, std::string> ParseKeyValue(const KeySpec& spec,
+                                                  const toml::node& n);
 // The value as a TOML literal: true, 12, 0.5, "usb", [0, 1].
 std::string FormatKeyValue(const KeyValue& v);
 // The key's name within its table ("rate_hz") and the table's ("adc").
@@ -101,8 +102,9 @@ class KeyReport {
 // Reads root: every table and key must be declared (or under one of the
 // `free` names, which the caller reads itself); values are type and range
 // checked. `apply(spec_index, value)` receives each good value.
-void ReadKeys(const std::vector<const KeySpec*>& specs, const std::vector<std::string>& free,
-              const toml::table& root, KeyReport* report,
+void ReadKeys(const std::vector<const KeySpec*>& specs,
+              const std::vector<std::string>& free, const toml::table& root,
+              KeyReport* report,
               const std::function<void(size_t, const KeyValue&)>& apply);
 
 // A key bound to a field of T.
@@ -150,12 +152,13 @@ class KeyTable {
 // reference to the member: [](auto& c) -> auto& { return c.adc.rate_hz; }.
 // Whole numbers are bounded by the member's type too, so a value never wraps.
 template <typename T, typename F>
-Key<T> Integer(std::string name, F field, int64_t def, KeyRange range, std::string comment,
-               Reload reload = Reload::kRestart) {
+Key<T> Integer(std::string name, F field, int64_t def, KeyRange range,
+               std::string comment, Reload reload = Reload::kRestart) {
   using V = std::remove_reference_t<decltype(field(std::declval<T&>()))>;
   range.min = std::max(range.min, static_cast<double>(std::numeric_limits<V>::min()));
   range.max = std::min(range.max, static_cast<double>(std::numeric_limits<V>::max()));
-  KeySpec s{std::move(name), KeyType::kInt, def, range, 0, {}, std::move(comment), reload, {}};
+  KeySpec s{std::move(name),    KeyType::kInt, def, range, 0, {},
+            std::move(comment), reload,        {}};
   return {std::move(s),
           [field](const T& t) { return KeyValue(static_cast<int64_t>(field(t))); },
           [field](T* t, const KeyValue& v) {
@@ -166,16 +169,20 @@ Key<T> Integer(std::string name, F field, int64_t def, KeyRange range, std::stri
 template <typename T, typename F>
 Key<T> Number(std::string name, F field, double def, KeyRange range, std::string comment,
               Reload reload = Reload::kRestart) {
-  KeySpec s{std::move(name), KeyType::kNumber, def, range, 0, {}, std::move(comment), reload, {}};
-  return {std::move(s), [field](const T& t) { return KeyValue(static_cast<double>(field(t))); },
+  KeySpec s{std::move(name),    KeyType::kNumber, def, range, 0, {},
+            std::move(comment), reload,           {}};
+  return {std::move(s),
+          [field](const T& t) { return KeyValue(static_cast<double>(field(t))); },
           [field](T* t, const KeyValue& v) { field(*t) = std::get<double>(v); }};
 }
 
 template <typename T, typename F>
 Key<T> Boolean(std::string name, F field, bool def, std::string comment,
                Reload reload = Reload::kRestart) {
-  KeySpec s{std::move(name), KeyType::kBool, def, {}, 0, {}, std::move(comment), reload, {}};
-  return {std::move(s), [field](const T& t) { return KeyValue(static_cast<bool>(field(t))); },
+  KeySpec s{std::move(name),    KeyType::kBool, def, {}, 0, {},
+            std::move(comment), reload,         {}};
+  return {std::move(s),
+          [field](const T& t) { return KeyValue(static_cast<bool>(field(t))); },
           [field](T* t, const KeyValue& v) { field(*t) = std::get<bool>(v); }};
 }
 
@@ -183,8 +190,8 @@ Key<T> Boolean(std::string name, F field, bool def, std::string comment,
 template <typename T, typename F>
 Key<T> Text(std::string name, F field, std::string def, std::vector<std::string> choices,
             std::string comment, Reload reload = Reload::kRestart) {
-  KeySpec s{std::move(name), KeyType::kString, std::move(def), {}, 0, std::move(choices),
-            std::move(comment), reload, {}};
+  KeySpec s{std::move(name),    KeyType::kString,   std::move(def), {}, 0,
+            std::move(choices), std::move(comment), reload,         {}};
   return {std::move(s), [field](const T& t) { return KeyValue(std::string(field(t))); },
           [field](T* t, const KeyValue& v) { field(*t) = std::get<std::string>(v); }};
 }
@@ -196,8 +203,8 @@ Key<T> Choice(std::string name, F field, std::vector<std::pair<std::string, V>> 
               std::string def, std::string comment, Reload reload = Reload::kRestart) {
   std::vector<std::string> names;
   for (const auto& [n, v] : map) names.push_back(n);
-  KeySpec s{std::move(name), KeyType::kString, std::move(def), {}, 0, std::move(names),
-            std::move(comment), reload, {}};
+  KeySpec s{std::move(name),  KeyType::kString,   std::move(def), {}, 0,
+            std::move(names), std::move(comment), reload,         {}};
   return {std::move(s),
           [field, map](const T& t) {
             for (const auto& [n, v] : map)

@@ -5,7 +5,8 @@
 
 namespace tensorcal::formats {
 
-Result<calib::QualityGates> ParseGatesToml(const std::string& text, const std::string& name) {
+Result<calib::QualityGates> ParseGatesToml(const std::string& text,
+                                           const std::string& name) {
   toml::table root;
   try {
     root = toml::parse(text, name);
@@ -14,8 +15,8 @@ Result<calib::QualityGates> ParseGatesToml(const std::string& text, const std::s
                  std::string(e.description()));
   }
   if (!root["quality"].as_table()) return Error(name + ": no [quality] table");
-  static const KeyTable<calib::QualityGates> table(
-      GateKeys<calib::QualityGates>("quality.", [](auto& g) -> auto& { return g; }));
+  static const KeyTable<calib::QualityGates> table(GateKeys<calib::QualityGates>(
+      "quality.", [](auto& g) -> auto& { return g; }));
   calib::QualityGates g;
   KeyReport report(name);
   table.Read(root, &g, &report);

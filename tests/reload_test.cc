@@ -88,7 +88,8 @@ KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::pa
   } else if (auto* d = std::get_if<double>(&v)) {
     *d = *d * 2 <= k.spec.range.max && *d != 0 ? *d * 2 : *d / 2 + 0.1;
   } else if (auto* s = std::get_if<std::string>(&v)) {
-    *s = k.spec.choices.size() > 1 ? k.spec.choices[k.spec.choices[0] == *s ? 1 : 0] : *s + "x";
+    *s = k.spec.choices.size() > 1 ? k.spec.choices[k.spec.choices[0] == *s ? 1 : 0]
+                                   : *s + "x";
   } else if (auto* l = std::get_if<std::vector<int64_t>>(&v)) {
     std::swap((*l)[0], (*l)[1]);
   } else if (auto* n = std::get_if<std::vector<double>>(&v)) {
@@ -100,7 +101,8 @@ KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::pa
 TEST_F(ReloadTest, EveryKeyChangedAloneIsAppliedOrReportedAsNeedingARestart) {
   const std::map<std::string, std::string> base = Base();
   Write(base);
-  const daemon::ConfigCheck start = daemon::CheckConfig((tmp_.path() / "rig.toml").string());
+  const daemon::ConfigCheck start =
+      daemon::CheckConfig((tmp_.path() / "rig.toml").string());
   ASSERT_TRUE(start.ok()) << start.problems[0];
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
@@ -114,29 +116,34 @@ TEST_F(ReloadTest, EveryKeyChangedAloneIsAppliedOrReportedAsNeedingARestart) {
     std::map<std::string, std::string> next = base;
     next[k.spec.name] = FormatKeyValue(to);
     Write(next);
-    const daemon::ConfigCheck c = daemon::CheckConfig((tmp_.path() / "rig.toml").string());
+    const daemon::ConfigCheck c =
+        daemon::CheckConfig((tmp_.path() / "rig.toml").string());
     ASSERT_TRUE(c.ok()) << c.problems[0];
     d.Signal(SIGHUP);
-    const std::string said =
-        "reload: " + k.spec.name + ": " + FormatKeyValue(from) + " -> " + FormatKeyValue(to) + ": ";
+    const std::string said = "reload: " + k.spec.name + ": " + FormatKeyValue(from) +
+                             " -> " + FormatKeyValue(to) + ": ";
     bool seen = false;
     for (int w = 0; w < 1000 && !seen; ++w) {
       seen = d.Log().find(said) != std::string::npos;
       if (!seen) std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
-    ASSERT_TRUE(seen) << "no word of " << said << "\n" << d.Log().substr(d.Log().size() > 3000 ? d.Log().size() - 3000 : 0);
+    ASSERT_TRUE(seen) << "no word of " << said << "\n"
+                      << d.Log().substr(d.Log().size() > 3000 ? d.Log().size() - 3000
+                                                              : 0);
     const std::string log = d.Log();
     const std::string rest = log.substr(log.find(said) + said.size(), 40);
     // What the table says, or DiffConfigs for a key whose effect depends on
     // another (the endpoint of a simulated platform).
-    const std::vector<daemon::KeyChange> diff = daemon::DiffConfigs(start.config, c.config);
+    const std::vector<daemon::KeyChange> diff =
+        daemon::DiffConfigs(start.config, c.config);
     ASSERT_EQ(diff.size(), 1u);
     EXPECT_EQ(diff[0].needs_restart, k.spec.reload == formats::Reload::kRestart ||
                                          k.spec.name == "platform.endpoint");
-    EXPECT_THAT(rest, ::testing::ContainsRegex(diff[0].needs_restart
-                                                   ? "^needs a restart"
-                                                   : "^(in effect now|its device is reopened|in "
-                                                     "effect from the next session)"));
+    EXPECT_THAT(
+        rest, ::testing::ContainsRegex(diff[0].needs_restart
+                                           ? "^needs a restart"
+                                           : "^(in effect now|its device is reopened|in "
+                                             "effect from the next session)"));
     ++tried;
   }
   EXPECT_EQ(tried + 1, static_cast<int>(ConfigKeys().keys().size()));  // all but layout
@@ -166,7 +173,8 @@ TEST_F(ReloadTest, TheOutputRateChangesOnReload) {
   keys["stream.output_rate_hz"] = "40";
   Write(keys);
   d.Signal(SIGHUP);
-  for (int w = 0; w < 500 && d.Log().find("stream.output_rate_hz") == std::string::npos; ++w)
+  for (int w = 0; w < 500 && d.Log().find("stream.output_rate_hz") == std::string::npos;
+       ++w)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   for (int k = 0; k < 40; ++k) s.Next("TENSOR");  // those of the old rate
   EXPECT_NEAR(rate(), 40, 4);
