@@ -14,8 +14,8 @@
 namespace tensorcal {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::Daemon;
+using ::testing::HasSubstr;
 using testing::Stream;
 namespace fs = std::filesystem;
 
@@ -26,12 +26,13 @@ class SessionTest : public ::testing::Test {
     std::ofstream(tmp_.path() / "rig.toml")
         << "[daemon]\nstate_dir = \"" << state_.string() << "\"\n"
         << "[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
-        << "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n" << platform
-        << "[tmi]\ndriver = \"sim\"\n"
+        << "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n"
+        << platform << "[tmi]\ndriver = \"sim\"\n"
         << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
         << "[capture]\nenabled = false\n"
-        << "[sampler]\nwindow_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 20\n" << sampler
-        << "[calibration]\nsession = \"" << session << "\"\nplan = \"random:20\"\n";
+        << "[sampler]\nwindow_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 20\n"
+        << sampler << "[calibration]\nsession = \"" << session
+        << "\"\nplan = \"random:20\"\n";
   }
   nlohmann::json SessionJson(const std::string& name) {
     auto t = formats::ReadFile((state_ / "sessions" / name / "session.json").string());
@@ -57,8 +58,23 @@ class SessionTest : public ::testing::Test {
     }
     return state;
   }
+  // Starts the daemon and connects to its stream.
+  void Start() {
+    d_ = std::make_unique<Daemon>(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
+    const int port = d_->Port();
+    ASSERT_GT(port, 0) << d_->Log();
+    s_ = std::make_unique<Stream>(port);
+  }
+  // The daemon still streams, and stops cleanly.
+  void StreamsOnAndStops() {
+    EXPECT_FALSE(s_->Next("TENSOR").is_null());
+    d_->Signal(SIGTERM);
+    EXPECT_EQ(d_->Wait(5.0), 0);
+  }
   testing::TempDir tmp_{"session"};
   fs::path state_ = tmp_.path() / "state";
+  std::unique_ptr<Daemon> d_;
+  std::unique_ptr<Stream> s_;
 };
 
 // postures.csv cannot be replaced (a folder stands in its place): the first
@@ -66,22 +82,20 @@ class SessionTest : public ::testing::Test {
 TEST_F(SessionTest, AFileThatCannotBeWrittenFailsTheSessionWithItsReason) {
   fs::create_directories(state_ / "sessions" / "blocked" / "postures.csv");
   WriteConfig("blocked");
-  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
-  const int port = d.Port();
-  ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  ASSERT_NO_FATAL_FAILURE(Start());
+  Daemon& d = *d_;
+  Stream& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   EXPECT_EQ(end["state"], "failed");
-  EXPECT_THAT(end.value("reason", ""), HasSubstr("postures.csv: cannot open: Is a directory"));
+  EXPECT_THAT(end.value("reason", ""),
+              HasSubstr("postures.csv: cannot open: Is a directory"));
   const nlohmann::json js = SessionJson("blocked");
   EXPECT_EQ(js["state"], "failed");
   EXPECT_EQ(js["reason"], end["reason"]);
   EXPECT_THAT(SessionStatus(s), HasSubstr("failed: "));
-  EXPECT_FALSE(s.Next("TENSOR").is_null());  // the daemon streams on
   EXPECT_THAT(d.Log(), HasSubstr("session blocked failed: "));
-  d.Signal(SIGTERM);
-  EXPECT_EQ(d.Wait(5.0), 0);
+  StreamsOnAndStops();
 }
 
 // A full disk: a 1 MB tmpfs holds the state folder, and is filled once the
@@ -95,10 +109,9 @@ TEST_F(SessionTest, AFullDiskFailsTheSessionAndItIsPublished) {
     ~Unmount() { umount2(p.c_str(), MNT_DETACH); }
   } unmount{state_};
   WriteConfig("full");
-  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
-  const int port = d.Port();
-  ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  ASSERT_NO_FATAL_FAILURE(Start());
+  Daemon& d = *d_;
+  Stream& s = *s_;
   ASSERT_EQ(s.Next("SESSION")["state"], "posture") << d.Log();
   {  // fill it
     std::ofstream fill(state_ / "filler", std::ios::binary);
@@ -110,20 +123,19 @@ TEST_F(SessionTest, AFullDiskFailsTheSessionAndItIsPublished) {
   EXPECT_EQ(end["state"], "failed");
   EXPECT_THAT(end.value("reason", ""), HasSubstr("No space left on device"));
   EXPECT_THAT(SessionStatus(s), HasSubstr("No space left"));
-  EXPECT_FALSE(s.Next("TENSOR").is_null());
-  d.Signal(SIGTERM);
-  EXPECT_EQ(d.Wait(5.0), 0);
+  StreamsOnAndStops();
 }
 
 // Issue 10, item 12: the platform stops answering for 6 s mid-session; with
 // outage_s = 30 the session waits, resumes by itself and keeps every posture.
 TEST_F(SessionTest, ASessionWaitsOutAPlatformOutageAndResumes) {
-  WriteConfig("outage", "sim_silent_after_s = 4\nsim_silent_for_s = 6\ntimeout_ms = 200\nretries = 1\n",
-              "outage_s = 30\n");
-  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
-  const int port = d.Port();
-  ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  WriteConfig(
+      "outage",
+      "sim_silent_after_s = 4\nsim_silent_for_s = 6\ntimeout_ms = 200\nretries = 1\n",
+      "outage_s = 30\n");
+  ASSERT_NO_FATAL_FAILURE(Start());
+  Daemon& d = *d_;
+  Stream& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   const nlohmann::json js = SessionJson("outage");
@@ -132,26 +144,24 @@ TEST_F(SessionTest, ASessionWaitsOutAPlatformOutageAndResumes) {
   EXPECT_EQ(js["postures_kept"], js["postures_planned"]);
   EXPECT_THAT(d.Log(), HasSubstr("trying again for up to 30 s"));
   EXPECT_THAT(d.Log(), HasSubstr("the platform answers again"));
-  d.Signal(SIGTERM);
-  EXPECT_EQ(d.Wait(5.0), 0);
+  StreamsOnAndStops();
 }
 
 // Beyond outage_s the session ends, named by the outage, and the daemon streams on.
 TEST_F(SessionTest, AnOutageLongerThanOutageSFailsTheSessionWithItsReason) {
-  WriteConfig("lost", "sim_silent_after_s = 3\ntimeout_ms = 200\nretries = 1\n", "outage_s = 3\n");
-  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
-  const int port = d.Port();
-  ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  WriteConfig("lost", "sim_silent_after_s = 3\ntimeout_ms = 200\nretries = 1\n",
+              "outage_s = 3\n");
+  ASSERT_NO_FATAL_FAILURE(Start());
+  Daemon& d = *d_;
+  Stream& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   EXPECT_EQ(end["state"], "failed");
-  EXPECT_THAT(end.value("reason", ""),
-              HasSubstr("the platform was unreachable for more than 3 s: platform tcp://"));
+  EXPECT_THAT(
+      end.value("reason", ""),
+      HasSubstr("the platform was unreachable for more than 3 s: platform tcp://"));
   EXPECT_EQ(SessionJson("lost")["reason"], end["reason"]);
-  EXPECT_FALSE(s.Next("TENSOR").is_null());
-  d.Signal(SIGTERM);
-  EXPECT_EQ(d.Wait(5.0), 0);
+  StreamsOnAndStops();
 }
 
 }  // namespace
