@@ -259,22 +259,36 @@ void Daemon::Reload(bool by_signal) {
 
 // A reload that changes a device's settings reopens that device only; the
 // other keeps streaming. A device that fails to reopen keeps its old settings.
+// Live keys take effect here, next-session keys reach the next session, and
+// restart-only keys keep their running value; each change is logged.
 void Daemon::Reopen(const Config& next) {
-  const ReloadPlan plan = PlanReload(devices_->config(), next);
+  const ReloadPlan plan = PlanReload(cfg_, next);
+  LogReload(plan);
   if (plan.reopen_tmi) {
-    if (Status s = devices_->ReopenTmi(next); !s)
+    if (Status s = devices_->ReopenTmi(next); !s) {
       spdlog::error("reload: the magnetometer keeps its settings: {}", s.error());
-    else
+    } else {
+      TakeTmiSettings(devices_->config(), &cfg_);
       spdlog::info("reload: the magnetometer was reopened ({})", devices_->tmi_name());
+    }
   }
+  bool new_processor = false;
   if (plan.reopen_adc) {
     if (Status s = devices_->ReopenAdc(next); !s) {
       spdlog::error("reload: the card keeps its settings: {}", s.error());
-      return;
+    } else {
+      TakeAdcSettings(devices_->config(), &cfg_);
+      new_processor = true;
+      spdlog::info("reload: the card was reopened ({})", devices_->adc_name());
     }
-    proc_.emplace(devices_->config().rig, Decimation(cfg_));
-    ApplyCalibration(next, false);
-    spdlog::info("reload: the card was reopened ({})", devices_->adc_name());
+  }
+  const Config before = cfg_;
+  TakeReloadedKeys(plan, next, &cfg_);
+  if (cfg_.log_level != before.log_level)
+    spdlog::set_level(spdlog::level::from_str(cfg_.log_level));
+  if (new_processor || cfg_.output_rate_hz != before.output_rate_hz) {
+    proc_.emplace(cfg_.rig, Decimation(cfg_));  // between two blocks
+    ApplyCalibration(cfg_, false);
   }
 }
 

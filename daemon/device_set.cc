@@ -48,6 +48,7 @@ Status DeviceSet::OpenSimPlatform() {
   so.rate_deg_s = 360;
   so.settle_s = 0.05;
   so.silent_after_s = cfg_.sim_platform_silent_after_s;  // fault injection
+  so.silent_for_s = cfg_.sim_platform_silent_for_s;
   auto sim = platform::SimPlatform::Create(so);
   if (!sim) return Error(sim.error());
   sim_platform_ = std::move(*sim);
@@ -217,10 +218,7 @@ Status DeviceSet::ReopenTmi(const Config& next) {
     tmi_ = std::move(old);
     sim_tmi_ = std::move(old_sim);
   } else {
-    cfg_.tmi_driver = next.tmi_driver;
-    cfg_.tmi_serial = next.tmi_serial;
-    cfg_.tmi_modbus = next.tmi_modbus;
-    cfg_.sim_tmi_garbage = next.sim_tmi_garbage;
+    TakeTmiSettings(next, &cfg_);
     board_->SetDevice("tmi", tmi_->name());
   }
   StartTmiThread();
@@ -234,12 +232,7 @@ Status DeviceSet::ReopenAdc(const Config& next) {
   Status st = fresh ? (*fresh)->Start() : Status(Error(fresh.error()));
   if (st) {
     adc_ = std::move(*fresh);
-    cfg_.adc_driver = next.adc_driver;
-    cfg_.adc = next.adc;
-    cfg_.rig = next.rig;
-    cfg_.replay_capture = next.replay_capture;
-    cfg_.sim_unplug_at_s = next.sim_unplug_at_s;
-    cfg_.sim_unplug_for_s = next.sim_unplug_for_s;
+    TakeAdcSettings(next, &cfg_);
     board_->SetDevice("adc", adc_->name());
   } else if (Status again = adc_->Start(); !again) {
     spdlog::error("{}", again.error());

@@ -1,31 +1,37 @@
-// PlanReload: what a reload reopens.
+// PlanReload: what a reload changes, key by key.
 #include "daemon/reload_plan.h"
 
-#include <string>
+#include <spdlog/spdlog.h>
 
 namespace tensorcal::daemon {
-namespace {
 
-// What must change for a reload to reopen a device.
-std::string AdcKey(const Config& c) {
-  return c.adc_driver + c.rig.ToJson() + std::to_string(c.adc.vid) + ":" +
-         std::to_string(c.adc.pid) + c.adc.serial + std::to_string(c.adc.transfers) +
-         c.replay_capture + std::to_string(c.sim_unplug_at_s);
+ReloadPlan PlanReload(const Config& running, const Config& next) {
+  ReloadPlan p;
+  p.changes = DiffConfigs(running, next);
+  p.reopen_adc = Reopens(p.changes, "adc");
+  p.reopen_tmi = Reopens(p.changes, "tmi");
+  return p;
 }
 
-std::string TmiKey(const Config& c) {
-  const auto& t = c.tmi_serial;
-  return c.tmi_driver + t.device + std::to_string(t.baud) + t.parity +
-         std::to_string(static_cast<int>(t.parser.format)) + t.parser.regex +
-         std::to_string(t.parser.min_quality) + c.tmi_modbus.endpoint +
-         std::to_string(c.sim_tmi_garbage);
+void LogReload(const ReloadPlan& plan) {
+  for (const KeyChange& c : plan.changes) {
+    using formats::Reload;
+    const char* what = c.reload == Reload::kLive          ? "in effect now"
+                       : c.reload == Reload::kReopen      ? "its device is reopened"
+                       : c.reload == Reload::kNextSession ? "in effect from the next session"
+                                                          : "needs a restart; the running value stays";
+    if (c.needs_restart)
+      spdlog::warn("reload: {}: {} -> {}: {}", c.key, c.from, c.to, what);
+    else
+      spdlog::info("reload: {}: {} -> {}: {}", c.key, c.from, c.to, what);
+  }
 }
 
-}  // namespace
-
-ReloadPlan PlanReload(const Config& old, const Config& neu) {
-  return {.reopen_adc = AdcKey(old) != AdcKey(neu),
-          .reopen_tmi = TmiKey(old) != TmiKey(neu)};
+void TakeReloadedKeys(const ReloadPlan& plan, const Config& next, Config* running) {
+  for (const KeyChange& c : plan.changes) {
+    if (c.needs_restart || c.reload == formats::Reload::kReopen) continue;
+    if (const formats::Key<Config>* k = ConfigKeys().Find(c.key)) k->set(running, k->get(next));
+  }
 }
 
 }  // namespace tensorcal::daemon
