@@ -10,7 +10,7 @@
 
 #include "daemon/sinks/mqtt_sink.h"
 #include "daemon/stream_server.h"
-#include "formats/stream_json.h"
+#include "rig/lines.h"
 #include "tests/mosquitto_broker.h"
 
 namespace tensorcal {
@@ -48,10 +48,11 @@ double CpuShare(double rate, double seconds, F publish) {
     json.clear();
     lines.clear();
     for (; static_cast<double>(seq) < rate * (block + 1) / 100; ++seq) {
-      formats::TensorLine l;
-      l.seq = seq;
-      l.utc_ns = kUtc0 + static_cast<int64_t>(static_cast<double>(seq) * 1e9 / rate);
-      json.push_back(formats::FormatTensorLine(l));
+      rig::TensorFrame f;
+      f.seq = seq;
+      f.utc_ns = kUtc0 + static_cast<int64_t>(static_cast<double>(seq) * 1e9 / rate);
+      f.mono_ns = f.utc_ns - kUtc0;
+      json.push_back(rig::TensorLine(f, 0));
     }
     for (size_t k = 0; k < json.size(); ++k) {
       lines.push_back(
@@ -134,10 +135,11 @@ void BM_MqttDrain(benchmark::State& state) {
     json.clear();
     block.clear();
     for (int k = 0; k < 1000; ++k, ++lines) {
-      formats::TensorLine l;
-      l.seq = lines;
-      l.utc_ns = kUtc0 + static_cast<int64_t>(lines) * 1'000'000;
-      json.push_back(formats::FormatTensorLine(l));
+      rig::TensorFrame f;
+      f.seq = lines;
+      f.utc_ns = kUtc0 + static_cast<int64_t>(lines) * 1'000'000;
+      f.mono_ns = f.utc_ns - kUtc0;
+      json.push_back(rig::TensorLine(f, 0));
       bytes += json.back().size() + 9;
     }
     for (const std::string& j : json) block.push_back({daemon::LineClass::kTensor, 0, j});

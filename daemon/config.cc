@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <set>
 
 #include "drivers/modbus_endpoint.h"
@@ -343,6 +344,46 @@ std::vector<Key<Config>> DeviceKeys() {
   };
 }
 
+// [mqtt]: the MQTT output (docs/daemon.md, "The MQTT output").
+std::vector<Key<Config>> MqttKeys() {
+  const MqttOptions d;
+  const formats::KeyRange positive{0, std::numeric_limits<double>::infinity(), true};
+  const formats::KeyRange non_negative{0, std::numeric_limits<double>::infinity(), false};
+  return {
+      Boolean<Config>(
+          "mqtt.enabled", [](auto& c) -> auto& { return c.mqtt.enabled; }, d.enabled,
+          "publish to an MQTT broker"),
+      Text<Config>(
+          "mqtt.broker", [](auto& c) -> auto& { return c.mqtt.broker; }, d.broker, {},
+          "mqtt://HOST:PORT, or mqtts://HOST:PORT for TLS"),
+      Text<Config>(
+          "mqtt.rig_id", [](auto& c) -> auto& { return c.mqtt.rig_id; }, d.rig_id, {},
+          "topics tensorcal/<rig_id>/..."),
+      Number<Config>(
+          "mqtt.tensor_rate_hz", [](auto& c) -> auto& { return c.mqtt.tensor_rate_hz; },
+          d.tensor_rate_hz, non_negative, "TENSOR lines published per second (0: all)"),
+      Number<Config>(
+          "mqtt.queue_mb", [](auto& c) -> auto& { return c.mqtt.queue_mb; }, d.queue_mb,
+          positive, "disk queue while the broker is away; the oldest dropped beyond"),
+      Text<Config>(
+          "mqtt.ca_file", [](auto& c) -> auto& { return c.mqtt.ca_file; }, d.ca_file, {},
+          "PEM CA for mqtts:// (\"\": the system's)"),
+      Text<Config>(
+          "mqtt.cert_file", [](auto& c) -> auto& { return c.mqtt.cert_file; },
+          d.cert_file, {}, "client certificate (PEM), with key_file"),
+      Text<Config>(
+          "mqtt.key_file", [](auto& c) -> auto& { return c.mqtt.key_file; }, d.key_file,
+          {}, "client key (PEM)"),
+      Text<Config>(
+          "mqtt.credentials_file",
+          [](auto& c) -> auto& { return c.mqtt.credentials_file; }, d.credentials_file,
+          {}, "a line user:password, readable only by the daemon's user"),
+      Boolean<Config>(
+          "mqtt.allow_plaintext", [](auto& c) -> auto& { return c.mqtt.allow_plaintext; },
+          d.allow_plaintext, "allow mqtt:// to a host that is not loopback"),
+  };
+}
+
 std::vector<Key<Config>> SessionAndOutputKeys() {
   const Reload kSession = Reload::kNextSession;
   std::vector<std::pair<std::string, calib::Method>> methods;
@@ -407,6 +448,13 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
           "stream.file_rotate_mb",
           [](auto& c) -> auto& { return c.stream_file_rotate_mb; }, 256, kPositive,
           "renamed to FILE.<UTC> beyond this"),
+      Integer<Config>(
+          "stream.max_clients", [](auto& c) -> auto& { return c.max_clients; }, 64,
+          {1, 4096}, "one more client is refused with an ERROR line"),
+      Integer<Config>(
+          "stream.accept_backoff_ms",
+          [](auto& c) -> auto& { return c.accept_backoff_ms; }, 500, {1, 60000},
+          "out of file descriptors: stop accepting this long"),
       Boolean<Config>(
           "capture.enabled", [](auto& c) -> auto& { return c.capture; }, true,
           "record what the devices said"),
@@ -418,12 +466,14 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
           kPositive, ""),
   };
   for (Key<Config>& o : out) k.push_back(std::move(o));
+  for (Key<Config>& o : MqttKeys()) k.push_back(std::move(o));
   return k;
 }
 
 // The checks that need more than one key, once every key is read.
 void CheckTogether(const Config& c, formats::KeyReport* r) {
   std::string why;
+  if (c.mqtt.enabled && !c.mqtt.IsValid(&why)) r->Problem("mqtt.broker", why);
   if ((c.adc_driver == "replay" || c.tmi_driver == "replay" ||
        c.platform_driver == "replay") &&
       c.replay_capture.empty())
@@ -451,6 +501,7 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
 
 // What the keys imply for other members.
 void Derive(Config* c) {
+  c->mqtt.state_dir = c->state_dir;
   c->rig.first_channel = c->adc.first_channel;
   c->rig.last_channel = c->adc.last_channel;
   c->rig.range_v = c->adc.range_v;

@@ -19,6 +19,7 @@
 #include "calib/calibrate.h"
 #include "common/result.h"
 #include "daemon/rig.h"
+#include "daemon/sinks/mqtt_sink.h"
 #include "drivers/adc/adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/modbus_tmi.h"
@@ -69,6 +70,10 @@ struct Config {
   int client_queue = 1024;             // lines held per client before it loses frames
   std::string stream_file;             // a file sink of the same lines ("" : none)
   double stream_file_rotate_mb = 256;  // renamed to FILE.<UTC> beyond this
+  int max_clients = 64;                // stream clients at once; one more is refused
+  int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
+  // [mqtt] (daemon/sinks/mqtt_sink.h); its state_dir is derived from [daemon].
+  MqttOptions mqtt;
   // [capture]
   bool capture = true;
   double capture_rotate_mb = 512;

@@ -102,6 +102,8 @@ Status Daemon::OpenOutputs() {
   StreamOptions so;
   so.listen = cfg_.listen;
   so.client_queue = static_cast<size_t>(cfg_.client_queue);
+  so.max_clients = static_cast<size_t>(cfg_.max_clients);
+  so.accept_backoff_ms = cfg_.accept_backoff_ms;
   so.version_line = rig::VersionLine("tensorcal " TENSORCAL_VERSION);
   // The board outlives the server (declared first), so STATUS can always read it.
   auto server = StreamServer::Start(so, [this] { return board_.Members(); });
@@ -113,6 +115,12 @@ Status Daemon::OpenOutputs() {
   if (!cfg_.stream_file.empty())
     out_.Add(std::make_unique<FileSink>(
         FileSinkOptions{cfg_.stream_file, cfg_.stream_file_rotate_mb}));
+  if (cfg_.mqtt.enabled) {
+    auto mqtt = MqttSink::Start(cfg_.mqtt);
+    if (!mqtt) return Error(mqtt.error());
+    spdlog::info("mqtt: publishing to {} as {}", cfg_.mqtt.broker, cfg_.mqtt.rig_id);
+    out_.Add(std::move(*mqtt));
+  }
   for (const auto& s : out_.sinks()) board_.Watch(s.get());
   return Status::Ok();
 }
@@ -310,6 +318,11 @@ void Daemon::Beat() {
   if (now - last_beat_ < std::chrono::milliseconds(200)) return;
   last_beat_ = now;
   board_.SetSession(sessions_->state());
+  if (now - last_status_ >= kStatusEvery) {  // for outputs that retain it (MQTT)
+    last_status_ = now;
+    out_.Publish(LineClass::kStatus, drivers::Timestamp::Now().utc_ns,
+                 rig::StatusLine(board_.Report(), {}));
+  }
   sd_notifyf(0, "WATCHDOG=1\nSTATUS=streaming: %llu frames, %llu gaps, %zu clients",
              static_cast<unsigned long long>(board_.Get(Counter::kFrames)),
              static_cast<unsigned long long>(board_.Get(Counter::kGaps)),

@@ -106,6 +106,10 @@ class Daemon {
   std::vector<std::pair<LineClass, std::string>> posted_;
   std::vector<capture::Record> recorded_;
   std::chrono::steady_clock::time_point last_beat_;
+  // A STATUS line goes to every output this often; the TCP stream leaves it out
+  // (its clients ask), MQTT retains it.
+  static constexpr std::chrono::seconds kStatusEvery{5};
+  std::chrono::steady_clock::time_point last_status_;
   static volatile std::sig_atomic_t stop_, reload_;
 };
 

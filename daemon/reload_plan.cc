@@ -16,10 +16,11 @@ ReloadPlan PlanReload(const Config& running, const Config& next) {
 void LogReload(const ReloadPlan& plan) {
   for (const KeyChange& c : plan.changes) {
     using formats::Reload;
-    const char* what = c.reload == Reload::kLive          ? "in effect now"
-                       : c.reload == Reload::kReopen      ? "its device is reopened"
-                       : c.reload == Reload::kNextSession ? "in effect from the next session"
-                                                          : "needs a restart; the running value stays";
+    const char* what = c.reload == Reload::kLive     ? "in effect now"
+                       : c.reload == Reload::kReopen ? "its device is reopened"
+                       : c.reload == Reload::kNextSession
+                           ? "in effect from the next session"
+                           : "needs a restart; the running value stays";
     if (c.needs_restart)
       spdlog::warn("reload: {}: {} -> {}: {}", c.key, c.from, c.to, what);
     else
@@ -30,7 +31,8 @@ void LogReload(const ReloadPlan& plan) {
 void TakeReloadedKeys(const ReloadPlan& plan, const Config& next, Config* running) {
   for (const KeyChange& c : plan.changes) {
     if (c.needs_restart || c.reload == formats::Reload::kReopen) continue;
-    if (const formats::Key<Config>* k = ConfigKeys().Find(c.key)) k->set(running, k->get(next));
+    if (const formats::Key<Config>* k = ConfigKeys().Find(c.key))
+      k->set(running, k->get(next));
   }
 }
 

@@ -297,14 +297,14 @@ Status SessionRunner::SavePostures(const Progress& p) {
       formats::FormatPostureCsv(p.postures, "session " + cfg_.session));
 }
 
-Status SessionRunner::Save(Progress* pp, const std::string& state) {
+Status SessionRunner::Save(Progress* pp, const std::string& state, bool show) {
   Progress& p = *pp;
   p.js["state"] = state;
   p.js["postures_planned"] = p.plan.size();
   p.js["postures_kept"] = p.postures.size();
   p.js["elapsed_s"] =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - p.t0).count();
-  {
+  if (show) {  // Fail() shows its reason instead
     std::lock_guard<std::mutex> l(mu_);
     state_ = state + " " + std::to_string(p.postures.size()) + "/" +
              std::to_string(p.plan.size());
@@ -329,7 +329,7 @@ void SessionRunner::Publish(const Progress& p, const std::string& state, size_t 
 void SessionRunner::Fail(Progress* p, const std::string& reason) {
   p->js["reason"] = reason;
   p->js["finished"] = formats::NowIso8601();
-  if (Status s = Save(p, "failed"); !s)
+  if (Status s = Save(p, "failed", false); !s)
     spdlog::error("session {}: session.json: {}", cfg_.session, s.error());
   {
     std::lock_guard<std::mutex> l(mu_);

@@ -84,7 +84,8 @@ class SessionRunner {
   Result<calib::Posture> Sample(size_t k, Progress* p);
   Result<drivers::platform::PlatformState> Move(const calib::Vec3& attitude_deg,
                                                 Progress* p);
-  Status Save(Progress* p, const std::string& state);
+  // Writes session.json with `state`; `show`: also as state() ("done 18/20").
+  Status Save(Progress* p, const std::string& state, bool show = true);
   Status SavePostures(const Progress& p);
   Status Finish(Progress* p);
   Status Activate(const formats::CalibrationFile& f, Progress* p);

@@ -3,10 +3,12 @@
 
 namespace tensorcal::daemon {
 
+// STATUS lines are left out: a stream client asks for its own, with its counters.
 void StreamSink::Publish(std::span<const Line> lines) {
-  texts_.resize(lines.size());
-  for (size_t k = 0; k < lines.size(); ++k) texts_[k].assign(lines[k].json);
-  server_->Publish(std::span<const std::string>(texts_));
+  texts_.clear();
+  for (const Line& l : lines)
+    if (l.cls != LineClass::kStatus) texts_.emplace_back(l.json);
+  if (!texts_.empty()) server_->Publish(std::span<const std::string>(texts_));
 }
 
 }  // namespace tensorcal::daemon

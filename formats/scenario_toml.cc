@@ -114,7 +114,8 @@ Status ReadSite(const Reader& rd, const toml::table& t, sim::Scenario* s) {
 }
 
 // The scenario's plain keys; seed, presets, plan.builtin, [[plan.step]],
-// [[sensor]], [site] and noise.sensor_each_nT are read by hand below (they depend on each other or repeat).
+// [[sensor]], [site] and noise.sensor_each_nT are read by hand below (they depend on each
+// other or repeat).
 const KeyTable<sim::Scenario>& ScenarioKeys() {
   using S = sim::Scenario;
   static const KeyTable<S> table = [] {
@@ -203,9 +204,8 @@ const KeyTable<sim::Scenario>& ScenarioKeys() {
             [](auto& s) -> auto& { return s.seconds_per_posture; }, d.seconds_per_posture,
             non_negative, ""),
     };
-    return KeyTable<S>(std::move(k),
-                       {"seed", "presets", "plan.builtin", "plan.step", "sensor", "site",
-                        "noise.sensor_each_nT"});
+    return KeyTable<S>(std::move(k), {"seed", "presets", "plan.builtin", "plan.step",
+                                      "sensor", "site", "noise.sensor_each_nT"});
   }();
   return table;
 }

@@ -7,8 +7,8 @@
 //
 // Number() writes a double as nlohmann::json::dump() does (round-trip digits,
 // "5.0" for a whole number, an exponent outside 1e-4..1e15, "null" when not
-// finite), so lines once built with nlohmann keep their bytes. Fixed() is printf's "%.Nf",
-// the stream's format for measured values. Strings are escaped as nlohmann does.
+// finite), so lines once built with nlohmann keep their bytes. Fixed() is printf's
+// "%.Nf", the stream's format for measured values. Strings are escaped as nlohmann does.
 //
 // The common mistake: forgetting that Key() needs a value after it; the writer
 // does not check the structure (it is on the per-frame path), the tests do.

@@ -51,9 +51,15 @@ target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 
 # The MQTT sink against a real mosquitto broker; one test keeps it away for 30 s.
 add_executable(mqtt_test mqtt_test.cc)
-target_link_libraries(mqtt_test PRIVATE tensorcal_testing tensorcal_mqtt)
+target_link_libraries(mqtt_test PRIVATE tensorcal_testing tensorcal_mqtt tensorcal_rig)
 add_dependencies(mqtt_test tensorcal)
 gtest_discover_tests(mqtt_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS mqtt)
+# tensorcald publishing to a real broker.
+add_executable(mqtt_daemon_test mqtt_daemon_test.cc)
+target_link_libraries(mqtt_daemon_test PRIVATE tensorcal_testing tensorcal_mqtt)
+add_dependencies(mqtt_daemon_test tensorcald)
+target_compile_definitions(mqtt_daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
+gtest_discover_tests(mqtt_daemon_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 LABELS mqtt)
 
 # The ADC driver against a card emulated at the usbdevfs level: umockdev's
 # preload library must be in the process, so CTest runs it under umockdev-wrapper.

@@ -223,7 +223,7 @@ TEST_F(CheckConfigTest, EveryInvalidValueIsRefusedWithItsLineAndKey) {
       {"tmi.driver", "\"modbus\"\nendpoint = \"tcp://127.0.0.1:99999\"", "port 0..65535",
        "tmi.endpoint"},
       {"tmi.field_register", "99999", "expected a whole number in 0..65534"},
-      {"calibration.method", "\"magic\"", "expected artificial, vector"},
+      {"calibration.method", "\"magic\"", "expected joint, artificial, vector"},
       {"calibration.quality.min_coverage", "2", "expected a number in 0..0.3333333333"},
       {"geometry.layout", "\"cross\"", "expected planar-cross"},
   };

@@ -14,8 +14,8 @@
 #include "cli_runner.h"
 #include "daemon/sinks/disk_queue.h"
 #include "daemon/sinks/mqtt_sink.h"
-#include "formats/stream_json.h"
 #include "mosquitto_broker.h"
+#include "rig/lines.h"
 #include "temp_dir.h"
 
 namespace tensorcal {
@@ -34,12 +34,12 @@ using testing::WaitFor;
 constexpr int64_t kUtc0 = 1797120000LL * 1'000'000'000;  // 2026-12-13T00:00:00Z
 
 std::string TensorJson(uint64_t seq, int64_t utc_ns) {
-  formats::TensorLine l;
-  l.utc_ns = utc_ns;
-  l.seq = seq;
-  l.t = static_cast<double>(utc_ns - kUtc0) * 1e-9;
-  l.calibration = "test";
-  return formats::FormatTensorLine(l);
+  rig::TensorFrame f;
+  f.utc_ns = utc_ns;
+  f.mono_ns = utc_ns - kUtc0;
+  f.seq = seq;
+  f.calibration = "test";
+  return rig::TensorLine(f, 0);
 }
 
 // Tensors seq [from, from + n), `step_ns` apart, in blocks of `block`; returns
