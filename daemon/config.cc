@@ -559,14 +559,12 @@ void CheckHost(const Config& c, formats::KeyReport* r) {
 
 ConfigCheck Check(const std::string& text, const std::string& name, bool host) {
   ConfigCheck c;
-  toml::table root;
-  try {
-    root = toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    c.problems.push_back(name + ":" + std::to_string(e.source().begin.line) + ": " +
-                         std::string(e.description()));
+  Result<toml::table> parsed = formats::ParseToml(text, name);
+  if (!parsed) {
+    c.problems.push_back(parsed.error());
     return c;
   }
+  const toml::table& root = *parsed;
   formats::KeyReport report(name);
   ConfigKeys().Read(root, &c.config, &report);
   Derive(&c.config);

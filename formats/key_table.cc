@@ -238,4 +238,13 @@ void ReadKeys(const std::vector<const KeySpec*>& specs,
   w.Table(root, "");
 }
 
+Result<toml::table> ParseToml(const std::string& text, const std::string& name) {
+  try {
+    return toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    return Error(name + ":" + std::to_string(e.source().begin.line) + ": " +
+                 std::string(e.description()));
+  }
+}
+
 }  // namespace tensorcal::formats

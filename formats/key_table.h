@@ -31,6 +31,8 @@
 #include <variant>
 #include <vector>
 
+#include "common/result.h"
+
 namespace tensorcal::formats {
 
 using KeyValue = std::variant<bool, int64_t, double, std::string, std::vector<int64_t>,
@@ -73,6 +75,10 @@ std::variant<KeyValue, std::string> ParseKeyValue(const KeySpec& spec,
                                                   const toml::node& n);
 // The value as a TOML literal: true, 12, 0.5, "usb", [0, 1].
 std::string FormatKeyValue(const KeyValue& v);
+
+// Parses a whole TOML text; a syntax error is "name:line: what". Every
+// key-table file (the daemon's config, scenarios, gates) starts here.
+Result<toml::table> ParseToml(const std::string& text, const std::string& name);
 // The key's name within its table ("rate_hz") and the table's ("adc").
 std::string KeyLeaf(const std::string& name);
 std::string KeySection(const std::string& name);

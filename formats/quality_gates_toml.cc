@@ -7,13 +7,9 @@ namespace tensorcal::formats {
 
 Result<calib::QualityGates> ParseGatesToml(const std::string& text,
                                            const std::string& name) {
-  toml::table root;
-  try {
-    root = toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    return Error(name + ":" + std::to_string(e.source().begin.line) + ": " +
-                 std::string(e.description()));
-  }
+  Result<toml::table> parsed = ParseToml(text, name);
+  if (!parsed) return Error(parsed.error());
+  const toml::table& root = *parsed;
   if (!root["quality"].as_table()) return Error(name + ": no [quality] table");
   static const KeyTable<calib::QualityGates> table(GateKeys<calib::QualityGates>(
       "quality.", [](auto& g) -> auto& { return g; }));

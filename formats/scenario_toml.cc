@@ -213,13 +213,9 @@ const KeyTable<sim::Scenario>& ScenarioKeys() {
 }  // namespace
 
 Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::string& name) {
-  toml::table root;
-  try {
-    root = toml::parse(text, name);
-  } catch (const toml::parse_error& e) {
-    return Error(name + ":" + std::to_string(e.source().begin.line) + ": " +
-                 std::string(e.description()));
-  }
+  Result<toml::table> parsed = ParseToml(text, name);
+  if (!parsed) return Error(parsed.error());
+  const toml::table& root = *parsed;
   const Reader rd(name);
   ScenarioFile f;
   sim::Scenario& s = f.scenario;
