@@ -488,8 +488,15 @@ Corrector::Corrector(const std::array<SensorParams, kSensors>& s) {
 
 Corrector::Corrector(const Calibration& cal) {
   for (int n = 0; n < kSensors; ++n) {
-    g_[n] = CalibrationMatrix(cal.sensors[n].params);
-    i_[n] = cal.sensors[n].params.i;
+    const SensorParams& p = cal.sensors[n].params;
+    g_[n] = CalibrationMatrix(p);
+    i_[n] = p.i;
+    kc_[n] = p.temp.scale_per_C;
+    ki_[n] = p.temp.bias_nT_per_C;
+  }
+  if (cal.temperature) {
+    temperature_ = true;
+    t0_C_ = cal.temperature->t0_C;
   }
 }
 

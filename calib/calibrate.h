@@ -69,8 +69,10 @@ struct CalibrationOptions {
 
 struct SensorCalibration {
   int id = 0;
-  SensorParams params;
+  SensorParams params;  // params.temp: the temperature coefficients in force
   std::optional<std::array<double, kSensorParams>> stddev;  // rad, 1, nT
+  // σ of params.temp when fitted: scale_per_C x, y, z (1/°C), bias_nT_per_C x, y, z.
+  std::optional<std::array<double, 6>> temp_stddev;
   std::optional<double> noise_nT;  // joint: the sensor's noise per axis, raw
 };
 
@@ -91,6 +93,16 @@ struct SiteGradient {
   Vec3 AtSensor(int n, const Mat3& r, double baseline_m) const {
     return platform_to_output * r.transpose() * g_L * r * SensorPosition(n, baseline_m);
   }
+};
+
+// The calibration's temperature model (issue 12): its reference temperature and
+// where the coefficients in every SensorParams::temp came from.
+struct TemperatureModel {
+  enum class Source { kFitted, kLab, kHeldZero };
+  double t0_C = 20.0;  // reference temperature T₀, °C
+  Source source = Source::kHeldZero;
+  double min_C = 0, max_C = 0;  // the temperature range of the postures, °C
+  std::string why{};            // when not fitted: why not, in words
 };
 
 struct ReferenceCalibration {
@@ -114,6 +126,9 @@ struct Calibration {
   std::vector<int> outliers;                      // posture ids excluded from the fit
   std::optional<ReferenceCalibration> reference;  // methods with a scalar reference
   std::optional<SiteGradient> site;               // joint
+  // Set when the postures carried temperatures (or a lab model was given);
+  // nullopt: no temperature model, the calibration of SPEC §2 as before.
+  std::optional<TemperatureModel> temperature;
   std::array<SensorCalibration, kSensors> sensors;
   FitSummary fit;
   Quality quality;
@@ -133,10 +148,29 @@ class Corrector {
     return b;
   }
   PostureVectors operator()(const Posture& p) const { return (*this)(p.raw); }
+  // With the heads' temperatures (°C), when the calibration has a temperature
+  // model: G(T) = G·diag(1/(1 + k_c·dT)) and i(T) = i + k_i·dT, dT = T − T₀. Without
+  // a model this is operator()(raw).
+  PostureVectors operator()(const std::array<Vec3, kSensors>& raw,
+                            const std::array<double, kSensors>& temp_C) const {
+    if (!temperature_) return (*this)(raw);
+    PostureVectors b;
+    for (int n = 0; n < kSensors; ++n) {
+      const double dt = temp_C[n] - t0_C_;
+      const Vec3 d =
+          (raw[n] - i_[n] - ki_[n] * dt).cwiseQuotient(Vec3::Ones() + kc_[n] * dt);
+      b[n] = g_[n] * d;
+    }
+    return b;
+  }
+  bool has_temperature() const { return temperature_; }
 
  private:
   std::array<Mat3, kSensors> g_;
   std::array<Vec3, kSensors> i_;
+  bool temperature_ = false;  // the calibration has a temperature model
+  double t0_C_ = 20.0;
+  std::array<Vec3, kSensors> kc_{}, ki_{};  // scale_per_C, bias_nT_per_C
 };
 
 // The field directions' coverage of the sphere (QualityGates::min_coverage),

@@ -100,6 +100,13 @@ Vec3 Correct(const SensorParams& p, const Vec3& r) {
   return out;
 }
 
+SensorParams AtTemperature(const SensorParams& p, double dT) {
+  SensorParams q = p;
+  q.c = p.c.cwiseProduct(Vec3::Ones() + p.temp.scale_per_C * dT);
+  q.i = p.i + p.temp.bias_nT_per_C * dT;
+  return q;
+}
+
 SensorParams IntrinsicsFromM(const Mat3& mm) {
   const double kx = mm(0, 0), ky = mm(1, 1), kz = mm(2, 2);
   const double m = mm(0, 1) / ky;

@@ -29,16 +29,28 @@ inline constexpr double kDeg = kPi / 180.0;
 inline constexpr int kSensors = 4;
 inline constexpr int kSensorParams = 12;
 
-// The 12 error parameters of one sensor (SPEC §2), in the order of SPEC §9.2.
+// How one sensor drifts with temperature (issue 12). At temperature T, with T₀ the
+// calibration's reference temperature (Calibration::temperature):
+//   c(T) = c ∘ (1 + scale_per_C·(T − T₀)),   i(T) = i + bias_nT_per_C·(T − T₀);
+// the angles do not depend on T. All zero: the model of SPEC §2 exactly.
+struct TemperatureCoeffs {
+  Vec3 scale_per_C = Vec3::Zero();  // relative scale change per °C, 1/°C (files: ppm/°C)
+  Vec3 bias_nT_per_C = Vec3::Zero();  // bias change per °C, nT/°C
+  bool IsZero() const { return scale_per_C.isZero(0) && bias_nT_per_C.isZero(0); }
+};
+
+// The 12 error parameters of one sensor (SPEC §2), in the order of SPEC §9.2,
+// and its temperature coefficients (not among the 12: ToArray leaves them out).
 struct SensorParams {
-  double theta = 0.0;     // non-orthogonality θ, rad
-  double phi = 0.0;       // non-orthogonality φ, rad
-  double psi = 0.0;       // non-orthogonality ψ, rad
-  Vec3 c = Vec3::Ones();  // scale factors cx, cy, cz (dimensionless)
-  Vec3 i = Vec3::Zero();  // biases ix, iy, iz, nT
-  double alpha = 0.0;     // misalignment roll α, rad
-  double beta = 0.0;      // misalignment pitch β, rad
-  double gamma = 0.0;     // misalignment yaw γ, rad
+  double theta = 0.0;      // non-orthogonality θ, rad
+  double phi = 0.0;        // non-orthogonality φ, rad
+  double psi = 0.0;        // non-orthogonality ψ, rad
+  Vec3 c = Vec3::Ones();   // scale factors cx, cy, cz (dimensionless)
+  Vec3 i = Vec3::Zero();   // biases ix, iy, iz, nT
+  double alpha = 0.0;      // misalignment roll α, rad
+  double beta = 0.0;       // misalignment pitch β, rad
+  double gamma = 0.0;      // misalignment yaw γ, rad
+  TemperatureCoeffs temp;  // drift with temperature; zero: none
 
   static SensorParams Ideal() { return {}; }
   std::array<double, kSensorParams> ToArray() const;
@@ -73,6 +85,10 @@ Mat3 CalibrationMatrix(const SensorParams& p);
 
 Vec3 Forward(const SensorParams& p, const Vec3& b);
 Vec3 Correct(const SensorParams& p, const Vec3& r);
+
+// The sensor's parameters dT = T − T₀ °C away from the reference temperature:
+// c and i moved by the temperature coefficients (which the result keeps).
+SensorParams AtTemperature(const SensorParams& p, double dT);
 
 // Parameters from an upper-triangular M with positive diagonal (T = I).
 SensorParams IntrinsicsFromM(const Mat3& m);

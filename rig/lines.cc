@@ -38,6 +38,18 @@ void WriteCounters(JsonWriter& w, std::vector<std::pair<std::string, uint64_t>> 
   w.End();
 }
 
+// "lat","lon","alt" (null without a fix),"fix","gnss_age_s"[,"gnss_stale":true]
+void WritePosition(JsonWriter& w, const FramePosition& p) {
+  if (p.fix >= 2) {
+    w.Key("lat").Fixed(p.lat_deg, 8).Key("lon").Fixed(p.lon_deg, 8);
+    w.Key("alt").Fixed(p.alt_m, 3);
+  } else {
+    w.Key("lat").Raw("null").Key("lon").Raw("null").Key("alt").Raw("null");
+  }
+  w.Key("fix").Int(p.fix).Key("gnss_age_s").Fixed(p.age_s, 3);
+  if (p.stale) w.Key("gnss_stale").Bool(true);
+}
+
 }  // namespace
 
 std::string VersionLine(std::string_view release) {
@@ -62,6 +74,9 @@ void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* 
   for (int j = 0; j < 6; ++j) w.Key(calib::kTensorNames[j]).Fixed(m[j], 4);
   w.Key("calibration").Str(f.calibration);
   if (f.gap_before) w.Key("gap").Bool(true).Key("gap_reason").Str(f.gap_reason);
+  if (f.temp_C) w.Key("temp_C").Fixed(*f.temp_C, 3);
+  if (f.temp_out_of_range) w.Key("temp_out_of_range").Bool(true);
+  if (f.position) WritePosition(w, *f.position);
   *out += w.End().text();
 }
 

@@ -27,7 +27,9 @@ std::string VersionLine(std::string_view release);
 
 // {"class":"TENSOR","time":…,"t":…,"seq":…,"b":[…],"tmi":…,"G":[[…]…],
 //  "Bxx":…,"Bxy":…,"Bxz":…,"Byx":…,"Byy":…,"Byz":…,"calibration":…[,"gap":true,
-//  "gap_reason":…]}; t counts from first_mono_ns (the stream's first frame).
+//  "gap_reason":…][,"temp_C":…][,"temp_out_of_range":true][,"lat":…,"lon":…,
+//  "alt":…,"fix":…,"gnss_age_s":…[,"gnss_stale":true]]}; t counts from
+//  first_mono_ns (the stream's first frame). lat, lon and alt are null when fix < 2.
 std::string TensorLine(const TensorFrame& f, int64_t first_mono_ns);
 // The same, appended to *out (the per-frame path reuses one string's capacity).
 void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* out);

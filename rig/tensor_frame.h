@@ -2,13 +2,25 @@
 // the TENSOR line (rig/lines.h) and the posture window are made from.
 #pragma once
 
+#include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "calib/metrics.h"
 #include "calib/tensor.h"
 
 namespace tensorcal::rig {
+
+// Where the rig was at a frame's time (issue 13): the GNSS fix interpolated to it.
+struct FramePosition {
+  double lat_deg = 0, lon_deg = 0;  // WGS 84, degrees
+  double alt_m = 0;                 // height above mean sea level, m
+  int fix = 0;                      // 0 none, 2 2-D, 3 3-D (gpsd's TPV mode)
+  double age_s = 0;                 // the frame's time minus the newest fix used, s
+  double eph_m = 0, epv_m = 0;      // horizontal and vertical error estimates, m
+  bool stale = false;               // the fix is older than the configured limit
+};
 
 struct TensorFrame {
   uint64_t seq = 0;     // output frame number
@@ -20,6 +32,13 @@ struct TensorFrame {
   bool gap_before = false;  // input frames were lost just before this one
   std::string gap_reason;
   std::string calibration;  // id of the calibration in force ("" : none, raw)
+  // The heads' temperatures, °C, smoothed (issue 12): set when a temperature
+  // source is configured. temp_C is their mean, the TENSOR line's member.
+  std::optional<std::array<double, calib::kSensors>> head_temp_C;
+  std::optional<double> temp_C;
+  bool temp_out_of_range = false;  // beyond the calibration's range and margin
+  // Set when [gnss] is configured (driver other than "none").
+  std::optional<FramePosition> position;
 };
 
 }  // namespace tensorcal::rig

@@ -6,6 +6,7 @@
 #include <Eigen/LU>
 #include <random>
 
+#include "calib/calibrate.h"
 #include "sim/scenario.h"
 
 namespace tensorcal::calib {
@@ -33,6 +34,38 @@ TEST(Model, CorrectionInvertsForward) {
     const Vec3 b(30000.0 - 1000 * t, -12000, 41000);
     EXPECT_LT((Correct(p, Forward(p, b)) - b).norm(), 1e-8);
   }
+}
+
+// The per-frame corrector with temperatures inverts the forward model of the
+// sensors at that temperature, and is the plain corrector at T₀ or without a model.
+TEST(Model, TheCorrectorAtATemperatureInvertsTheSensorsAtThatTemperature) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> ppm(-40, 40), nt(-1, 1), temp(-10, 50);
+  Calibration cal;
+  for (auto& s : cal.sensors) {
+    s.params = RandomParams(rng);
+    s.params.temp.scale_per_C = Vec3(ppm(rng), ppm(rng), ppm(rng)) * 1e-6;
+    s.params.temp.bias_nT_per_C = Vec3(nt(rng), nt(rng), nt(rng));
+  }
+  const Corrector plain(cal);
+  cal.temperature = TemperatureModel{.t0_C = 20.0};
+  const Corrector with(cal);
+  const Vec3 b(21000, -4000, 43000);
+  for (int k = 0; k < 20; ++k) {
+    std::array<double, kSensors> t;
+    std::array<Vec3, kSensors> raw;
+    for (int n = 0; n < kSensors; ++n) {
+      t[n] = temp(rng);
+      raw[n] = Forward(AtTemperature(cal.sensors[n].params, t[n] - 20.0), b);
+    }
+    const PostureVectors out = with(raw, t), at_t0 = plain(raw, t);
+    for (int n = 0; n < kSensors; ++n) {
+      EXPECT_LT((out[n] - b).norm(), 1e-7) << "sensor " << n << " at " << t[n] << " °C";
+      EXPECT_EQ(at_t0[n], plain(raw)[n]);  // no model: temperatures are ignored
+    }
+  }
+  EXPECT_TRUE(with.has_temperature());
+  EXPECT_FALSE(plain.has_temperature());
 }
 
 TEST(Model, ClosedFormMIsTheInverseOfCA) {

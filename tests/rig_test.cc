@@ -118,6 +118,35 @@ TEST(Lines, ATensorLineHasEveryMemberOfSpec93AndTheGapWhenThereIsOne) {
     EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_EQ(j["gap"], true);
   EXPECT_EQ(j["gap_reason"], "3 blocks dropped");
+  for (const char* k : {"temp_C", "temp_out_of_range", "lat", "fix", "gnss_age_s"})
+    EXPECT_FALSE(j.contains(k)) << k << ": no temperature source, no GNSS";
+}
+
+// Temperature and position are appended after every member of SPEC §9.3.
+TEST(Lines, ATensorLineEndsWithTemperatureAndPositionWhenTheFrameHasThem) {
+  TensorFrame f;
+  for (auto& v : f.b) v.setZero();
+  f.tensor.g.setZero();
+  f.temp_C = 23.4567;
+  f.temp_out_of_range = true;
+  f.position = FramePosition{.lat_deg = 52.123456789,
+                             .lon_deg = -1.5,
+                             .alt_m = 80.25,
+                             .fix = 3,
+                             .age_s = 0.25,
+                             .stale = true};
+  std::string line = TensorLine(f, 0);
+  EXPECT_NE(line.find(R"("calibration":"","temp_C":23.457,"temp_out_of_range":true,)"
+                      R"("lat":52.12345679,"lon":-1.50000000,"alt":80.250,"fix":3,)"
+                      R"("gnss_age_s":0.250,"gnss_stale":true})"),
+            std::string::npos)
+      << line;
+  f.position->fix = 0;
+  f.position->stale = false;
+  const nlohmann::json j = nlohmann::json::parse(TensorLine(f, 0));
+  EXPECT_TRUE(j["lat"].is_null() && j["lon"].is_null() && j["alt"].is_null()) << j;
+  EXPECT_EQ(j["fix"], 0);
+  EXPECT_FALSE(j.contains("gnss_stale"));
 }
 
 }  // namespace
