@@ -16,8 +16,18 @@ struct Posture {
   std::array<Vec3, kSensors> raw;  // raw readings of sensors 1..4, nT (ADC-scaled)
   std::optional<Vec3> ref;         // true vector reference in P, nT, when known
   std::optional<Vec3> attitude;    // platform roll, pitch, yaw, rad, when known
-  std::optional<double> temp_c;    // temperature, °C, when recorded
+  std::optional<double> temp_c;    // temperature, °C, when recorded (temp_C)
+  // Per-head temperatures, °C (s1_temp_C … s4_temp_C), when recorded; temp_c is
+  // then their mean.
+  std::optional<std::array<double, kSensors>> head_temp_c;
 };
+
+// Head n's (0-based) temperature in posture p, °C: its own when recorded, else
+// the set's one temperature; nullopt when the posture has none.
+inline std::optional<double> HeadTemp(const Posture& p, int n) {
+  if (p.head_temp_c) return (*p.head_temp_c)[n];
+  return p.temp_c;
+}
 
 using PostureSet = std::vector<Posture>;
 

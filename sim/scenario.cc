@@ -3,6 +3,7 @@
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -79,6 +80,7 @@ bool Scenario::IsValid(std::string* error) const {
   for (const SensorParams& p : sensors) {
     if (!(p.c.minCoeff() > 0)) return bad("scale factors must be > 0");
   }
+  if (temperature && !temperature->IsValid(error)) return false;
   return true;
 }
 
@@ -147,6 +149,38 @@ Mat3 RandomGradient(double magnitude, uint64_t seed) {
   return top > 0 ? Mat3(s * (magnitude / top)) : Mat3::Zero();
 }
 
+double TemperatureProfile::At(int n, double t_s) const {
+  double t = start_C + ramp_C_per_h * t_s / 3600.0 + head_offset_C[n];
+  for (const auto& [from_s, add_C] : steps) {
+    if (t_s >= from_s) t += add_C;
+  }
+  return t;
+}
+
+bool TemperatureProfile::IsValid(std::string* error) const {
+  auto finite = [](double v) { return std::isfinite(v); };
+  bool ok = finite(reference_C) && finite(start_C) && finite(ramp_C_per_h);
+  for (const auto& [from_s, add_C] : steps) ok = ok && finite(from_s) && finite(add_C);
+  for (double o : head_offset_C) ok = ok && finite(o);
+  if (!ok && error) *error = "temperature profile: every value must be a finite number";
+  return ok;
+}
+
+namespace {
+
+// The posture's temp_C, and s1..s4_temp_C when the heads differ.
+void SetTemperatures(const TemperatureProfile& tp, calib::Posture* p) {
+  std::array<double, calib::kSensors> head;
+  double sum = 0;
+  for (int n = 0; n < calib::kSensors; ++n) sum += head[n] = tp.At(n, p->time_s);
+  p->temp_c = sum / calib::kSensors;
+  const bool same =
+      std::all_of(head.begin(), head.end(), [&](double t) { return t == head[0]; });
+  if (!same) p->head_temp_c = head;
+}
+
+}  // namespace
+
 SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0.0, 1.0);
@@ -166,7 +200,12 @@ SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
     std::array<Vec3, calib::kSensors> at_sensor;
     for (int n = 0; n < calib::kSensors; ++n) {
       at_sensor[n] = b + tensor * calib::SensorPosition(n, s.baseline_m);
-      Vec3 r = calib::Forward(s.sensors[n], at_sensor[n]);
+      const SensorParams& sp =
+          s.temperature
+              ? calib::AtTemperature(s.sensors[n], s.temperature->At(n, p.time_s) -
+                                                       s.temperature->reference_C)
+              : s.sensors[n];
+      Vec3 r = calib::Forward(sp, at_sensor[n]);
       const double noise =
           s.sensor_noise_each_nT ? (*s.sensor_noise_each_nT)[n] : s.sensor_noise_nT;
       for (int j = 0; j < 3; ++j) r[j] += noise * g(rng);
@@ -176,6 +215,7 @@ SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
       p.raw[n] = r;
     }
     p.tmi = f + s.tmi_noise_nT * g(rng);
+    if (s.temperature) SetTemperatures(*s.temperature, &p);
     if (s.outlier_fraction > 0 && uni(rng) < s.outlier_fraction) {
       if (uni(rng) < 0.5) {
         const int n = static_cast<int>(uni(rng) * calib::kSensors) % calib::kSensors;

@@ -3,7 +3,7 @@
 // A Scenario is everything needed to synthesise a posture set (SPEC §8). The
 // paper's scenario is built in; any other comes from a TOML file (formats/).
 //
-//   Scenario s = PaperScenario();
+//   Scenario s;                       // the paper's
 //   s.sensor_noise_nT = 0.5;
 //   SimulatedSet set = Simulate(s, /*seed=*/7);
 //   // set.postures is what `tensorcal calibrate` reads; set.truth the true field
@@ -45,6 +45,21 @@ std::vector<PlanStep> ExperimentPlan();
 // The presets of the paper's Table 3 (sensors 1..4).
 std::array<SensorParams, calib::kSensors> PaperPresets();
 
+// The heads' temperature over a session (issue 12): a start, a linear ramp, steps,
+// and a fixed offset per head. The sensors' true temperature coefficients are
+// in Scenario::sensors[n].temp, relative to reference_C.
+struct TemperatureProfile {
+  double reference_C = 20.0;                            // T₀ of the true coefficients
+  double start_C = 20.0;                                // at t = 0
+  double ramp_C_per_h = 0.0;                            // linear change
+  std::vector<std::pair<double, double>> steps{};       // (from t s, add °C) each
+  std::array<double, calib::kSensors> head_offset_C{};  // added per head
+
+  // Head n's (0-based) temperature at t seconds into the session, °C.
+  double At(int n, double t_s) const;
+  bool IsValid(std::string* error) const;
+};
+
 struct Scenario {
   double total_nT = 55000;  // |F| at the session start
   double inclination_deg = 60;
@@ -70,6 +85,9 @@ struct Scenario {
   double adc_lsb_nT = 0.0;      // quantisation step of the raw readings; 0 = off
   bool write_reference = true;  // fill the ref_* columns (the true field in P)
   bool write_attitude = true;   // fill the roll/pitch/yaw columns
+  // The heads' temperatures; set: the sensors drift by sensors[n].temp, and the
+  // postures carry temp_C (and s1..s4_temp_C when the heads differ).
+  std::optional<TemperatureProfile> temperature;
 
   bool IsValid(std::string* error) const;
 };

@@ -138,5 +138,33 @@ TEST(Model, RotationAngleIsAccurateForTinyAngles) {
   EXPECT_NEAR(RotationAngle(Rx(0.3) * Ry(0.2), Rx(0.3) * Ry(0.2 + a)), a, 1e-13);
 }
 
+// The simulated heads follow the profile, and read what sensors with their true
+// coefficients read at that temperature.
+TEST(Model, SimulatedPosturesCarryTheProfilesTemperatures) {
+  sim::Scenario s;  // the paper's
+  s.sensor_noise_nT = 0;
+  s.sensors[2].temp.scale_per_C = Vec3(20e-6, -10e-6, 5e-6);
+  s.sensors[2].temp.bias_nT_per_C = Vec3(0.5, 0, -0.3);
+  s.temperature = sim::TemperatureProfile{.start_C = 10, .ramp_C_per_h = 36};
+  s.temperature->steps = {{900, 5.0}};
+  std::string why;
+  ASSERT_TRUE(s.IsValid(&why)) << why;
+  const sim::SimulatedSet set = sim::Simulate(s, 1);
+  for (const Posture& p : set.postures) {
+    const double t = 10 + 0.01 * p.time_s + (p.time_s >= 900 ? 5 : 0);
+    ASSERT_TRUE(p.temp_c.has_value());
+    EXPECT_NEAR(*p.temp_c, t, 1e-9);
+    EXPECT_FALSE(p.head_temp_c.has_value());  // the heads agree
+    const Vec3 want =
+        Forward(AtTemperature(s.sensors[2], t - 20), set.truth_at_sensor[p.id - 1][2]);
+    EXPECT_LT((p.raw[2] - want).norm(), 1e-6) << "posture " << p.id;
+  }
+  s.temperature->head_offset_C = {0, 1, 2, 3};
+  const sim::SimulatedSet heads = sim::Simulate(s, 1);
+  ASSERT_TRUE(heads.postures[0].head_temp_c.has_value());
+  EXPECT_DOUBLE_EQ((*heads.postures[0].head_temp_c)[3], 13.0);
+  EXPECT_DOUBLE_EQ(*heads.postures[0].temp_c, 11.5);
+}
+
 }  // namespace
 }  // namespace tensorcal::calib
