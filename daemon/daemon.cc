@@ -106,7 +106,7 @@ Status Daemon::OpenOutputs() {
   so.accept_backoff_ms = cfg_.accept_backoff_ms;
   so.version_line = rig::VersionLine("tensorcal " TENSORCAL_VERSION);
   // The board outlives the server (declared first), so STATUS can always read it.
-  auto server = StreamServer::Start(so, [this] { return board_.Members(); });
+  auto server = StreamServer::Start(so, [this] { return board_.Report(); });
   if (!server) return Error(server.error());
   spdlog::info("stream on {} (port {})", cfg_.listen, (*server)->port());
   auto stream = std::make_unique<StreamSink>(std::move(*server));

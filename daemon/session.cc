@@ -14,6 +14,7 @@
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
 #include "report/report.h"
+#include "rig/lines.h"
 #include "sim/scenario.h"
 
 namespace tensorcal::daemon {
@@ -315,14 +316,7 @@ Status SessionRunner::Save(Progress* pp, const std::string& state, bool show) {
 void SessionRunner::Publish(const Progress& p, const std::string& state, size_t k,
                             const std::string& reason) {
   if (!hooks_.publish) return;
-  nlohmann::ordered_json j;
-  j["class"] = "SESSION";
-  j["name"] = cfg_.session;
-  j["state"] = state;
-  j["posture"] = k;
-  j["of"] = p.plan.size();
-  if (!reason.empty()) j["reason"] = reason;
-  hooks_.publish(j.dump());
+  hooks_.publish(rig::SessionLine(cfg_.session, state, k, p.plan.size(), reason));
 }
 
 // The end of every session that cannot go on: said everywhere it can be.

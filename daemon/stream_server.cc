@@ -51,23 +51,19 @@ bool StreamOptions::IsValid(std::string* error) const {
   return true;
 }
 
-StreamServer::StreamServer(StreamOptions o, std::function<std::string()> status)
+StreamServer::StreamServer(StreamOptions o, StatusFn status)
     : o_(std::move(o)),
       status_(std::move(status)),
       version_(std::make_shared<const std::string>(o_.version_line + '\n')),
-      unknown_command_(std::make_shared<const std::string>(
-          R"({"class":"ERROR","message":"unknown command; send {\"cmd\":\"status\"}"})"
-          "\n")),
-      too_long_(std::make_shared<const std::string>(
-          R"({"class":"ERROR","message":"line longer than )" +
-          std::to_string(kMaxCommand) +
-          R"( bytes: not a command"})"
-          "\n")) {}
+      unknown_command_(
+          std::make_shared<const std::string>(rig::UnknownCommandLine() + '\n')),
+      too_long_(std::make_shared<const std::string>(rig::CommandTooLongLine(kMaxCommand) +
+                                                    '\n')) {}
 
 StreamServer::Client::~Client() { close(fd); }
 
-Result<std::unique_ptr<StreamServer>> StreamServer::Start(
-    const StreamOptions& o, std::function<std::string()> status) {
+Result<std::unique_ptr<StreamServer>> StreamServer::Start(const StreamOptions& o,
+                                                          StatusFn status) {
   std::string why;
   if (!o.IsValid(&why)) return Error("stream: " + why);
   std::unique_ptr<StreamServer> s(new StreamServer(o, std::move(status)));
@@ -116,8 +112,8 @@ void StreamServer::Enqueue(Client& c, const Text& line) {
     return;
   }
   if (c.unreported > 0) {  // the client caught up: tell it what it lost
-    c.queue.push_back(std::make_shared<const std::string>(
-        R"({"class":"DROPPED","lines":)" + std::to_string(c.unreported) + "}\n"));
+    c.queue.push_back(
+        std::make_shared<const std::string>(rig::DroppedLine(c.unreported) + '\n'));
     c.unreported = 0;
     ++c.held;
   }
@@ -211,16 +207,12 @@ void StreamServer::Command(Client& c, const std::string& line) {
     sent = c.sent;
     dropped = c.dropped;
   }
-  nlohmann::ordered_json st;
-  st["class"] = "STATUS";
-  nlohmann::json daemon =
-      nlohmann::json::parse(status_ ? status_() : "{}", nullptr, false);
-  if (daemon.is_object()) {
-    for (auto& [k, v] : daemon.items()) st[k] = v;
-  }
-  st["client"] = {{"sent", sent}, {"dropped", dropped}, {"queued", c.held.load()}};
-  st["clients"] = clients_.size();
-  Reply(c, std::make_shared<const std::string>(st.dump() + "\n"));
+  const rig::ClientReport mine{.sent = sent,
+                               .dropped = dropped,
+                               .queued = c.held.load(),
+                               .clients = clients_.size()};
+  const rig::StatusReport daemon = status_ ? status_() : rig::StatusReport{};
+  Reply(c, std::make_shared<const std::string>(rig::StatusLine(daemon, mine) + '\n'));
 }
 
 // Answers the complete command lines in c.in while the client's queue has room;
@@ -286,8 +278,7 @@ void StreamServer::Accept() {
       return;  // EAGAIN: none left
     }
     if (clients_.size() >= o_.max_clients) {
-      const std::string no = R"({"class":"ERROR","message":"too many clients ()" +
-                             std::to_string(o_.max_clients) + ")\"}\n";
+      const std::string no = rig::TooManyClientsLine(o_.max_clients) + '\n';
       (void)!send(fd, no.data(), no.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
       close(fd);
       ++refused_;

@@ -24,7 +24,7 @@
 // Example:
 //   StreamOptions o;
 //   o.listen = "127.0.0.1:0";
-//   auto s = StreamServer::Start(o, [] { return std::string(R"({"session":"idle"})"); });
+//   auto s = StreamServer::Start(o, [] { return rig::StatusReport{.session = "idle"}; });
 //   if (!s) return Error(s.error());
 //   (*s)->Publish(R"({"class":"TENSOR","seq":1})");  // no newline: the server adds it
 #pragma once
@@ -43,6 +43,7 @@
 #include <vector>
 
 #include "common/result.h"
+#include "rig/lines.h"
 
 namespace tensorcal::daemon {
 
@@ -57,11 +58,13 @@ struct StreamOptions {
 
 class StreamServer {
  public:
-  // status() returns the daemon's STATUS members as a JSON object text; the
-  // server adds the asking client's own counters. It is called on the server's
-  // thread, without the server's lock held.
+  // status() returns what the daemon's STATUS says; the server adds the asking
+  // client's own counters and formats the line with rig::StatusLine. It is
+  // called on the server's thread, without the server's lock held; null: an
+  // idle daemon with nothing to report.
+  using StatusFn = std::function<rig::StatusReport()>;
   static Result<std::unique_ptr<StreamServer>> Start(const StreamOptions& options,
-                                                     std::function<std::string()> status);
+                                                     StatusFn status);
   ~StreamServer();
   int port() const { return port_; }
   void Publish(const std::string& line);
@@ -93,7 +96,7 @@ class StreamServer {
     std::atomic<size_t> held{0};  // queue + sending: what counts against the bound
     uint64_t sent = 0, dropped = 0, unreported = 0;
   };
-  StreamServer(StreamOptions o, std::function<std::string()> status);
+  StreamServer(StreamOptions o, StatusFn status);
   void Run();
   // Fills fds (the eventfd, the listen socket or -1 while backing off, then one
   // per client) and returns poll's timeout in ms.
@@ -110,7 +113,7 @@ class StreamServer {
   bool Flush(Client& c);  // false: drop the client
 
   StreamOptions o_;
-  std::function<std::string()> status_;
+  StatusFn status_;
   Text version_, unknown_command_, too_long_;
   int listen_fd_ = -1, wake_fd_ = -1, port_ = 0;
   mutable std::mutex mu_;

@@ -105,11 +105,31 @@ std::string PlatformLine(const PlatformReport& p) {
   return w.Key("status").Int(p.status).End().Take();
 }
 
+std::string PlatformCommandLine(const CommandReport& c) {
+  JsonWriter w;
+  Open(w, "COMMAND", c.utc_ns)
+      .Key("device")
+      .Str("platform")
+      .Key("command")
+      .Str(c.command);
+  if (c.attitude_deg) {
+    w.Key("roll")
+        .Fixed(c.attitude_deg->x(), 4)
+        .Key("pitch")
+        .Fixed(c.attitude_deg->y(), 4);
+    w.Key("yaw").Fixed(c.attitude_deg->z(), 4);
+  }
+  if (!c.error.empty()) w.Key("error").Str(c.error);
+  return w.End().Take();
+}
+
 std::string SessionLine(std::string_view name, std::string_view state, uint64_t posture,
-                        uint64_t of) {
+                        uint64_t of, std::string_view reason) {
   JsonWriter w;
   w.Begin().Key("class").Str("SESSION").Key("name").Str(name).Key("state").Str(state);
-  return w.Key("posture").Uint(posture).Key("of").Uint(of).End().Take();
+  w.Key("posture").Uint(posture).Key("of").Uint(of);
+  if (!reason.empty()) w.Key("reason").Str(reason);
+  return w.End().Take();
 }
 
 std::string CalibrationLine(std::string_view id, std::string_view method, bool pass,
@@ -149,6 +169,19 @@ std::string DroppedLine(uint64_t lines) {
 std::string ErrorLine(std::string_view message) {
   JsonWriter w;
   return w.Begin().Key("class").Str("ERROR").Key("message").Str(message).End().Take();
+}
+
+std::string UnknownCommandLine() {
+  return ErrorLine(R"(unknown command; send {"cmd":"status"})");
+}
+
+std::string CommandTooLongLine(size_t max_bytes) {
+  return ErrorLine("line longer than " + std::to_string(max_bytes) +
+                   " bytes: not a command");
+}
+
+std::string TooManyClientsLine(size_t max_clients) {
+  return ErrorLine("too many clients (" + std::to_string(max_clients) + ")");
 }
 
 std::string EventLine(int64_t utc_ns, std::string_view text) {

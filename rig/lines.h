@@ -54,9 +54,21 @@ struct PlatformReport {
 // {"class":"PLATFORM","time":…,"roll":…,"pitch":…,"yaw":…,"status":…}
 std::string PlatformLine(const PlatformReport& p);
 
-// {"class":"SESSION","name":…,"state":…,"posture":…,"of":…}
+struct CommandReport {
+  int64_t utc_ns = 0;
+  std::string command{};                      // "move", "home", "stop"
+  std::optional<calib::Vec3> attitude_deg{};  // move: where to (roll, pitch, yaw)
+  std::string error{};                        // "" : the device accepted it
+};
+// A command sent to the platform, as `tensorcal replay` shows a capture's:
+// {"class":"COMMAND","time":…,"device":"platform","command":…[,"roll":…,
+//  "pitch":…,"yaw":…][,"error":…]}
+std::string PlatformCommandLine(const CommandReport& c);
+
+// {"class":"SESSION","name":…,"state":…,"posture":…,"of":…[,"reason":…]}; the
+// reason (why a session failed) only when there is one.
 std::string SessionLine(std::string_view name, std::string_view state, uint64_t posture,
-                        uint64_t of);
+                        uint64_t of, std::string_view reason = {});
 
 // {"class":"CALIBRATION","id":…,"method":…,"verdict":"pass"|"fail","tmi_rmse_nT":[…]}
 // tmi_rmse_nT: one per sensor.
@@ -93,6 +105,13 @@ std::string StatusLine(const StatusReport& s, const ClientReport& c);
 std::string DroppedLine(uint64_t lines);
 // {"class":"ERROR","message":…}
 std::string ErrorLine(std::string_view message);
+// The ERROR lines of the stream server, with their words:
+// "unknown command; send {\"cmd\":\"status\"}",
+std::string UnknownCommandLine();
+// "line longer than N bytes: not a command" (N: the longest command read),
+std::string CommandTooLongLine(size_t max_bytes);
+// "too many clients (N)", sent to a client refused by the client cap.
+std::string TooManyClientsLine(size_t max_clients);
 // {"class":"EVENT","time":…,"event":E}: E is the recorded JSON (normalised), or
 // the text as a string when it is not JSON.
 std::string EventLine(int64_t utc_ns, std::string_view text);

@@ -56,6 +56,14 @@ TEST(Lines, CalibrationAndSessionKeepTheBytesOfTheirNlohmannDumps) {
   s["posture"] = 3;
   s["of"] = 136;
   EXPECT_EQ(SessionLine("s1", "running", 3, 136), s.dump());
+  // A failed session says why, as daemon/session.cc's nlohmann line did.
+  s["state"] = "failed";
+  s["reason"] = "sessions/s1/postures.csv: No space left on device \"×\"";
+  EXPECT_EQ(SessionLine("s1", "failed", 3, 136,
+                        "sessions/s1/postures.csv: No space left on device \"×\""),
+            s.dump());
+  EXPECT_EQ(TooManyClientsLine(64),
+            R"x({"class":"ERROR","message":"too many clients (64)"})x");
 }
 
 TEST(Lines, FixedLinesKeepTheirBytes) {

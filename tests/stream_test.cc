@@ -76,7 +76,9 @@ std::unique_ptr<StreamServer> Server(size_t queue = 64) {
   StreamOptions o;
   o.listen = "127.0.0.1:0";
   o.client_queue = queue;
-  auto s = StreamServer::Start(o, [] { return R"({"session":"idle","frames":42})"; });
+  auto s = StreamServer::Start(o, [] {
+    return rig::StatusReport{.session = "idle", .counters = {{"frames", 42}}};
+  });
   EXPECT_TRUE(s) << s.error();
   return std::move(*s);
 }
@@ -230,11 +232,37 @@ TEST(Stream, AnswersStatusWithTheDaemonsAndTheClientsCounters) {
   const nlohmann::json st = nlohmann::json::parse(a.Line());
   EXPECT_EQ(st["class"], "STATUS");
   EXPECT_EQ(st["session"], "idle");
-  EXPECT_EQ(st["frames"], 42);
+  EXPECT_EQ(st["counters"]["frames"], 42);
   EXPECT_EQ(st["client"]["dropped"], 0);
   EXPECT_GE(st["client"]["sent"], 2);
   a.Send("hello\n");
   EXPECT_THAT(a.Line(), HasSubstr(R"("class":"ERROR")"));
+}
+
+// The lines the server writes itself, byte for byte as clients have always
+// seen them (now made by rig/lines.h): a STATUS and both ERRORs (DROPPED:
+// ALaggingClientIsToldHowManyLinesItLost; too many clients:
+// ThreeHundredClientsAtOnceAreEachServedOrRefusedWithAReason).
+TEST(Stream, TheServersOwnLinesKeepTheirBytes) {
+  auto s = Server(16);
+  Client a(s->port());
+  WaitForClients(*s, 1);
+  EXPECT_EQ(a.Line(), R"({"class":"VERSION","release":"tensorcal","proto":1})");
+  a.Send("{\"cmd\":\"status\"}\n");
+  EXPECT_THAT(
+      a.Line(),
+      ::testing::MatchesRegex(
+          R"(\{"class":"STATUS","calibration":"","counters":\{"frames":42\},)"
+          R"("devices":\{\},"outputs":\{\},"session":"idle",)"
+          R"("client":\{"sent":[0-9]+,"dropped":0,"queued":[0-9]+\},"clients":1\})"));
+  a.Send("hello\n");
+  EXPECT_EQ(
+      a.Line(),
+      R"({"class":"ERROR","message":"unknown command; send {\"cmd\":\"status\"}"})");
+  a.Send(std::string(10000, 'x'));
+  EXPECT_EQ(
+      a.Line(),
+      R"({"class":"ERROR","message":"line longer than 4096 bytes: not a command"})");
 }
 
 TEST(Stream, AStalledClientLosesLinesWithoutSlowingPublishOrTheOthers) {
@@ -303,6 +331,8 @@ TEST(Stream, ALaggingClientIsToldHowManyLinesItLost) {
   std::thread reader([&] {
     for (std::string l; !last && !(l = a.Line()).empty();) {
       if (l.find(R"("class":"DROPPED")") != std::string::npos) {
+        EXPECT_THAT(l,
+                    ::testing::MatchesRegex(R"(\{"class":"DROPPED","lines":[0-9]+\})"));
         ++notices;  // one per run of lost lines
         lost += nlohmann::json::parse(l)["lines"].get<int>();
       }
@@ -332,8 +362,7 @@ TEST(Stream, OnlyTheConfiguredAddressIsBound) {
 TEST(Stream, ACommandFloodFromAClientThatNeverReadsCostsOnlyItsOwnQueue) {
   StreamOptions o;
   o.listen = "127.0.0.1:0";
-  const std::string status =
-      R"({"session":"idle","pad":")" + std::string(500, 's') + "\"}";
+  const rig::StatusReport status{.session = std::string(500, 's')};
   auto s = StreamServer::Start(o, [&] { return status; });
   ASSERT_TRUE(s) << s.error();
   size_t took = 0;
