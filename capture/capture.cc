@@ -37,6 +37,87 @@ uint32_t Crc(std::string_view s) {
 // sync u32 | type u8 | flags u8 | length u32 | mono i64 | utc i64 | payload | crc u32
 constexpr size_t kHead = 4 + 1 + 1 + 4 + 8 + 8;
 
+Record Stamped(RecordType type, const drivers::Timestamp& at) {
+  Record r;
+  r.type = type;
+  r.at = at;
+  return r;
+}
+
+// A length-prefixed text (u16), cut at 65535 bytes.
+void PutText(std::string* p, std::string_view t) {
+  const size_t n = std::min<size_t>(t.size(), 65535);
+  Put<uint16_t>(p, static_cast<uint16_t>(n));
+  p->append(t.data(), n);
+}
+
+bool GetText(std::string_view* s, std::string* t) {
+  uint16_t n = 0;
+  if (!Get(s, &n) || s->size() < n) return false;
+  *t = std::string(s->substr(0, n));
+  s->remove_prefix(n);
+  return true;
+}
+
+// The kinds from 5 on: version u8 first, then their fields.
+void PayloadFrom5(const Record& r, std::string* p) {
+  Put<uint8_t>(p, kPayloadVersion);
+  switch (r.type) {
+    case RecordType::kTmiReading:
+      Put<double>(p, r.tmi.field_nT);
+      Put<int32_t>(p, r.tmi.quality);
+      Put<uint8_t>(p, r.tmi.device_time ? 1 : 0);
+      Put<double>(p, r.tmi.device_time.value_or(0));
+      break;
+    case RecordType::kTmiRejected:
+      PutText(p, r.why);
+      p->append(r.text);
+      break;
+    case RecordType::kPlatformCommand:
+      Put<uint8_t>(p, static_cast<uint8_t>(r.command.kind));
+      Put<double>(p, r.command.roll_deg);
+      Put<double>(p, r.command.pitch_deg);
+      Put<double>(p, r.command.yaw_deg);
+      p->append(r.command.error);
+      break;
+    default:
+      break;
+  }
+}
+
+// Decodes the payload of a kind from 5 on into *r; false when it is malformed.
+// A later version may add fields at the end: those are ignored here.
+bool DecodeFrom5(std::string_view p, Record* r) {
+  uint8_t version = 0;
+  if (!Get(&p, &version) || version < 1) return false;
+  switch (r->type) {
+    case RecordType::kTmiReading: {
+      uint8_t has_time = 0;
+      double time = 0;
+      if (!Get(&p, &r->tmi.field_nT) || !Get(&p, &r->tmi.quality) ||
+          !Get(&p, &has_time) || !Get(&p, &time) || (version == 1 && !p.empty()))
+        return false;
+      if (has_time) r->tmi.device_time = time;
+      return true;
+    }
+    case RecordType::kTmiRejected:
+      if (!GetText(&p, &r->why)) return false;
+      r->text = std::string(p);  // the rest, whatever its version
+      return true;
+    case RecordType::kPlatformCommand: {
+      uint8_t kind = 0;
+      if (!Get(&p, &kind) || kind < 1 || kind > 3 || !Get(&p, &r->command.roll_deg) ||
+          !Get(&p, &r->command.pitch_deg) || !Get(&p, &r->command.yaw_deg))
+        return false;
+      r->command.kind = static_cast<PlatformCommand::Kind>(kind);
+      r->command.error = std::string(p);
+      return true;
+    }
+    default:
+      return false;
+  }
+}
+
 std::string Payload(const Record& r) {
   std::string p;
   switch (r.type) {
@@ -62,8 +143,54 @@ std::string Payload(const Record& r) {
     case RecordType::kEvent:
       p = r.text;
       break;
+    default:
+      PayloadFrom5(r, &p);
+      break;
   }
   return p;
+}
+
+// The payload of a record whose frame and CRC hold; false (and why) when it
+// does not parse.
+bool DecodePayload(std::string_view payload, Record* rec, std::string* why) {
+  Record& r = *rec;
+  switch (r.type) {
+    case RecordType::kAdcBlock: {
+      uint16_t channels = 0, reason = 0;
+      uint8_t gap = 0;
+      if (!Get(&payload, &r.adc.first_frame) || !Get(&payload, &channels) ||
+          !Get(&payload, &gap) || !Get(&payload, &reason) || payload.size() < reason ||
+          channels == 0 || channels > 16 ||
+          (payload.size() - reason) % (2u * channels) != 0) {
+        *why = "malformed ADC block";
+        return false;
+      }
+      r.adc.channels = channels;
+      r.adc.gap_before = gap != 0;
+      r.adc.gap_reason = std::string(payload.substr(0, reason));
+      payload.remove_prefix(reason);
+      r.adc.codes.resize(payload.size() / 2);
+      std::memcpy(r.adc.codes.data(), payload.data(), payload.size());
+      r.adc.at = r.at;
+      return true;
+    }
+    case RecordType::kPlatform:
+      if (!Get(&payload, &r.platform.roll_deg) || !Get(&payload, &r.platform.pitch_deg) ||
+          !Get(&payload, &r.platform.yaw_deg) || !Get(&payload, &r.platform.status) ||
+          !Get(&payload, &r.platform.fault_code) || !payload.empty()) {
+        *why = "malformed platform reading";
+        return false;
+      }
+      return true;
+    case RecordType::kTmiLine:
+    case RecordType::kEvent:
+      r.text = std::string(payload);
+      return true;
+    default:
+      if (DecodeFrom5(payload, &r)) return true;
+      *why = "malformed record of type " + std::to_string(static_cast<int>(r.type));
+      return false;
+  }
 }
 
 }  // namespace
@@ -102,7 +229,7 @@ std::optional<Record> DecodeRecord(std::string_view bytes, size_t* consumed,
   Get(&s, &length);
   Get(&s, &r.at.mono_ns);
   Get(&s, &r.at.utc_ns);
-  if (length > kMaxPayload || type < 1 || type > 4) {
+  if (length > kMaxPayload || type < 1 || type > kLastRecordType) {
     *consumed = 1;
     *why = length > kMaxPayload
                ? "record length " + std::to_string(length) + " is implausible"
@@ -120,42 +247,8 @@ std::optional<Record> DecodeRecord(std::string_view bytes, size_t* consumed,
     return std::nullopt;
   }
   r.type = static_cast<RecordType>(type);
-  switch (r.type) {
-    case RecordType::kAdcBlock: {
-      uint16_t channels = 0, reason = 0;
-      uint8_t gap = 0;
-      if (!Get(&payload, &r.adc.first_frame) || !Get(&payload, &channels) ||
-          !Get(&payload, &gap) || !Get(&payload, &reason) || payload.size() < reason ||
-          channels == 0 || channels > 16 ||
-          (payload.size() - reason) % (2u * channels) != 0) {
-        *consumed = kHead + length + 4;
-        *why = "malformed ADC block";
-        return std::nullopt;
-      }
-      r.adc.channels = channels;
-      r.adc.gap_before = gap != 0;
-      r.adc.gap_reason = std::string(payload.substr(0, reason));
-      payload.remove_prefix(reason);
-      r.adc.codes.resize(payload.size() / 2);
-      std::memcpy(r.adc.codes.data(), payload.data(), payload.size());
-      r.adc.at = r.at;
-      break;
-    }
-    case RecordType::kPlatform:
-      if (!Get(&payload, &r.platform.roll_deg) || !Get(&payload, &r.platform.pitch_deg) ||
-          !Get(&payload, &r.platform.yaw_deg) || !Get(&payload, &r.platform.status) ||
-          !Get(&payload, &r.platform.fault_code) || !payload.empty()) {
-        *consumed = kHead + length + 4;
-        *why = "malformed platform reading";
-        return std::nullopt;
-      }
-      break;
-    case RecordType::kTmiLine:
-    case RecordType::kEvent:
-      r.text = std::string(payload);
-      break;
-  }
   *consumed = kHead + length + 4;
+  if (!DecodePayload(payload, &r, why)) return std::nullopt;
   return r;
 }
 
@@ -203,6 +296,39 @@ void CaptureWriter::AddPlatform(const drivers::Timestamp& at, const PlatformRead
 
 void CaptureWriter::AddEvent(const drivers::Timestamp& at, std::string_view json) {
   AddText(RecordType::kEvent, at, json);
+}
+
+void CaptureWriter::AddTmiReading(const drivers::Timestamp& at, const TmiValue& v) {
+  Record r = Stamped(RecordType::kTmiReading, at);
+  r.tmi = v;
+  Add(r);
+}
+
+void CaptureWriter::AddTmiRejected(const drivers::Timestamp& at, std::string_view what,
+                                   std::string_view why) {
+  Record r = Stamped(RecordType::kTmiRejected, at);
+  r.text = std::string(what);
+  r.why = std::string(why);
+  Add(r);
+}
+
+void CaptureWriter::AddPlatformCommand(const drivers::Timestamp& at,
+                                       const PlatformCommand& c) {
+  Record r = Stamped(RecordType::kPlatformCommand, at);
+  r.command = c;
+  Add(r);
+}
+
+std::string_view CommandName(PlatformCommand::Kind k) {
+  switch (k) {
+    case PlatformCommand::Kind::kMove:
+      return "move";
+    case PlatformCommand::Kind::kHome:
+      return "home";
+    case PlatformCommand::Kind::kStop:
+      return "stop";
+  }
+  return "?";
 }
 
 void CaptureWriter::AddText(RecordType type, const drivers::Timestamp& at,

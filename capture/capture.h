@@ -31,12 +31,36 @@ inline constexpr uint16_t kVersion = 1;
 inline constexpr uint32_t kSync = 0x31524354;  // "TCR1" little-endian
 inline constexpr uint32_t kMaxPayload = 16 << 20;
 
+// Kinds are only ever added (docs/capture-format.md). A reader that predates a
+// kind skips its records with a warning and reads on; kinds from 5 on open
+// their payload with a version byte, so a kind may later grow at its end.
 enum class RecordType : uint8_t {
-  kAdcBlock = 1,  // an ADC block: raw codes, first frame, gap marker
-  kTmiLine = 2,   // a magnetometer line as received (text, no line end)
-  kPlatform = 3,  // a platform reading: angles and status
-  kEvent = 4,     // a session or device event: JSON text
+  kAdcBlock = 1,         // an ADC block: raw codes, first frame, gap marker
+  kTmiLine = 2,          // a magnetometer line as received (text, no line end)
+  kPlatform = 3,         // a platform reading: angles and status
+  kEvent = 4,            // a session or device event: JSON text
+  kTmiReading = 5,       // a magnetometer reading that came as numbers (Modbus)
+  kTmiRejected = 6,      // what the magnetometer said that was no reading, and why
+  kPlatformCommand = 7,  // a command sent to the platform, and its outcome
 };
+inline constexpr uint8_t kLastRecordType = 7;
+inline constexpr uint8_t kPayloadVersion = 1;  // written first by kinds 5 and on
+
+// A reading without a line (kTmiReading).
+struct TmiValue {
+  double field_nT = 0;
+  int32_t quality = -1;               // -1: the instrument gives none
+  std::optional<double> device_time;  // the instrument's clock, s of the day
+};
+
+// A command to the platform (kPlatformCommand).
+struct PlatformCommand {
+  enum class Kind : uint8_t { kMove = 1, kHome = 2, kStop = 3 };
+  Kind kind = Kind::kMove;
+  double roll_deg = 0, pitch_deg = 0, yaw_deg = 0;  // kMove: where to
+  std::string error;                                // "" : accepted
+};
+std::string_view CommandName(PlatformCommand::Kind k);
 
 struct PlatformReading {
   double roll_deg = 0, pitch_deg = 0, yaw_deg = 0;
@@ -48,8 +72,11 @@ struct Record {
   RecordType type = RecordType::kEvent;
   drivers::Timestamp at;
   drivers::adc::AdcBlock adc;  // kAdcBlock
-  std::string text;            // kTmiLine, kEvent
+  std::string text;            // kTmiLine, kEvent, kTmiRejected (what came)
   PlatformReading platform;    // kPlatform
+  TmiValue tmi;                // kTmiReading
+  std::string why;             // kTmiRejected: why it is no reading
+  PlatformCommand command;     // kPlatformCommand
   uint64_t offset = 0;         // where it starts in the file
 };
 
@@ -72,6 +99,10 @@ class CaptureWriter {
   void AddTmiLine(const drivers::Timestamp& at, std::string_view line);
   void AddPlatform(const drivers::Timestamp& at, const PlatformReading& p);
   void AddEvent(const drivers::Timestamp& at, std::string_view json);
+  void AddTmiReading(const drivers::Timestamp& at, const TmiValue& v);
+  void AddTmiRejected(const drivers::Timestamp& at, std::string_view what,
+                      std::string_view why);
+  void AddPlatformCommand(const drivers::Timestamp& at, const PlatformCommand& c);
   // Writes and fdatasyncs when flush_s has passed since the last flush.
   Status MaybeFlush();
   Status Flush();

@@ -36,7 +36,7 @@ class Pacer {
 
 int64_t FirstMono(const Recording& r) {
   int64_t m = INT64_MAX;
-  for (const auto* v : {&r.adc, &r.tmi, &r.platform, &r.events}) {
+  for (const auto* v : {&r.adc, &r.tmi, &r.platform, &r.events, &r.commands}) {
     if (!v->empty()) m = std::min(m, v->front().at.mono_ns);
   }
   return m == INT64_MAX ? 0 : m;
@@ -83,18 +83,7 @@ class ReplayTmi final : public tmi::TmiSource {
   Status Poll(int timeout_ms, std::vector<tmi::TmiReading>* out) override {
     bool any = false;
     while (next_ < r_->tmi.size() && pace_.Due(r_->tmi[next_], first_)) {
-      const Record& rec = r_->tmi[next_++];
-      ++counters_.lines;
-      const tmi::TmiParse p = parser_->Parse(rec.text);
-      if (p.outcome == tmi::ParseOutcome::kReading) {
-        ++counters_.readings;
-        out->push_back(
-            {p.line.field_nT, p.line.quality, p.line.device_time, rec.at, rec.text});
-      } else if (p.outcome == tmi::ParseOutcome::kLowQuality) {
-        ++counters_.low_quality;
-      } else {
-        ++counters_.garbage;
-      }
+      Play(r_->tmi[next_++], out);
       any = true;
     }
     if (!any)
@@ -103,11 +92,40 @@ class ReplayTmi final : public tmi::TmiSource {
   }
   const tmi::TmiCounters& counters() const override { return counters_; }
   std::string name() const override { return "tmi replay"; }
+  void TakeRejected(std::vector<tmi::TmiRejected>* out) override {
+    rejected_.MoveTo(out);
+  }
 
  private:
   std::shared_ptr<Recording> r_;
   Pacer pace_;
   int64_t first_;
+  // A line through the parser, a reading as it was, a rejection as it was.
+  void Play(const Record& rec, std::vector<tmi::TmiReading>* out) {
+    if (rec.type == RecordType::kTmiReading) {
+      ++counters_.readings;
+      out->push_back(
+          {rec.tmi.field_nT, rec.tmi.quality, rec.tmi.device_time, rec.at, ""});
+      return;
+    }
+    if (rec.type == RecordType::kTmiRejected) {
+      ++counters_.garbage;
+      rejected_.Add({rec.at, rec.text, rec.why});
+      return;
+    }
+    ++counters_.lines;
+    const tmi::TmiParse p = parser_->Parse(rec.text);
+    if (p.outcome == tmi::ParseOutcome::kReading) {
+      ++counters_.readings;
+      out->push_back(
+          {p.line.field_nT, p.line.quality, p.line.device_time, rec.at, rec.text});
+      return;
+    }
+    ++(p.outcome == tmi::ParseOutcome::kLowQuality ? counters_.low_quality
+                                                   : counters_.garbage);
+    rejected_.Add({rec.at, rec.text, p.why});
+  }
+  tmi::RejectedHold rejected_;
   std::unique_ptr<tmi::LineParser> parser_;
   size_t next_ = 0;
   tmi::TmiCounters counters_;
@@ -176,6 +194,8 @@ Result<std::shared_ptr<Recording>> Recording::Load(const std::string& path) {
         rec->adc.push_back(std::move(*r));
         break;
       case RecordType::kTmiLine:
+      case RecordType::kTmiReading:
+      case RecordType::kTmiRejected:
         rec->tmi.push_back(std::move(*r));
         break;
       case RecordType::kPlatform:
@@ -183,6 +203,9 @@ Result<std::shared_ptr<Recording>> Recording::Load(const std::string& path) {
         break;
       case RecordType::kEvent:
         rec->events.push_back(std::move(*r));
+        break;
+      case RecordType::kPlatformCommand:
+        rec->commands.push_back(std::move(*r));
         break;
     }
   }
@@ -207,6 +230,149 @@ std::unique_ptr<platform::Platform> MakeReplayPlatform(std::shared_ptr<Recording
   return std::make_unique<ReplayPlatform>(std::move(r));
 }
 
+namespace {
+
+class FilePlayback final : public drivers::Playback {
+ public:
+  explicit FilePlayback(std::string path) : path_(std::move(path)) {}
+  Result<std::unique_ptr<adc::AdcDevice>> ReplayAdc(bool real_time) override {
+    if (Status s = Load(); !s) return Error(s.error());
+    return MakeReplayAdc(recording_, real_time);
+  }
+  Result<std::unique_ptr<tmi::TmiSource>> ReplayTmi(
+      bool real_time, const tmi::ParserOptions& parser) override {
+    if (Status s = Load(); !s) return Error(s.error());
+    return MakeReplayTmi(recording_, real_time, parser);
+  }
+  Result<std::unique_ptr<platform::Platform>> ReplayPlatform() override {
+    if (Status s = Load(); !s) return Error(s.error());
+    return MakeReplayPlatform(recording_);
+  }
+
+ private:
+  Status Load() {
+    if (recording_) return Status::Ok();
+    Result<std::shared_ptr<Recording>> r = Recording::Load(path_);
+    if (!r) return Error(r.error());
+    recording_ = *r;
+    return Status::Ok();
+  }
+  std::string path_;
+  std::shared_ptr<Recording> recording_;  // shared by the devices it opened
+};
+
+}  // namespace
+
+std::shared_ptr<drivers::Playback> CapturePlayback(std::string path) {
+  return std::make_shared<FilePlayback>(std::move(path));
+}
+
+namespace {
+
+// The replay of one capture: one NDJSON line per record, through the formatters
+// the daemon uses.
+class Replayer {
+ public:
+  Replayer(const rig::RigConfig& rig, const ReplayOptions& o,
+           std::unique_ptr<tmi::LineParser> parser,
+           const std::function<void(const std::string&)>& sink)
+      : proc_(rig, o.decimate), parser_(std::move(parser)), sink_(sink) {
+    if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
+  }
+  void Play(Record& r);
+  ReplaySummary sum;
+
+ private:
+  // The daemon's stream clock: seconds since the first frame; none before it.
+  std::optional<double> T(const Record& r) const {
+    if (!t0_) return std::nullopt;
+    return (r.at.mono_ns - *t0_) / 1e9;
+  }
+  void Adc(Record& r);
+  void TmiLine(const Record& r);
+  void Command(const Record& r);
+  rig::Processor proc_;
+  std::unique_ptr<tmi::LineParser> parser_;
+  const std::function<void(const std::string&)>& sink_;
+  std::optional<int64_t> t0_;  // the first frame's, as in the daemon (TENSOR t = 0)
+  std::vector<rig::TensorFrame> frames_;
+  std::optional<uint64_t> next_frame_;  // where the next block should start
+};
+
+void Replayer::Play(Record& r) {
+  switch (r.type) {
+    case RecordType::kAdcBlock:
+      return Adc(r);
+    case RecordType::kTmiLine:
+      return TmiLine(r);
+    case RecordType::kTmiReading:
+      ++sum.tmi_readings;
+      sink_(rig::TmiLine({.utc_ns = r.at.utc_ns,
+                          .t = T(r),
+                          .field_nT = r.tmi.field_nT,
+                          .quality = r.tmi.quality}));
+      return;
+    case RecordType::kTmiRejected:
+      ++sum.tmi_rejected;
+      sink_(rig::TmiLine(
+          {.utc_ns = r.at.utc_ns, .t = T(r), .reading = false, .dropped = r.why}));
+      return;
+    case RecordType::kPlatform:
+      ++sum.platform;
+      sink_(rig::PlatformLine({r.at.utc_ns, r.platform.roll_deg, r.platform.pitch_deg,
+                               r.platform.yaw_deg, r.platform.status}));
+      return;
+    case RecordType::kPlatformCommand:
+      return Command(r);
+    case RecordType::kEvent:
+      ++sum.events;
+      sink_(rig::EventLine(r.at.utc_ns, r.text));
+      return;
+  }
+}
+
+void Replayer::Adc(Record& r) {
+  ++sum.adc_blocks;
+  sum.frames += r.adc.frames();
+  MarkHole(&r.adc, &next_frame_);
+  frames_.clear();
+  proc_.Process(r.adc, &frames_);
+  for (const rig::TensorFrame& f : frames_) {
+    if (!t0_) t0_ = f.mono_ns;
+    if (f.gap_before) ++sum.gaps;
+    sink_(rig::TensorLine(f, *t0_));
+    ++sum.tensors;
+  }
+}
+
+void Replayer::TmiLine(const Record& r) {
+  ++sum.tmi_lines;
+  const tmi::TmiParse p = parser_->Parse(r.text);
+  rig::TmiReport rep{.utc_ns = r.at.utc_ns, .t = T(r)};
+  if (p.outcome == tmi::ParseOutcome::kReading) {
+    ++sum.tmi_readings;
+    rep.field_nT = p.line.field_nT;
+    rep.quality = p.line.quality;
+  } else {
+    rep.reading = false;
+    rep.dropped = p.why;
+  }
+  sink_(rig::TmiLine(rep));
+}
+
+void Replayer::Command(const Record& r) {
+  ++sum.commands;
+  rig::CommandReport c{.utc_ns = r.at.utc_ns,
+                       .command = std::string(CommandName(r.command.kind)),
+                       .error = r.command.error};
+  if (r.command.kind == PlatformCommand::Kind::kMove)
+    c.attitude_deg =
+        calib::Vec3(r.command.roll_deg, r.command.pitch_deg, r.command.yaw_deg);
+  sink_(rig::PlatformCommandLine(c));
+}
+
+}  // namespace
+
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
                              const std::function<void(const std::string&)>& sink) {
   Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
@@ -215,63 +381,18 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
   if (!rig) return Error(rig.error());
   Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
   if (!parser) return Error(path + ": " + parser.error());
-  rig::Processor proc(*rig, o.decimate);
-  if (o.calibration) proc.SetCalibration(*o.calibration, o.calibration_id);
-  ReplaySummary sum;
-  std::optional<int64_t> t0;
-  std::vector<rig::TensorFrame> frames;
-  std::optional<uint64_t>
-      next_frame;  // the card's frame number the next block should start at
+  Replayer replayer(*rig, o, std::move(*parser), sink);
+  std::optional<int64_t> first;
   const auto wall0 = std::chrono::steady_clock::now();
   while (std::optional<Record> r = (*reader)->Next()) {
-    if (!t0) t0 = r->at.mono_ns;
+    if (!first) first = r->at.mono_ns;
     if (o.real_time)
       std::this_thread::sleep_until(wall0 +
-                                    std::chrono::nanoseconds(r->at.mono_ns - *t0));
-    switch (r->type) {
-      case RecordType::kAdcBlock: {
-        ++sum.adc_blocks;
-        sum.frames += r->adc.frames();
-        MarkHole(&r->adc, &next_frame);
-        frames.clear();
-        proc.Process(r->adc, &frames);
-        for (const rig::TensorFrame& f : frames) {
-          if (f.gap_before) ++sum.gaps;
-          sink(rig::TensorLine(f, *t0));
-          ++sum.tensors;
-        }
-        break;
-      }
-      case RecordType::kTmiLine: {
-        ++sum.tmi_lines;
-        const tmi::TmiParse p = (*parser)->Parse(r->text);
-        rig::TmiReport rep{.utc_ns = r->at.utc_ns, .t = (r->at.mono_ns - *t0) / 1e9};
-        if (p.outcome == tmi::ParseOutcome::kReading) {
-          ++sum.tmi_readings;
-          rep.field_nT = p.line.field_nT;
-          rep.quality = p.line.quality;
-        } else {
-          rep.reading = false;
-          rep.dropped = p.why;
-        }
-        sink(rig::TmiLine(rep));
-        break;
-      }
-      case RecordType::kPlatform: {
-        ++sum.platform;
-        sink(rig::PlatformLine({r->at.utc_ns, r->platform.roll_deg, r->platform.pitch_deg,
-                                r->platform.yaw_deg, r->platform.status}));
-        break;
-      }
-      case RecordType::kEvent: {
-        ++sum.events;
-        sink(rig::EventLine(r->at.utc_ns, r->text));
-        break;
-      }
-    }
+                                    std::chrono::nanoseconds(r->at.mono_ns - *first));
+    replayer.Play(*r);
   }
-  sum.warnings = (*reader)->warnings();
-  return sum;
+  replayer.sum.warnings = (*reader)->warnings();
+  return replayer.sum;
 }
 
 }  // namespace tensorcal::capture

@@ -14,6 +14,7 @@
 #include "capture/capture.h"
 #include "drivers/adc/adc.h"
 #include "drivers/platform/platform.h"
+#include "drivers/registry.h"
 #include "drivers/tmi/tmi.h"
 #include "rig/rig_config.h"
 
@@ -25,7 +26,9 @@ class Recording {
   static Result<std::shared_ptr<Recording>> Load(const std::string& path);
   const rig::RigConfig& rig() const { return rig_; }
   const std::vector<std::string>& warnings() const { return warnings_; }
-  std::vector<Record> adc, tmi, platform, events;
+  // tmi: lines, readings and what was rejected, in file order; platform:
+  // readings; commands: what was sent to the platform.
+  std::vector<Record> adc, tmi, platform, events, commands;
 
  private:
   rig::RigConfig rig_;
@@ -42,6 +45,11 @@ std::unique_ptr<drivers::tmi::TmiSource> MakeReplayTmi(
 std::unique_ptr<drivers::platform::Platform> MakeReplayPlatform(
     std::shared_ptr<Recording> r);
 
+// The capture at `path` as the device registry's Playback (the "replay" rows),
+// read when a replay backend first opens, so a config that names a capture but
+// plays none of it never reads the file. Belongs to the thread opening devices.
+std::shared_ptr<drivers::Playback> CapturePlayback(std::string path);
+
 struct ReplayOptions {
   std::optional<calib::Calibration> calibration;  // none: raw vectors
   std::string calibration_id;
@@ -53,10 +61,16 @@ struct ReplayOptions {
 struct ReplaySummary {
   uint64_t adc_blocks = 0, frames = 0, tensors = 0, gaps = 0;
   uint64_t tmi_lines = 0, tmi_readings = 0, platform = 0, events = 0;
+  uint64_t tmi_rejected = 0;  // kTmiRejected records (the driver said why)
+  uint64_t commands = 0;      // kPlatformCommand records
   std::vector<std::string> warnings;
 };
 
-// Replays every record in file order and writes one NDJSON line each to sink.
+// Replays every record in file order and writes one NDJSON line each to sink,
+// with the formatters and the clock of the daemon's stream: t counts from the
+// first TENSOR frame, and lines before it have none. So a capture the daemon
+// wrote from its start replays to the TMI lines it streamed, byte for byte
+// (a rotated capture's later files start their own clock).
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& options,
                              const std::function<void(const std::string&)>& sink);
 

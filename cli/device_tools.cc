@@ -16,12 +16,14 @@
 #include "drivers/adc/sim_adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/platform/sim_platform.h"
+#include "drivers/registry.h"
 #include "drivers/tmi/sim_tmi.h"
 #include "drivers/tmi/tmi.h"
 
 namespace tensorcal::cli {
 namespace {
 
+namespace drivers = tensorcal::drivers;
 namespace tmi = tensorcal::drivers::tmi;
 namespace platform = tensorcal::drivers::platform;
 
@@ -34,7 +36,8 @@ volatile std::sig_atomic_t g_stop = 0;
 void OnSignal(int) { g_stop = 1; }
 
 struct TmiArgs {
-  std::string device, format = "gsm19", regex, parity = "N";
+  std::string driver = "serial", device, endpoint, capture, format = "gsm19", regex,
+              parity = "N";
   int baud = 115200, min_quality = 0, count = 0;
   double seconds = 3;
 } g_tmi;
@@ -58,7 +61,29 @@ CLI::App* g_adc_cmd = nullptr;
 
 namespace adc = tensorcal::drivers::adc;
 
-int RunAdc() {
+// What RunAdc saw on each channel.
+struct ChannelStats {
+  explicit ChannelStats(int ch) : sum(ch, 0), sq(ch, 0), lo(ch, 65535), hi(ch, 0) {}
+  void Add(const adc::AdcBlock& b, const adc::AdcOptions& o) {
+    const int ch = static_cast<int>(sum.size());
+    for (size_t k = 0; k < b.frames(); ++k) {
+      for (int c = 0; c < ch && c < b.channels; ++c) {
+        const uint16_t code = b.codes[k * b.channels + c];
+        const double v = adc::protocol::CodeToVolts(code, o.range_v);
+        sum[c] += v;
+        sq[c] += v * v;
+        lo[c] = std::min(lo[c], code);
+        hi[c] = std::max(hi[c], code);
+      }
+    }
+    frames += b.frames();
+  }
+  std::vector<double> sum, sq;
+  std::vector<uint16_t> lo, hi;
+  uint64_t frames = 0;
+};
+
+std::optional<adc::AdcOptions> AdcOptionsOfArgs() {
   adc::AdcOptions o;
   o.vid = static_cast<uint16_t>(std::stoul(g_adc.vid, nullptr, 16));
   o.pid = static_cast<uint16_t>(std::stoul(g_adc.pid, nullptr, 16));
@@ -70,88 +95,67 @@ int RunAdc() {
   std::string why;
   if (!o.IsValid(&why)) {
     std::cerr << "tensorcal adc: misconfigured: " << why << "\n";
-    return kDeviceError;
+    return std::nullopt;
   }
-  std::unique_ptr<adc::AdcDevice> dev;
-  if (g_adc.driver == "usb") {
-    auto d = adc::OpenUsbAdc(o);
-    if (!d) {
-      std::cerr << "tensorcal adc: " << d.error() << "\n";
-      return kDeviceError;
-    }
-    dev = std::move(*d);
-  } else if (g_adc.driver == "sim") {
-    adc::SimAdcOptions so;
-    so.adc = o;
-    dev = adc::MakeSimAdc(so);
-  } else if (g_adc.driver == "replay") {
-    auto rec = tensorcal::capture::Recording::Load(g_adc.capture);
-    if (!rec) {
-      std::cerr << "tensorcal adc: " << rec.error() << "\n";
-      return kDeviceError;
-    }
-    dev = tensorcal::capture::MakeReplayAdc(*rec, true);
-  } else {
-    std::cerr << "tensorcal adc: unknown driver '" << g_adc.driver
-              << "' (usb, sim, replay)\n";
-    return kDeviceError;
+  return o;
+}
+
+// Prints each channel's level; false when every channel sits at a rail.
+bool PrintChannels(const ChannelStats& st, const adc::AdcOptions& o) {
+  bool all_railed = true;
+  for (int c = 0; c < static_cast<int>(st.sum.size()); ++c) {
+    const double mean = st.sum[c] / st.frames;
+    const double sd = std::sqrt(std::max(0.0, st.sq[c] / st.frames - mean * mean));
+    std::printf("  ch%-2d %+9.5f V  sd %8.3f mV  codes %5u..%5u\n", o.first_channel + c,
+                mean, 1000 * sd, st.lo[c], st.hi[c]);
+    all_railed = all_railed && ((st.lo[c] == 0 && st.hi[c] == 0) ||
+                                (st.lo[c] == 65535 && st.hi[c] == 65535));
   }
-  if (tensorcal::Status s = dev->Start(); !s) {
+  return !all_railed;
+}
+
+int RunAdc() {
+  const std::optional<adc::AdcOptions> o = AdcOptionsOfArgs();
+  if (!o) return kDeviceError;
+  drivers::AdcSettings settings;
+  settings.adc = *o;
+  settings.sim.adc = *o;
+  settings.playback = tensorcal::capture::CapturePlayback(g_adc.capture);
+  auto dev = drivers::Open<drivers::Kind::kAdc>(g_adc.driver, settings);
+  tensorcal::Status s = dev ? (*dev)->Start() : tensorcal::Status(Error(dev.error()));
+  if (!s) {
     std::cerr << "tensorcal adc: " << s.error() << "\n";
     return kDeviceError;
   }
   std::signal(SIGINT, OnSignal);
-  const int ch = o.channels();
-  std::vector<double> sum(ch, 0), sq(ch, 0);
-  std::vector<uint16_t> lo(ch, 65535), hi(ch, 0);
-  uint64_t frames = 0;
+  ChannelStats st(o->channels());
   std::vector<adc::AdcBlock> blocks;
   std::vector<adc::AdcEvent> events;
   const auto t0 = std::chrono::steady_clock::now();
   const auto end = t0 + std::chrono::duration<double>(g_adc.seconds);
   while (!g_stop && std::chrono::steady_clock::now() < end) {
     blocks.clear();
-    if (tensorcal::Status s = dev->Poll(20, &blocks, &events); !s) {
+    if (s = (*dev)->Poll(20, &blocks, &events); !s) {
       std::cerr << "tensorcal adc: " << s.error() << "\n";
       return kDeviceError;
     }
-    for (const adc::AdcBlock& b : blocks) {
-      for (size_t k = 0; k < b.frames(); ++k) {
-        for (int c = 0; c < ch && c < b.channels; ++c) {
-          const uint16_t code = b.codes[k * b.channels + c];
-          const double v = adc::protocol::CodeToVolts(code, o.range_v);
-          sum[c] += v;
-          sq[c] += v * v;
-          lo[c] = std::min(lo[c], code);
-          hi[c] = std::max(hi[c], code);
-        }
-      }
-      frames += b.frames();
-    }
+    for (const adc::AdcBlock& b : blocks) st.Add(b, *o);
   }
-  (void)dev->Stop();
+  if (s = (*dev)->Stop(); !s) std::cerr << "tensorcal adc: " << s.error() << "\n";
   const double span =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const adc::AdcEvent& e : events) std::printf("event: %s\n", e.detail.c_str());
-  std::printf("%s: %llu frames in %.2f s (%.1f frames/s, configured %u)\n",
-              dev->name().c_str(), (unsigned long long)frames, span,
-              frames / std::max(span, 1e-9), o.rate_hz);
-  if (frames == 0) {
-    std::cerr << "tensorcal adc: " << dev->name() << " sent no frames in "
-              << g_adc.seconds << " s\n";
+  const std::string name = (*dev)->name();
+  std::printf("%s: %llu frames in %.2f s (%.1f frames/s, configured %u)\n", name.c_str(),
+              (unsigned long long)st.frames, span, st.frames / std::max(span, 1e-9),
+              o->rate_hz);
+  if (st.frames == 0) {
+    std::cerr << "tensorcal adc: " << name << " sent no frames in " << g_adc.seconds
+              << " s\n";
     return kNoData;
   }
-  bool all_railed = true;
-  for (int c = 0; c < ch; ++c) {
-    const double mean = sum[c] / frames;
-    const double sd = std::sqrt(std::max(0.0, sq[c] / frames - mean * mean));
-    std::printf("  ch%-2d %+9.5f V  sd %8.3f mV  codes %5u..%5u\n", o.first_channel + c,
-                mean, 1000 * sd, lo[c], hi[c]);
-    all_railed =
-        all_railed && ((lo[c] == 0 && hi[c] == 0) || (lo[c] == 65535 && hi[c] == 65535));
-  }
-  if (all_railed) {
-    std::cerr << "tensorcal adc: " << dev->name()
+  if (!PrintChannels(st, *o)) {
+    std::cerr << "tensorcal adc: " << name
               << " is answering garbage: every channel is stuck at "
               << "a rail (unpowered sensors, or a wrong range)\n";
     return kNoData;
@@ -160,7 +164,7 @@ int RunAdc() {
 }
 
 struct PlatformArgs {
-  std::string endpoint, move;
+  std::string driver = "modbus", endpoint, move, capture;
   bool home = false;
   double timeout = 30;
   int unit = 1;
@@ -181,10 +185,11 @@ void PrintState(const platform::PlatformState& s) {
 }
 
 int RunPlatform() {
-  platform::PlatformOptions o;
-  o.endpoint = g_plat.endpoint;
-  o.map.unit_id = g_plat.unit;
-  auto p = platform::OpenModbusPlatform(o);
+  drivers::PlatformSettings settings;
+  settings.platform.endpoint = g_plat.endpoint;
+  settings.platform.map.unit_id = g_plat.unit;
+  settings.playback = tensorcal::capture::CapturePlayback(g_plat.capture);
+  auto p = drivers::Open<drivers::Kind::kPlatform>(g_plat.driver, settings);
   if (!p) {
     std::cerr << "tensorcal platform: " << p.error() << "\n";
     return kDeviceError;
@@ -256,25 +261,37 @@ std::optional<tmi::LineFormat> Format(const std::string& s) {
   return tmi::ParseLineFormat(s);
 }
 
-int RunTmi() {
-  tmi::SerialOptions o;
-  o.device = g_tmi.device;
-  o.baud = g_tmi.baud;
-  o.parity = g_tmi.parity.empty() ? 'N' : g_tmi.parity[0];
+// The magnetometer the arguments name, through the registry; the message
+// (with the tool's prefix) is on stderr when it cannot be opened.
+std::unique_ptr<tmi::TmiSource> OpenTmiOfArgs() {
+  drivers::TmiSettings s;
+  s.serial.device = g_tmi.device;
+  s.serial.baud = g_tmi.baud;
+  s.serial.parity = g_tmi.parity.empty() ? 'N' : g_tmi.parity[0];
   const auto f = Format(g_tmi.format);
   if (!f) {
     std::cerr << "tensorcal tmi: unknown format '" << g_tmi.format
               << "' (gsm19, g882, regex)\n";
-    return kDeviceError;
+    return nullptr;
   }
-  o.parser.format = *f;
-  o.parser.regex = g_tmi.regex;
-  o.parser.min_quality = g_tmi.min_quality;
-  auto src = tmi::OpenSerialTmi(o);
+  s.serial.parser.format = *f;
+  s.serial.parser.regex = g_tmi.regex;
+  s.serial.parser.min_quality = g_tmi.min_quality;
+  if (*f == tmi::LineFormat::kG882) s.sim.format = *f;  // the simulator: gsm19 or g882
+  s.modbus.endpoint = g_tmi.endpoint;
+  s.modbus.min_quality = g_tmi.min_quality;
+  s.playback = tensorcal::capture::CapturePlayback(g_tmi.capture);
+  auto src = drivers::Open<drivers::Kind::kTmi>(g_tmi.driver, s);
   if (!src) {
     std::cerr << "tensorcal tmi: " << src.error() << "\n";
-    return kDeviceError;
+    return nullptr;
   }
+  return std::move(*src);
+}
+
+int RunTmi() {
+  std::unique_ptr<tmi::TmiSource> src = OpenTmiOfArgs();
+  if (!src) return kDeviceError;
   std::signal(SIGINT, OnSignal);
   const auto t0 = std::chrono::steady_clock::now();
   const auto end = t0 + std::chrono::duration<double>(g_tmi.seconds);
@@ -283,7 +300,7 @@ int RunTmi() {
   while (!g_stop && std::chrono::steady_clock::now() < end &&
          (g_tmi.count == 0 || shown < static_cast<size_t>(g_tmi.count))) {
     got.clear();
-    if (tensorcal::Status s = (*src)->Poll(100, &got); !s) {
+    if (tensorcal::Status s = src->Poll(100, &got); !s) {
       std::cerr << "tensorcal tmi: " << s.error() << "\n";
       return kDeviceError;
     }
@@ -296,22 +313,22 @@ int RunTmi() {
   }
   const double span =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const tmi::TmiCounters& c = (*src)->counters();
+  const tmi::TmiCounters& c = src->counters();
   std::printf(
       "%s: %llu lines in %.1f s: %llu readings (%.2f/s), %llu below quality %d, %llu "
       "garbage, %llu overlong\n",
-      (*src)->name().c_str(), (unsigned long long)c.lines, span,
+      src->name().c_str(), (unsigned long long)c.lines, span,
       (unsigned long long)c.readings, c.readings / std::max(span, 1e-9),
       (unsigned long long)c.low_quality, g_tmi.min_quality, (unsigned long long)c.garbage,
       (unsigned long long)c.overlong);
   if (c.lines == 0 && c.overlong == 0) {
     std::cerr
-        << "tensorcal tmi: " << (*src)->name() << " sent nothing in " << g_tmi.seconds
+        << "tensorcal tmi: " << src->name() << " sent nothing in " << g_tmi.seconds
         << " s: check the cable, the baud rate and that the instrument is sending\n";
     return kNoData;
   }
   if (c.readings == 0) {
-    std::cerr << "tensorcal tmi: " << (*src)->name() << " is answering garbage: no line "
+    std::cerr << "tensorcal tmi: " << src->name() << " is answering garbage: no line "
               << "parsed as " << g_tmi.format
               << " (check the format and the baud rate)\n";
     return kNoData;
@@ -353,12 +370,11 @@ int RunSimTmi() {
   return 0;
 }
 
-}  // namespace
-
-void AddDeviceTools(CLI::App& app) {
+void AddAdcTool(CLI::App& app) {
   g_adc_cmd = app.add_subcommand(
       "adc", "read the ADC card: frames per second and channel levels");
-  g_adc_cmd->add_option("--driver", g_adc.driver, "usb | sim | replay")
+  g_adc_cmd
+      ->add_option("--driver", g_adc.driver, drivers::BackendNames(drivers::Kind::kAdc))
       ->capture_default_str();
   g_adc_cmd->add_option("--vid", g_adc.vid, "USB vendor id (hex)")->capture_default_str();
   g_adc_cmd->add_option("--pid", g_adc.pid, "USB product id (hex)")
@@ -372,11 +388,18 @@ void AddDeviceTools(CLI::App& app) {
       ->capture_default_str();
   g_adc_cmd->add_option("--capture", g_adc.capture,
                         "with --driver replay: the capture file");
+}
 
+void AddPlatformTools(CLI::App& app) {
   g_plat_cmd = app.add_subcommand("platform", "read (and move) the rotation platform");
   g_plat_cmd
-      ->add_option("--endpoint", g_plat.endpoint, "tcp://HOST:PORT or rtu:/dev/ttyX")
-      ->required();
+      ->add_option("--driver", g_plat.driver,
+                   drivers::BackendNames(drivers::Kind::kPlatform))
+      ->capture_default_str();
+  g_plat_cmd->add_option("--endpoint", g_plat.endpoint,
+                         "modbus, sim: tcp://HOST:PORT or rtu:/dev/ttyX");
+  g_plat_cmd->add_option("--capture", g_plat.capture,
+                         "with --driver replay: the capture file");
   g_plat_cmd->add_option("--unit", g_plat.unit, "Modbus unit id")->capture_default_str();
   auto* mv = g_plat_cmd->add_option("--move", g_plat.move,
                                     "ROLL,PITCH,YAW (degrees): move and wait");
@@ -399,11 +422,19 @@ void AddDeviceTools(CLI::App& app) {
       ->capture_default_str();
   g_simplat_cmd->add_option("--seconds", g_simplat.seconds,
                             "run this long (0: until SIGTERM)");
+}
 
+void AddTmiTools(CLI::App& app) {
   g_tmi_cmd = app.add_subcommand(
       "tmi", "read the total-field magnetometer and show its readings");
-  g_tmi_cmd->add_option("--device", g_tmi.device, "serial port, e.g. /dev/ttyUSB0")
-      ->required();
+  g_tmi_cmd
+      ->add_option("--driver", g_tmi.driver, drivers::BackendNames(drivers::Kind::kTmi))
+      ->capture_default_str();
+  g_tmi_cmd->add_option("--device", g_tmi.device, "serial: the port, e.g. /dev/ttyUSB0");
+  g_tmi_cmd->add_option("--endpoint", g_tmi.endpoint,
+                        "modbus: tcp://HOST:PORT or rtu:/dev/ttyX");
+  g_tmi_cmd->add_option("--capture", g_tmi.capture,
+                        "with --driver replay: the capture file");
   g_tmi_cmd->add_option("--format", g_tmi.format, "gsm19 | g882 | regex")
       ->capture_default_str();
   g_tmi_cmd->add_option("--regex", g_tmi.regex,
@@ -430,6 +461,14 @@ void AddDeviceTools(CLI::App& app) {
       ->capture_default_str();
   g_sim_cmd->add_option("--dropouts", g_sim.dropouts, "share of readings not sent");
   g_sim_cmd->add_option("--seconds", g_sim.seconds, "run this long (0: until SIGTERM)");
+}
+
+}  // namespace
+
+void AddDeviceTools(CLI::App& app) {
+  AddAdcTool(app);
+  AddPlatformTools(app);
+  AddTmiTools(app);
 }
 
 int RunDeviceTools() {

@@ -222,6 +222,15 @@ bool Daemon::DrainReadings() {
     out_.Publish(LineClass::kTmi, r->at.utc_ns, rig::TmiLine(rep));
     CaptureReading(*r);
   }
+  // What was no reading goes out as TMI lines with why, as replay shows them.
+  while (std::optional<drivers::tmi::TmiRejected> r = devices_->PopRejected()) {
+    any = true;
+    rig::TmiReport rep{.utc_ns = r->at.utc_ns, .reading = false, .dropped = r->why};
+    if (t0_) rep.t = (r->at.mono_ns - *t0_) / 1e9;
+    out_.Publish(LineClass::kTmi, r->at.utc_ns, rig::TmiLine(rep));
+    if (capture::CaptureWriter* w = capture_ ? capture_->Writer() : nullptr)
+      w->AddTmiRejected(r->at, r->what, r->why);
+  }
   return any;
 }
 
@@ -233,9 +242,7 @@ void Daemon::CaptureReading(const drivers::tmi::TmiReading& r) {
     return;
   }
   // An instrument with no text (Modbus): the reading itself.
-  char text[96];
-  std::snprintf(text, sizeof text, R"({"tmi":%.3f,"quality":%d})", r.field_nT, r.quality);
-  w->AddEvent(r.at, text);
+  w->AddTmiReading(r.at, {r.field_nT, r.quality, r.device_time});
 }
 
 bool Daemon::DrainMailbox() {

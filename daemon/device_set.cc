@@ -6,9 +6,7 @@
 #include <chrono>
 
 #include "daemon/session.h"
-#include "drivers/adc/sim_adc.h"
-#include "drivers/platform/manual_platform.h"
-#include "drivers/tmi/modbus_tmi.h"
+#include "drivers/registry.h"
 
 namespace tensorcal::daemon {
 
@@ -17,16 +15,14 @@ namespace tmi = drivers::tmi;
 namespace platform = drivers::platform;
 
 DeviceSet::DeviceSet(const Config& c, StatusBoard* board, size_t queue)
-    : cfg_(c), board_(board), blocks_(queue), readings_(queue) {}
+    : cfg_(c), board_(board), blocks_(queue), readings_(queue), rejected_(queue) {}
 
 Result<std::unique_ptr<DeviceSet>> DeviceSet::Open(const Config& c, StatusBoard* board,
                                                    size_t queue) {
   std::unique_ptr<DeviceSet> d(new DeviceSet(c, board, queue));
-  if (c.adc_driver == "replay" || c.tmi_driver == "replay") {
-    auto rec = capture::Recording::Load(c.replay_capture);
-    if (!rec) return Error(rec.error());
-    d->recording_ = *rec;
-  }
+  d->playback_ = capture::CapturePlayback(c.replay_capture);
+  // The simulated platform's server is the rig's peer, not a backend: it lives
+  // as long as the devices, and each session connects to it through the table.
   if (c.platform_driver == "sim") {
     if (Status s = d->OpenSimPlatform(); !s) return Error(s.error());
   }
@@ -56,49 +52,37 @@ Status DeviceSet::OpenSimPlatform() {
   return Status::Ok();
 }
 
-Result<std::unique_ptr<adc::AdcDevice>> DeviceSet::MakeAdc(const Config& c) const {
-  if (c.adc_driver == "usb") return adc::OpenUsbAdc(c.adc);
-  if (c.adc_driver == "replay") return capture::MakeReplayAdc(recording_, true);
-  adc::SimAdcOptions so;
-  so.adc = c.adc;
-  so.nt_per_v = c.rig.nt_per_v;
-  so.unplug_at_s = c.sim_unplug_at_s;
-  so.unplug_for_s = c.sim_unplug_for_s;
-  so.scenario.baseline_m = c.rig.baseline_m;
+Result<std::unique_ptr<adc::AdcDevice>> DeviceSet::MakeAdc(const Config& c) {
+  if (c.replay_capture != cfg_.replay_capture)
+    playback_ = capture::CapturePlayback(c.replay_capture);
+  drivers::AdcSettings s;
+  s.adc = c.adc;
+  s.sim.nt_per_v = c.rig.nt_per_v;
+  s.sim.unplug_at_s = c.sim_unplug_at_s;
+  s.sim.unplug_for_s = c.sim_unplug_for_s;
+  s.sim.scenario.baseline_m = c.rig.baseline_m;
   if (sim_platform_) {  // the simulated card sees the simulated platform turn
     platform::SimPlatform* p = sim_platform_.get();
-    so.attitude = [p](double) {
+    s.sim.attitude = [p](double) {
       const calib::Vec3 a = p->attitude() * calib::kDeg;
       return calib::AttitudeMatrix(a.x(), a.y(), a.z());
     };
   }
-  return adc::MakeSimAdc(so);
+  s.playback = playback_;
+  return drivers::Open<drivers::Kind::kAdc>(c.adc_driver, s);
 }
 
 Status DeviceSet::OpenTmi(const Config& c) {
-  std::unique_ptr<tmi::SimTmi> sim;
-  Result<std::unique_ptr<tmi::TmiSource>> t = Error("no magnetometer");
-  if (c.tmi_driver == "sim") {
-    tmi::SimTmiOptions so;
-    so.rate_hz = 10;
-    so.garbage_fraction = c.sim_tmi_garbage;
-    auto s = tmi::SimTmi::Create(so);
-    if (!s) return Error(s.error());
-    sim = std::move(*s);
-    sim->Start();
-    tmi::SerialOptions o = c.tmi_serial;
-    o.device = sim->slave_path();
-    t = tmi::OpenSerialTmi(o);
-  } else if (c.tmi_driver == "serial") {
-    t = tmi::OpenSerialTmi(c.tmi_serial);
-  } else if (c.tmi_driver == "modbus") {
-    t = tmi::OpenModbusTmi(c.tmi_modbus);
-  } else {
-    t = capture::MakeReplayTmi(recording_, true, c.tmi_serial.parser);
-  }
+  drivers::TmiSettings s;
+  s.serial = c.tmi_serial;
+  s.modbus = c.tmi_modbus;
+  s.sim.rate_hz = 10;
+  s.sim.garbage_fraction = c.sim_tmi_garbage;
+  s.playback = playback_;
+  Result<std::unique_ptr<tmi::TmiSource>> t =
+      drivers::Open<drivers::Kind::kTmi>(c.tmi_driver, s);
   if (!t) return Error(t.error());
   tmi_ = std::move(*t);
-  sim_tmi_ = std::move(sim);  // after: the old simulator outlives the old driver
   return Status::Ok();
 }
 
@@ -189,9 +173,12 @@ void DeviceSet::PushBlock(adc::AdcBlock&& b) {
 
 void DeviceSet::TmiLoop() {
   std::vector<tmi::TmiReading> got;
+  std::vector<tmi::TmiRejected> rejected;
   while (tmi_running_) {
     got.clear();
+    rejected.clear();
     const Status s = tmi_->Poll(100, &got);
+    tmi_->TakeRejected(&rejected);
     board_->Set(Counter::kTmiGarbage,
                 tmi_->counters().garbage + tmi_->counters().overlong);
     board_->Set(Counter::kTmiLowQuality, tmi_->counters().low_quality);
@@ -206,17 +193,20 @@ void DeviceSet::TmiLoop() {
     for (tmi::TmiReading& r : got) {
       if (!readings_.Push(std::move(r))) board_->Add(Counter::kQueueDrops);
     }
+    for (tmi::TmiRejected& r : rejected) {
+      if (!rejected_.Push(std::move(r))) board_->Add(Counter::kQueueDrops);
+    }
   }
 }
 
 Status DeviceSet::ReopenTmi(const Config& next) {
   StopTmiThread();
   std::unique_ptr<tmi::TmiSource> old = std::move(tmi_);
-  std::unique_ptr<tmi::SimTmi> old_sim = std::move(sim_tmi_);
+  if (next.replay_capture != cfg_.replay_capture)
+    playback_ = capture::CapturePlayback(next.replay_capture);
   Status st = OpenTmi(next);
   if (!st) {
     tmi_ = std::move(old);
-    sim_tmi_ = std::move(old_sim);
   } else {
     TakeTmiSettings(next, &cfg_);
     board_->SetDevice("tmi", tmi_->name());
@@ -244,17 +234,14 @@ Status DeviceSet::ReopenAdc(const Config& next) {
 
 Result<std::unique_ptr<platform::Platform>> DeviceSet::OpenPlatform(
     const Config& c, PostureWindow* w) const {
-  if (c.platform_driver == "sim" || c.platform_driver == "modbus") {
-    platform::PlatformOptions o = c.platform;
-    if (sim_platform_)
-      o.endpoint = "tcp://127.0.0.1:" + std::to_string(sim_platform_->port());
-    return platform::OpenModbusPlatform(o);
-  }
-  if (c.platform_driver == "manual") {
-    return platform::MakeManualPlatform(
-        &w->stillness(), [](const std::string& say) { spdlog::warn("{}", say); });
-  }
-  return capture::MakeReplayPlatform(recording_);
+  drivers::PlatformSettings s;
+  s.platform = c.platform;
+  if (sim_platform_)
+    s.platform.endpoint = "tcp://127.0.0.1:" + std::to_string(sim_platform_->port());
+  s.stillness = &w->stillness();
+  s.say = [](const std::string& say) { spdlog::warn("{}", say); };
+  s.playback = playback_;
+  return drivers::Open<drivers::Kind::kPlatform>(c.platform_driver, s);
 }
 
 }  // namespace tensorcal::daemon

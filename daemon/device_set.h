@@ -31,7 +31,6 @@
 #include "drivers/adc/adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/platform/sim_platform.h"
-#include "drivers/tmi/sim_tmi.h"
 #include "drivers/tmi/tmi.h"
 
 namespace tensorcal::daemon {
@@ -49,6 +48,8 @@ class DeviceSet {
   void Stop();
   std::optional<drivers::adc::AdcBlock> PopBlock() { return blocks_.Pop(); }
   std::optional<drivers::tmi::TmiReading> PopReading() { return readings_.Pop(); }
+  // What the magnetometer said that was no reading (for the capture and TMI).
+  std::optional<drivers::tmi::TmiRejected> PopRejected() { return rejected_.Pop(); }
   // Reopen one device with next's settings while the other keeps streaming. On
   // failure the device keeps its old settings and the error says why.
   Status ReopenAdc(const Config& next);
@@ -64,7 +65,7 @@ class DeviceSet {
  private:
   DeviceSet(const Config& c, StatusBoard* board, size_t queue);
   Status OpenSimPlatform();
-  Result<std::unique_ptr<drivers::adc::AdcDevice>> MakeAdc(const Config& c) const;
+  Result<std::unique_ptr<drivers::adc::AdcDevice>> MakeAdc(const Config& c);
   Status OpenTmi(const Config& c);
   void StartAdcThread();
   void StartTmiThread();
@@ -76,14 +77,14 @@ class DeviceSet {
   void TmiLoop();
 
   Config cfg_;
-  StatusBoard* board_;                                            // lent, outlives this
-  std::shared_ptr<capture::Recording> recording_;                 // driver = "replay"
+  StatusBoard* board_;                           // lent, outlives this
+  std::shared_ptr<drivers::Playback> playback_;  // adc.capture, read by "replay"
   std::unique_ptr<drivers::platform::SimPlatform> sim_platform_;  // driver = "sim"
-  std::unique_ptr<drivers::tmi::SimTmi> sim_tmi_;                 // driver = "sim"
   std::unique_ptr<drivers::adc::AdcDevice> adc_;
   std::unique_ptr<drivers::tmi::TmiSource> tmi_;
   SpscQueue<drivers::adc::AdcBlock> blocks_;
   SpscQueue<drivers::tmi::TmiReading> readings_;
+  SpscQueue<drivers::tmi::TmiRejected> rejected_;
   std::atomic<bool> adc_running_{false}, tmi_running_{false};
   std::atomic<bool> adc_reopened_{false};       // mark a gap on the first block after
   uint64_t lost_blocks_ = 0, lost_frames_ = 0;  // the ADC thread: not yet reported

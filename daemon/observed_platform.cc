@@ -16,21 +16,32 @@ void RecordBox::Take(std::vector<capture::Record>* out) {
   out->swap(records_);
 }
 
-Status ObservedPlatform::Command(const Status& s) {
+// Every command goes into the capture with its outcome, accepted or not.
+Status ObservedPlatform::Command(capture::PlatformCommand::Kind kind,
+                                 const platform::Vec3& a, const Status& s) {
   if (!s) {
     board_->Add(Counter::kDeviceErrors);
     board_->DeviceError("platform", s.error());
   }
+  capture::Record r;
+  r.type = capture::RecordType::kPlatformCommand;
+  r.at = drivers::Timestamp::Now();
+  r.command = {kind, a.x(), a.y(), a.z(), s ? std::string() : s.error()};
+  box_->Post(std::move(r));
   return s;
 }
 
 Status ObservedPlatform::MoveTo(const platform::Vec3& a) {
-  return Command(real_->MoveTo(a));
+  return Command(capture::PlatformCommand::Kind::kMove, a, real_->MoveTo(a));
 }
 
-Status ObservedPlatform::Stop() { return Command(real_->Stop()); }
+Status ObservedPlatform::Stop() {
+  return Command(capture::PlatformCommand::Kind::kStop, {0, 0, 0}, real_->Stop());
+}
 
-Status ObservedPlatform::Home() { return Command(real_->Home()); }
+Status ObservedPlatform::Home() {
+  return Command(capture::PlatformCommand::Kind::kHome, {0, 0, 0}, real_->Home());
+}
 
 Result<platform::PlatformState> ObservedPlatform::Read() {
   return Reading(real_->Read());

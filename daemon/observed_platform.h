@@ -43,7 +43,8 @@ class ObservedPlatform final : public drivers::platform::Platform {
   std::string name() const override { return real_->name(); }
 
  private:
-  Status Command(const Status& s);
+  Status Command(capture::PlatformCommand::Kind kind, const drivers::platform::Vec3& a,
+                 const Status& s);
   Result<drivers::platform::PlatformState> Reading(
       Result<drivers::platform::PlatformState> r);
   std::unique_ptr<drivers::platform::Platform> real_;

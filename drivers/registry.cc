@@ -1,4 +1,4 @@
-// The backends of each device kind, by name.
+// The backends of each device kind, by name, with the functions that open them.
 #include "drivers/registry.h"
 
 #include <array>
@@ -12,59 +12,152 @@ namespace {
 #ifndef TENSORCAL_HAVE_LIBMODBUS
 #define TENSORCAL_HAVE_LIBMODBUS 0
 #endif
+constexpr bool kUsb = TENSORCAL_HAVE_LIBUSB;
+constexpr bool kModbus = TENSORCAL_HAVE_LIBMODBUS;
 
-// One line per backend: a new backend is one more line here and its folder.
-constexpr std::array<Backend, 10> kBackends = {{
-    {Kind::kAdc, "usb", TENSORCAL_HAVE_LIBUSB, "the USB2852-class card over libusb",
-     "libusb-1.0"},
-    {Kind::kAdc, "sim", true, "a simulated card driven by the physics model", ""},
-    {Kind::kAdc, "replay", true, "a capture played back", ""},
-    {Kind::kPlatform, "modbus", TENSORCAL_HAVE_LIBMODBUS,
-     "a rotation platform over Modbus TCP or RTU", "libmodbus"},
-    {Kind::kPlatform, "sim", TENSORCAL_HAVE_LIBMODBUS,
-     "a simulated platform (a Modbus server)", "libmodbus"},
-    {Kind::kPlatform, "manual", true, "a cross turned by hand: postures by stillness",
-     ""},
-    {Kind::kPlatform, "replay", true, "a capture played back", ""},
-    {Kind::kTmi, "serial", true, "a proton/Overhauser magnetometer on a serial port", ""},
-    {Kind::kTmi, "modbus", TENSORCAL_HAVE_LIBMODBUS,
-     "a magnetometer with a Modbus interface", "libmodbus"},
-    {Kind::kTmi, "sim", true, "a simulated magnetometer writing into a pty", ""},
+// The open function when the backend is built, null when it is compiled out.
+template <typename F>
+constexpr F* If(bool built, F* open) {
+  return built ? open : nullptr;
+}
+
+template <Kind K>
+Result<std::unique_ptr<DeviceOf<K>>> NoCapture() {
+  return Error("driver replay for the " + std::string(KindName(K)) +
+               " needs the capture file to play (adc.capture)");
+}
+
+// ---- adc
+Result<std::unique_ptr<adc::AdcDevice>> OpenUsb(const AdcSettings& s) {
+  return adc::OpenUsbAdc(s.adc);
+}
+Result<std::unique_ptr<adc::AdcDevice>> OpenSimAdc(const AdcSettings& s) {
+  adc::SimAdcOptions o = s.sim;
+  o.adc = s.adc;
+  return adc::MakeSimAdc(o);
+}
+Result<std::unique_ptr<adc::AdcDevice>> OpenReplayAdc(const AdcSettings& s) {
+  if (!s.playback) return NoCapture<Kind::kAdc>();
+  return s.playback->ReplayAdc(s.real_time);
+}
+
+// One row per backend: a new backend is one more row here and its own file.
+const std::array<Backend<Kind::kAdc>, 3> kAdc = {{
+    {"usb", "the USB2852-class card over libusb", "libusb-1.0", If(kUsb, OpenUsb)},
+    {"sim", "a simulated card driven by the physics model", "", OpenSimAdc},
+    {"replay", "a capture played back", "", OpenReplayAdc},
 }};
+
+// ---- platform
+Result<std::unique_ptr<platform::Platform>> OpenModbus(const PlatformSettings& s) {
+  return platform::OpenModbusPlatform(s.platform);
+}
+Result<std::unique_ptr<platform::Platform>> OpenManual(const PlatformSettings& s) {
+  if (!s.stillness) return Error("platform manual: needs the field's stillness");
+  return platform::MakeManualPlatform(s.stillness, s.say);
+}
+Result<std::unique_ptr<platform::Platform>> OpenReplayPlatform(
+    const PlatformSettings& s) {
+  if (!s.playback) return NoCapture<Kind::kPlatform>();
+  return s.playback->ReplayPlatform();
+}
+
+const std::array<Backend<Kind::kPlatform>, 4> kPlatform = {{
+    {"modbus", "a rotation platform over Modbus TCP or RTU", "libmodbus",
+     If(kModbus, OpenModbus)},
+    {"sim", "a simulated platform (a Modbus server)", "libmodbus",
+     If(kModbus, OpenModbus)},
+    {"manual", "a cross turned by hand: postures by stillness", "", OpenManual},
+    {"replay", "a capture played back", "", OpenReplayPlatform},
+}};
+
+// ---- tmi
+Result<std::unique_ptr<tmi::TmiSource>> OpenSerial(const TmiSettings& s) {
+  return tmi::OpenSerialTmi(s.serial);
+}
+Result<std::unique_ptr<tmi::TmiSource>> OpenModbusTmi(const TmiSettings& s) {
+  return tmi::OpenModbusTmi(s.modbus);
+}
+Result<std::unique_ptr<tmi::TmiSource>> OpenSimTmi(const TmiSettings& s) {
+  return tmi::OpenSimTmi(s.sim, s.serial);
+}
+Result<std::unique_ptr<tmi::TmiSource>> OpenReplayTmi(const TmiSettings& s) {
+  if (!s.playback) return NoCapture<Kind::kTmi>();
+  return s.playback->ReplayTmi(s.real_time, s.serial.parser);
+}
+
+const std::array<Backend<Kind::kTmi>, 4> kTmi = {{
+    {"serial", "a proton/Overhauser magnetometer on a serial port", "", OpenSerial},
+    {"modbus", "a magnetometer with a Modbus interface", "libmodbus",
+     If(kModbus, OpenModbusTmi)},
+    {"sim", "a simulated magnetometer writing into a pty", "", OpenSimTmi},
+    {"replay", "a capture played back", "", OpenReplayTmi},
+}};
+
+template <Kind K>
+void AddInfos(std::vector<BackendInfo>* out) {
+  for (const Backend<K>& b : Backends<K>())
+    out->push_back({K, b.name, b.what, b.needs, b.open != nullptr});
+}
+
+template <Kind... Ks>
+std::vector<BackendInfo> Infos(KindList<Ks...>) {
+  std::vector<BackendInfo> out;
+  (AddInfos<Ks>(&out), ...);
+  return out;
+}
+
+template <Kind... Ks>
+std::string_view NameOf(Kind k, KindList<Ks...>) {
+  std::string_view name = "?";
+  ((k == Ks ? (name = KindOf<Ks>::kName, 0) : 0), ...);
+  return name;
+}
 
 }  // namespace
 
-std::string_view KindName(Kind k) {
-  switch (k) {
-    case Kind::kAdc:
-      return "adc";
-    case Kind::kPlatform:
-      return "platform";
-    case Kind::kTmi:
-      return "tmi";
-  }
-  return "?";
+template <>
+std::span<const Backend<Kind::kAdc>> Backends<Kind::kAdc>() {
+  return kAdc;
+}
+template <>
+std::span<const Backend<Kind::kPlatform>> Backends<Kind::kPlatform>() {
+  return kPlatform;
+}
+template <>
+std::span<const Backend<Kind::kTmi>> Backends<Kind::kTmi>() {
+  return kTmi;
 }
 
-std::span<const Backend> Backends() { return kBackends; }
+std::string_view KindName(Kind k) { return NameOf(k, EveryKind{}); }
+
+std::vector<BackendInfo> AllBackends() { return Infos(EveryKind{}); }
+
+std::string BackendNames(Kind kind) {
+  std::string known;
+  for (const BackendInfo& b : AllBackends()) {
+    if (b.kind == kind) known += (known.empty() ? "" : ", ") + std::string(b.name);
+  }
+  return known;
+}
+
+std::string NotCompiledIn(Kind kind, std::string_view name, std::string_view needs) {
+  return "driver " + std::string(name) + " for the " + std::string(KindName(kind)) +
+         " is not compiled in (needs " + std::string(needs) + ")";
+}
+
+std::string UnknownBackend(Kind kind, std::string_view name) {
+  return "unknown driver '" + std::string(name) + "' for the " +
+         std::string(KindName(kind)) + " (known: " + BackendNames(kind) + ")";
+}
 
 Status CheckBackend(Kind kind, std::string_view name) {
-  std::string known;
-  for (const Backend& b : kBackends) {
-    if (b.kind != kind) continue;
-    if (b.name == name) {
-      if (b.built) return Status::Ok();
-      return Error("driver " + std::string(name) + " for the " +
-                   std::string(KindName(kind)) + " is not compiled in (needs " +
-                   std::string(b.needs) + ")");
-    }
-    known += (known.empty() ? "" : ", ") + std::string(b.name);
+  for (const BackendInfo& b : AllBackends()) {
+    if (b.kind != kind || b.name != name) continue;
+    if (b.built) return Status::Ok();
+    return Error(NotCompiledIn(kind, b.name, b.needs));
   }
-  // A replayed tmi is part of the capture replay, named "replay" too.
-  if (kind == Kind::kTmi && name == "replay") return Status::Ok();
-  return Error("unknown driver '" + std::string(name) + "' for the " +
-               std::string(KindName(kind)) + " (known: " + known +
-               (kind == Kind::kTmi ? ", replay" : "") + ")");
+  return Error(UnknownBackend(kind, name));
 }
 
 }  // namespace tensorcal::drivers

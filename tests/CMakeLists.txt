@@ -17,14 +17,16 @@ endforeach()
 add_dependencies(cli_test tensorcal)
 add_dependencies(csv_test tensorcal)
 add_dependencies(report_test tensorcal)
-add_dependencies(device_tools_test tensorcal)
+add_dependencies(device_tools_test tensorcal tensorcald)
+target_compile_definitions(device_tools_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
 find_package(PNG REQUIRED)
 target_link_libraries(report_test PRIVATE tensorcal_report PNG::PNG)
 target_link_libraries(tmi_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
-target_link_libraries(capture_test PRIVATE tensorcal_capture)
+find_package(ZLIB REQUIRED)
+target_link_libraries(capture_test PRIVATE tensorcal_capture ZLIB::ZLIB)
 target_link_libraries(replay_test PRIVATE tensorcal_capture)
 target_link_libraries(rig_test PRIVATE tensorcal_rig)
-target_link_libraries(parts_test PRIVATE tensorcal_daemon)
+target_link_libraries(parts_test PRIVATE tensorcal_daemon PkgConfig::MODBUS)
 target_link_libraries(config_test PRIVATE tensorcal_daemon)
 target_link_libraries(stream_test PRIVATE tensorcal_daemon)
 # The stream server in a child process with few file descriptors.
@@ -114,3 +116,6 @@ add_test(NAME Unit.HardeningExposureIsAtMost2_5
     ${CMAKE_BINARY_DIR}/systemd/tensorcald.service)
 set_tests_properties(Unit.HardeningExposureIsAtMost2_5 PROPERTIES
   SKIP_RETURN_CODE 77 PASS_REGULAR_EXPRESSION "≤ 2.5" TIMEOUT 60)
+# drivers/template/: a new backend touches its file, its registry row and its test.
+add_test(NAME Drivers.EveryBackendOpensThroughTheRegistry
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_backend_dispatch.sh ${PROJECT_SOURCE_DIR})

@@ -5,7 +5,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
+#include <zlib.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -68,6 +70,78 @@ TEST_F(Capture, EveryRecordKindRoundTrips) {
   EXPECT_EQ(recs[4].platform.pitch_deg, -20.25);
   EXPECT_EQ(recs[4].platform.status, 2);
   EXPECT_EQ(recs[5].text, R"({"event":"posture","n":1})");
+}
+
+// The kinds that record whatever the devices said (docs/capture-format.md).
+TEST_F(Capture, ReadingsRejectionsAndCommandsRoundTrip) {
+  const std::string path = (dir_ / "b.tcap").string();
+  auto w = CaptureWriter::Create(path, "{}");
+  ASSERT_TRUE(w) << w.error();
+  (*w)->AddTmiReading({1, 2}, {54321.25, 95, std::nullopt});
+  (*w)->AddTmiReading({3, 4}, {48000.5, -1, 43200.25});
+  (*w)->AddTmiRejected({5, 6}, "registers 10-11: 0x7fc0 0x0000",
+                       "field is not a finite number");
+  (*w)->AddPlatformCommand({7, 8}, {PlatformCommand::Kind::kMove, 30, -20.5, 90, ""});
+  (*w)->AddPlatformCommand({9, 10}, {PlatformCommand::Kind::kHome, 0, 0, 0, "timeout"});
+  ASSERT_TRUE((*w)->Flush());
+  auto r = CaptureReader::Open(path);
+  ASSERT_TRUE(r) << r.error();
+  std::vector<Record> recs;
+  while (auto rec = (*r)->Next()) recs.push_back(*rec);
+  ASSERT_EQ(recs.size(), 5u);
+  EXPECT_TRUE((*r)->warnings().empty());
+  EXPECT_EQ(recs[0].type, RecordType::kTmiReading);
+  EXPECT_EQ(recs[0].tmi.field_nT, 54321.25);
+  EXPECT_EQ(recs[0].tmi.quality, 95);
+  EXPECT_FALSE(recs[0].tmi.device_time);
+  EXPECT_EQ(recs[1].tmi.quality, -1);
+  EXPECT_EQ(recs[1].tmi.device_time, 43200.25);
+  EXPECT_EQ(recs[2].type, RecordType::kTmiRejected);
+  EXPECT_EQ(recs[2].text, "registers 10-11: 0x7fc0 0x0000");
+  EXPECT_EQ(recs[2].why, "field is not a finite number");
+  EXPECT_EQ(recs[2].at.utc_ns, 6);
+  EXPECT_EQ(recs[3].type, RecordType::kPlatformCommand);
+  EXPECT_EQ(recs[3].command.kind, PlatformCommand::Kind::kMove);
+  EXPECT_EQ(recs[3].command.pitch_deg, -20.5);
+  EXPECT_EQ(recs[3].command.error, "");
+  EXPECT_EQ(recs[4].command.kind, PlatformCommand::Kind::kHome);
+  EXPECT_EQ(recs[4].command.error, "timeout");
+}
+
+// A later version of a kind may append fields: a reader of version 1 reads
+// the fields it knows. A version 0 or a short payload is damage, skipped.
+TEST_F(Capture, ALaterPayloadVersionIsReadAndADamagedOneSkipped) {
+  Record r;
+  r.type = RecordType::kTmiReading;
+  r.tmi = {50000, 90, std::nullopt};
+  std::string rec = EncodeRecord(r);
+  // Rebuild it as version 2 with 4 more bytes: payload and CRC change.
+  const size_t head = 4 + 1 + 1 + 4 + 8 + 8;
+  std::string payload = rec.substr(head, rec.size() - head - 4);
+  payload[0] = 2;
+  payload += "more";
+  std::string v2 = rec.substr(0, head) + payload;
+  const uint32_t len = static_cast<uint32_t>(payload.size());
+  std::memcpy(&v2[6], &len, 4);
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(v2.data() + 4), v2.size() - 4));
+  v2.append(reinterpret_cast<const char*>(&crc), 4);
+  size_t used = 0;
+  std::string why;
+  std::optional<Record> got = DecodeRecord(v2, &used, &why);
+  ASSERT_TRUE(got) << why;
+  EXPECT_EQ(used, v2.size());
+  EXPECT_EQ(got->tmi.field_nT, 50000);
+  EXPECT_EQ(got->tmi.quality, 90);
+  // Version 0 does not exist: the record is skipped whole, with why.
+  std::string v0 = rec;
+  v0[head] = 0;
+  const uint32_t crc0 = static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(v0.data() + 4), v0.size() - 4 - 4));
+  std::memcpy(&v0[v0.size() - 4], &crc0, 4);
+  EXPECT_FALSE(DecodeRecord(v0, &used, &why));
+  EXPECT_EQ(used, v0.size());
+  EXPECT_EQ(why, "malformed record of type 5");
 }
 
 TEST_F(Capture, AWriterFlushesToDiskAtLeastOnceASecondWithoutClosing) {

@@ -232,7 +232,7 @@ TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
   ASSERT_EQ(rep.code, 0) << rep.err;
   EXPECT_THAT(rep.err, HasSubstr(" 1 gaps)"));
   // The magnetometer's readings are in it as the lines received, and replay
-  // through its parser (rejected lines are counted, not recorded).
+  // through its parser (rejected lines are records of their own, with why).
   std::smatch lines;
   ASSERT_TRUE(std::regex_search(
       rep.err, lines, std::regex(R"((\d+) magnetometer lines \((\d+) readings\))")));

@@ -4,6 +4,9 @@
 #include <sys/wait.h>
 
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "tests/cli_runner.h"
@@ -156,7 +159,62 @@ TEST(AdcTool, AMissingOrMisconfiguredCardIsNamed) {
   EXPECT_THAT(o.text, HasSubstr("misconfigured: rate × channels = 1200000 samples/s"));
   o = Tc("adc --driver carrier-pigeon");
   EXPECT_EQ(o.code, 1);
-  EXPECT_THAT(o.text, HasSubstr("unknown driver 'carrier-pigeon' (usb, sim, replay)"));
+  EXPECT_THAT(o.text, HasSubstr("tensorcal adc: unknown driver 'carrier-pigeon' for the "
+                                "adc (known: usb, sim, replay)"));
+}
+
+// The operator tools and the daemon open devices through one table, so a name
+// it does not hold is refused in the same words by each: the CLI, tensorcald
+// --check-config and tensorcald at start.
+TEST(DeviceTools, AnUnknownDriverIsRefusedInTheSameWordsByTheToolsAndTheDaemon) {
+  const std::string tmi_says =
+      "unknown driver 'carrier-pigeon' for the tmi (known: serial, modbus, sim, replay)";
+  const std::string platform_says =
+      "unknown driver 'carrier-pigeon' for the platform (known: modbus, sim, manual, "
+      "replay)";
+  Out o = Tc("tmi --driver carrier-pigeon --device /dev/null");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("tensorcal tmi: " + tmi_says));
+  o = Tc("platform --driver carrier-pigeon --endpoint tcp://127.0.0.1:1");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("tensorcal platform: " + platform_says));
+
+  char dir[] = "/tmp/tensorcal-drivers-XXXXXX";
+  ASSERT_NE(mkdtemp(dir), nullptr);
+  const std::string conf = std::string(dir) + "/rig.toml";
+  std::ofstream(conf) << "[daemon]\nstate_dir = \"" << dir
+                      << "\"\n[adc]\ndriver = \"sim\"\n[platform]\ndriver = "
+                         "\"carrier-pigeon\"\n[tmi]\ndriver = \"carrier-pigeon\"\n";
+  for (const std::string& args : {" --check-config " + conf, " --config " + conf}) {
+    const testing::CommandResult d = testing::RunCommand("'" TENSORCALD "'" + args);
+    EXPECT_EQ(d.code, 1) << args;
+    EXPECT_THAT(d.all(), HasSubstr("platform.driver: " + platform_says)) << args;
+    EXPECT_THAT(d.all(), HasSubstr("tmi.driver: " + tmi_says)) << args;
+    if (args.find("--check-config") != std::string::npos) {  // with file and line
+      EXPECT_THAT(d.all(), HasSubstr("rig.toml:6: platform.driver: " + platform_says));
+      EXPECT_THAT(d.all(), HasSubstr("rig.toml:8: tmi.driver: " + tmi_says));
+    }
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// `tensorcal tmi` and `platform` reach every backend of the table, not only the
+// serial and Modbus ones they once opened by hand.
+TEST(DeviceTools, TheTmiAndPlatformToolsOpenAnyBackendOfTheTable) {
+  Out o = Tc("tmi --driver sim --seconds 1.5");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("55000."));
+  EXPECT_THAT(o.text, HasSubstr("serial:/dev/pts/"));
+  o = Tc("tmi --driver replay --capture " TENSORCAL_TEST_DATA
+         "/sim-rig.tcap --seconds 1.5");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("tmi replay: 3 lines"));
+  o = Tc("platform --driver replay --capture " TENSORCAL_TEST_DATA "/sim-rig.tcap");
+  EXPECT_EQ(o.code, 0) << o.text;
+  EXPECT_THAT(o.text, HasSubstr("roll "));
+  o = Tc("tmi --driver replay --capture /nonexistent.tcap");
+  EXPECT_EQ(o.code, 1);
+  EXPECT_THAT(o.text, HasSubstr("/nonexistent.tcap"));
 }
 
 }  // namespace

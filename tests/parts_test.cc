@@ -8,13 +8,16 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
 #include "capture/capture.h"
+#include "capture/replay.h"
 #include "daemon/daemon.h"
 #include "daemon/device_set.h"
 #include "daemon/fan_out.h"
@@ -24,6 +27,7 @@
 #include "rig/lines.h"
 #include "rig/processor.h"
 #include "temp_dir.h"
+#include "tests/modbus_magnetometer.h"
 
 namespace tensorcal::daemon {
 namespace {
@@ -293,6 +297,144 @@ TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
   }
   EXPECT_GT(lines, 0u);
   EXPECT_GE(frames, s["counters"]["frames"].get<uint64_t>());  // every counted frame
+}
+
+// The records of every capture the daemon wrote under dir/captures, in order.
+std::vector<std::string> Captures(const std::filesystem::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& f : std::filesystem::directory_iterator(dir / "captures"))
+    out.push_back(f.path().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Steps the daemon and hands each stream line to `line` until it returns true
+// or 60 s pass (a loaded machine, sanitizers).
+bool StepUntil(Daemon& d, Client& c,
+               const std::function<bool(const std::string&)>& line) {
+  for (auto until = Clock::now() + std::chrono::seconds(60); Clock::now() < until;) {
+    d.Step();
+    while (auto l = c.Line()) {
+      if (line(*l)) return true;
+    }
+  }
+  return false;
+}
+
+// Issue 9 item 5: the Modbus magnetometer's readings are records of their own,
+// and what it sent that was no reading is kept with why; the capture replays
+// to the TMI lines the daemon streamed, byte for byte, rejections included.
+TEST(Daemon, AModbusMagnetometersCaptureReplaysToTheTmiLinesItStreamed) {
+  testing::ModbusMagnetometer mag;
+  mag.SetFloat(54321.25f, 95);
+  testing::TempDir dir("parts");
+  const std::string cfg = (dir.path() / "t.toml").string();
+  std::ofstream(cfg) << "[daemon]\nstate_dir = \"" << dir.path().string()
+                     << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
+                        "[platform]\ndriver = \"manual\"\n"
+                        "[tmi]\ndriver = \"modbus\"\nendpoint = \"tcp://127.0.0.1:"
+                     << mag.port()
+                     << "\"\nfield_register = 10\n"
+                        "[stream]\nlisten = \"127.0.0.1:0\"\n";
+  auto d = std::make_unique<Daemon>(cfg);
+  ASSERT_TRUE(d->Open());
+  Client c(d->port());
+  ASSERT_TRUE(c.ok());
+  std::vector<std::string> streamed;
+  int readings = 0, dropped = 0, phase = 0;
+  const bool done = StepUntil(*d, c, [&](const std::string& l) {
+    if (l.find(R"("class":"TMI")") == std::string::npos) return false;
+    streamed.push_back(l);
+    const bool reading = l.find(R"("field":)") != std::string::npos;
+    readings += reading;
+    dropped += !reading;
+    if (phase == 0 && readings >= 4) {
+      mag.SetFloat(5000, 95);  // below the plausible range
+      phase = 1;
+    } else if (phase == 1 && dropped >= 3) {
+      mag.Set(0x7fc00000u, 95);  // not a number
+      phase = 2;
+    } else if (phase == 2 && dropped >= 6) {
+      mag.SetFloat(54000.5f, 97);  // good again
+      phase = 3;
+    }
+    return phase == 3 && readings >= 8;
+  });
+  ASSERT_TRUE(done) << streamed.size() << " TMI lines";
+  d.reset();  // flushes the capture
+  const std::vector<std::string> files = Captures(dir.path());
+  ASSERT_EQ(files.size(), 1u);
+  uint64_t values = 0, rejected = 0, events = 0;
+  auto r = capture::CaptureReader::Open(files[0]);
+  ASSERT_TRUE(r) << r.error();
+  while (auto rec = (*r)->Next()) {
+    values += rec->type == capture::RecordType::kTmiReading;
+    rejected += rec->type == capture::RecordType::kTmiRejected;
+    events += rec->type == capture::RecordType::kEvent;
+  }
+  EXPECT_GE(values, 8u);
+  EXPECT_GE(rejected, 6u);
+  EXPECT_EQ(events, 0u);  // no reading hides in an event any more
+  std::vector<std::string> replayed;
+  capture::ReplayOptions o;
+  o.decimate = 20;  // the daemon's: adc.rate_hz / stream.output_rate_hz
+  auto sum = capture::Replay(files[0], o, [&](const std::string& l) {
+    if (l.find(R"("class":"TMI")") != std::string::npos) replayed.push_back(l);
+  });
+  ASSERT_TRUE(sum) << sum.error();
+  EXPECT_EQ(sum->tmi_readings, values);
+  EXPECT_EQ(sum->tmi_rejected, rejected);
+  ASSERT_GE(replayed.size(), streamed.size());  // the capture may hold a few more
+  for (size_t k = 0; k < streamed.size(); ++k) EXPECT_EQ(replayed[k], streamed[k]) << k;
+  EXPECT_THAT(streamed,
+              ::testing::Contains(HasSubstr(
+                  R"("dropped":"field 5000.000 nT outside 15000..120000 nT")")));
+  EXPECT_THAT(streamed, ::testing::Contains(
+                            HasSubstr(R"("dropped":"field is not a finite number")")));
+}
+
+// The platform's readings and every command sent to it are in the capture, and
+// replay shows both (PLATFORM and COMMAND lines).
+TEST(Daemon, ASessionsPlatformReadingsAndCommandsAreCapturedAndReplayed) {
+  testing::TempDir dir("parts");
+  const std::string cfg = (dir.path() / "t.toml").string();
+  std::ofstream(cfg) << "[daemon]\nstate_dir = \"" << dir.path().string()
+                     << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
+                        "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n"
+                        "[tmi]\ndriver = \"sim\"\n"
+                        "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
+                        "[sampler]\nwindow_s = 0.5\nstill_hold_s = 0.2\n"
+                        "[calibration]\nsession = \"s1\"\nplan = \"random:20\"\n";
+  auto d = std::make_unique<Daemon>(cfg);
+  ASSERT_TRUE(d->Open());
+  Client c(d->port());
+  ASSERT_TRUE(c.ok());
+  Daemon::RequestReload();  // as SIGHUP: the named session starts
+  std::string sessions;
+  const bool moved = StepUntil(*d, c, [&](const std::string& l) {
+    const nlohmann::json j = nlohmann::json::parse(l, nullptr, false);
+    if (!j.is_object() || j.value("class", "") != "SESSION") return false;
+    sessions += l + "\n";
+    return j.value("state", "") == "posture";
+  });
+  ASSERT_TRUE(moved) << "the session sampled no posture: " << sessions;
+  d.reset();
+  const std::vector<std::string> files = Captures(dir.path());
+  ASSERT_FALSE(files.empty());
+  std::vector<std::string> commands, platform;
+  auto sum = capture::Replay(files[0], {}, [&](const std::string& l) {
+    if (l.find(R"("class":"COMMAND")") != std::string::npos) commands.push_back(l);
+    if (l.find(R"("class":"PLATFORM")") != std::string::npos) platform.push_back(l);
+  });
+  ASSERT_TRUE(sum) << sum.error();
+  ASSERT_GE(commands.size(), 1u);
+  EXPECT_EQ(sum->commands, commands.size());
+  EXPECT_THAT(
+      commands[0],
+      ::testing::MatchesRegex(R"(\{"class":"COMMAND","time":"[^"]+","device":"platform",)"
+                              R"("command":"move","roll":-?[0-9.]+,"pitch":-?[0-9.]+,)"
+                              R"("yaw":-?[0-9.]+\})"));
+  EXPECT_GE(platform.size(), 1u);  // where it settled, read after the move
 }
 
 }  // namespace

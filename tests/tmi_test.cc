@@ -181,75 +181,15 @@ TEST(SerialTmi, MissingNonSerialAndBusyDevicesAreNamed) {
 }  // namespace
 }  // namespace tensorcal::drivers::tmi
 
-#include <modbus/modbus.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-
-#include <atomic>
 #include <cstring>
 
 #include "drivers/tmi/modbus_tmi.h"
+#include "tests/modbus_magnetometer.h"
 
 namespace tensorcal::drivers::tmi {
 namespace {
 
-// A magnetometer that speaks Modbus TCP: a libmodbus server with the field in
-// input registers 10-11 and a quality in 12.
-class ModbusMagnetometer {
- public:
-  ModbusMagnetometer() {
-    ctx_ = modbus_new_tcp("127.0.0.1", 0);
-    map_ = modbus_mapping_new(0, 0, 0, 20);
-    listen_ = modbus_tcp_listen(ctx_, 1);
-    sockaddr_in a{};
-    socklen_t len = sizeof a;
-    getsockname(listen_, reinterpret_cast<sockaddr*>(&a), &len);
-    port_ = ntohs(a.sin_port);
-    thread_ = std::thread([this] {
-      int s = modbus_tcp_accept(ctx_, &listen_);
-      if (s < 0) return;
-      uint8_t q[MODBUS_TCP_MAX_ADU_LENGTH];
-      while (!stop_) {
-        const int rc = modbus_receive(ctx_, q);
-        if (rc > 0) {
-          std::lock_guard<std::mutex> l(mu_);
-          modbus_reply(ctx_, q, rc, map_);
-        } else if (rc == -1) {
-          break;
-        }
-      }
-    });
-  }
-  ~ModbusMagnetometer() {
-    stop_ = true;
-    shutdown(listen_, SHUT_RDWR);
-    modbus_close(ctx_);
-    thread_.join();
-    close(listen_);
-    modbus_mapping_free(map_);
-    modbus_free(ctx_);
-  }
-  void SetFloat(float v, uint16_t quality) {
-    uint32_t u;
-    std::memcpy(&u, &v, 4);
-    Set(u, quality);
-  }
-  void Set(uint32_t u, uint16_t quality) {
-    std::lock_guard<std::mutex> l(mu_);
-    map_->tab_input_registers[10] = static_cast<uint16_t>(u >> 16);
-    map_->tab_input_registers[11] = static_cast<uint16_t>(u & 0xffff);
-    map_->tab_input_registers[12] = quality;
-  }
-  int port() const { return port_; }
-
- private:
-  modbus_t* ctx_;
-  modbus_mapping_t* map_;
-  int listen_ = -1, port_ = 0;
-  std::mutex mu_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
-};
+using testing::ModbusMagnetometer;
 
 TEST(ModbusTmi, DecodesFloat32AndScaledInt32InEitherWordOrder) {
   ModbusTmiOptions o;
@@ -323,6 +263,9 @@ TEST(ModbusTmi, AMissingInstrumentIsNamed) {
 }  // namespace
 }  // namespace tensorcal::drivers::tmi
 
+#include <array>
+
+#include "drivers/adc/sim_adc.h"
 #include "drivers/registry.h"
 #include "drivers/template/template_driver.h"
 
@@ -338,14 +281,59 @@ TEST(Registry, NamesEveryBackendAndSaysWhatIsMissing) {
   ASSERT_FALSE(s);
   EXPECT_EQ(s.error(), "unknown driver 'firewire' for the adc (known: usb, sim, replay)");
   int built = 0;
-  for (const Backend& b : Backends()) {
+  for (const BackendInfo& b : AllBackends()) {
     EXPECT_FALSE(b.what.empty()) << b.name;
     built += b.built;
     if (!b.built) {
       EXPECT_FALSE(b.needs.empty()) << b.name;
     }
   }
-  EXPECT_EQ(built, 10);
+  EXPECT_EQ(built, 11);
+  EXPECT_EQ(BackendNames(Kind::kTmi), "serial, modbus, sim, replay");
+  EXPECT_EQ(BackendNames(Kind::kPlatform), "modbus, sim, manual, replay");
+}
+
+// A row whose library was missing at build time has no open function; asking
+// for it says so in the words CheckBackend uses, and nothing is opened.
+TEST(Registry, ACompiledOutRowSaysWhatItNeeds) {
+  const std::array<Backend<Kind::kAdc>, 2> rows = {{
+      {"usb", "the card", "libusb-1.0", nullptr},
+      {"sim", "a simulated card", "",
+       [](const AdcSettings& s) -> Result<std::unique_ptr<adc::AdcDevice>> {
+         adc::SimAdcOptions o;
+         o.adc = s.adc;
+         return adc::MakeSimAdc(o);
+       }},
+  }};
+  Result<const Backend<Kind::kAdc>*> usb =
+      FindBackend<Kind::kAdc>(std::span<const Backend<Kind::kAdc>>(rows), "usb");
+  ASSERT_FALSE(usb);
+  EXPECT_EQ(usb.error(), "driver usb for the adc is not compiled in (needs libusb-1.0)");
+  EXPECT_EQ(usb.error(), NotCompiledIn(Kind::kAdc, "usb", "libusb-1.0"));
+  Result<const Backend<Kind::kAdc>*> sim =
+      FindBackend<Kind::kAdc>(std::span<const Backend<Kind::kAdc>>(rows), "sim");
+  ASSERT_TRUE(sim) << sim.error();
+  Result<std::unique_ptr<adc::AdcDevice>> dev = (*sim)->open(AdcSettings());
+  ASSERT_TRUE(dev) << dev.error();
+  EXPECT_EQ((*dev)->name(), "adc sim");
+}
+
+// Every kind opens through its table, and the replay rows say what they lack.
+TEST(Registry, OpensEveryKindByName) {
+  auto a = Open<Kind::kAdc>("sim", AdcSettings());
+  ASSERT_TRUE(a) << a.error();
+  EXPECT_EQ((*a)->name(), "adc sim");
+  auto t = Open<Kind::kTmi>("replay", TmiSettings());
+  ASSERT_FALSE(t);
+  EXPECT_EQ(t.error(),
+            "driver replay for the tmi needs the capture file to play (adc.capture)");
+  auto p = Open<Kind::kPlatform>("carrier-pigeon", PlatformSettings());
+  ASSERT_FALSE(p);
+  EXPECT_EQ(p.error(), CheckBackend(Kind::kPlatform, "carrier-pigeon").error());
+  EXPECT_EQ(
+      p.error(),
+      "unknown driver 'carrier-pigeon' for the platform (known: modbus, sim, manual, "
+      "replay)");
 }
 
 TEST(Registry, TheTemplateDriverCompilesAndValidates) {

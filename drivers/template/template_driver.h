@@ -1,15 +1,27 @@
-// A template for a new device kind: copy this folder, rename, fill the slots.
+// A template for a new backend or a new device kind: copy, rename, fill the slots.
 //
-// A device kind is one folder under drivers/ and one line per backend in
-// drivers/registry.cc. Every file a new kind touches:
+// A new backend of an existing kind (a second ADC card, say) touches:
+//   drivers/<kind>/<backend>.cc   the backend: a class behind the kind's interface
+//                                 and its Open… function (options in <kind>.h or
+//                                 a <backend>.h beside it)
+//   drivers/registry.cc           one row: name, what, needs, open; its source in
+//                                 drivers/CMakeLists.txt (under an if() when a
+//                                 library may be missing: the row's open is then
+//                                 If(kHaveIt, …), null, and says "not compiled in")
+//   tests/<kind>_test.cc          the backend through Open<Kind::k…>("<backend>")
+// Nothing else: the daemon (daemon/device_set.cc), `tensorcal adc|platform|tmi`
+// and `--check-config` reach it by its name through the table, and the test
+// Drivers.EveryBackendOpensThroughTheRegistry fails if one of them starts
+// opening a backend by itself.
+//
+// A new device kind (below, a thermometer) touches in addition:
 //   drivers/<kind>/<kind>.h        the interface below, its options and records
-//   drivers/<kind>/<real>.cc       the real backend (Open… factory)
+//   drivers/registry.h             one Kind value, its KindOf<> (device, settings,
+//                                  name) and the kind in EveryKind
+//   drivers/registry.cc            its table and Backends<> specialisation
 //   drivers/<kind>/sim_<kind>.cc   a simulated backend: a real protocol peer
 //                                  (a pty, a Modbus server, a USB emulation)
-//   drivers/registry.cc            one line per backend; stubs.cc when its
-//                                  library may be missing at build time
-//   capture/capture.h, replay.cc   a record type and a replay backend
-//   tests/<kind>_test.cc           through the real library path
+//   capture/ and the daemon        a record type, its replay, a config section
 //   fuzz/<kind>_fuzz.cc            for every parser of what the device sends
 //   docs/drivers.md                a section: protocol, options, errors
 //

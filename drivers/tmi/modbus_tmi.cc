@@ -4,9 +4,11 @@
 #include <modbus/modbus.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <thread>
 #include <vector>
@@ -61,11 +63,17 @@ class ModbusTmi final : public TmiSource {
     const std::optional<double> field = DecodeField(f, o_);
     if (!field || *field < o_.min_field_nT || *field > o_.max_field_nT) {
       ++counters_.garbage;
+      char why[96];
+      std::snprintf(why, sizeof why, "field %.3f nT outside %.0f..%.0f nT",
+                    field.value_or(0), o_.min_field_nT, o_.max_field_nT);
+      Reject(at, f, field ? why : "field is not a finite number");
       return Status::Ok();
     }
     const int q = o_.quality_register >= 0 ? regs[o_.quality_register - first_] : -1;
     if (q >= 0 && q < o_.min_quality) {
       ++counters_.low_quality;
+      Reject(at, f,
+             "quality " + std::to_string(q) + " below " + std::to_string(o_.min_quality));
       return Status::Ok();
     }
     ++counters_.readings;
@@ -74,8 +82,17 @@ class ModbusTmi final : public TmiSource {
   }
   const TmiCounters& counters() const override { return counters_; }
   std::string name() const override { return "tmi modbus " + o_.endpoint; }
+  void TakeRejected(std::vector<TmiRejected>* out) override { rejected_.MoveTo(out); }
 
  private:
+  // What was read, as the registers' words: "registers 10-11: 0x7fc0 0x0000".
+  void Reject(const Timestamp& at, const std::array<uint16_t, 2>& f, std::string why) {
+    char what[64];
+    std::snprintf(what, sizeof what, "registers %d-%d: 0x%04x 0x%04x", o_.field_register,
+                  o_.field_register + 1, f[0], f[1]);
+    rejected_.Add({at, what, std::move(why)});
+  }
+  RejectedHold rejected_;
   modbus_t* ctx_;
   ModbusTmiOptions o_;
   int first_ = 0, count_ = 2;

@@ -76,9 +76,11 @@ class SerialTmi final : public TmiSource {
             break;
           case ParseOutcome::kLowQuality:
             ++counters_.low_quality;
+            Reject(at, line, r.why);
             break;
           case ParseOutcome::kGarbage:
             ++counters_.garbage;
+            Reject(at, line, r.why);
             break;
         }
       }
@@ -89,8 +91,13 @@ class SerialTmi final : public TmiSource {
   }
   const TmiCounters& counters() const override { return counters_; }
   std::string name() const override { return "serial:" + options_.device; }
+  void TakeRejected(std::vector<TmiRejected>* out) override { rejected_.MoveTo(out); }
 
  private:
+  void Reject(const Timestamp& at, const std::string& line, const std::string& why) {
+    rejected_.Add({at, line, why});
+  }
+  RejectedHold rejected_;
   Status Fail(const char* what) const {
     return Error(name() + ": " + what + " failed: " + std::strerror(errno));
   }

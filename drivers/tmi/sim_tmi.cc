@@ -131,4 +131,36 @@ void SimTmi::Run() {
   }
 }
 
+namespace {
+
+// Declared in this order so the serial source is closed before the simulator.
+class SimTmiSource final : public TmiSource {
+ public:
+  SimTmiSource(std::unique_ptr<SimTmi> sim, std::unique_ptr<TmiSource> serial)
+      : sim_(std::move(sim)), serial_(std::move(serial)) {}
+  Status Poll(int timeout_ms, std::vector<TmiReading>* out) override {
+    return serial_->Poll(timeout_ms, out);
+  }
+  const TmiCounters& counters() const override { return serial_->counters(); }
+  std::string name() const override { return serial_->name(); }
+
+ private:
+  std::unique_ptr<SimTmi> sim_;
+  std::unique_ptr<TmiSource> serial_;
+};
+
+}  // namespace
+
+Result<std::unique_ptr<TmiSource>> OpenSimTmi(const SimTmiOptions& sim,
+                                              const SerialOptions& serial) {
+  Result<std::unique_ptr<SimTmi>> s = SimTmi::Create(sim);
+  if (!s) return Error(s.error());
+  (*s)->Start();
+  SerialOptions o = serial;
+  o.device = (*s)->slave_path();
+  Result<std::unique_ptr<TmiSource>> t = OpenSerialTmi(o);
+  if (!t) return Error(t.error());
+  return std::unique_ptr<TmiSource>(new SimTmiSource(std::move(*s), std::move(*t)));
+}
+
 }  // namespace tensorcal::drivers::tmi

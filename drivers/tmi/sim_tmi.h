@@ -20,6 +20,7 @@
 
 #include "common/result.h"
 #include "drivers/tmi/line_parser.h"
+#include "drivers/tmi/tmi.h"
 
 namespace tensorcal::drivers::tmi {
 
@@ -65,5 +66,11 @@ class SimTmi {
   std::atomic<uint64_t> written_{0};
   std::thread thread_;
 };
+
+// The simulated instrument and the serial backend reading its pty, as one
+// source (driver = "sim"): `serial` gives the speed and the parser, its device
+// is the pty's. The simulator runs until the source is destroyed.
+Result<std::unique_ptr<TmiSource>> OpenSimTmi(const SimTmiOptions& sim,
+                                              const SerialOptions& serial);
 
 }  // namespace tensorcal::drivers::tmi

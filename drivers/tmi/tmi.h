@@ -29,6 +29,32 @@ struct TmiReading {
   std::string line;  // the line as received (serial and replay), for captures
 };
 
+// What the instrument said that was no reading, and why the driver rejected
+// it: a line the parser refused (serial), registers out of range (Modbus).
+struct TmiRejected {
+  Timestamp at;      // when it arrived
+  std::string what;  // the line as received, or the values read
+  std::string why;   // the parser's or the driver's reason
+};
+// A source holds at most this many rejections between two TakeRejected calls;
+// beyond, they are only counted (garbage, low_quality).
+inline constexpr size_t kMaxRejectedHeld = 256;
+
+// What a source rejected since the last TakeRejected, bounded.
+class RejectedHold {
+ public:
+  void Add(TmiRejected r) {
+    if (held_.size() < kMaxRejectedHeld) held_.push_back(std::move(r));
+  }
+  void MoveTo(std::vector<TmiRejected>* out) {
+    for (TmiRejected& r : held_) out->push_back(std::move(r));
+    held_.clear();
+  }
+
+ private:
+  std::vector<TmiRejected> held_;
+};
+
 struct TmiCounters {
   uint64_t lines = 0;        // whole lines received
   uint64_t readings = 0;     // accepted
@@ -44,6 +70,10 @@ class TmiSource {
   // (device gone, read failure) names the device.
   virtual Status Poll(int timeout_ms, std::vector<TmiReading>* out) = 0;
   virtual const TmiCounters& counters() const = 0;
+  // Moves what was rejected since the last call to the end of *out, so that a
+  // capture records it (at most kMaxRejectedHeld). Default: the source keeps
+  // none.
+  virtual void TakeRejected(std::vector<TmiRejected>* out) { static_cast<void>(out); }
   // "serial:/dev/ttyUSB0"
   virtual std::string name() const = 0;
 };
