@@ -5,6 +5,7 @@
 #include <ctime>
 #include <nlohmann/json.hpp>
 
+#include "calib/method_traits.h"
 #include "formats/atomic_file.h"
 
 namespace tensorcal::formats {
@@ -74,17 +75,6 @@ calib::SiteGradient SiteFromJson(const json& o) {
   return s;
 }
 
-std::string FrameOf(calib::Method m) {
-  switch (m) {
-    case calib::Method::kVector:
-      return "platform";
-    case calib::Method::kSingleSensor:
-      return "sensor-1";
-    default:
-      return "artificial-reference";
-  }
-}
-
 }  // namespace
 
 std::string NowIso8601() {
@@ -116,7 +106,7 @@ std::string FormatCalibrationJson(const CalibrationFile& file) {
   j["layout"] = c.layout;
   j["baseline_m"] = c.baseline_m;
   j["postures"] = c.postures;
-  j["frame"] = FrameOf(c.method);
+  j["frame"] = std::string(calib::Traits(c.method).frame);
   if (c.reference) {
     const calib::SensorParams& p = c.reference->params;
     j["reference"] = ParamsJson(p.ToArray(), 9);

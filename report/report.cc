@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "calib/calibrate.h"
+#include "calib/method_traits.h"
 #include "calib/tensor.h"
 #include "formats/atomic_file.h"
 
@@ -138,12 +139,7 @@ struct Series {
 Series Compute(const ReportInputs& in) {
   const calib::Calibration& c = in.calibration.cal;
   const calib::Corrector correct(c);
-  std::optional<calib::Mat3> mo;
-  if (c.reference &&
-      (c.method == calib::Method::kArtificial || c.method == calib::Method::kTwoStep ||
-       c.method == calib::Method::kFirstOrder)) {
-    mo = calib::CorrectionMatrix(c.reference->params);
-  }
+  const calib::ReferenceVectors reference(c);
   Series s;
   for (const calib::Posture& p : in.postures) {
     s.ids.push_back(p.id);
@@ -152,15 +148,7 @@ Series Compute(const ReportInputs& in) {
     s.raw.push_back(p.raw);
     const calib::PostureVectors b = correct(p);
     s.cal.push_back(b);
-    if (mo) {
-      s.ref.push_back(*mo * (calib::CentreReading(p) - c.reference->params.i));
-    } else if (c.method == calib::Method::kVector && p.ref) {
-      s.ref.push_back(*p.ref);
-    } else if (c.method == calib::Method::kSingleSensor) {
-      s.ref.push_back(b[0]);
-    } else {
-      s.ref.push_back((b[0] + b[1] + b[2] + b[3]) / 4.0);
-    }
+    s.ref.push_back(reference(p, b));
     s.outlier.push_back(std::find(c.outliers.begin(), c.outliers.end(), p.id) !=
                         c.outliers.end());
   }
@@ -168,14 +156,7 @@ Series Compute(const ReportInputs& in) {
 }
 
 std::string ReferenceName(const calib::Calibration& c) {
-  switch (c.method) {
-    case calib::Method::kVector:
-      return "platform vector reference";
-    case calib::Method::kSingleSensor:
-      return "sensor 1 (calibrated)";
-    default:
-      return "artificial reference";
-  }
+  return std::string(calib::Traits(c.method).reference_name);
 }
 
 const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c",
@@ -254,79 +235,93 @@ Status CheckMatch(const ReportInputs& in) {
   return Status::Ok();
 }
 
-Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& opt) {
-  if (Status s = CheckMatch(in); !s) return Error(s.error());
-  const calib::Calibration& c = in.calibration.cal;
-  const Series s = Compute(in);
-  const size_t n_post = s.ids.size();
-  const std::string refname = ReferenceName(c);
+namespace {
 
-  // Metrics over the postures the fit used (outliers left out), before and after.
-  calib::RmseAccumulator before(c.baseline_m), after(c.baseline_m);
-  std::array<double, kSensors> ref_rmse{};
+// The RMSEs over the postures the fit used (outliers left out), before and after.
+struct Metrics {
+  std::array<double, kSensors> tmi_before{}, tmi_after{};
+  std::array<double, 6> tensor_before{}, tensor_after{};
+  std::array<double, kSensors> ref_rmse{};  // after, against the reference vectors
   size_t used = 0;
-  for (size_t k = 0; k < n_post; ++k) {
+};
+
+Metrics Measure(const Series& s, const calib::Calibration& c) {
+  calib::RmseAccumulator before(c.baseline_m), after(c.baseline_m);
+  Metrics m;
+  for (size_t k = 0; k < s.ids.size(); ++k) {
     if (s.outlier[k]) continue;
     before.Add(s.raw[k], s.tmi[k]);
     after.Add(s.cal[k], s.tmi[k]);
     for (int n = 0; n < kSensors; ++n)
-      ref_rmse[n] += (s.cal[k][n] - s.ref[k]).squaredNorm();
-    ++used;
+      m.ref_rmse[n] += (s.cal[k][n] - s.ref[k]).squaredNorm();
+    ++m.used;
   }
-  for (double& v : ref_rmse) v = std::sqrt(v / std::max<size_t>(used, 1) / 3);
-  const auto tb = before.Tmi(), ta = after.Tmi();
-  const auto gb = before.Tensor(), ga = after.Tensor();
+  for (double& v : m.ref_rmse) v = std::sqrt(v / std::max<size_t>(m.used, 1) / 3);
+  m.tmi_before = before.Tmi();
+  m.tmi_after = after.Tmi();
+  m.tensor_before = before.Tensor();
+  m.tensor_after = after.Tensor();
+  return m;
+}
 
-  std::vector<std::pair<std::string, std::string>> plots;  // caption, svg
-  auto plot = [&](const std::string& caption, const std::string& body) -> Status {
-    Result<std::string> svg = Gnuplot(body, opt);
+// The figures, in order: each a caption and the SVG gnuplot drew.
+class Plots {
+ public:
+  explicit Plots(const ReportOptions& opt) : opt_(opt) {}
+  Status Add(const std::string& caption, const std::string& body) {
+    Result<std::string> svg = Gnuplot(body, opt_);
     if (!svg) return Error(svg.error());
-    plots.emplace_back(caption, *svg);
+    all_.emplace_back(caption, *svg);
     return Status::Ok();
-  };
-#define TRY(e)                                             \
-  do {                                                     \
-    if (Status st_ = (e); !st_) return Error(st_.error()); \
-  } while (0)
+  }
+  const std::vector<std::pair<std::string, std::string>>& all() const { return all_; }
 
-  // 1-2: TMI before and after (the paper's Figures 5 and 9).
+ private:
+  const ReportOptions& opt_;
+  std::vector<std::pair<std::string, std::string>> all_;
+};
+
+// 1-2: TMI before and after (the paper's Figures 5 and 9).
+Status PlotTmi(const Series& s, const Metrics& m, Plots* plots) {
   Block tmi("tmi");
-  for (size_t k = 0; k < n_post; ++k) {
+  for (size_t k = 0; k < s.ids.size(); ++k) {
     std::vector<double> row = {double(s.ids[k]), s.tmi[k]};
     for (int n = 0; n < kSensors; ++n) row.push_back(s.raw[k][n].norm());
     for (int n = 0; n < kSensors; ++n) row.push_back(s.cal[k][n].norm() - s.tmi[k]);
     row.push_back(s.outlier[k] ? 0.0 : NAN);
     tmi.Row(row);
   }
-  {
-    std::ostringstream b;
-    b << tmi.str() << "set xlabel 'posture'\nset ylabel 'TMI (nT)'\n"
-      << "set title 'TMI before calibration: ‖r_n‖ of each sensor and the magnetometer'\n"
-      << "plot $tmi u 1:2 w l lw 2 lc rgb 'black' t 'magnetometer'";
-    for (int n = 0; n < kSensors; ++n) {
-      b << ", $tmi u 1:" << 3 + n << " w lp pt 7 ps 0.3 lc rgb '" << kColours[n]
-        << "' t 'sensor " << n + 1 << " (RMSE " << F("%.1f", tb[n]) << " nT)'";
-    }
-    b << "\n";
-    TRY(plot("TMI of each sensor before calibration against the magnetometer's.",
-             b.str()));
+  std::ostringstream b;
+  b << tmi.str() << "set xlabel 'posture'\nset ylabel 'TMI (nT)'\n"
+    << "set title 'TMI before calibration: ‖r_n‖ of each sensor and the magnetometer'\n"
+    << "plot $tmi u 1:2 w l lw 2 lc rgb 'black' t 'magnetometer'";
+  for (int n = 0; n < kSensors; ++n) {
+    b << ", $tmi u 1:" << 3 + n << " w lp pt 7 ps 0.3 lc rgb '" << kColours[n]
+      << "' t 'sensor " << n + 1 << " (RMSE " << F("%.1f", m.tmi_before[n]) << " nT)'";
   }
-  {
-    std::ostringstream b;
-    b << tmi.str() << "set xlabel 'posture'\nset ylabel '‖b̂_n‖ − TMI (nT)'\n"
-      << "set title 'TMI after calibration, minus the magnetometer (outliers: grey "
-         "bars)'\n"
-      << "plot $tmi u 1:($11*0) w impulses lw 6 lc rgb '#cccccc' t 'outlier posture'";
-    for (int n = 0; n < kSensors; ++n) {
-      b << ", $tmi u 1:" << 7 + n << " w lp pt 7 ps 0.3 lc rgb '" << kColours[n]
-        << "' t 'sensor " << n + 1 << " (RMSE " << F("%.3f", ta[n]) << " nT)'";
-    }
-    b << "\n";
-    TRY(plot("TMI error of each sensor after calibration.", b.str()));
+  b << "\n";
+  if (Status st = plots->Add(
+          "TMI of each sensor before calibration against the magnetometer's.", b.str());
+      !st)
+    return st;
+  std::ostringstream a;
+  a << tmi.str() << "set xlabel 'posture'\nset ylabel '‖b̂_n‖ − TMI (nT)'\n"
+    << "set title 'TMI after calibration, minus the magnetometer (outliers: grey "
+       "bars)'\n"
+    << "plot $tmi u 1:($11*0) w impulses lw 6 lc rgb '#cccccc' t 'outlier posture'";
+  for (int n = 0; n < kSensors; ++n) {
+    a << ", $tmi u 1:" << 7 + n << " w lp pt 7 ps 0.3 lc rgb '" << kColours[n]
+      << "' t 'sensor " << n + 1 << " (RMSE " << F("%.3f", m.tmi_after[n]) << " nT)'";
   }
-  // 3-4: the six measured tensor components (Figures 6 and 10).
+  a << "\n";
+  return plots->Add("TMI error of each sensor after calibration.", a.str());
+}
+
+// 3-4: the six measured tensor components (Figures 6 and 10).
+Status PlotTensor(const Series& s, const calib::Calibration& c, const Metrics& m,
+                  Plots* plots) {
   Block ten("ten");
-  for (size_t k = 0; k < n_post; ++k) {
+  for (size_t k = 0; k < s.ids.size(); ++k) {
     std::vector<double> row = {double(s.ids[k])};
     for (double v : calib::ComputeTensor(s.raw[k], c.baseline_m).measured.ToArray())
       row.push_back(v);
@@ -335,7 +330,7 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
     ten.Row(row);
   }
   for (int stage = 0; stage < 2; ++stage) {
-    const auto& rm = stage == 0 ? gb : ga;
+    const auto& rm = stage == 0 ? m.tensor_before : m.tensor_after;
     std::ostringstream b;
     b << ten.str()
       << "set xlabel 'posture'\nset ylabel 'nT/m'\nset title 'Tensor components "
@@ -349,14 +344,22 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
         << ")'";
     }
     b << "\n";
-    TRY(plot(std::string("The six measured tensor components ") +
-                 (stage == 0 ? "before" : "after") + " calibration, nT/m.",
-             b.str()));
+    if (Status st =
+            plots->Add(std::string("The six measured tensor components ") +
+                           (stage == 0 ? "before" : "after") + " calibration, nT/m.",
+                       b.str());
+        !st)
+      return st;
   }
-  // 5-8: the spatial distribution of each sensor's components (Figure 11).
+  return Status::Ok();
+}
+
+// 5-8: the spatial distribution of each sensor's components (Figure 11).
+Status PlotSensors(const Series& s, const Metrics& m, const std::string& refname,
+                   Plots* plots) {
   for (int n = 0; n < kSensors; ++n) {
     Block sp("sp");
-    for (size_t k = 0; k < n_post; ++k) {
+    for (size_t k = 0; k < s.ids.size(); ++k) {
       sp.Row({double(s.ids[k]), s.raw[k][n].x(), s.raw[k][n].y(), s.raw[k][n].z(),
               s.cal[k][n].x(), s.cal[k][n].y(), s.cal[k][n].z(), s.ref[k].x(),
               s.ref[k].y(), s.ref[k].z()});
@@ -373,63 +376,77 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
         << axis[a] << "'";
     }
     b << "\n";
-    TRY(plot("Sensor " + std::to_string(n + 1) +
-                 ": components before and after against the " + refname +
-                 " (RMS difference after: " + F("%.3f", ref_rmse[n]) + " nT).",
-             b.str()));
+    if (Status st = plots->Add(
+            "Sensor " + std::to_string(n + 1) +
+                ": components before and after against the " + refname +
+                " (RMS difference after: " + F("%.3f", m.ref_rmse[n]) + " nT).",
+            b.str());
+        !st)
+      return st;
   }
-  // 9: coverage of the sphere by the field directions.
-  {
-    Block cov("cov");
-    for (size_t k = 0; k < n_post; ++k) {
-      const Vec3 u = s.ref[k].normalized();
-      cov.Row({std::atan2(u.y(), u.x()) / kDeg,
-               std::asin(std::clamp(u.z(), -1.0, 1.0)) / kDeg, s.outlier[k] ? 1.0 : 0.0});
-    }
-    std::ostringstream b;
-    b << cov.str() << "set xlabel 'azimuth of the field in the output frame (°)'\n"
-      << "set ylabel 'elevation (°)'\nset xrange [-180:180]\nset yrange [-90:90]\n"
-      << "set xtics 45\nset ytics 30\nset title 'Coverage of the sphere by the postures "
-      << "(coverage " << F("%.3f", c.quality.coverage)
-      << "; a full sphere gives 0.333)'\n"
-      << "plot $cov u 1:($3 < 0.5 ? $2 : 1/0) w p pt 7 ps 0.6 lc rgb '#1f77b4' t "
-         "'posture', "
-      << "$cov u 1:($3 > 0.5 ? $2 : 1/0) w p pt 2 ps 1.2 lw 2 lc rgb '#d62728' t "
-         "'outlier'\n";
-    TRY(plot("Field directions of the postures on the sphere (equirectangular).",
-             b.str()));
-  }
-  // 10: residuals per posture and sensor, outliers marked.
-  {
-    Block res("res");
-    for (size_t k = 0; k < n_post; ++k) {
-      std::vector<double> row = {double(s.ids[k])};
-      for (int n = 0; n < kSensors; ++n)
-        row.push_back(std::max((s.cal[k][n] - s.ref[k]).norm(), 1e-3));
-      row.push_back(s.outlier[k] ? 1.0 : 0.0);
-      res.Row(row);
-    }
-    std::ostringstream b;
-    b << res.str()
-      << "set xlabel 'posture'\nset ylabel '‖b̂_n − b_{ref}‖ (nT)'\nset logscale y\n"
-      << "set title 'Residual of each sensor against the " << refname << "'\nplot ";
-    for (int n = 0; n < kSensors; ++n) {
-      b << (n ? ", " : "") << "$res u 1:" << 2 + n << " w lp pt 7 ps 0.3 lc rgb '"
-        << kColours[n] << "' t 'sensor " << n + 1 << "'";
-    }
-    b << ", $res u 1:($6 > 0.5 ? $2 : 1/0) w p pt 6 ps 1.6 lw 2 lc rgb 'black' t "
-         "'outlier (excluded)'\n";
-    TRY(plot(
-        "Residuals per posture and sensor; circled postures were excluded as outliers: " +
-            (c.outliers.empty() ? std::string("none")
-                                : std::to_string(c.outliers.size())) +
-            ".",
-        b.str()));
-  }
-#undef TRY
+  return Status::Ok();
+}
 
-  // The page.
-  std::ostringstream h;
+// 9: coverage of the sphere by the field directions.
+Status PlotCoverage(const Series& s, const calib::Calibration& c, Plots* plots) {
+  Block cov("cov");
+  for (size_t k = 0; k < s.ids.size(); ++k) {
+    const Vec3 u = s.ref[k].normalized();
+    cov.Row({std::atan2(u.y(), u.x()) / kDeg,
+             std::asin(std::clamp(u.z(), -1.0, 1.0)) / kDeg, s.outlier[k] ? 1.0 : 0.0});
+  }
+  std::ostringstream b;
+  b << cov.str() << "set xlabel 'azimuth of the field in the output frame (°)'\n"
+    << "set ylabel 'elevation (°)'\nset xrange [-180:180]\nset yrange [-90:90]\n"
+    << "set xtics 45\nset ytics 30\nset title 'Coverage of the sphere by the postures "
+    << "(coverage " << F("%.3f", c.quality.coverage) << "; a full sphere gives 0.333)'\n"
+    << "plot $cov u 1:($3 < 0.5 ? $2 : 1/0) w p pt 7 ps 0.6 lc rgb '#1f77b4' t "
+       "'posture', "
+    << "$cov u 1:($3 > 0.5 ? $2 : 1/0) w p pt 2 ps 1.2 lw 2 lc rgb '#d62728' t "
+       "'outlier'\n";
+  return plots->Add("Field directions of the postures on the sphere (equirectangular).",
+                    b.str());
+}
+
+// 10: residuals per posture and sensor, outliers marked.
+Status PlotResiduals(const Series& s, const calib::Calibration& c,
+                     const std::string& refname, Plots* plots) {
+  Block res("res");
+  for (size_t k = 0; k < s.ids.size(); ++k) {
+    std::vector<double> row = {double(s.ids[k])};
+    for (int n = 0; n < kSensors; ++n)
+      row.push_back(std::max((s.cal[k][n] - s.ref[k]).norm(), 1e-3));
+    row.push_back(s.outlier[k] ? 1.0 : 0.0);
+    res.Row(row);
+  }
+  std::ostringstream b;
+  b << res.str()
+    << "set xlabel 'posture'\nset ylabel '‖b̂_n − b_{ref}‖ (nT)'\nset logscale y\n"
+    << "set title 'Residual of each sensor against the " << refname << "'\nplot ";
+  for (int n = 0; n < kSensors; ++n) {
+    b << (n ? ", " : "") << "$res u 1:" << 2 + n << " w lp pt 7 ps 0.3 lc rgb '"
+      << kColours[n] << "' t 'sensor " << n + 1 << "'";
+  }
+  b << ", $res u 1:($6 > 0.5 ? $2 : 1/0) w p pt 6 ps 1.6 lw 2 lc rgb 'black' t "
+       "'outlier (excluded)'\n";
+  return plots->Add(
+      "Residuals per posture and sensor; circled postures were excluded as outliers: " +
+          (c.outliers.empty() ? std::string("none") : std::to_string(c.outliers.size())) +
+          ".",
+      b.str());
+}
+
+Status DrawPlots(const Series& s, const calib::Calibration& c, const Metrics& m,
+                 const std::string& refname, Plots* plots) {
+  Status st = PlotTmi(s, m, plots);
+  if (st) st = PlotTensor(s, c, m, plots);
+  if (st) st = PlotSensors(s, m, refname, plots);
+  if (st) st = PlotCoverage(s, c, plots);
+  if (st) st = PlotResiduals(s, c, refname, plots);
+  return st;
+}
+
+void WriteHead(std::ostream& h, const calib::Calibration& c) {
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n"
     << "<title>tensorcal calibration report: " << (c.quality.pass ? "PASS" : "FAIL")
     << "</title>\n"
@@ -452,6 +469,9 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
        ".big{color:#b00020;font-weight:bold}\n"
        "@media print{body{margin:0;max-width:none}h2{break-after:avoid}}\n"
        "</style></head><body>\n";
+}
+
+void WriteVerdict(std::ostream& h, const calib::Calibration& c, size_t n_post) {
   h << "<h1>Calibration report</h1>\n<div class=\"verdict "
     << (c.quality.pass ? "pass" : "fail") << "\" id=\"verdict\"><span class=\"word\">"
     << (c.quality.pass ? "PASS" : "FAIL") << "</span> &nbsp;method <b>"
@@ -470,34 +490,40 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
     h << "</ul>";
   }
   h << "</div>\n";
+}
 
+void WriteSummary(std::ostream& h, const Metrics& m, const std::string& refname) {
   h << "<h2>Summary</h2>\n<table><tr><th class=\"l\"></th><th>sensor 1</th><th>sensor "
        "2</th>"
        "<th>sensor 3</th><th>sensor 4</th></tr>\n<tr><td class=\"l\">TMI RMSE before "
        "(nT)</td>";
-  for (double v : tb) h << "<td>" << F("%.2f", v) << "</td>";
+  for (double v : m.tmi_before) h << "<td>" << F("%.2f", v) << "</td>";
   h << "</tr>\n<tr><td class=\"l\">TMI RMSE after (nT)</td>";
-  for (double v : ta) h << "<td>" << F("%.4f", v) << "</td>";
+  for (double v : m.tmi_after) h << "<td>" << F("%.4f", v) << "</td>";
   h << "</tr>\n<tr><td class=\"l\">RMS difference from the " << Esc(refname)
     << " (nT)</td>";
-  for (double v : ref_rmse) h << "<td>" << F("%.4f", v) << "</td>";
+  for (double v : m.ref_rmse) h << "<td>" << F("%.4f", v) << "</td>";
   h << "</tr></table>\n<table><tr><th class=\"l\">tensor RMSE (nT/m)</th>";
   for (const char* nm : calib::kTensorNames) h << "<th>" << nm << "</th>";
   h << "</tr>\n<tr><td class=\"l\">before</td>";
-  for (double v : gb) h << "<td>" << F("%.1f", v) << "</td>";
+  for (double v : m.tensor_before) h << "<td>" << F("%.1f", v) << "</td>";
   h << "</tr>\n<tr><td class=\"l\">after</td>";
-  for (double v : ga) h << "<td>" << F("%.4f", v) << "</td>";
-  h << "</tr></table>\n<p>RMSEs over the " << used << " postures the fit used.</p>\n";
+  for (double v : m.tensor_after) h << "<td>" << F("%.4f", v) << "</td>";
+  h << "</tr></table>\n<p>RMSEs over the " << m.used << " postures the fit used.</p>\n";
+}
 
-  if (c.site) h << SiteSection(c);
+void WritePlots(std::ostream& h, const Plots& plots) {
   h << "<h2>Plots</h2>\n";
-  for (size_t k = 0; k < plots.size(); ++k) {
-    h << "<figure class=\"plot\" id=\"plot-" << k + 1 << "\">" << plots[k].second
-      << "<figcaption>Figure " << k + 1 << ". " << Esc(plots[k].first)
+  for (size_t k = 0; k < plots.all().size(); ++k) {
+    h << "<figure class=\"plot\" id=\"plot-" << k + 1 << "\">" << plots.all()[k].second
+      << "<figcaption>Figure " << k + 1 << ". " << Esc(plots.all()[k].first)
       << "</figcaption></figure>\n";
   }
+}
 
-  // Parameters with standard deviations, and the change from a previous calibration.
+// Parameters with standard deviations.
+void WriteParameters(std::ostream& h, const calib::Calibration& c,
+                     const std::string& refname) {
   h << "<h2>Parameters</h2>\n<p>Value ± one standard deviation (Ceres covariance, scaled "
        "by "
        "the residual variance). Misalignment is relative to the output frame ("
@@ -525,65 +551,85 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
     h << "</tr>\n";
   }
   h << "</table>\n";
-  if (in.previous) {
-    const calib::Calibration& p = in.previous->cal;
-    h << "<h2>Change from the previous calibration</h2>\n<p>Against "
-      << Esc(in.previous_name) << " (" << Esc(in.previous->created)
-      << "): each parameter's change in units of the "
-      << "combined standard deviation √(σ₁² + σ₂²), the paper's Table 6 reproducibility "
-         "check. "
-      << "Changes beyond 3σ are <span class=\"big\">marked</span>.</p>\n<table "
-         "id=\"changes\">"
-      << "<tr><th class=\"l\">parameter</th>";
-    for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << " Δ</th><th>Δ/σ</th>";
-    h << "</tr>\n";
-    for (int j = 0; j < calib::kSensorParams; ++j) {
-      h << "<tr><td class=\"l\">" << kSymbols[j] << "</td>";
-      for (int n = 0; n < kSensors; ++n) {
-        const double a = c.sensors[n].params.ToArray()[j],
-                     b = p.sensors[n].params.ToArray()[j];
-        const double u = calib::IsAngleParam(j) ? 1 / kDeg : 1;
-        h << "<td>" << F("%.4g", (a - b) * u) << "</td>";
-        if (c.sensors[n].stddev && p.sensors[n].stddev) {
-          const double sa = (*c.sensors[n].stddev)[j], sb = (*p.sensors[n].stddev)[j];
-          const double z = (a - b) / std::sqrt(sa * sa + sb * sb);
-          h << "<td" << (std::abs(z) > 3 ? " class=\"big\"" : "") << ">" << F("%.2f", z)
-            << "</td>";
-        } else {
-          h << "<td>—</td>";
-        }
-      }
-      h << "</tr>\n";
-    }
-    h << "</table>\n";
-  }
+}
 
-  // Inputs.
-  double tmin = s.tmi[0], tmax = s.tmi[0], t0 = s.time[0], t1 = s.time[0];
+// One cell pair of the change table: the change and its size in combined σ.
+void WriteChangeCells(std::ostream& h, const calib::SensorCalibration& now,
+                      const calib::SensorCalibration& before, int j) {
+  const double a = now.params.ToArray()[j], b = before.params.ToArray()[j];
+  const double u = calib::IsAngleParam(j) ? 1 / kDeg : 1;
+  h << "<td>" << F("%.4g", (a - b) * u) << "</td>";
+  if (now.stddev && before.stddev) {
+    const double sa = (*now.stddev)[j], sb = (*before.stddev)[j];
+    const double z = (a - b) / std::sqrt(sa * sa + sb * sb);
+    h << "<td" << (std::abs(z) > 3 ? " class=\"big\"" : "") << ">" << F("%.2f", z)
+      << "</td>";
+  } else {
+    h << "<td>—</td>";
+  }
+}
+
+// The change from a previous calibration (the paper's Table 6).
+void WriteChanges(std::ostream& h, const calib::Calibration& c, const ReportInputs& in) {
+  const calib::Calibration& p = in.previous->cal;
+  h << "<h2>Change from the previous calibration</h2>\n<p>Against "
+    << Esc(in.previous_name) << " (" << Esc(in.previous->created)
+    << "): each parameter's change in units of the "
+    << "combined standard deviation √(σ₁² + σ₂²), the paper's Table 6 reproducibility "
+       "check. "
+    << "Changes beyond 3σ are <span class=\"big\">marked</span>.</p>\n<table "
+       "id=\"changes\">"
+    << "<tr><th class=\"l\">parameter</th>";
+  for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << " Δ</th><th>Δ/σ</th>";
+  h << "</tr>\n";
+  for (int j = 0; j < calib::kSensorParams; ++j) {
+    h << "<tr><td class=\"l\">" << kSymbols[j] << "</td>";
+    for (int n = 0; n < kSensors; ++n) WriteChangeCells(h, c.sensors[n], p.sensors[n], j);
+    h << "</tr>\n";
+  }
+  h << "</table>\n";
+}
+
+// The span of the inputs: time and TMI ranges, and the TMI's drift (nT/h).
+struct InputSpan {
+  double tmin = 0, tmax = 0, t0 = 0, t1 = 0, drift_nT_per_h = 0;
+};
+
+InputSpan SpanOf(const Series& s) {
+  const size_t n_post = s.ids.size();
+  InputSpan r{s.tmi[0], s.tmi[0], s.time[0], s.time[0], 0};
   double sx = 0, sy = 0, sxx = 0, sxy = 0;
   for (size_t k = 0; k < n_post; ++k) {
-    tmin = std::min(tmin, s.tmi[k]);
-    tmax = std::max(tmax, s.tmi[k]);
-    t0 = std::min(t0, s.time[k]);
-    t1 = std::max(t1, s.time[k]);
+    r.tmin = std::min(r.tmin, s.tmi[k]);
+    r.tmax = std::max(r.tmax, s.tmi[k]);
+    r.t0 = std::min(r.t0, s.time[k]);
+    r.t1 = std::max(r.t1, s.time[k]);
     sx += s.time[k];
     sy += s.tmi[k];
     sxx += s.time[k] * s.time[k];
     sxy += s.time[k] * s.tmi[k];
   }
   const double den = n_post * sxx - sx * sx;
-  const double slope = den > 0 ? (n_post * sxy - sx * sy) / den * 3600 : 0;
+  r.drift_nT_per_h = den > 0 ? (n_post * sxy - sx * sy) / den * 3600 : 0;
+  return r;
+}
+
+void WriteInputs(std::ostream& h, const ReportInputs& in, const Series& s,
+                 const std::string& refname) {
+  const calib::Calibration& c = in.calibration.cal;
+  const InputSpan span = SpanOf(s);
   h << "<h2>Inputs</h2>\n<table>"
-    << "<tr><td class=\"l\">postures</td><td class=\"l\">" << n_post << " ("
+    << "<tr><td class=\"l\">postures</td><td class=\"l\">" << s.ids.size() << " ("
     << c.outliers.size() << " excluded as outliers" << (c.outliers.empty() ? "" : ": ");
   for (size_t k = 0; k < c.outliers.size(); ++k) h << (k ? " " : "") << c.outliers[k];
-  h << ")</td></tr>\n<tr><td class=\"l\">time span</td><td class=\"l\">" << F("%.1f", t0)
-    << " s to " << F("%.1f", t1) << " s (" << F("%.1f", (t1 - t0) / 60)
-    << " min)</td></tr>\n"
-    << "<tr><td class=\"l\">TMI range</td><td class=\"l\">" << F("%.2f", tmin) << " to "
-    << F("%.2f", tmax) << " nT (" << F("%.2f", tmax - tmin) << " nT)</td></tr>\n"
+  h << ")</td></tr>\n<tr><td class=\"l\">time span</td><td class=\"l\">"
+    << F("%.1f", span.t0) << " s to " << F("%.1f", span.t1) << " s ("
+    << F("%.1f", (span.t1 - span.t0) / 60) << " min)</td></tr>\n"
+    << "<tr><td class=\"l\">TMI range</td><td class=\"l\">" << F("%.2f", span.tmin)
+    << " to " << F("%.2f", span.tmax) << " nT (" << F("%.2f", span.tmax - span.tmin)
+    << " nT)</td></tr>\n"
     << "<tr><td class=\"l\">TMI drift (linear fit)</td><td class=\"l\">"
-    << F("%.2f", slope)
+    << F("%.2f", span.drift_nT_per_h)
     << " nT/h</td></tr>\n<tr><td class=\"l\">method</td><td class=\"l\">"
     << calib::MethodName(c.method) << " (output frame: " << Esc(refname)
     << ")</td></tr>\n"
@@ -599,6 +645,27 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
     << "</td></tr>\n<tr><td class=\"l\">software</td><td "
        "class=\"l\">tensorcal " TENSORCAL_VERSION
        "</td></tr>\n</table>\n</body></html>\n";
+}
+
+}  // namespace
+
+Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& opt) {
+  if (Status s = CheckMatch(in); !s) return Error(s.error());
+  const calib::Calibration& c = in.calibration.cal;
+  const Series s = Compute(in);
+  const std::string refname = ReferenceName(c);
+  const Metrics m = Measure(s, c);
+  Plots plots(opt);
+  if (Status st = DrawPlots(s, c, m, refname, &plots); !st) return Error(st.error());
+  std::ostringstream h;
+  WriteHead(h, c);
+  WriteVerdict(h, c, s.ids.size());
+  WriteSummary(h, m, refname);
+  if (c.site) h << SiteSection(c);
+  WritePlots(h, plots);
+  WriteParameters(h, c, refname);
+  if (in.previous) WriteChanges(h, c, in);
+  WriteInputs(h, in, s, refname);
   return h.str();
 }
 

@@ -5,8 +5,11 @@
 
 #include <Eigen/SVD>
 #include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
 #include <regex>
 
+#include "calib/method_traits.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
@@ -116,6 +119,27 @@ TEST(CalibrationJson, RoundTripsEveryParameterAndTheVerdict) {
   EXPECT_TRUE(f->cal.quality.pass);
   EXPECT_EQ(f->cal.method, calib::Method::kArtificial);
   EXPECT_EQ(f->input_digest, "fnv1a64:0");
+}
+
+// The frame each method's output is in, as calibration.json has always said it
+// (now from calib's method table, which has a row for every method).
+TEST(CalibrationJson, EveryMethodNamesTheFrameOfItsOutput) {
+  const std::map<calib::Method, std::string> frame = {
+      {calib::Method::kArtificial, "artificial-reference"},
+      {calib::Method::kVector, "platform"},
+      {calib::Method::kTwoStep, "artificial-reference"},
+      {calib::Method::kFirstOrder, "artificial-reference"},
+      {calib::Method::kSingleSensor, "sensor-1"},
+      {calib::Method::kJoint, "artificial-reference"}};
+  calib::Calibration c = SomeCalibration();
+  for (calib::Method m : calib::kAllMethods) {
+    EXPECT_EQ(calib::Traits(m).method, m) << calib::MethodName(m);
+    c.method = m;
+    const nlohmann::json j =
+        nlohmann::json::parse(FormatCalibrationJson({c, "2026-12-13T00:00:00Z", ""}));
+    EXPECT_EQ(j["frame"], frame.at(m)) << calib::MethodName(m);
+    EXPECT_EQ(j["method"], calib::MethodName(m));
+  }
 }
 
 TEST(CalibrationJson, UnknownFormatAndMalformedFilesAreRejected) {
