@@ -85,7 +85,7 @@ std::string CaptureBytes(int blocks, int frames) {
       b.first_frame = static_cast<uint64_t>(k) * frames;
       (*w)->AddAdc(b);
     }
-    (void)(*w)->Flush();
+    if (Status s = (*w)->Flush(); !s) std::fprintf(stderr, "%s\n", s.error().c_str());
   }
   std::string out;
   {

@@ -6,6 +6,7 @@
 #include <zlib.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 
 #include "formats/atomic_file.h"
@@ -170,12 +171,16 @@ Result<std::unique_ptr<CaptureWriter>> CaptureWriter::Create(
   h += header_json;
   Put<uint32_t>(&h, Crc(h));
   w->buffer_ = std::move(h);
-  if (Status s = w->Flush(); !s) return Error(s.error());
+  if (Status s = w->Flush(); !s) {
+    w->Discard();  // the error is returned; closing must not try (and say) it again
+    return Error(s.error());
+  }
   return w;
 }
 
 CaptureWriter::~CaptureWriter() {
-  (void)Flush();
+  // No caller is left to hand the error to: say it where an operator looks.
+  if (Status s = Flush(); !s) std::fprintf(stderr, "%s\n", s.error().c_str());
   close(fd_);
 }
 

@@ -75,6 +75,12 @@ class CaptureWriter {
   // Writes and fdatasyncs when flush_s has passed since the last flush.
   Status MaybeFlush();
   Status Flush();
+  // What is waiting in memory for the next flush (bounded by the flush rule:
+  // 1 MB or flush_s of data, unless writes fail and nobody calls Discard).
+  size_t buffered_bytes() const { return buffer_.size(); }
+  // Drops what is buffered (the caller counts it as lost): after a failed
+  // write, so that a full disk cannot grow the buffer without limit.
+  void Discard() { buffer_.clear(); }
   uint64_t bytes_written() const { return written_; }
   const std::string& path() const { return path_; }
 

@@ -112,14 +112,20 @@ int RunRecordSim() {
     return calib::AttitudeMatrix(a.x(), a.y(), a.z());
   };
   auto adc = drivers::adc::MakeSimAdc(so);
-  (void)adc->Start();
+  if (Status s = adc->Start(); !s) {
+    std::cerr << "tensorcal record-sim: " << s.error() << "\n";
+    return 1;
+  }
   (*w)->AddEvent(At(0), R"({"event":"record-sim start"})");
   const uint64_t total = static_cast<uint64_t>(g_rec.seconds * g_rec.rate);
   uint64_t frames = 0, next_tmi = 0, next_plat = 0, dropped = 0;
   bool gap_pending = false;
   while (frames < total) {
     std::vector<drivers::adc::AdcBlock> blocks;
-    (void)adc->Poll(50, &blocks, nullptr);  // 50 ms of frames
+    if (Status s = adc->Poll(50, &blocks, nullptr); !s) {  // 50 ms of frames
+      std::cerr << "tensorcal record-sim: " << s.error() << "\n";
+      return 1;
+    }
     for (drivers::adc::AdcBlock& b : blocks) {
       const uint64_t card_first = b.first_frame;
       const size_t n = b.frames();

@@ -129,7 +129,8 @@ int RunAdc() {
       frames += b.frames();
     }
   }
-  (void)dev->Stop();
+  if (tensorcal::Status s = dev->Stop(); !s)  // the figures below still hold
+    std::cerr << "tensorcal adc: " << s.error() << "\n";
   const double span =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const adc::AdcEvent& e : events) std::printf("event: %s\n", e.detail.c_str());

@@ -134,8 +134,9 @@ void Daemon::OpenCapture() {
       RotatingCaptureOptions{(fs::path(cfg_.state_dir) / "captures").string(),
                              cfg_.capture_rotate_mb, cfg_.capture_rotate_h},
       h.dump());
-  if (Status s = capture_->Open(); !s) return spdlog::error("{}", s.error());
-  spdlog::info("capture {}", capture_->path());
+  // A failure is logged by the capture, shown in STATUS and retried by Tick().
+  if (capture_->Open()) spdlog::info("capture {}", capture_->path());
+  board_.SetOutput("capture", capture_->Health());
 }
 
 void Daemon::StartSession(const Config& c) {
@@ -167,9 +168,7 @@ bool Daemon::Step() {
   const bool blocks = DrainBlocks();
   const bool readings = DrainReadings();
   const bool posted = DrainMailbox();
-  if (capture_) {
-    if (Status s = capture_->Tick(); !s) spdlog::error("{}", s.error());
-  }
+  if (capture_) capture_->Tick();
   const bool activated = sessions_->TakeActivated();
   if (reload_ || activated) {
     const bool by_signal = reload_;
@@ -193,7 +192,7 @@ void Daemon::ProcessBlock(const drivers::adc::AdcBlock& b) {
   board_.Add(Counter::kBlocks);
   board_.Add(Counter::kFrames, b.frames());
   if (b.gap_before) board_.Add(Counter::kGaps);
-  if (capture_ && capture_->Writer()) capture_->Writer()->AddAdc(b);
+  if (capture_) capture_->AddAdc(b);
   frames_.clear();
   proc_->Process(b, &frames_);
   texts_.resize(frames_.size());
@@ -226,23 +225,27 @@ bool Daemon::DrainReadings() {
 }
 
 void Daemon::CaptureReading(const drivers::tmi::TmiReading& r) {
-  capture::CaptureWriter* w = capture_ ? capture_->Writer() : nullptr;
-  if (!w) return;
+  if (!capture_) return;
+  capture::Record rec;
+  rec.at = r.at;
   if (!r.line.empty()) {
-    w->AddTmiLine(r.at, r.line);  // as received: replays through the same parser
-    return;
+    rec.type = capture::RecordType::kTmiLine;
+    rec.text = r.line;  // as received: replays through the same parser
+  } else {
+    // An instrument with no text (Modbus): the reading itself.
+    char text[96];
+    std::snprintf(text, sizeof text, R"({"tmi":%.3f,"quality":%d})", r.field_nT,
+                  r.quality);
+    rec.type = capture::RecordType::kEvent;
+    rec.text = text;
   }
-  // An instrument with no text (Modbus): the reading itself.
-  char text[96];
-  std::snprintf(text, sizeof text, R"({"tmi":%.3f,"quality":%d})", r.field_nT, r.quality);
-  w->AddEvent(r.at, text);
+  capture_->Add(rec);
 }
 
 bool Daemon::DrainMailbox() {
   records_.Take(&recorded_);
-  capture::CaptureWriter* w = capture_ ? capture_->Writer() : nullptr;
   for (const capture::Record& r : recorded_) {
-    if (w) w->Add(r);
+    if (capture_) capture_->Add(r);
   }
   mailbox_.Take(&posted_);
   const int64_t now = drivers::Timestamp::Now().utc_ns;
@@ -318,6 +321,7 @@ void Daemon::Beat() {
   if (now - last_beat_ < std::chrono::milliseconds(200)) return;
   last_beat_ = now;
   board_.SetSession(sessions_->state());
+  if (capture_) board_.SetOutput("capture", capture_->Health());
   if (now - last_status_ >= kStatusEvery) {  // for outputs that retain it (MQTT)
     last_status_ = now;
     out_.Publish(LineClass::kStatus, drivers::Timestamp::Now().utc_ns,

@@ -35,26 +35,34 @@ void FileSink::Open() {
 }
 
 void FileSink::Fail(const std::string& why) {
+  if (auto line = throttle_.Note(why)) spdlog::error("{}: {}", o_.path, *line);
   std::lock_guard<std::mutex> l(mu_);
-  if (health_.ok)
-    spdlog::error("{}: {}", o_.path, why);  // once per failure, not per line
   health_.ok = false;
   health_.why = why;
 }
 
 void FileSink::Publish(std::span<const Line> lines) {
   if (!f_) Open();
-  uint64_t lost = 0;
+  uint64_t lost = 0, tensors = 0;
   for (const Line& l : lines) {
     if (l.cls != LineClass::kTensor) continue;
+    ++tensors;
     if (!f_ || std::fwrite(l.json.data(), 1, l.json.size(), f_) != l.json.size() ||
         std::fputc('\n', f_) == EOF)
       ++lost;
   }
-  if (f_ && std::fflush(f_) != 0) Fail(std::strerror(errno));
-  if (lost) {
+  const bool flushed = f_ && std::fflush(f_) == 0;
+  if (f_ && !flushed) {
+    lost = tensors;  // stdio holds at most its buffer; these may not be on disk
+    Fail(std::strerror(errno));
+  }
+  {
     std::lock_guard<std::mutex> l(mu_);
     health_.dropped += lost;
+    if (flushed && tensors > lost) {  // written again: space came back
+      health_.ok = true;
+      health_.why.clear();
+    }
   }
   if (f_) MaybeRotate();
 }

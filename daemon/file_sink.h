@@ -2,8 +2,9 @@
 // ([stream] file), renamed to FILE.<UTC> once it passes rotate_mb.
 //
 // It writes on the processing thread through stdio's buffer, as the daemon
-// always has; a write or open error makes it "failing: <why>" in STATUS and the
-// lines are counted as dropped until it can open the file again.
+// always has; a write or open error makes it "failing: <why>" in STATUS (logged
+// at most once a minute, with a count), the lines are counted as dropped, and it
+// is "ok" again as soon as a write goes through.
 #pragma once
 
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "daemon/error_throttle.h"
 #include "daemon/sink.h"
 
 namespace tensorcal::daemon {
@@ -38,6 +40,7 @@ class FileSink final : public Sink {
   FileSinkOptions o_;
   std::FILE* f_ = nullptr;
   std::vector<std::string> rotated_;
+  ErrorThrottle throttle_;
   mutable std::mutex mu_;  // guards health_ (Health() runs on the stream thread)
   SinkHealth health_;
 };

@@ -1,12 +1,15 @@
 // Calibration sessions: plan, sample, calibrate, activate.
 #include "daemon/session.h"
 
+#include <fcntl.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "calib/calibrate.h"
@@ -21,6 +24,21 @@ namespace {
 
 namespace fs = std::filesystem;
 using calib::Vec3;
+
+// One line appended, every step checked (a full disk shows at write or close).
+Status AppendLine(const std::string& path, const std::string& line) {
+  const int fd = open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return Error(path + ": cannot open: " + std::strerror(errno));
+  const std::string text = line + "\n";
+  const ssize_t n = write(fd, text.data(), text.size());
+  const int write_errno = errno;
+  if (close(fd) != 0 && n == static_cast<ssize_t>(text.size()))
+    return Error(path + ": write failed: " + std::strerror(errno));
+  if (n != static_cast<ssize_t>(text.size()))
+    return Error(
+        path + ": write failed: " + (n < 0 ? std::strerror(write_errno) : "short write"));
+  return Status::Ok();
+}
 
 std::vector<sim::PlanStep> PlanSteps(const std::string& plan) {
   if (plan == "paper") return sim::PaperPlan();
@@ -130,9 +148,14 @@ std::string SessionRunner::state() const {
 
 void SessionRunner::Log(const std::string& line) {
   spdlog::info("session {}: {}", cfg_.session, line);
-  std::ofstream(fs::path(cfg_.state_dir) / "sessions" / cfg_.session / "log.txt",
-                std::ios::app)
-      << formats::NowIso8601() << " " << line << "\n";
+  const fs::path f = fs::path(cfg_.state_dir) / "sessions" / cfg_.session / "log.txt";
+  if (Status s = AppendLine(f.string(), formats::NowIso8601() + " " + line);
+      !s && log_error_.empty())
+    log_error_ = s.error();
+}
+
+Status SessionRunner::Logged() const {
+  return log_error_.empty() ? Status::Ok() : Status(Error(log_error_));
 }
 
 struct SessionRunner::Progress {
@@ -147,7 +170,9 @@ struct SessionRunner::Progress {
 
 void SessionRunner::Run() {
   Progress p;
-  if (Status s = Begin(&p); !s) return Fail(&p, s.error());
+  Status begun = Begin(&p);
+  if (begun) begun = Logged();
+  if (!begun) return Fail(&p, begun.error());
   for (size_t k = p.first; k < p.plan.size() && !stop_; ++k) {
     Result<calib::Posture> got = Sample(k, &p);
     if (stop_) break;
@@ -165,6 +190,7 @@ void SessionRunner::Run() {
     }
     Status s = SavePostures(p);
     if (s) s = Save(&p, "running");
+    if (s) s = Logged();
     if (!s) return Fail(&p, s.error());
     Publish(p, "posture", k + 1);
   }
@@ -206,9 +232,10 @@ Status SessionRunner::Begin(Progress* pp) {
   }
   p.plan = sim::PlanAttitudes(PlanSteps(cfg_.plan), Seed(cfg_.session));
   p.first = p.postures.size() + p.js["dropped"].size();
-  if (p.first > 0)
-    Log("resuming at posture " + std::to_string(p.first + 1) + " of " +
-        std::to_string(p.plan.size()));
+  Log(p.first > 0 ? "resuming at posture " + std::to_string(p.first + 1) + " of " +
+                        std::to_string(p.plan.size())
+                  : "started: plan " + cfg_.plan + ", " + std::to_string(p.plan.size()) +
+                        " postures");
   return Save(&p, "running");
 }
 
@@ -329,8 +356,8 @@ void SessionRunner::Publish(const Progress& p, const std::string& state, size_t 
 void SessionRunner::Fail(Progress* p, const std::string& reason) {
   p->js["reason"] = reason;
   p->js["finished"] = formats::NowIso8601();
-  if (Status s = Save(p, "failed", false); !s)
-    spdlog::error("session {}: session.json: {}", cfg_.session, s.error());
+  Status saved = Save(p, "failed", false);
+  if (!saved) spdlog::error("session {}: {}", cfg_.session, saved.error());
   {
     std::lock_guard<std::mutex> l(mu_);
     state_ = "failed: " + reason;
@@ -338,6 +365,12 @@ void SessionRunner::Fail(Progress* p, const std::string& reason) {
   spdlog::error("session {} failed: {}", cfg_.session, reason);
   Log("failed: " + reason);
   Publish(*p, "failed", p->postures.size(), reason);
+  // session.json must say so, or the next start would resume a session that
+  // the disk ended: try again each second until it can be written or we stop.
+  while (!saved && !stop_) {
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    saved = Save(p, "failed", false);
+  }
 }
 
 // Calibrates, writes the calibration and its report, and activates it if it passes.
@@ -375,6 +408,7 @@ Status SessionRunner::Finish(Progress* pp) {
     Log("calibration failed its gates; the active one stays: " +
         (cal->quality.reasons.empty() ? std::string() : cal->quality.reasons.front()));
   }
+  if (Status s = Logged(); !s) return s;
   p.js["finished"] = formats::NowIso8601();
   const std::string state = cal->quality.pass ? "done" : "failed";
   if (Status s = Save(&p, state); !s) return s;

@@ -92,7 +92,10 @@ class SessionRunner {
   void Fail(Progress* p, const std::string& reason);
   void Publish(const Progress& p, const std::string& state, size_t k,
                const std::string& reason = "");
+  // Appends to the session's log.txt; the first failed write is kept in
+  // log_error_ and ends the session at the next check (Logged()).
   void Log(const std::string& line);
+  Status Logged() const;
   Config cfg_;
   PostureWindow* window_;
   std::unique_ptr<drivers::platform::Platform> platform_;
@@ -102,6 +105,7 @@ class SessionRunner {
   std::atomic<bool> stop_{false};
   mutable std::mutex mu_;
   std::string state_ = "idle";
+  std::string log_error_;  // the session thread's; empty while log.txt writes
 };
 
 }  // namespace tensorcal::daemon

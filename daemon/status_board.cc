@@ -47,6 +47,24 @@ void StatusBoard::Unwatch(const Sink* sink) {
   sinks_.erase(std::remove(sinks_.begin(), sinks_.end(), sink), sinks_.end());
 }
 
+namespace {
+
+rig::PartState OutputState(std::string key, const SinkHealth& h) {
+  return {.key = std::move(key),
+          .state = h.ok ? "ok" : "failing: " + h.why,
+          .dropped = h.dropped};
+}
+
+}  // namespace
+
+void StatusBoard::SetOutput(const std::string& key, const SinkHealth& h) {
+  std::lock_guard<std::mutex> l(mu_);
+  auto it = std::find_if(outputs_.begin(), outputs_.end(),
+                         [&](const rig::PartState& o) { return o.key == key; });
+  if (it == outputs_.end()) it = outputs_.insert(it, {.key = key});
+  *it = OutputState(key, h);
+}
+
 void StatusBoard::SetSession(const std::string& state) {
   std::lock_guard<std::mutex> l(mu_);
   session_ = state;
@@ -81,11 +99,10 @@ rig::StatusReport StatusBoard::Report() const {
   uint64_t stream_dropped = 0;
   for (const Sink* s : sinks_) {
     const SinkHealth h = s->Health();
-    r.outputs.push_back({.key = std::string(s->name()),
-                         .state = h.ok ? "ok" : "failing: " + h.why,
-                         .dropped = h.dropped});
+    r.outputs.push_back(OutputState(std::string(s->name()), h));
     if (s->name() == "stream") stream_dropped = h.dropped;
   }
+  r.outputs.insert(r.outputs.end(), outputs_.begin(), outputs_.end());
   for (size_t c = 0; c < counters_.size(); ++c)
     r.counters.emplace_back(CounterName(static_cast<Counter>(c)), counters_[c]);
   r.counters.emplace_back("stream_dropped", stream_dropped);

@@ -6,6 +6,7 @@
 //   board.SetDevice("adc", "adc sim");
 //   board.DeviceError("adc", "adc sim: unplugged");   // state and last error
 //   board.Add(Counter::kFrames, 156);
+//   board.SetOutput("capture", capture.Health());     // "failing: <why>" in STATUS
 //   std::string members = board.Members();            // the daemon's STATUS members
 //
 // Threading: any thread. Acquisition threads count into it once per block or
@@ -50,6 +51,8 @@ class StatusBoard {
   void DeviceError(const std::string& key, const std::string& why);
   void Watch(const Sink* sink);
   void Unwatch(const Sink* sink);
+  // An output that is not a Sink (the capture) reports its health here.
+  void SetOutput(const std::string& key, const SinkHealth& h);
   void SetSession(const std::string& state);
   void SetCalibration(const std::string& id);
   void Add(Counter c, uint64_t n = 1);
@@ -63,6 +66,7 @@ class StatusBoard {
   mutable std::mutex mu_;
   std::vector<rig::PartState> devices_;
   std::vector<const Sink*> sinks_;
+  std::vector<rig::PartState> outputs_;  // SetOutput's
   std::string session_ = "idle", calibration_;
   std::array<uint64_t, static_cast<size_t>(Counter::kCount)> counters_{};
 };

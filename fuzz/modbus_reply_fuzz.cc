@@ -30,7 +30,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       (t.attitude_deg - s.attitude_deg).norm() > 1e-6) {
     __builtin_trap();
   }
-  (void)adc::protocol::DecodeConfigure({data, size});
+  // Any bytes decode to a value or an error, never a crash: either is fine here.
+  if (!adc::protocol::DecodeConfigure({data, size})) return 0;
   if (size >= 8)
     (void)adc::protocol::DecodeStatus(std::span<const uint8_t, 4>(data + 4, 4));
   return 0;

@@ -33,6 +33,7 @@ target_link_libraries(stream_fd_probe PRIVATE tensorcal_daemon)
 add_dependencies(stream_test stream_fd_probe)
 target_compile_definitions(stream_test PRIVATE STREAM_FD_PROBE="$<TARGET_FILE:stream_fd_probe>")
 add_dependencies(daemon_test tensorcald tensorcal)
+target_link_libraries(daemon_test PRIVATE tensorcal_capture)
 target_compile_definitions(daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
   TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(config_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <string>
@@ -59,6 +60,14 @@ class Daemon {
     return formats::ReadFile(log_.string()).ok() ? *formats::ReadFile(log_.string()) : "";
   }
   void Signal(int sig) { kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
+  // Its resident memory now (VmRSS), in kB; 0 once it is gone.
+  long RssKb() const {
+    std::ifstream in("/proc/" + std::to_string(pid_) + "/status");
+    for (std::string l; std::getline(in, l);)
+      if (l.rfind("VmRSS:", 0) == 0) return std::stol(l.substr(6));
+    return 0;
+  }
   // Waits for the process to exit; returns its status, or -1 after `seconds`.
   int Wait(double seconds) {
     const auto end =

@@ -18,10 +18,12 @@
 #include <sstream>
 #include <thread>
 
+#include "capture/capture.h"
 #include "formats/atomic_file.h"
 #include "tests/cli_runner.h"
 #include "tests/daemon_runner.h"
 #include "tests/temp_dir.h"
+#include "tests/tmpfs.h"
 
 namespace tensorcal {
 namespace {
@@ -320,6 +322,88 @@ TEST_F(DaemonTest, AReloadReopensOnlyTheDevicesWhoseSettingsChanged) {
   EXPECT_THAT(d.Log(), HasSubstr("reload: the card was reopened"));
   d.Signal(SIGTERM);
   EXPECT_EQ(d.Wait(2.0), 0);
+}
+
+// STATUS's view of the capture: {"state":…,"dropped":…}.
+nlohmann::json CaptureStatus(Stream& s) {
+  s.Send("{\"cmd\":\"status\"}\n");
+  return s.Next("STATUS")["outputs"]["capture"];
+}
+
+// Polls STATUS until the capture's state starts with `prefix` (or `seconds` pass).
+nlohmann::json AwaitCapture(Stream& s, const std::string& prefix, double seconds) {
+  nlohmann::json c;
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    c = CaptureStatus(s);
+    if (c.value("state", "").rfind(prefix, 0) == 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return c;
+}
+
+// Issue 10, item 10: the capture on a full disk (a 3 MB tmpfs at 2000 Hz).
+// STATUS says "failing: <why>" with a count of the records lost, the log says it
+// once (not once per write), memory stays bounded, and once space returns the
+// capture is "ok" again in a new file whose first block marks the hole.
+TEST_F(DaemonTest, AFullDiskFailsTheCaptureVisiblyAndItResumesWhenSpaceReturns) {
+  testing::Tmpfs disk(state_, "3m");
+  if (!disk.ok()) GTEST_SKIP() << "cannot mount a tmpfs here: " << disk.error();
+  std::string cfg = *formats::ReadFile((tmp_.path() / "rig.toml").string());
+  cfg.replace(cfg.find("rate_hz = 200"), 13, "rate_hz = 2000");
+  std::ofstream(tmp_.path() / "rig.toml") << cfg;
+  Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
+  const int port = d.Port();
+  ASSERT_GT(port, 0) << d.Log();
+  Stream s(port);
+  ASSERT_EQ(AwaitCapture(s, "ok", 5)["state"], "ok") << d.Log();
+  const long rss0 = d.RssKb();
+  EXPECT_GT(disk.Fill(), 0u);
+  const nlohmann::json failing = AwaitCapture(s, "failing: ", 15);
+  ASSERT_THAT(failing.value("state", ""), HasSubstr("No space left on device"))
+      << d.Log();
+  long rss_max = rss0;
+  for (int k = 0; k < 50; ++k) {  // 5 s of failing: each retry fails again
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    rss_max = std::max(rss_max, d.RssKb());
+  }
+  const nlohmann::json later = CaptureStatus(s);
+  EXPECT_THAT(later.value("state", ""), HasSubstr("failing: "));
+  EXPECT_GT(later["dropped"].get<uint64_t>(), failing["dropped"].get<uint64_t>());
+  EXPECT_LT(rss_max - rss0, 20 * 1024) << "kB";
+  const std::string log = d.Log();
+  const std::regex full("capture: [^\n]*No space");
+  const auto lines = std::distance(std::sregex_iterator(log.begin(), log.end(), full),
+                                   std::sregex_iterator());
+  EXPECT_EQ(lines, 1) << log;  // a minute's worth of errors, said once
+  disk.Free();
+  const nlohmann::json ok = AwaitCapture(s, "ok", 10);
+  ASSERT_EQ(ok["state"], "ok") << d.Log();
+  EXPECT_GE(ok["dropped"].get<uint64_t>(), later["dropped"].get<uint64_t>());
+  EXPECT_THAT(d.Log(), HasSubstr("capture: resumed in "));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // a flush or two
+  d.Signal(SIGTERM);
+  ASSERT_EQ(d.Wait(5.0), 0);
+  // The newest capture: records again, the first block marking what was lost.
+  fs::path newest;
+  for (const auto& f : fs::directory_iterator(state_ / "captures"))
+    if (newest.empty() || f.last_write_time() > fs::last_write_time(newest))
+      newest = f.path();
+  auto r = capture::CaptureReader::Open(newest.string());
+  ASSERT_TRUE(r) << r.error();
+  std::optional<capture::Record> first;
+  uint64_t frames = 0;
+  while (auto rec = (*r)->Next()) {
+    if (rec->type != capture::RecordType::kAdcBlock) continue;
+    if (!first) first = rec;
+    frames += rec->adc.frames();
+  }
+  ASSERT_TRUE(first);
+  EXPECT_TRUE(first->adc.gap_before);
+  EXPECT_THAT(first->adc.gap_reason, HasSubstr("capture lost "));
+  EXPECT_THAT(first->adc.gap_reason, HasSubstr("No space left on device"));
+  EXPECT_GT(frames, 2000u);  // over a second of frames written again
 }
 
 TEST_F(DaemonTest, ABadConfigIsRefusedWithEveryProblem) {

@@ -5,6 +5,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
+#include <spdlog/spdlog.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -17,6 +19,7 @@
 #include "capture/capture.h"
 #include "daemon/daemon.h"
 #include "daemon/device_set.h"
+#include "daemon/error_throttle.h"
 #include "daemon/fan_out.h"
 #include "daemon/file_sink.h"
 #include "daemon/rotating_capture.h"
@@ -24,6 +27,7 @@
 #include "rig/lines.h"
 #include "rig/processor.h"
 #include "temp_dir.h"
+#include "tmpfs.h"
 
 namespace tensorcal::daemon {
 namespace {
@@ -174,9 +178,10 @@ TEST(RotatingCapture, ABigFileIsFollowedByANewOneThatReplaysOnItsOwn) {
   drivers::adc::AdcBlock b;
   b.channels = 16;
   b.codes.assign(16 * 10, 32768);
-  cap.Writer()->AddAdc(b);
+  cap.AddAdc(b);
   std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // a flush is due
-  ASSERT_TRUE(cap.Tick());
+  cap.Tick();
+  EXPECT_TRUE(cap.Health().ok) << cap.Health().why;
   ASSERT_EQ(cap.files().size(), 2u);
   EXPECT_NE(cap.files()[0], cap.files()[1]);
   EXPECT_EQ(cap.path(), cap.files()[1]);
@@ -189,6 +194,82 @@ TEST(RotatingCapture, ABigFileIsFollowedByANewOneThatReplaysOnItsOwn) {
   auto rec = (*first)->Next();
   ASSERT_TRUE(rec);
   EXPECT_EQ(rec->adc.frames(), 10u);
+}
+
+// One line per period, then one that counts what it held back.
+TEST(ErrorThrottle, SaysAnErrorOncePerPeriodWithACountOfTheRest) {
+  ErrorThrottle t(60);
+  const auto t0 = Clock::now();
+  EXPECT_EQ(t.Note("disk full", t0), "disk full");
+  for (int k = 1; k <= 4786; ++k)  // the issue's 4787 lines in 20 s
+    EXPECT_FALSE(t.Note("disk full", t0 + std::chrono::milliseconds(4 * k)));
+  EXPECT_EQ(t.held(), 4786u);
+  EXPECT_EQ(t.Note("disk full", t0 + std::chrono::seconds(61)),
+            "disk full (and 4786 more errors since the last line)");
+  EXPECT_EQ(t.held(), 0u);
+}
+
+// A 3 MB tmpfs, filled: the capture fails without holding what it cannot write
+// (its buffer stays bounded under 50 MB of blocks), logs once per period with a
+// count, and once space returns opens a new file whose first block is a gap.
+TEST(RotatingCapture, AFullDiskIsBoundedCountedAndRecoveredFrom) {
+  testing::TempDir dir("parts");
+  testing::Tmpfs disk(dir.path() / "disk", "3m");
+  if (!disk.ok()) GTEST_SKIP() << "cannot mount a tmpfs here: " << disk.error();
+  struct KeptLog {  // the log lines, and the usual logger back at the end
+    std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> ring =
+        std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(1000);
+    std::shared_ptr<spdlog::logger> before = spdlog::default_logger();
+    KeptLog() { spdlog::set_default_logger(std::make_shared<spdlog::logger>("t", ring)); }
+    ~KeptLog() { spdlog::set_default_logger(before); }
+  } log;
+  RotatingCapture cap({.folder = (dir.path() / "disk").string(),
+                       .retry_s = 0.05,
+                       .log_every_s = 0.5,
+                       .flush_s = 0.01},
+                      R"({"format":"tensorcal-capture/1"})");
+  ASSERT_TRUE(cap.Open());
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.assign(16 * 1000, 32768);  // 32 kB
+  disk.Fill();
+  size_t most = 0;
+  const auto end = Clock::now() + std::chrono::milliseconds(1200);
+  int blocks = 0;
+  for (; Clock::now() < end || blocks < 1600; ++blocks) {  // >= 50 MB
+    cap.AddAdc(b);
+    cap.Tick();
+    most = std::max(most, cap.buffered_bytes());
+  }
+  const SinkHealth h = cap.Health();
+  EXPECT_FALSE(h.ok);
+  EXPECT_THAT(h.why, HasSubstr("No space left on device"));
+  EXPECT_GT(h.dropped, static_cast<uint64_t>(blocks) * 9 / 10);
+  EXPECT_LT(most, size_t{2} << 20) << "bytes held while the disk was full";
+  std::vector<std::string> lines = log.ring->last_formatted();
+  const auto errors = std::count_if(lines.begin(), lines.end(), [](const std::string& l) {
+    return l.find("capture: ") != std::string::npos &&
+           l.find("No space") != std::string::npos;
+  });
+  EXPECT_GE(errors, 2);  // 1.2 s at one line per 0.5 s: two or three, not thousands
+  EXPECT_LE(errors, 3);
+  EXPECT_TRUE(std::any_of(lines.begin(), lines.end(), [](const std::string& l) {
+    return l.find("more errors since the last line") != std::string::npos;
+  }));
+  disk.Free();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // retry_s
+  cap.Tick();
+  ASSERT_TRUE(cap.Health().ok) << cap.Health().why;
+  cap.AddAdc(b);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // flush_s
+  cap.Tick();
+  auto r = capture::CaptureReader::Open(cap.path());
+  ASSERT_TRUE(r) << r.error();
+  auto rec = (*r)->Next();
+  ASSERT_TRUE(rec);
+  EXPECT_TRUE(rec->adc.gap_before);
+  EXPECT_THAT(rec->adc.gap_reason, HasSubstr("capture lost "));
+  EXPECT_EQ(rec->adc.frames(), 1000u);
 }
 
 TEST(FileSink, WritesTensorLinesOnlyAndRotatesBySize) {

@@ -3,13 +3,13 @@
 // the daemon keeps streaming. Through a real tensorcald on the simulated rig.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/mount.h>
 
 #include <fstream>
 
 #include "formats/atomic_file.h"
 #include "tests/daemon_runner.h"
 #include "tests/temp_dir.h"
+#include "tests/tmpfs.h"
 
 namespace tensorcal {
 namespace {
@@ -52,8 +52,11 @@ class SessionTest : public ::testing::Test {
     std::string state;
     for (int k = 0; k < 50; ++k) {
       s.Send("{\"cmd\":\"status\"}\n");
-      state = s.Next("STATUS").value("session", "");
-      if (state.rfind("running", 0) != 0) break;
+      const nlohmann::json st = s.Next("STATUS");
+      if (st.is_null()) return "(no STATUS)";
+      state = st.value("session", "");
+      // "idle" until the daemon copies the state of a session that ended at once
+      if (state.rfind("running", 0) != 0 && state != "idle") break;
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     return state;
@@ -65,6 +68,7 @@ class SessionTest : public ::testing::Test {
     ASSERT_GT(port, 0) << d_->Log();
     s_ = std::make_unique<Stream>(port);
   }
+  void ExpectABlockedFileFails(const std::string& name, const std::string& file);
   // The daemon still streams, and stops cleanly.
   void StreamsOnAndStops() {
     EXPECT_FALSE(s_->Next("TENSOR").is_null());
@@ -77,52 +81,66 @@ class SessionTest : public ::testing::Test {
   std::unique_ptr<Stream> s_;
 };
 
-// postures.csv cannot be replaced (a folder stands in its place): the first
-// posture's write fails, and so does the session, with the file and the reason.
-TEST_F(SessionTest, AFileThatCannotBeWrittenFailsTheSessionWithItsReason) {
-  fs::create_directories(state_ / "sessions" / "blocked" / "postures.csv");
-  WriteConfig("blocked");
+// A folder stands where session `name` writes `file`: the session fails with
+// the file and the reason, said on the stream, in STATUS, in session.json and
+// the log, and the daemon streams on.
+void SessionTest::ExpectABlockedFileFails(const std::string& name,
+                                          const std::string& file) {
+  fs::create_directories(state_ / "sessions" / name / file);
+  WriteConfig(name);
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
   Stream& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   EXPECT_EQ(end["state"], "failed");
-  EXPECT_THAT(end.value("reason", ""),
-              HasSubstr("postures.csv: cannot open: Is a directory"));
-  const nlohmann::json js = SessionJson("blocked");
+  EXPECT_THAT(end.value("reason", ""), HasSubstr(file + ": cannot open: Is a directory"));
+  const nlohmann::json js = SessionJson(name);
   EXPECT_EQ(js["state"], "failed");
   EXPECT_EQ(js["reason"], end["reason"]);
   EXPECT_THAT(SessionStatus(s), HasSubstr("failed: "));
-  EXPECT_THAT(d.Log(), HasSubstr("session blocked failed: "));
+  EXPECT_THAT(d.Log(), HasSubstr("session " + name + " failed: "));
   StreamsOnAndStops();
 }
 
+// postures.csv cannot be replaced: the first posture's write fails.
+TEST_F(SessionTest, AFileThatCannotBeWrittenFailsTheSessionWithItsReason) {
+  ExpectABlockedFileFails("blocked", "postures.csv");
+}
+
+// log.txt cannot be appended to: every line the session logs is a write,
+// checked like the others (the first is at the start).
+TEST_F(SessionTest, ALogThatCannotBeWrittenFailsTheSession) {
+  ExpectABlockedFileFails("mute", "log.txt");
+}
+
 // A full disk: a 1 MB tmpfs holds the state folder, and is filled once the
-// session has begun. Skipped where tmpfs cannot be mounted.
+// session has begun. The failure is published at once, and kept in
+// session.json as soon as the space comes back. Skipped where tmpfs cannot be
+// mounted.
 TEST_F(SessionTest, AFullDiskFailsTheSessionAndItIsPublished) {
-  fs::create_directories(state_);
-  if (mount("tmpfs", state_.c_str(), "tmpfs", 0, "size=1m") != 0)
-    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
-  struct Unmount {
-    fs::path p;
-    ~Unmount() { umount2(p.c_str(), MNT_DETACH); }
-  } unmount{state_};
+  testing::Tmpfs disk(state_, "1m");
+  if (!disk.ok()) GTEST_SKIP() << "cannot mount a tmpfs here: " << disk.error();
   WriteConfig("full");
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
   Stream& s = *s_;
   ASSERT_EQ(s.Next("SESSION")["state"], "posture") << d.Log();
-  {  // fill it
-    std::ofstream fill(state_ / "filler", std::ios::binary);
-    const std::string mb(1 << 16, 'x');
-    for (int k = 0; k < 64 && fill; ++k) fill << mb;
-  }
+  EXPECT_GT(disk.Fill(), 0u);
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   EXPECT_EQ(end["state"], "failed");
   EXPECT_THAT(end.value("reason", ""), HasSubstr("No space left on device"));
   EXPECT_THAT(SessionStatus(s), HasSubstr("No space left"));
+  EXPECT_EQ(SessionJson("full").value("state", ""), "running");  // it cannot say yet
+  disk.Free();
+  nlohmann::json js = nlohmann::json::object();
+  for (int k = 0; k < 100 && js.value("state", "") != "failed"; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    js = SessionJson("full");
+  }
+  EXPECT_EQ(js.value("state", ""), "failed") << d.Log();
+  EXPECT_EQ(js["reason"], end["reason"]);
   StreamsOnAndStops();
 }
 

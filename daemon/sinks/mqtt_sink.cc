@@ -17,6 +17,7 @@
 #include <fstream>
 #include <variant>
 
+#include "daemon/error_throttle.h"
 #include "daemon/sinks/disk_queue.h"
 #include "formats/stream_json.h"
 
@@ -234,6 +235,7 @@ struct MqttSink::Conn {
   uint64_t announced = 0;     // dropped lines already announced
   std::string logged;         // the last failure logged, and when
   Clock::time_point logged_at{};
+  ErrorThrottle disk_errors;  // the queue's: a full disk fails every line
 
   ~Conn() { Close(); }
   void Close() {
@@ -431,7 +433,9 @@ void MqttSink::Conn::Housekeeping(Clock::time_point now) {
   }
   if (now < next_sync) return;
   next_sync = now + std::chrono::seconds(1);
-  if (Status s = queue->Sync(); !s) spdlog::warn("mqtt: {}", s.error());
+  if (Status s = queue->Sync(); !s) {
+    if (auto line = disk_errors.Note(s.error())) spdlog::warn("mqtt: {}", *line);
+  }
   sink->disk_dropped_ = queue->dropped();
   sink->queued_ = queue->records();
   if (state == State::kConnected) Announce();
@@ -446,7 +450,7 @@ void MqttSink::Conn::Absorb(std::vector<Item>* items) {
     if (Status s = queue->Append(record); !s) {
       ++sink->memory_dropped_;
       sink->SetFailure(s.error());
-      spdlog::warn("mqtt: {}", s.error());
+      if (auto line = disk_errors.Note(s.error())) spdlog::warn("mqtt: {}", *line);
     }
   }
   items->clear();

@@ -30,7 +30,10 @@ class UsbAdc final : public AdcDevice {
     pending_.channels = o_.channels();
   }
   ~UsbAdc() override {
-    (void)Stop();  // best effort: the card may already be gone
+    // The card may already be gone (its unplug was reported then); a STOP that
+    // fails on a card still there is the one thing worth saying.
+    if (Status s = Stop(); !s && !unplugged_)
+      std::fprintf(stderr, "%s\n", s.error().c_str());
     Close();
     libusb_exit(ctx_);
   }
