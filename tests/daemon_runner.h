@@ -1,24 +1,22 @@
-// A tensorcald started as its own process by a test, and a client of its
-// stream: for the tests that go through the daemon as an operator would.
+// A tensorcald started as its own process by a test (its stream's client is
+// tests/stream_client.h): for the tests that go through the daemon as an
+// operator would.
 #pragma once
 
-#include <arpa/inet.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <regex>
 #include <string>
 #include <thread>
 
 #include "formats/atomic_file.h"
+#include "tests/stream_client.h"
 
 namespace tensorcal::testing {
 
@@ -87,48 +85,6 @@ class Daemon {
   fs::path log_;
   pid_t pid_ = -1;
   bool exited_ = false;
-};
-
-class Stream {
- public:
-  explicit Stream(int port) {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    timeval tv{5, 0};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  }
-  ~Stream() { close(fd_); }
-  nlohmann::json Next() {
-    for (;;) {
-      const size_t nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        const std::string l = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return nlohmann::json::parse(l);
-      }
-      char b[65536];
-      const ssize_t n = recv(fd_, b, sizeof b, 0);
-      if (n <= 0) return nlohmann::json();
-      buf_.append(b, static_cast<size_t>(n));
-    }
-  }
-  // The next line of a class.
-  nlohmann::json Next(const std::string& cls) {
-    for (int k = 0; k < 10000; ++k) {
-      nlohmann::json j = Next();
-      if (j.is_null() || j["class"] == cls) return j;
-    }
-    return nlohmann::json();
-  }
-  void Send(const std::string& s) { (void)!send(fd_, s.data(), s.size(), MSG_NOSIGNAL); }
-
- private:
-  int fd_ = -1;
-  std::string buf_;
 };
 
 }  // namespace tensorcal::testing

@@ -30,11 +30,11 @@ namespace {
 
 using testing::Daemon;
 using ::testing::HasSubstr;
-using testing::Stream;
+using testing::StreamClient;
 namespace fs = std::filesystem;
 
 // RMS over the six measured components of `n` TENSOR lines.
-double TensorRms(Stream& s, int n, std::string* calibration) {
+double TensorRms(StreamClient& s, int n, std::string* calibration) {
   double sum = 0;
   for (int k = 0; k < n; ++k) {
     const nlohmann::json j = s.Next("TENSOR");
@@ -91,7 +91,7 @@ TEST_F(DaemonTest, ASessionStartedByReloadCalibratesTheRigAndTheStreamSwitches) 
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  StreamClient s(port);
   EXPECT_EQ(s.Next()["class"], "VERSION");
   std::string cal;
   const double before = TensorRms(s, 20, &cal);
@@ -184,8 +184,8 @@ TEST_F(DaemonTest, FaultsAreReportedAndTheDaemonKeepsStreaming) {
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
-  Stream fast(port);
-  Stream stalled(port);  // connects and never reads
+  StreamClient fast(port);
+  StreamClient stalled(port);  // connects and never reads
   int gaps = 0, tensors = 0, tmi = 0;
   std::string gap_reason;
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(4);
@@ -274,8 +274,8 @@ TEST_F(DaemonTest, APlatformThatStopsAnsweringFailsTheSessionNotTheDaemon) {
   EXPECT_THAT(why, ::testing::ContainsRegex("(writing holding|reading input) registers"));
   EXPECT_THAT(why, HasSubstr("(after 2 tries)"));
   EXPECT_EQ(*formats::ReadFile((state_ / "calibrations" / "active.json").string()),
-            before);  // never replaced
-  Stream s(port);     // and the daemon still streams
+            before);     // never replaced
+  StreamClient s(port);  // and the daemon still streams
   EXPECT_EQ(s.Next()["class"], "VERSION");
   EXPECT_FALSE(s.Next("TENSOR").is_null());
   EXPECT_TRUE(fs::exists(state_ / "sessions" / "hung" /
@@ -288,7 +288,7 @@ TEST_F(DaemonTest, AReloadReopensOnlyTheDevicesWhoseSettingsChanged) {
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  StreamClient s(port);
   s.Next("TENSOR");
   // The magnetometer's settings change: it is reopened, the card streams on.
   WriteConfig("", {{"tmi", "min_quality = 20\n"}});
@@ -325,13 +325,13 @@ TEST_F(DaemonTest, AReloadReopensOnlyTheDevicesWhoseSettingsChanged) {
 }
 
 // STATUS's view of the capture: {"state":…,"dropped":…}.
-nlohmann::json CaptureStatus(Stream& s) {
+nlohmann::json CaptureStatus(StreamClient& s) {
   s.Send("{\"cmd\":\"status\"}\n");
   return s.Next("STATUS")["outputs"]["capture"];
 }
 
 // Polls STATUS until the capture's state starts with `prefix` (or `seconds` pass).
-nlohmann::json AwaitCapture(Stream& s, const std::string& prefix, double seconds) {
+nlohmann::json AwaitCapture(StreamClient& s, const std::string& prefix, double seconds) {
   nlohmann::json c;
   const auto end =
       std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -356,7 +356,7 @@ TEST_F(DaemonTest, AFullDiskFailsTheCaptureVisiblyAndItResumesWhenSpaceReturns) 
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  StreamClient s(port);
   ASSERT_EQ(AwaitCapture(s, "ok", 5)["state"], "ok") << d.Log();
   const long rss0 = d.RssKb();
   EXPECT_GT(disk.Fill(), 0u);

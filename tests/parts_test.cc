@@ -1,14 +1,10 @@
 // The daemon's parts, each built in-process against the simulated backends (no
 // fork): the fan-out, the status board, the device set, the rotating capture,
 // and the whole daemon over a real loopback socket.
-#include <arpa/inet.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
 #include <spdlog/sinks/ringbuffer_sink.h>
 #include <spdlog/spdlog.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <fstream>
@@ -26,6 +22,7 @@
 #include "daemon/status_board.h"
 #include "rig/lines.h"
 #include "rig/processor.h"
+#include "stream_client.h"
 #include "temp_dir.h"
 #include "tmpfs.h"
 
@@ -286,44 +283,6 @@ TEST(FileSink, WritesTensorLinesOnlyAndRotatesBySize) {
   EXPECT_TRUE(sink.Health().ok);
 }
 
-// A stream client on loopback: reads lines.
-class Client {
- public:
-  explicit Client(int port) {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    ok_ = connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    timeval tv{0, 20000};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  }
-  ~Client() { close(fd_); }
-  bool ok() const { return ok_; }
-  void Send(const std::string& s) { (void)!write(fd_, s.data(), s.size()); }
-  // The next whole line, if one came within the receive timeout.
-  std::optional<std::string> Line() {
-    for (;;) {
-      const size_t nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        std::string l = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return l;
-      }
-      char b[4096];
-      const ssize_t n = recv(fd_, b, sizeof b, 0);
-      if (n <= 0) return std::nullopt;
-      buf_.append(b, static_cast<size_t>(n));
-    }
-  }
-
- private:
-  int fd_ = -1;
-  bool ok_ = false;
-  std::string buf_;
-};
-
 // The whole daemon in this process: Open, then Step as Run would, with a
 // client on loopback; then its capture holds every frame STATUS counted.
 TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
@@ -336,15 +295,15 @@ TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
                         "[stream]\nlisten = \"127.0.0.1:0\"\n";
   auto d = std::make_unique<Daemon>(cfg);
   ASSERT_TRUE(d->Open());
-  Client c(d->port());
+  testing::StreamClient c(d->port(), 0.02);
   ASSERT_TRUE(c.ok());
   std::map<std::string, nlohmann::json> seen;
   bool asked = false;
   for (auto until = Clock::now() + std::chrono::seconds(30);
        Clock::now() < until && !seen.count("STATUS");) {
     d->Step();
-    while (auto l = c.Line()) {
-      const nlohmann::json j = nlohmann::json::parse(*l);
+    for (std::string l; !(l = c.Line()).empty();) {
+      const nlohmann::json j = nlohmann::json::parse(l);
       // A reading before the first frame has no t (the stream's clock starts there).
       if (j["class"] == "TMI" && !seen.count("TENSOR")) continue;
       seen[j["class"].get<std::string>()] = j;

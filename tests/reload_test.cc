@@ -21,7 +21,7 @@ using formats::FormatKeyValue;
 using formats::Key;
 using formats::KeyValue;
 using testing::Daemon;
-using testing::Stream;
+using testing::StreamClient;
 namespace fs = std::filesystem;
 
 class ReloadTest : public ::testing::Test {
@@ -148,7 +148,7 @@ TEST_F(ReloadTest, EveryKeyChangedAloneIsAppliedOrReportedAsNeedingARestart) {
   }
   EXPECT_EQ(tried + 1, static_cast<int>(ConfigKeys().keys().size()));  // all but layout
   EXPECT_THAT(d.Log(), ::testing::Not(::testing::HasSubstr("reload refused")));
-  Stream s(port);  // it still streams after every reload
+  StreamClient s(port);  // it still streams after every reload
   EXPECT_FALSE(s.Next("TENSOR").is_null());
   d.Signal(SIGTERM);
   EXPECT_EQ(d.Wait(10.0), 0);
@@ -162,7 +162,7 @@ TEST_F(ReloadTest, TheOutputRateChangesOnReload) {
   Daemon d(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
-  Stream s(port);
+  StreamClient s(port);
   auto rate = [&s] {
     const double t0 = s.Next("TENSOR")["t"].get<double>();
     double t1 = t0;

@@ -16,7 +16,7 @@ namespace {
 
 using testing::Daemon;
 using ::testing::HasSubstr;
-using testing::Stream;
+using testing::StreamClient;
 namespace fs = std::filesystem;
 
 class SessionTest : public ::testing::Test {
@@ -40,7 +40,7 @@ class SessionTest : public ::testing::Test {
     return j.is_object() ? j : nlohmann::json::object();
   }
   // The SESSION line that ends the session (state failed or done).
-  static nlohmann::json End(Stream& s) {
+  static nlohmann::json End(StreamClient& s) {
     for (int k = 0; k < 200; ++k) {
       nlohmann::json j = s.Next("SESSION");
       if (j.is_null() || j["state"] != "posture") return j;
@@ -48,7 +48,7 @@ class SessionTest : public ::testing::Test {
     return nlohmann::json();
   }
   // STATUS's session, once it has left "running" (the daemon copies it every 0.2 s).
-  static std::string SessionStatus(Stream& s) {
+  static std::string SessionStatus(StreamClient& s) {
     std::string state;
     for (int k = 0; k < 50; ++k) {
       s.Send("{\"cmd\":\"status\"}\n");
@@ -66,7 +66,7 @@ class SessionTest : public ::testing::Test {
     d_ = std::make_unique<Daemon>(tmp_.path() / "rig.toml", tmp_.path() / "log.txt");
     const int port = d_->Port();
     ASSERT_GT(port, 0) << d_->Log();
-    s_ = std::make_unique<Stream>(port);
+    s_ = std::make_unique<StreamClient>(port);
   }
   void ExpectABlockedFileFails(const std::string& name, const std::string& file);
   // The daemon still streams, and stops cleanly.
@@ -78,7 +78,7 @@ class SessionTest : public ::testing::Test {
   testing::TempDir tmp_{"session"};
   fs::path state_ = tmp_.path() / "state";
   std::unique_ptr<Daemon> d_;
-  std::unique_ptr<Stream> s_;
+  std::unique_ptr<StreamClient> s_;
 };
 
 // A folder stands where session `name` writes `file`: the session fails with
@@ -90,7 +90,7 @@ void SessionTest::ExpectABlockedFileFails(const std::string& name,
   WriteConfig(name);
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
-  Stream& s = *s_;
+  StreamClient& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   EXPECT_EQ(end["state"], "failed");
@@ -124,7 +124,7 @@ TEST_F(SessionTest, AFullDiskFailsTheSessionAndItIsPublished) {
   WriteConfig("full");
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
-  Stream& s = *s_;
+  StreamClient& s = *s_;
   ASSERT_EQ(s.Next("SESSION")["state"], "posture") << d.Log();
   EXPECT_GT(disk.Fill(), 0u);
   const nlohmann::json end = End(s);
@@ -153,7 +153,7 @@ TEST_F(SessionTest, ASessionWaitsOutAPlatformOutageAndResumes) {
       "outage_s = 30\n");
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
-  Stream& s = *s_;
+  StreamClient& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   const nlohmann::json js = SessionJson("outage");
@@ -171,7 +171,7 @@ TEST_F(SessionTest, AnOutageLongerThanOutageSFailsTheSessionWithItsReason) {
               "outage_s = 3\n");
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
-  Stream& s = *s_;
+  StreamClient& s = *s_;
   const nlohmann::json end = End(s);
   ASSERT_FALSE(end.is_null()) << d.Log();
   EXPECT_EQ(end["state"], "failed");

@@ -28,49 +28,17 @@
 #endif
 
 #include "daemon/stream_server.h"
+#include "tests/stream_client.h"
 
 namespace tensorcal::daemon {
 namespace {
 
+using testing::ConnectLoopback;
 using ::testing::HasSubstr;
+using testing::StreamClient;
 
-// A stream client: connects, reads lines.
-class Client {
- public:
-  explicit Client(int port, int rcvbuf = 0) {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    if (rcvbuf) setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    ok_ = connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    timeval tv{2, 0};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  }
-  ~Client() { close(fd_); }
-  bool ok() const { return ok_; }
-  std::string Line() {
-    for (;;) {
-      const size_t nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        std::string l = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return l;
-      }
-      char b[65536];
-      const ssize_t n = recv(fd_, b, sizeof b, 0);
-      if (n <= 0) return "";
-      buf_.append(b, static_cast<size_t>(n));
-    }
-  }
-  void Send(const std::string& s) { (void)!send(fd_, s.data(), s.size(), MSG_NOSIGNAL); }
-
- private:
-  int fd_ = -1;
-  bool ok_ = false;
-  std::string buf_;
-};
+// How long a client waits for a line here.
+constexpr double kWait = 2;
 
 std::unique_ptr<StreamServer> Server(size_t queue = 64) {
   StreamOptions o;
@@ -109,22 +77,12 @@ size_t MemoryInUse() {
 #endif
 }
 
-int Connect(int port, bool nonblocking) {
-  const int fd = socket(AF_INET, SOCK_STREAM | (nonblocking ? SOCK_NONBLOCK : 0), 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-  (void)!connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  return fd;
-}
-
 // A hostile client: sends `total` bytes of `line` over and over, reading and
 // discarding the replies only if `drain`. It stops when all is sent or when the
 // server has taken nothing for 1 s (as it must once the client's queue is full).
 // Returns the bytes the server took.
 size_t Flood(int port, const std::string& line, size_t total, bool drain) {
-  const int fd = Connect(port, true);
+  const int fd = ConnectLoopback(port, true);
   std::string chunk;
   while (chunk.size() < 65536) chunk += line;
   size_t sent = 0, at = 0;
@@ -162,7 +120,7 @@ struct UnderFlood {
 UnderFlood PublishWhile(StreamServer& s, const std::function<void()>& flood) {
   using Clock = std::chrono::steady_clock;
   UnderFlood u;
-  Client good(s.port());
+  StreamClient good(s.port(), kWait);
   good.Line();  // VERSION
   const size_t base = MemoryInUse();
   std::atomic<bool> flooding{true};
@@ -206,7 +164,7 @@ UnderFlood PublishWhile(StreamServer& s, const std::function<void()>& flood) {
 
 TEST(Stream, SendsVersionThenEveryLineInOrderToEveryClient) {
   auto s = Server();
-  Client a(s->port()), b(s->port());
+  StreamClient a(s->port(), kWait), b(s->port(), kWait);
   ASSERT_TRUE(a.ok() && b.ok());
   WaitForClients(*s, 2);
   EXPECT_THAT(a.Line(), HasSubstr(R"("class":"VERSION")"));
@@ -221,7 +179,7 @@ TEST(Stream, SendsVersionThenEveryLineInOrderToEveryClient) {
 
 TEST(Stream, AnswersStatusWithTheDaemonsAndTheClientsCounters) {
   auto s = Server();
-  Client a(s->port());
+  StreamClient a(s->port(), kWait);
   WaitForClients(*s, 1);
   a.Line();  // VERSION
   s->Publish(R"({"class":"TENSOR"})");
@@ -241,8 +199,8 @@ TEST(Stream, AStalledClientLosesLinesWithoutSlowingPublishOrTheOthers) {
   // A queue of 2048 lines (4 MB here) gives the reading client 0.1 s of slack:
   // its thread may starve that long on a loaded machine or under ASan.
   auto s = Server(2048);
-  Client stalled(s->port(), 4096);  // never reads
-  Client fast(s->port());
+  StreamClient stalled(s->port(), kWait, 4096);  // never reads
+  StreamClient fast(s->port(), kWait);
   WaitForClients(*s, 2);
   // 40 MB in all: far beyond what the kernel buffers for the stalled client.
   const std::string pad(2000, 'x');
@@ -292,7 +250,7 @@ TEST(Stream, AStalledClientLosesLinesWithoutSlowingPublishOrTheOthers) {
 
 TEST(Stream, ALaggingClientIsToldHowManyLinesItLost) {
   auto s = Server(16);
-  Client a(s->port(), 4096);
+  StreamClient a(s->port(), kWait, 4096);
   WaitForClients(*s, 1);
   const std::string pad(2000, 'y');
   for (int k = 0; k < 4000; ++k)
@@ -377,15 +335,15 @@ TEST(Stream, AGarbageFloodFromAClientThatReadsRepliesIsServedWithoutStarvingOthe
 // so a copy shows in the peak resident set whatever the allocator.
 TEST(Stream, ANewClientDoesNotCopyAnotherClientsFullQueue) {
   auto s = Server(256);
-  Client stalled(s->port(), 4096);  // never reads
+  StreamClient stalled(s->port(), kWait, 4096);  // never reads
   WaitForClients(*s, 1);
   const std::string pad(200000, 'z');
   for (int k = 0; k < 300; ++k) s->Publish(R"({"class":"TENSOR","pad":")" + pad + "\"}");
   std::this_thread::sleep_for(std::chrono::milliseconds(200));  // its socket is full
   const size_t base = ResetPeakResident();
-  std::vector<std::unique_ptr<Client>> more;
+  std::vector<std::unique_ptr<StreamClient>> more;
   for (size_t k = 0; k < 40; ++k) {  // the list grows past 2, 4, 8, 16 and 32
-    more.push_back(std::make_unique<Client>(s->port()));
+    more.push_back(std::make_unique<StreamClient>(s->port(), kWait));
     WaitForClients(*s, k + 2);
   }
   ASSERT_EQ(s->clients(), 41u);
@@ -423,7 +381,7 @@ TEST(Stream, ThreeHundredClientsAtOnceAreEachServedOrRefusedWithAReason) {
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
   std::vector<int> fds;
-  for (int k = 0; k < 300; ++k) fds.push_back(Connect((*s)->port(), true));
+  for (int k = 0; k < 300; ++k) fds.push_back(ConnectLoopback((*s)->port(), true));
   std::vector<std::string> first(fds.size());
   std::vector<bool> answered(fds.size(), false);
   size_t n_answered = 0;
@@ -508,7 +466,7 @@ TEST(Stream, OutOfFileDescriptorsItLogsOnceBacksOffAndRecovers) {
   ASSERT_EQ(hello.rfind("port ", 0), 0u) << hello;
   const int port = std::stoi(hello.substr(5));
   std::vector<int> fds;
-  for (int k = 0; k < 40; ++k) fds.push_back(Connect(port, true));  // ~20 fit
+  for (int k = 0; k < 40; ++k) fds.push_back(ConnectLoopback(port, true));  // ~20 fit
   std::this_thread::sleep_for(std::chrono::seconds(1));
   const double cpu0 = CpuSeconds(pid);
   std::this_thread::sleep_for(std::chrono::seconds(2));
