@@ -141,7 +141,8 @@ int RunAdc() {
     }
     for (const adc::AdcBlock& b : blocks) st.Add(b, *o);
   }
-  if (s = (*dev)->Stop(); !s) std::cerr << "tensorcal adc: " << s.error() << "\n";
+  if (s = (*dev)->Stop(); !s)  // the figures below still hold
+    std::cerr << "tensorcal adc: " << s.error() << "\n";
   const double span =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   for (const adc::AdcEvent& e : events) std::printf("event: %s\n", e.detail.c_str());

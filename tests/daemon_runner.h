@@ -1,23 +1,22 @@
-// A tensorcald started as its own process by a test, and a client of its
-// stream: for the tests that go through the daemon as an operator would.
+// A tensorcald started as its own process by a test (its stream's client is
+// tests/stream_client.h): for the tests that go through the daemon as an
+// operator would.
 #pragma once
 
-#include <arpa/inet.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
-#include <nlohmann/json.hpp>
+#include <fstream>
 #include <regex>
 #include <string>
 #include <thread>
 
 #include "formats/atomic_file.h"
+#include "tests/stream_client.h"
 
 namespace tensorcal::testing {
 
@@ -59,6 +58,14 @@ class Daemon {
     return formats::ReadFile(log_.string()).ok() ? *formats::ReadFile(log_.string()) : "";
   }
   void Signal(int sig) { kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
+  // Its resident memory now (VmRSS), in kB; 0 once it is gone.
+  long RssKb() const {
+    std::ifstream in("/proc/" + std::to_string(pid_) + "/status");
+    for (std::string l; std::getline(in, l);)
+      if (l.rfind("VmRSS:", 0) == 0) return std::stol(l.substr(6));
+    return 0;
+  }
   // Waits for the process to exit; returns its status, or -1 after `seconds`.
   int Wait(double seconds) {
     const auto end =
@@ -78,48 +85,6 @@ class Daemon {
   fs::path log_;
   pid_t pid_ = -1;
   bool exited_ = false;
-};
-
-class Stream {
- public:
-  explicit Stream(int port) {
-    fd_ = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port));
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    timeval tv{5, 0};
-    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  }
-  ~Stream() { close(fd_); }
-  nlohmann::json Next() {
-    for (;;) {
-      const size_t nl = buf_.find('\n');
-      if (nl != std::string::npos) {
-        const std::string l = buf_.substr(0, nl);
-        buf_.erase(0, nl + 1);
-        return nlohmann::json::parse(l);
-      }
-      char b[65536];
-      const ssize_t n = recv(fd_, b, sizeof b, 0);
-      if (n <= 0) return nlohmann::json();
-      buf_.append(b, static_cast<size_t>(n));
-    }
-  }
-  // The next line of a class.
-  nlohmann::json Next(const std::string& cls) {
-    for (int k = 0; k < 10000; ++k) {
-      nlohmann::json j = Next();
-      if (j.is_null() || j["class"] == cls) return j;
-    }
-    return nlohmann::json();
-  }
-  void Send(const std::string& s) { (void)!send(fd_, s.data(), s.size(), MSG_NOSIGNAL); }
-
- private:
-  int fd_ = -1;
-  std::string buf_;
 };
 
 }  // namespace tensorcal::testing
