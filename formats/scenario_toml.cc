@@ -12,6 +12,7 @@ namespace tensorcal::formats {
 namespace {
 
 using calib::kDeg;
+using calib::Vec3;
 
 class Reader {
  public:
@@ -204,10 +205,93 @@ const KeyTable<sim::Scenario>& ScenarioKeys() {
             [](auto& s) -> auto& { return s.seconds_per_posture; }, d.seconds_per_posture,
             non_negative, ""),
     };
-    return KeyTable<S>(std::move(k), {"seed", "presets", "plan.builtin", "plan.step",
-                                      "sensor", "site", "noise.sensor_each_nT"});
+    return KeyTable<S>(std::move(k),
+                       {"seed", "presets", "plan.builtin", "plan.step", "sensor", "site",
+                        "noise.sensor_each_nT", "temperature"});
   }();
   return table;
+}
+
+// [temperature]: the heads' temperature over the session (sim::TemperatureProfile);
+// `steps` ([[from_s, add_C], …]) is read by hand.
+const KeyTable<sim::TemperatureProfile>& TemperatureKeys() {
+  using P = sim::TemperatureProfile;
+  static const KeyTable<P> table = [] {
+    const P d;
+    const KeyRange any;
+    KeySpec offsets{"temperature.head_offset_C",
+                    KeyType::kNumberList,
+                    std::vector<double>{0},
+                    any,
+                    calib::kSensors,
+                    {},
+                    "added to head 1..4 (one for all, or four)",
+                    Reload::kRestart,
+                    {}};
+    Key<P> head{std::move(offsets),
+                [](const P& p) {
+                  return KeyValue(std::vector<double>(p.head_offset_C.begin(),
+                                                      p.head_offset_C.end()));
+                },
+                [](P* p, const KeyValue& v) {
+                  const auto& l = std::get<std::vector<double>>(v);
+                  for (size_t n = 0; n < p->head_offset_C.size(); ++n)
+                    p->head_offset_C[n] = l.size() == 1 ? l[0] : l[n];
+                }};
+    std::vector<Key<P>> k = {
+        Number<P>(
+            "temperature.reference_C", [](auto& p) -> auto& { return p.reference_C; },
+            d.reference_C, any, "T0 of the sensors' true coefficients"),
+        Number<P>(
+            "temperature.start_C", [](auto& p) -> auto& { return p.start_C; }, d.start_C,
+            any, "at the session's start"),
+        Number<P>(
+            "temperature.ramp_C_per_h", [](auto& p) -> auto& { return p.ramp_C_per_h; },
+            d.ramp_C_per_h, any, "linear change"),
+        std::move(head),
+    };
+    return KeyTable<P>(std::move(k));
+  }();
+  return table;
+}
+
+// [temperature] steps = [[from_s, add_C], …]
+Status ReadSteps(const Reader& rd, const toml::table& t, sim::TemperatureProfile* p) {
+  const toml::node* n = t.get("steps");
+  if (!n) return Status::Ok();
+  const toml::array* a = n->as_array();
+  if (!a) return Error(rd.At(*n, "temperature.steps") + "expected [[from_s, add_C], …]");
+  for (const toml::node& e : *a) {
+    const toml::array* pair = e.as_array();
+    if (!pair || pair->size() != 2 || !(*pair)[0].value<double>() ||
+        !(*pair)[1].value<double>())
+      return Error(rd.At(e, "temperature.steps") + "expected [from_s, add_C] numbers");
+    p->steps.emplace_back(*(*pair)[0].value<double>(), *(*pair)[1].value<double>());
+  }
+  return Status::Ok();
+}
+
+// The profile when the file has a [temperature] table.
+Status ReadTemperature(const Reader& rd, const toml::table& root, const std::string& name,
+                       sim::Scenario* s) {
+  const toml::node* n = root.get("temperature");
+  if (!n) return Status::Ok();
+  if (!n->as_table()) return Error(rd.At(*n, "temperature") + "expected a table");
+  // The profile's keys alone: the rest of the file is the scenario table's.
+  std::vector<std::string> others = {"temperature.steps"};
+  for (const auto& [k, v] : root)
+    if (k.str() != "temperature") others.emplace_back(k.str());
+  std::vector<const KeySpec*> specs;
+  for (const Key<sim::TemperatureProfile>& k : TemperatureKeys().keys())
+    specs.push_back(&k.spec);
+  KeyReport report(name);
+  sim::TemperatureProfile p = TemperatureKeys().Defaults();
+  ReadKeys(specs, others, root, &report,
+           [&](size_t i, const KeyValue& v) { TemperatureKeys().keys()[i].set(&p, v); });
+  if (!report.problems().empty()) return Error(report.problems().front());
+  if (Status st = ReadSteps(rd, *n->as_table(), &p); !st) return st;
+  s->temperature = p;
+  return Status::Ok();
 }
 
 }  // namespace
@@ -306,7 +390,8 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
       if (!t) return Error(rd.At(e, "sensor") + "expected a table");
       TRY(rd.Keys(*t, "sensor.",
                   {"id", "theta_deg", "phi_deg", "psi_deg", "cx", "cy", "cz", "ix_nT",
-                   "iy_nT", "iz_nT", "alpha_deg", "beta_deg", "gamma_deg"}));
+                   "iy_nT", "iz_nT", "alpha_deg", "beta_deg", "gamma_deg",
+                   "scale_ppm_per_C", "bias_nT_per_C"}));
       const auto id = t->get("id") ? t->get("id")->value<int64_t>() : std::nullopt;
       if (!id || *id < 1 || *id > 4) {
         return Error(rd.At(e, "sensor.id") + "expected id = 1..4");
@@ -317,7 +402,13 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
         TRY(rd.Number(*t, kParamKeys[k], "sensor.", &v));
         p[k] = calib::IsAngleParam(k) ? v * kDeg : v;
       }
+      calib::TemperatureCoeffs tc = s.sensors[*id - 1].temp;
+      Vec3 ppm = tc.scale_per_C * 1e6;
+      TRY(rd.Numbers(*t, "scale_ppm_per_C", "sensor.", 3, ppm.data()));
+      TRY(rd.Numbers(*t, "bias_nT_per_C", "sensor.", 3, tc.bias_nT_per_C.data()));
+      tc.scale_per_C = ppm * 1e-6;
       s.sensors[*id - 1] = calib::SensorParams::FromArray(p.data());
+      s.sensors[*id - 1].temp = tc;
     }
   }
   if (const toml::table* t = rd.Table(root, "noise", &st);
@@ -329,6 +420,7 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
   TRY(st);
   if (const toml::table* t = rd.Table(root, "site", &st)) TRY(ReadSite(rd, *t, &s));
   TRY(st);
+  TRY(ReadTemperature(rd, root, name, &s));
 #undef TRY
   std::string why;
   if (!s.IsValid(&why)) return Error(name + ": " + why);

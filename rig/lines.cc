@@ -50,6 +50,20 @@ void WritePosition(JsonWriter& w, const FramePosition& p) {
   if (p.stale) w.Key("gnss_stale").Bool(true);
 }
 
+// "temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…[,"warning":…]}
+void WriteTemperature(JsonWriter& w, const std::optional<TemperatureReport>& t) {
+  if (!t) return;
+  w.Key("temperature").Begin().Key("source").Str(t->source).Key("heads_C").BeginArray();
+  for (double c : t->heads_C) w.Fixed(c, 3);
+  w.EndArray()
+      .Key("temp_C")
+      .Fixed(t->temp_C, 3)
+      .Key("out_of_range")
+      .Bool(t->out_of_range);
+  if (!t->warning.empty()) w.Key("warning").Str(t->warning);
+  w.End();
+}
+
 }  // namespace
 
 std::string VersionLine(std::string_view release) {
@@ -127,6 +141,7 @@ std::string StatusMembers(const StatusReport& s) {
   WriteParts(w, "devices", s.devices, true);
   WriteCounters(w, s.counters);
   WriteParts(w, "outputs", s.outputs, false);
+  WriteTemperature(w, s.temperature);
   return w.End().Take();
 }
 
@@ -136,7 +151,9 @@ std::string StatusLine(const StatusReport& s, const ClientReport& c) {
   WriteCounters(w, s.counters);
   WriteParts(w, "devices", s.devices, true);
   WriteParts(w, "outputs", s.outputs, false);
-  w.Key("session").Str(s.session).Key("client").Begin().Key("sent").Uint(c.sent);
+  w.Key("session").Str(s.session);
+  WriteTemperature(w, s.temperature);  // where the server's sorted members put it
+  w.Key("client").Begin().Key("sent").Uint(c.sent);
   w.Key("dropped").Uint(c.dropped).Key("queued").Uint(c.queued).End();
   return w.Key("clients").Uint(c.clients).End().Take();
 }

@@ -9,6 +9,7 @@
 // but tests and tools compare bytes), never renamed, reordered or reformatted.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -71,22 +72,34 @@ struct PartState {
   std::string last_error{};  // the last error seen, even after recovery ("" : none)
   uint64_t dropped = 0;      // outputs: lines or records lost
 };
+// STATUS's `temperature` (issue 12), when a temperature source is configured.
+struct TemperatureReport {
+  std::string source{};                           // "adc"
+  std::array<double, calib::kSensors> heads_C{};  // smoothed, per head
+  double temp_C = 0;                              // their mean
+  bool out_of_range = false;  // outside the calibration's range and margin
+  std::string warning{};      // what is out of range, when it is
+};
 struct StatusReport {
   std::string session = "idle";
   std::string calibration{};
   std::vector<PartState> devices{};
   std::vector<PartState> outputs{};
   std::vector<std::pair<std::string, uint64_t>> counters{};  // in this order
+  std::optional<TemperatureReport> temperature{};
 };
 struct ClientReport {
   uint64_t sent = 0, dropped = 0, queued = 0, clients = 0;
 };
 // The daemon's members of a STATUS line as one JSON object:
-// {"session":…,"calibration":…,"devices":{…},"counters":{…},"outputs":{…}}.
+// {"session":…,"calibration":…,"devices":{…},"counters":{…},"outputs":{…}
+//  [,"temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…
+//  [,"warning":…]}]}.
 std::string StatusMembers(const StatusReport& s);
 // The whole line, as the stream sends it today (members sorted by name, as the
 // server's JSON round trip left them): {"class":"STATUS","calibration":…,
-// "counters":{…},"devices":{…},"outputs":{…},"session":…,"client":{…},"clients":N}
+// "counters":{…},"devices":{…},"outputs":{…},"session":…[,"temperature":{…}],
+// "client":{…},"clients":N}
 std::string StatusLine(const StatusReport& s, const ClientReport& c);
 
 // {"class":"DROPPED","lines":N}

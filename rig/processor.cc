@@ -2,6 +2,7 @@
 #include "rig/processor.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace tensorcal::rig {
 
@@ -10,11 +11,67 @@ Processor::Processor(RigConfig rig, int decimate)
   for (calib::Vec3& v : sum_) v.setZero();  // Eigen does not zero on construction
   for (int a = 0; a < 12; ++a)
     k_[a] = rig_.range_v / 32768.0 * rig_.nt_per_v[rig_.channel_of[a]];
+  const TemperatureInputs& t = rig_.temperature;
+  if (!t.enabled()) return;
+  for (int n = 0; n < calib::kSensors; ++n) {
+    if (t.channel[n] >= 0) temp_col_[n] = t.channel[n] - rig_.first_channel;
+    temp_gain_[n] = t.c_per_v[n] * rig_.range_v / 32768.0;
+  }
+  const size_t window = std::max<size_t>(1, std::llround(t.smooth_s * rig_.rate_hz));
+  bucket_ = (window + kBuckets - 1) / kBuckets;
+  ring_.assign(std::max<size_t>(1, window / bucket_), {});
 }
 
 void Processor::SetCalibration(const calib::Calibration& cal, std::string id) {
   correct_.emplace(cal);
   cal_id_ = std::move(id);
+  temp_range_.reset();
+  if (cal.temperature && rig_.temperature.enabled()) {
+    const double m = rig_.temperature.margin_C;
+    temp_range_.emplace(cal.temperature->min_C - m, cal.temperature->max_C + m);
+  }
+}
+
+void Processor::FeedTemperature(const uint16_t* codes) {
+  for (int n = 0; n < calib::kSensors; ++n)
+    if (temp_col_[n] >= 0) partial_[n] += codes[temp_col_[n]];
+  if (++in_bucket_ < bucket_) return;
+  std::array<int64_t, calib::kSensors>& slot = ring_[ring_pos_];
+  for (int n = 0; n < calib::kSensors; ++n) {
+    ring_sum_[n] += partial_[n] - slot[n];
+    slot[n] = partial_[n];
+    partial_[n] = 0;
+  }
+  in_bucket_ = 0;
+  if (++ring_pos_ == ring_.size()) ring_pos_ = 0;
+  ring_len_ = std::min(ring_len_ + 1, ring_.size());
+}
+
+std::array<double, calib::kSensors> Processor::HeadTemperatures() const {
+  const TemperatureInputs& t = rig_.temperature;
+  const double per_frame = 1.0 / static_cast<double>(ring_len_ * bucket_ + in_bucket_);
+  std::array<double, calib::kSensors> out{};
+  double sum = 0;
+  int have = 0;
+  for (int n = 0; n < calib::kSensors; ++n) {
+    if (temp_col_[n] < 0) continue;
+    const double code = static_cast<double>(ring_sum_[n] + partial_[n]) * per_frame;
+    out[n] = t.offset_C[n] + temp_gain_[n] * (code - 32768.0);
+    sum += out[n];
+    ++have;
+  }
+  for (int n = 0; n < calib::kSensors; ++n)
+    if (temp_col_[n] < 0) out[n] = sum / have;  // a head without its own: the mean
+  return out;
+}
+
+void Processor::SetTemperatures(TensorFrame* f) const {
+  const std::array<double, calib::kSensors> temp = HeadTemperatures();
+  f->head_temp_C = temp;
+  f->temp_C = (temp[0] + temp[1] + temp[2] + temp[3]) / calib::kSensors;
+  if (!temp_range_) return;
+  for (double c : temp)
+    f->temp_out_of_range |= c < temp_range_->first || c > temp_range_->second;
 }
 
 void Processor::Process(const drivers::adc::AdcBlock& block,
@@ -28,8 +85,12 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
     pending_reason_ = block.gap_reason;
   }
   const int64_t period_ns = static_cast<int64_t>(1e9 / rig_.rate_hz);
+  // A block narrower than the rig (a foreign capture) carries no temperatures.
+  const bool temps =
+      !ring_.empty() && *std::max_element(temp_col_.begin(), temp_col_.end()) < ch;
   for (size_t k = 0; k < frames; ++k) {
     const uint16_t* codes = &block.codes[k * ch];
+    if (temps) FeedTemperature(codes);
     for (int n = 0; n < calib::kSensors; ++n) {
       for (int a = 0; a < 3; ++a) {
         const int c = rig_.channel_of[3 * n + a] - rig_.first_channel;
@@ -47,7 +108,12 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
     f.mono_ns = block.at.mono_ns - back;
     f.utc_ns = block.at.utc_ns - back;
     f.raw = raw;
-    f.b = correct_ ? (*correct_)(raw) : raw;
+    if (temps) {
+      SetTemperatures(&f);
+      f.b = correct_ ? (*correct_)(raw, *f.head_temp_C) : raw;
+    } else {
+      f.b = correct_ ? (*correct_)(raw) : raw;
+    }
     f.tensor = calib::ComputeTensor(f.b, rig_.baseline_m);
     f.calibration = cal_id_;
     if (pending_gap_) {

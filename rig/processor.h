@@ -8,11 +8,19 @@
 //   std::vector<TensorFrame> out;
 //   p.Process(block, &out);
 //
+// With rig.temperature set, each frame's heads' temperatures are read from their
+// channels, smoothed over rig.temperature.smooth_s (a moving average that
+// runs across gaps: a head's temperature does not jump when frames are lost),
+// given to the calibration (Corrector(raw, head_temp_C)) and set on the frame,
+// with temp_out_of_range beyond the calibration's range by more than margin_C.
+//
 // Nothing here allocates per frame once `out` has grown, or blocks.
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "calib/calibrate.h"
@@ -30,8 +38,17 @@ class Processor {
   void SetCalibration(const calib::Calibration& cal, std::string id);
   void Process(const drivers::adc::AdcBlock& block, std::vector<TensorFrame>* out);
   const std::string& calibration_id() const { return cal_id_; }
+  // The calibrated range widened by the margin, when the calibration has a
+  // temperature model: the temperatures outside it set temp_out_of_range.
+  const std::optional<std::pair<double, double>>& temperature_range() const {
+    return temp_range_;
+  }
 
  private:
+  void FeedTemperature(const uint16_t* codes);
+  std::array<double, calib::kSensors> HeadTemperatures() const;
+  void SetTemperatures(TensorFrame* f) const;
+
   RigConfig rig_;
   int decimate_;
   std::optional<calib::Corrector> correct_;
@@ -42,6 +59,16 @@ class Processor {
   bool pending_gap_ = false;
   std::string pending_reason_;
   uint64_t seq_ = 0;
+  // The temperature window: sums of `bucket_` frames' codes per head, in a ring
+  // of at most kBuckets (so a long window at a high rate stays small), and the
+  // bucket being filled. Integer sums: the running total never drifts.
+  static constexpr size_t kBuckets = 1024;
+  std::array<int, calib::kSensors> temp_col_{-1, -1, -1, -1};  // block column
+  std::array<double, calib::kSensors> temp_gain_{};  // °C per code step
+  std::vector<std::array<int64_t, calib::kSensors>> ring_;
+  std::array<int64_t, calib::kSensors> ring_sum_{}, partial_{};
+  size_t bucket_ = 1, in_bucket_ = 0, ring_len_ = 0, ring_pos_ = 0;
+  std::optional<std::pair<double, double>> temp_range_;
 };
 
 }  // namespace tensorcal::rig

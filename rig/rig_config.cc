@@ -1,9 +1,40 @@
 // The rig as the processing path sees it.
 #include "rig/rig_config.h"
 
+#include <algorithm>
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 namespace tensorcal::rig {
+
+bool TemperatureInputs::enabled() const {
+  return std::any_of(channel.begin(), channel.end(), [](int c) { return c >= 0; });
+}
+
+// "" when the temperature channels are on the card, apart from the sensors'.
+static std::string CheckTemperature(const RigConfig& r) {
+  const TemperatureInputs& t = r.temperature;
+  for (int c : t.channel) {
+    if (c < 0) continue;
+    if (c < r.first_channel || c > r.last_channel)
+      return "temperature channel " + std::to_string(c) + " is outside the card's " +
+             std::to_string(r.first_channel) + ".." + std::to_string(r.last_channel);
+    if (std::find(r.channel_of.begin(), r.channel_of.end(), c) != r.channel_of.end())
+      return "temperature channel " + std::to_string(c) + " carries a sensor axis";
+  }
+  for (int n = 0; n < 4; ++n) {
+    if (!std::isfinite(t.c_per_v[n]) || !std::isfinite(t.offset_C[n]))
+      return "temperature scale and offset must be finite numbers";
+  }
+  if (!(t.smooth_s >= 0) || !(t.margin_C >= 0))
+    return "temperature smooth_s and margin_C must be >= 0";
+  return "";
+}
+
+bool RigConfig::TemperatureIsValid(std::string* error) const {
+  *error = CheckTemperature(*this);
+  return error->empty();
+}
 
 bool RigConfig::IsValid(std::string* error) const {
   if (first_channel < 0 || last_channel > 15 || first_channel > last_channel) {
@@ -31,7 +62,7 @@ bool RigConfig::IsValid(std::string* error) const {
     *error = "rate_hz and baseline_m must be > 0";
     return false;
   }
-  return true;
+  return TemperatureIsValid(error);
 }
 
 std::string RigConfig::ToJson() const {
@@ -43,6 +74,14 @@ std::string RigConfig::ToJson() const {
   j["channel_of"] = channel_of;
   j["nt_per_v"] = nt_per_v;
   j["baseline_m"] = baseline_m;
+  if (temperature.enabled()) {  // added member (SPEC: old readers ignore it)
+    const TemperatureInputs& t = temperature;
+    j["temperature"] = {{"channel", t.channel},
+                        {"c_per_v", t.c_per_v},
+                        {"offset_C", t.offset_C},
+                        {"smooth_s", t.smooth_s},
+                        {"margin_C", t.margin_C}};
+  }
   return j.dump();
 }
 
@@ -58,6 +97,14 @@ Result<RigConfig> RigConfig::FromJson(const std::string& json, const std::string
     c.channel_of = r.at("channel_of").get<std::array<int, 12>>();
     c.nt_per_v = r.at("nt_per_v").get<std::array<double, 16>>();
     c.baseline_m = r.at("baseline_m").get<double>();
+    if (r.contains("temperature")) {  // captures from before issue 12 have none
+      const nlohmann::json& t = r["temperature"];
+      c.temperature.channel = t.at("channel").get<std::array<int, 4>>();
+      c.temperature.c_per_v = t.at("c_per_v").get<std::array<double, 4>>();
+      c.temperature.offset_C = t.at("offset_C").get<std::array<double, 4>>();
+      c.temperature.smooth_s = t.at("smooth_s").get<double>();
+      c.temperature.margin_C = t.at("margin_C").get<double>();
+    }
     std::string why;
     if (!c.IsValid(&why)) return Error(name + ": rig: " + why);
     return c;

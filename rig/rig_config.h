@@ -10,6 +10,23 @@
 
 namespace tensorcal::rig {
 
+// Where the heads' temperatures come from (issue 12): up to four of the card's
+// free channels, each with a linear volts → °C conversion, smoothed over a
+// window. Captures carry it with the rest of the rig, so a replay reproduces the
+// temperatures from the recorded codes.
+struct TemperatureInputs {
+  // ADC channel of head 1..4's sensor; -1: that head has none. Heads without one
+  // take the mean of those that have one. All -1: no temperature source.
+  std::array<int, 4> channel = {-1, -1, -1, -1};
+  std::array<double, 4> c_per_v = {100, 100, 100, 100};  // °C per volt, per head
+  std::array<double, 4> offset_C = {0, 0, 0, 0};         // °C at 0 V, per head
+  double smooth_s = 10;  // moving-average window, s (a frame at least)
+  double margin_C = 5;   // beyond the calibrated range by more: out of range
+
+  bool enabled() const;
+  bool operator==(const TemperatureInputs&) const = default;
+};
+
 struct RigConfig {
   int first_channel = 0;  // the card's channel range
   int last_channel = 15;
@@ -23,8 +40,10 @@ struct RigConfig {
     return a;
   }();
   double baseline_m = 0.5;
+  TemperatureInputs temperature;  // none by default
 
-  bool IsValid(std::string* error) const;
+  bool IsValid(std::string* error) const;  // the temperature inputs too
+  bool TemperatureIsValid(std::string* error) const;
   std::string ToJson() const;
   static Result<RigConfig> FromJson(const std::string& json, const std::string& name);
 };

@@ -294,5 +294,44 @@ TEST(ScenarioToml, SiteGradientAndPerSensorNoise) {
   }
 }
 
+// Issue 12: a [temperature] profile and the sensors' true coefficients, and the
+// simulated rig's scenario with them; a bad value names its line and key.
+TEST(ScenarioToml, ATemperatureProfileAndTrueCoefficientsPerSensor) {
+  Result<ScenarioFile> f = ParseScenarioToml(
+      "[temperature]\nreference_C = 18\nstart_C = 10\nramp_C_per_h = 4\n"
+      "steps = [[600, 5], [1200, -2]]\nhead_offset_C = [0, 0.5, -0.5, 1]\n"
+      "[[sensor]]\nid = 2\nscale_ppm_per_C = [20, -10, 5]\nbias_nT_per_C = [0.5, 0, "
+      "-1]\n",
+      "s.toml");
+  ASSERT_TRUE(f) << f.error();
+  ASSERT_TRUE(f->scenario.temperature);
+  const sim::TemperatureProfile& t = *f->scenario.temperature;
+  EXPECT_EQ(t.reference_C, 18);
+  EXPECT_DOUBLE_EQ(t.At(3, 1800), 10 + 2 + 5 - 2 + 1);  // ramp, both steps, offset
+  EXPECT_DOUBLE_EQ(t.At(0, 599), 10 + 4 * 599 / 3600.0);
+  EXPECT_NEAR(f->scenario.sensors[1].temp.scale_per_C.x(), 20e-6, 1e-15);
+  EXPECT_EQ(f->scenario.sensors[1].temp.bias_nT_per_C.z(), -1);
+  EXPECT_TRUE(f->scenario.sensors[0].temp.IsZero());
+  EXPECT_FALSE(
+      ParseScenarioToml("[noise]\nsensor_nT = 1\n", "s.toml")->scenario.temperature);
+  f = ParseScenarioToml("[temperature]\nstart_C = 10\nramp_C = 4\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "s.toml:3: temperature.ramp_C: unknown key");
+  f = ParseScenarioToml("[temperature]\n\nhead_offset_C = [1, 2]\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(), HasSubstr("s.toml:3: temperature.head_offset_C: expected 4"));
+  f = ParseScenarioToml("[temperature]\nsteps = [[600]]\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_THAT(f.error(),
+              HasSubstr("s.toml:2: temperature.steps: expected [from_s, add_C]"));
+  f = ParseScenarioToml("[[sensor]]\nid = 1\nbias_nT_per_C = [1, 2]\n", "s.toml");
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error(), "s.toml:3: sensor.bias_nT_per_C: expected 3 numbers");
+  const Result<ScenarioFile> rig = ReadScenarioToml(std::string(TENSORCAL_TEST_DATA) +
+                                                    "/../../config/sim-temperature.toml");
+  ASSERT_TRUE(rig) << rig.error();
+  EXPECT_TRUE(rig->scenario.temperature);
+}
+
 }  // namespace
 }  // namespace tensorcal::formats

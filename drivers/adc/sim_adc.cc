@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -10,6 +11,8 @@
 
 namespace tensorcal::drivers::adc {
 namespace {
+
+constexpr double kVoltsPerC = 0.01;  // the simulated temperature sensors' output
 
 class SimAdc final : public AdcDevice {
  public:
@@ -95,14 +98,24 @@ class SimAdc final : public AdcDevice {
       const calib::Vec3 field =
           o_.attitude(t).transpose() * (sim::TotalFieldAt(o_.scenario, t) * dir);
       volts.fill(0);
+      const std::optional<sim::TemperatureProfile>& tp = o_.scenario.temperature;
       for (int n = 0; n < calib::kSensors; ++n) {
-        const calib::Vec3 r = calib::Forward(o_.scenario.sensors[n], field);
+        const calib::Vec3 r =
+            calib::Forward(tp ? calib::AtTemperature(o_.scenario.sensors[n],
+                                                     tp->At(n, t) - tp->reference_C)
+                              : o_.scenario.sensors[n],
+                           field);
         for (int a = 0; a < 3; ++a) {
           volts[3 * n + a] =
               (r[a] + o_.scenario.sensor_noise_nT * g(rng_)) / o_.nt_per_v[3 * n + a];
         }
       }
-      volts[12] = o_.temperature_c * 0.01;
+      if (tp) {
+        for (int n = 0; n < calib::kSensors; ++n)
+          volts[12 + n] = tp->At(n, t) * kVoltsPerC;
+      } else {
+        volts[12] = o_.temperature_c * kVoltsPerC;
+      }
       for (int c = o_.adc.first_channel; c <= o_.adc.last_channel; ++c) {
         const double code = std::round(volts[c] / range * 32768.0 + 32768.0);
         b.codes.push_back(static_cast<uint16_t>(std::clamp(code, 0.0, 65535.0)));

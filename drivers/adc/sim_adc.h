@@ -7,6 +7,8 @@
 //   auto adc = MakeSimAdc(o);
 //
 // Channels 0-11 carry s1x … s4z; 12 carries a temperature (10 mV/°C); the rest 0 V.
+// With a scenario temperature profile (issue 12), 12-15 carry heads 1-4's
+// temperatures (10 mV/°C) and each sensor drifts by its true coefficients.
 #pragma once
 
 #include <array>
@@ -33,7 +35,7 @@ struct SimAdcOptions {
   };
   // Pace frames to the wall clock (true), or produce rate·timeout worth per Poll.
   bool real_time = true;
-  double temperature_c = 25;
+  double temperature_c = 25;  // on channel 12 without scenario.temperature
   // Fault injection: the card is "unplugged" at this time for this long (no
   // frames, an unplug and a reconnect event, the gap marked); < 0: never.
   double unplug_at_s = -1;
