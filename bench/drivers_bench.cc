@@ -135,6 +135,39 @@ void BM_ProcessCodesToTensor(benchmark::State& state) {
 }
 BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
 
+// The same with the heads' temperatures (issue 12): channels 12..15 read and
+// smoothed over 10 s, and a calibration with a temperature model applied with
+// them (Corrector(raw, head_temp_C)); beside BM_ProcessCodesToTensor above.
+void BM_ProcessCodesToTensorWithTemperature(benchmark::State& state) {
+  rig::RigConfig rig;
+  rig.temperature.channel = {12, 13, 14, 15};
+  rig::Processor p(rig, static_cast<int>(state.range(0)));
+  calib::Calibration cal;
+  for (calib::SensorCalibration& s : cal.sensors) {
+    s.params.temp.scale_per_C = calib::Vec3(2e-5, -1e-5, 3e-5);
+    s.params.temp.bias_nT_per_C = calib::Vec3(0.5, -0.3, 0.2);
+  }
+  cal.temperature = calib::TemperatureModel{.t0_C = 20, .min_C = 10, .max_C = 30};
+  p.SetCalibration(cal, "bench");
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.assign(156 * 16, 0);
+  for (size_t i = 0; i < b.codes.size(); ++i)
+    b.codes[i] = static_cast<uint16_t>(30000 + i % 5000);
+  std::vector<rig::TensorFrame> out;
+  out.reserve(256);
+  size_t frames = 0;
+  for (auto _ : state) {
+    out.clear();
+    p.Process(b, &out);
+    frames += b.frames();
+    benchmark::DoNotOptimize(out.data());
+  }
+  if (!out.empty() && !out.back().temp_C) state.SkipWithError("no temperature");
+  state.SetItemsProcessed(static_cast<int64_t>(frames));
+}
+BENCHMARK(BM_ProcessCodesToTensorWithTemperature)->Arg(1)->Arg(10);
+
 // The TENSOR line as built before rig/lines.h (formats/stream_json.cc at
 // ca4be90), kept here as the baseline that rig::TensorLine must not fall behind.
 std::string BaselineTensorLine(const rig::TensorFrame& f, int64_t first_mono_ns) {

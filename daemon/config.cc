@@ -13,12 +13,14 @@
 #include <filesystem>
 #include <limits>
 #include <set>
+#include <type_traits>
 
 #include "drivers/modbus_endpoint.h"
 #include "drivers/registry.h"
 #include "drivers/tmi/line_parser.h"
 #include "formats/atomic_file.h"
 #include "formats/quality_gates_toml.h"
+#include "formats/scenario_toml.h"
 
 namespace tensorcal::daemon {
 namespace {
@@ -236,6 +238,74 @@ std::vector<Key<Config>> DaemonAndAdcKeys() {
       Number<Config>(
           "adc.sim_unplug_for_s", [](auto& c) -> auto& { return c.sim_unplug_for_s; }, 1,
           kPositive, "sim: and plug it back after this long", Reload::kReopen),
+      Text<Config>(
+          "adc.sim_scenario", [](auto& c) -> auto& { return c.sim_scenario; }, "", {},
+          "sim: a scenario TOML (presets, noise, temperature); \"\": the paper's",
+          Reload::kReopen),
+  };
+}
+
+// A list of whole numbers or numbers of any length (`check` bounds it).
+template <typename E, typename F>
+Key<Config> List(std::string name, F field, std::vector<E> def, KeyRange range,
+                 std::string comment, std::string (*check)(const std::vector<E>&)) {
+  constexpr bool kInt = std::is_same_v<E, int64_t>;
+  formats::KeySpec s{
+      std::move(name),
+      kInt ? formats::KeyType::kIntList : formats::KeyType::kNumberList,
+      def,
+      range,
+      0,
+      {},
+      std::move(comment),
+      Reload::kReopen,
+      [check](const KeyValue& v) { return check(std::get<std::vector<E>>(v)); }};
+  return {
+      std::move(s), [field](const Config& c) { return KeyValue(field(c)); },
+      [field](Config* c, const KeyValue& v) { field(*c) = std::get<std::vector<E>>(v); }};
+}
+
+std::string OneToFourChannels(const std::vector<int64_t>& l) {
+  if (l.empty() || l.size() > 4) return "expected 1 to 4 channels, one per head";
+  if (std::set<int64_t>(l.begin(), l.end()).size() != l.size())
+    return "expected different channels: each head has its own";
+  return "";
+}
+
+std::string OneToFourNumbers(const std::vector<double>& l) {
+  return l.empty() || l.size() > 4 ? "expected 1 to 4 numbers: one for all, or per head"
+                                   : "";
+}
+
+// [temperature]: the heads' temperature sensors on the card's free channels.
+std::vector<Key<Config>> TemperatureKeys() {
+  const KeyRange any;
+  return {
+      Text<Config>(
+          "temperature.source", [](auto& c) -> auto& { return c.temperature_source; },
+          "none", {"none", "adc"}, "none | adc (the card's free channels)",
+          Reload::kReopen),
+      List<int64_t>(
+          "temperature.channels", [](auto& c) -> auto& { return c.temperature_channels; },
+          std::vector<int64_t>{12, 13, 14, 15}, {0, 15},
+          "ADC channel of head 1..4 (fewer: the rest take their mean)",
+          OneToFourChannels),
+      List<double>(
+          "temperature.c_per_v", [](auto& c) -> auto& { return c.temperature_c_per_v; },
+          std::vector<double>{100}, any, "°C per volt: one for all, or per channel",
+          OneToFourNumbers),
+      List<double>(
+          "temperature.offset_C", [](auto& c) -> auto& { return c.temperature_offset_C; },
+          std::vector<double>{0}, any, "°C at 0 V: one for all, or per channel",
+          OneToFourNumbers),
+      Number<Config>(
+          "temperature.smooth_s",
+          [](auto& c) -> auto& { return c.rig.temperature.smooth_s; }, 10, {0, 3600},
+          "moving-average window", Reload::kReopen),
+      Number<Config>(
+          "temperature.margin_C",
+          [](auto& c) -> auto& { return c.rig.temperature.margin_C; }, 5, kNonNegative,
+          "beyond the calibrated range by more: out of range", Reload::kReopen),
   };
 }
 
@@ -479,7 +549,18 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
       c.replay_capture.empty())
     r->Problem("adc.capture", "driver replay needs the capture file to play");
   if (!c.adc.IsValid(&why)) r->Problem("adc.rate_hz", why);
-  if (!c.rig.IsValid(&why)) r->Problem("adc.channel_of", why);
+  if (!c.rig.TemperatureIsValid(&why)) {
+    r->Problem("temperature.channels", why);
+  } else if (!c.rig.IsValid(&why)) {
+    r->Problem("adc.channel_of", why);
+  }
+  if (c.temperature_source != "none") {
+    const size_t n = c.temperature_channels.size();
+    if (c.temperature_c_per_v.size() != 1 && c.temperature_c_per_v.size() != n)
+      r->Problem("temperature.c_per_v", "expected one number, or one per channel");
+    if (c.temperature_offset_C.size() != 1 && c.temperature_offset_C.size() != n)
+      r->Problem("temperature.offset_C", "expected one number, or one per channel");
+  }
   if (c.output_rate_hz > c.adc.rate_hz)
     r->Problem("stream.output_rate_hz",
                "must be ≤ adc.rate_hz (" + std::to_string(c.adc.rate_hz) + ")");
@@ -508,6 +589,18 @@ void Derive(Config* c) {
   c->rig.rate_hz = c->adc.rate_hz;
   c->calibration.baseline_m = c->rig.baseline_m;
   c->tmi_modbus.min_quality = c->tmi_serial.parser.min_quality;
+  rig::TemperatureInputs& t = c->rig.temperature;
+  t.channel.fill(-1);
+  if (c->temperature_source == "none") return;
+  auto each = [](const std::vector<double>& l, size_t n, double def) {
+    return l.size() == 1 ? l[0] : n < l.size() ? l[n] : def;
+  };
+  for (size_t n = 0; n < 4; ++n) {
+    if (n < c->temperature_channels.size())
+      t.channel[n] = static_cast<int>(c->temperature_channels[n]);
+    t.c_per_v[n] = each(c->temperature_c_per_v, n, 100);
+    t.offset_C[n] = each(c->temperature_offset_C, n, 0);
+  }
 }
 
 // "" when a TCP socket can be bound to the address of ADDRESS:PORT (port 0: the
@@ -545,6 +638,10 @@ std::string CanWriteFolder(const fs::path& dir) {
 
 // The checks of what would otherwise fail only at start.
 void CheckHost(const Config& c, formats::KeyReport* r) {
+  if (c.adc_driver == "sim" && !c.sim_scenario.empty()) {
+    if (auto f = formats::ReadScenarioToml(c.sim_scenario); !f)
+      r->Problem("adc.sim_scenario", f.error());
+  }
   if (std::string why = CanWriteFolder(c.state_dir); !why.empty() && !c.state_dir.empty())
     r->Problem("daemon.state_dir", why);
   const std::string host = c.listen.substr(0, c.listen.rfind(':'));
@@ -584,7 +681,7 @@ Config::Config() {
 const formats::KeyTable<Config>& ConfigKeys() {
   static const formats::KeyTable<Config> table = [] {
     std::vector<Key<Config>> keys = DaemonAndAdcKeys();
-    for (auto* part : {&DeviceKeys, &SessionAndOutputKeys})
+    for (auto* part : {&DeviceKeys, &TemperatureKeys, &SessionAndOutputKeys})
       for (Key<Config>& k : (*part)()) keys.push_back(std::move(k));
     return formats::KeyTable<Config>(std::move(keys));
   }();
@@ -640,6 +737,11 @@ void TakeAdcSettings(const Config& from, Config* to) {
   to->replay_capture = from.replay_capture;
   to->sim_unplug_at_s = from.sim_unplug_at_s;
   to->sim_unplug_for_s = from.sim_unplug_for_s;
+  to->sim_scenario = from.sim_scenario;
+  to->temperature_source = from.temperature_source;
+  to->temperature_channels = from.temperature_channels;
+  to->temperature_c_per_v = from.temperature_c_per_v;
+  to->temperature_offset_C = from.temperature_offset_C;
 }
 
 void TakeTmiSettings(const Config& from, Config* to) {
@@ -653,7 +755,7 @@ bool Reopens(const std::vector<KeyChange>& changes, const std::string& section) 
   for (const KeyChange& c : changes) {
     const std::string s = formats::KeySection(c.key);
     if (c.reload == Reload::kReopen &&
-        (s == section || (section == "adc" && s == "geometry")))
+        (s == section || (section == "adc" && (s == "geometry" || s == "temperature"))))
       return true;
   }
   return false;

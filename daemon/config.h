@@ -74,6 +74,13 @@ struct Config {
   int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
   // [mqtt] (daemon/sinks/mqtt_sink.h); its state_dir is derived from [daemon].
   MqttOptions mqtt;
+  // [temperature] (issue 12): read into rig.temperature by the reader, which
+  // keeps the lists as written here for the reload comparison.
+  std::string temperature_source = "none";  // none | adc
+  std::vector<int64_t> temperature_channels;
+  std::vector<double> temperature_c_per_v, temperature_offset_C;
+  // [adc] sim_scenario: a scenario TOML the simulated card follows ("" : the paper's).
+  std::string sim_scenario;
   // [capture]
   bool capture = true;
   double capture_rotate_mb = 512;

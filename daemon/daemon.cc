@@ -206,8 +206,27 @@ void Daemon::ProcessBlock(const drivers::adc::AdcBlock& b) {
     rig::AppendTensorLine(f, *t0_, &texts_[k]);
     lines_.push_back({LineClass::kTensor, f.utc_ns, texts_[k]});
   }
+  if (!frames_.empty() && frames_.back().head_temp_C) ShowTemperature(frames_.back());
   board_.Add(Counter::kTensors, frames_.size());
   out_.Publish(lines_);  // one lock and one wake-up of each output per block
+}
+
+// STATUS's temperature member, from a block's last frame (once per block).
+void Daemon::ShowTemperature(const rig::TensorFrame& f) {
+  rig::TemperatureReport t{.source = cfg_.temperature_source,
+                           .heads_C = *f.head_temp_C,
+                           .temp_C = *f.temp_C,
+                           .out_of_range = f.temp_out_of_range};
+  if (f.temp_out_of_range) {
+    const auto& [lo, hi] = *proc_->temperature_range();
+    char b[160];
+    std::snprintf(b, sizeof b,
+                  "heads at %.1f %.1f %.1f %.1f °C: outside the calibrated range with "
+                  "its margin, %.1f..%.1f °C",
+                  t.heads_C[0], t.heads_C[1], t.heads_C[2], t.heads_C[3], lo, hi);
+    t.warning = b;
+  }
+  board_.SetTemperature(t);
 }
 
 bool Daemon::DrainReadings() {
@@ -311,6 +330,11 @@ void Daemon::ApplyCalibration(const Config& c, bool announce) {
                rig::CalibrationLine(id, calib::MethodName(cal->cal.method),
                                     cal->cal.quality.pass, cal->cal.fit.tmi_rmse_nT));
   spdlog::info("calibration {} now in force", id);
+}
+
+void Daemon::UseCalibration(const calib::Calibration& cal, std::string id) {
+  board_.SetCalibration(id);
+  proc_->SetCalibration(cal, std::move(id));
 }
 
 void Daemon::Beat() {

@@ -66,6 +66,9 @@ class Daemon {
   // The stream's port (after Open), for tests with listen = "...:0".
   int port() const;
   const StatusBoard& board() const { return board_; }
+  // Puts a calibration held in memory in force (after Open), as active.json
+  // would: for tests and tools that have one that no file holds.
+  void UseCalibration(const calib::Calibration& cal, std::string id);
   // Async-signal-safe: what the signal handlers call.
   static void RequestStop() { stop_ = 1; }
   static void RequestReload() { reload_ = 1; }
@@ -78,6 +81,7 @@ class Daemon {
   bool DrainReadings();
   bool DrainMailbox();
   void ProcessBlock(const drivers::adc::AdcBlock& b);
+  void ShowTemperature(const rig::TensorFrame& f);
   void CaptureReading(const drivers::tmi::TmiReading& r);
   void Reload(bool by_signal);
   void Reopen(const Config& next);

@@ -9,6 +9,7 @@
 #include "drivers/adc/sim_adc.h"
 #include "drivers/platform/manual_platform.h"
 #include "drivers/tmi/modbus_tmi.h"
+#include "formats/scenario_toml.h"
 
 namespace tensorcal::daemon {
 
@@ -60,6 +61,11 @@ Result<std::unique_ptr<adc::AdcDevice>> DeviceSet::MakeAdc(const Config& c) cons
   if (c.adc_driver == "usb") return adc::OpenUsbAdc(c.adc);
   if (c.adc_driver == "replay") return capture::MakeReplayAdc(recording_, true);
   adc::SimAdcOptions so;
+  if (!c.sim_scenario.empty()) {  // presets, noise, temperature profile
+    auto f = formats::ReadScenarioToml(c.sim_scenario);
+    if (!f) return Error("adc sim: " + f.error());
+    so.scenario = f->scenario;
+  }
   so.adc = c.adc;
   so.nt_per_v = c.rig.nt_per_v;
   so.unplug_at_s = c.sim_unplug_at_s;

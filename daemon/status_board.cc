@@ -57,6 +57,11 @@ void StatusBoard::SetCalibration(const std::string& id) {
   calibration_ = id;
 }
 
+void StatusBoard::SetTemperature(const rig::TemperatureReport& t) {
+  std::lock_guard<std::mutex> l(mu_);
+  temperature_ = t;
+}
+
 void StatusBoard::Add(Counter c, uint64_t n) {
   std::lock_guard<std::mutex> l(mu_);
   counters_[static_cast<size_t>(c)] += n;
@@ -78,6 +83,7 @@ rig::StatusReport StatusBoard::Report() const {
   r.session = session_;
   r.calibration = calibration_;
   r.devices = devices_;
+  r.temperature = temperature_;
   uint64_t stream_dropped = 0;
   for (const Sink* s : sinks_) {
     const SinkHealth h = s->Health();

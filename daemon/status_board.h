@@ -17,6 +17,7 @@
 #include <array>
 #include <cstdint>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,8 @@ class StatusBoard {
   void Unwatch(const Sink* sink);
   void SetSession(const std::string& state);
   void SetCalibration(const std::string& id);
+  // The heads' temperatures (the processing loop, once per block).
+  void SetTemperature(const rig::TemperatureReport& t);
   void Add(Counter c, uint64_t n = 1);
   void Set(Counter c, uint64_t v);
   uint64_t Get(Counter c) const;
@@ -64,6 +67,7 @@ class StatusBoard {
   std::vector<rig::PartState> devices_;
   std::vector<const Sink*> sinks_;
   std::string session_ = "idle", calibration_;
+  std::optional<rig::TemperatureReport> temperature_;
   std::array<uint64_t, static_cast<size_t>(Counter::kCount)> counters_{};
 };
 

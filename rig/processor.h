@@ -64,7 +64,7 @@ class Processor {
   // bucket being filled. Integer sums: the running total never drifts.
   static constexpr size_t kBuckets = 1024;
   std::array<int, calib::kSensors> temp_col_{-1, -1, -1, -1};  // block column
-  std::array<double, calib::kSensors> temp_gain_{};  // °C per code step
+  std::array<double, calib::kSensors> temp_gain_{};            // °C per code step
   std::vector<std::array<int64_t, calib::kSensors>> ring_;
   std::array<int64_t, calib::kSensors> ring_sum_{}, partial_{};
   size_t bucket_ = 1, in_bucket_ = 0, ring_len_ = 0, ring_pos_ = 0;

@@ -47,6 +47,7 @@ foreach(name session reload)
   target_compile_definitions(${name}_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
 endforeach()
 add_dependencies(replay_test tensorcal)
+add_dependencies(parts_test tensorcal)  # replays the in-process daemon's capture
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 
 # The MQTT sink against a real mosquitto broker; one test keeps it away for 30 s.

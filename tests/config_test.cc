@@ -275,7 +275,7 @@ TEST(Config, DiffConfigsNamesEveryKeyThatChanged) {
     } else if (auto* l = std::get_if<std::vector<int64_t>>(&v)) {
       std::swap((*l)[0], (*l)[1]);
     } else if (auto* n = std::get_if<std::vector<double>>(&v)) {
-      (*n)[0] *= 2;
+      (*n)[0] = (*n)[0] * 2 + 1;  // a default of 0 changes too
     }
     if (k.spec.name == "adc.vid" || k.spec.name == "adc.pid") v = std::string("abcd");
     if (k.spec.name == "adc.driver" || k.spec.name == "platform.driver" ||
@@ -287,6 +287,45 @@ TEST(Config, DiffConfigsNamesEveryKeyThatChanged) {
     EXPECT_EQ(d[0].key, k.spec.name);
     EXPECT_EQ(d[0].to, formats::FormatKeyValue(v));
     EXPECT_EQ(d[0].needs_restart, k.spec.reload == formats::Reload::kRestart);
+  }
+}
+
+// Issue 12: [temperature] values that cannot work, each refused with its line and
+// key (the channels on the card, apart from the sensors', one scale per channel).
+TEST_F(CheckConfigTest, BadTemperatureValuesAreRefusedWithTheirLineAndKey) {
+  struct Case {
+    const char* key;
+    std::string value;
+    const char* why;
+    const char* named = nullptr;  // the key the problem names, when not `key`
+  };
+  const Case cases[] = {
+      {"temperature.source", "\"tmi\"", "expected none or adc"},
+      {"temperature.channels", "[12, 12]", "expected different channels"},
+      {"temperature.channels", "[12, 13, 14, 15, 11]", "expected 1 to 4 channels"},
+      {"temperature.channels", "[16]", "expected a whole number in 0..15"},
+      {"temperature.smooth_s", "-1", "expected a number in 0..3600"},
+      {"temperature.margin_C", "-2", "expected a number"},
+      {"temperature.c_per_v", "[]", "expected 1 to 4 numbers"},
+      // The card reads channels 0..11 unless adc.last_channel says more.
+      {"temperature.source", "\"adc\"",
+       "temperature channel 12 is outside the card's 0..11", "temperature.channels"},
+      {"temperature.source", "\"adc\"\nchannels = [5]", "channel 5 carries a sensor axis",
+       "temperature.channels"},
+      {"temperature.source", "\"adc\"\nchannels = [12]\nc_per_v = [100, 90]",
+       "expected one number, or one per channel", "temperature.c_per_v"},
+      {"adc.sim_scenario", "\"no-such-scenario.toml\"", "no-such-scenario.toml"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(std::string(c.key) + " = " + c.value);
+    Write(c.key, c.value);
+    const testing::CommandResult r = Check();
+    EXPECT_EQ(r.code, 1);
+    const std::string named = c.named ? c.named : c.key;
+    EXPECT_THAT(r.err, HasSubstr("rig.toml:" + std::to_string(LineOf(named)) + ": " +
+                                 named + ": "))
+        << r.err;
+    EXPECT_THAT(r.err, HasSubstr(c.why)) << r.err;
   }
 }
 

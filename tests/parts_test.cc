@@ -9,9 +9,12 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <thread>
 
 #include "capture/capture.h"
@@ -21,6 +24,7 @@
 #include "daemon/file_sink.h"
 #include "daemon/rotating_capture.h"
 #include "daemon/status_board.h"
+#include "formats/scenario_toml.h"
 #include "rig/lines.h"
 #include "rig/processor.h"
 #include "temp_dir.h"
@@ -243,6 +247,23 @@ class Client {
   std::string buf_;
 };
 
+// The capture through a Processor (as `tensorcal replay` does) with `cal`: the
+// RMS of the TMI against the simulated 55 000 nT, over every output frame.
+double ReplayTmiRms(const std::string& capture, const calib::Calibration& cal) {
+  auto r = capture::CaptureReader::Open(capture);
+  if (!r) return -1;
+  auto rig = rig::RigConfig::FromJson((*r)->header_json(), capture);
+  if (!rig) return -1;
+  rig::Processor p(*rig, 20);
+  p.SetCalibration(cal, "replayed");
+  std::vector<rig::TensorFrame> frames;
+  while (auto rec = (*r)->Next())
+    if (rec->type == capture::RecordType::kAdcBlock) p.Process(rec->adc, &frames);
+  double sq = 0;
+  for (const rig::TensorFrame& f : frames) sq += std::pow(f.tensor.tmi - 55000, 2);
+  return frames.empty() ? -1 : std::sqrt(sq / frames.size());
+}
+
 // The whole daemon in this process: Open, then Step as Run would, with a
 // client on loopback; then its capture holds every frame STATUS counted.
 TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
@@ -293,6 +314,130 @@ TEST(Daemon, RunsInProcessAndStreamsTensorsStatusAndItsCapture) {
   }
   EXPECT_GT(lines, 0u);
   EXPECT_GE(frames, s["counters"]["frames"].get<uint64_t>());  // every counted frame
+}
+
+// Issue 12 through the daemon: a simulated rig whose heads warm by 10 °C/s, the
+// card's channels 12..15 carrying their temperatures, and a calibration with
+// the sensors' true coefficients put in force. TENSOR lines carry temp_C as the
+// profile has it, the compensated field stays at the true one while the
+// uncompensated one drifts, the flag and STATUS's warning appear beyond the
+// calibrated range, and a replay of the capture gives the same temp_C.
+TEST(Daemon, TheHeadsTemperatureIsReadSmoothedAppliedFlaggedAndReplayed) {
+  testing::TempDir dir("parts-temp");
+  const std::string scen = (dir.path() / "warm.toml").string();
+  std::ofstream(scen) << "presets = \"paper\"\n[noise]\nsensor_nT = 2\n"
+                         "[temperature]\nreference_C = 20\nstart_C = 15\n"
+                         "ramp_C_per_h = 36000\nhead_offset_C = [0, 1, -1, 2]\n"
+                         "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
+                         "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
+                         "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
+                         "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
+                         "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
+                         "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
+                         "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
+                         "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
+  auto scenario = formats::ReadScenarioToml(scen);
+  ASSERT_TRUE(scenario) << scenario.error();
+  const sim::TemperatureProfile& tp = *scenario->scenario.temperature;
+  const std::string cfg = (dir.path() / "t.toml").string();
+  std::ofstream(cfg) << "[daemon]\nstate_dir = \"" << dir.path().string()
+                     << "\"\n[adc]\ndriver = \"sim\"\nrate_hz = 200\nlast_channel = 15\n"
+                     << "sim_scenario = \"" << scen << "\"\n"
+                     << "[temperature]\nsource = \"adc\"\nchannels = [12, 13, 14, 15]\n"
+                        "c_per_v = 100\nsmooth_s = 0.05\nmargin_C = 2\n"
+                        "[platform]\ndriver = \"manual\"\n[tmi]\ndriver = \"sim\"\n"
+                        "[stream]\nlisten = \"127.0.0.1:0\"\n";
+  calib::Calibration cal;  // the true parameters, calibrated over 15..25 °C
+  for (int n = 0; n < calib::kSensors; ++n)
+    cal.sensors[n].params = scenario->scenario.sensors[n];
+  cal.temperature = calib::TemperatureModel{.t0_C = 20, .min_C = 15, .max_C = 25};
+  auto d = std::make_unique<Daemon>(cfg);
+  ASSERT_TRUE(d->Open());
+  d->UseCalibration(cal, "with-temperature");
+  Client c(d->port());
+  ASSERT_TRUE(c.ok());
+  std::vector<nlohmann::json> tensors;
+  std::optional<nlohmann::json> status;
+  bool asked = false;
+  for (auto until = Clock::now() + std::chrono::seconds(60);
+       Clock::now() < until && !status;) {
+    d->Step();
+    while (auto l = c.Line()) {
+      nlohmann::json j = nlohmann::json::parse(*l);
+      if (j["class"] == "TENSOR") tensors.push_back(j);
+      if (j["class"] == "STATUS") status = j;
+    }
+    // Past 40 °C, ask STATUS while the heads are out of range.
+    if (!asked && !tensors.empty() && tensors.back().value("temp_C", 0.0) > 40) {
+      c.Send("{\"cmd\":\"status\"}\n");
+      asked = true;
+    }
+  }
+  ASSERT_TRUE(status) << "no STATUS";
+  d.reset();  // flushes the capture
+  ASSERT_GT(tensors.size(), 20u);
+  // Output frame seq ends with ADC frame 20·(seq+1) − 1 (200 Hz, 10 per second);
+  // the 10-frame moving average is the profile 4.5 frames earlier.
+  auto profile_mean = [&](uint64_t seq) {
+    const double t = (20.0 * (seq + 1) - 1 - 4.5) / 200.0;
+    double m = 0;
+    for (int n = 0; n < calib::kSensors; ++n) m += tp.At(n, t) / calib::kSensors;
+    return m;
+  };
+  std::map<uint64_t, std::string> streamed;  // seq → temp_C as sent
+  double err_sq = 0;
+  int flagged = 0;
+  for (const nlohmann::json& j : tensors) {
+    ASSERT_FALSE(j.contains("gap")) << "a lost block would shift the frame count";
+    ASSERT_TRUE(j.contains("temp_C")) << j.dump();
+    const uint64_t seq = j["seq"].get<uint64_t>();
+    const double temp = j["temp_C"].get<double>();
+    EXPECT_NEAR(temp, profile_mean(seq), 0.1) << "seq " << seq;
+    streamed[seq] = j["temp_C"].dump();
+    err_sq += std::pow(j["tmi"].get<double>() - 55000, 2);
+    // Heads are the mean −1.5 … +1.5 °C; the range with its margin is 13..27 °C.
+    const bool out = j.value("temp_out_of_range", false);
+    if (temp + 1.5 > 27.1) {
+      EXPECT_TRUE(out) << temp;
+    } else if (temp + 1.5 < 26.9 && temp - 1.5 > 13.1) {
+      EXPECT_FALSE(out) << temp;
+    }
+    flagged += out;
+  }
+  EXPECT_GT(flagged, 0);
+  const double rms_with = std::sqrt(err_sq / tensors.size());
+  EXPECT_LT(rms_with, 2.0) << "compensated TMI error, nT";
+  // STATUS: per-head temperatures, the source and the warning.
+  const nlohmann::json& st = (*status)["temperature"];
+  EXPECT_EQ(st["source"], "adc");
+  ASSERT_EQ(st["heads_C"].size(), 4u);
+  EXPECT_GT(st["heads_C"][3].get<double>(), st["heads_C"][2].get<double>());
+  EXPECT_TRUE(st["out_of_range"].get<bool>());
+  EXPECT_THAT(st["warning"].get<std::string>(),
+              HasSubstr("outside the calibrated range"));
+  // The capture replayed: the same temp_C for every frame, and without the
+  // temperature model the same frames drift away from the true field.
+  std::string capture;
+  for (const auto& f : std::filesystem::directory_iterator(dir.path() / "captures"))
+    capture = f.path().string();
+  const std::string out = (dir.path() / "replay.ndjson").string();
+  ASSERT_EQ(std::system(("'" TENSORCAL_CLI "' replay --capture '" + capture +
+                         "' --decimate 20 --out '" + out + "' >/dev/null 2>&1")
+                            .c_str()),
+            0);
+  std::ifstream replayed(out);
+  size_t same = 0;
+  for (std::string line; std::getline(replayed, line);) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (j["class"] != "TENSOR" || !streamed.count(j["seq"].get<uint64_t>())) continue;
+    EXPECT_EQ(j["temp_C"].dump(), streamed[j["seq"].get<uint64_t>()]);
+    ++same;
+  }
+  EXPECT_EQ(same, streamed.size());
+  calib::Calibration plain = cal;
+  plain.temperature.reset();
+  EXPECT_GT(ReplayTmiRms(capture, plain), 5 * rms_with);
+  EXPECT_NEAR(ReplayTmiRms(capture, cal), rms_with, 0.5);
 }
 
 }  // namespace
