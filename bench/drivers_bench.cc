@@ -112,11 +112,9 @@ void BM_CaptureRead(benchmark::State& state) {
 }
 BENCHMARK(BM_CaptureRead)->Unit(benchmark::kMillisecond);
 
-void BM_ProcessCodesToTensor(benchmark::State& state) {
-  rig::RigConfig rig;
-  rig::Processor p(rig, static_cast<int>(state.range(0)));
-  calib::Calibration cal;
-  p.SetCalibration(cal, "bench");
+// A 16-channel block at the card's full rate through p, again and again; the
+// last block's frames.
+std::vector<rig::TensorFrame> RunProcessor(benchmark::State& state, rig::Processor& p) {
   drivers::adc::AdcBlock b;
   b.channels = 16;
   b.codes.assign(156 * 16, 0);
@@ -132,6 +130,15 @@ void BM_ProcessCodesToTensor(benchmark::State& state) {
     benchmark::DoNotOptimize(out.data());
   }
   state.SetItemsProcessed(static_cast<int64_t>(frames));
+  return out;
+}
+
+void BM_ProcessCodesToTensor(benchmark::State& state) {
+  rig::RigConfig rig;
+  rig::Processor p(rig, static_cast<int>(state.range(0)));
+  calib::Calibration cal;
+  p.SetCalibration(cal, "bench");
+  RunProcessor(state, p);
 }
 BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
 
@@ -149,22 +156,8 @@ void BM_ProcessCodesToTensorWithTemperature(benchmark::State& state) {
   }
   cal.temperature = calib::TemperatureModel{.t0_C = 20, .min_C = 10, .max_C = 30};
   p.SetCalibration(cal, "bench");
-  drivers::adc::AdcBlock b;
-  b.channels = 16;
-  b.codes.assign(156 * 16, 0);
-  for (size_t i = 0; i < b.codes.size(); ++i)
-    b.codes[i] = static_cast<uint16_t>(30000 + i % 5000);
-  std::vector<rig::TensorFrame> out;
-  out.reserve(256);
-  size_t frames = 0;
-  for (auto _ : state) {
-    out.clear();
-    p.Process(b, &out);
-    frames += b.frames();
-    benchmark::DoNotOptimize(out.data());
-  }
+  const std::vector<rig::TensorFrame> out = RunProcessor(state, p);
   if (!out.empty() && !out.back().temp_C) state.SkipWithError("no temperature");
-  state.SetItemsProcessed(static_cast<int64_t>(frames));
 }
 BENCHMARK(BM_ProcessCodesToTensorWithTemperature)->Arg(1)->Arg(10);
 

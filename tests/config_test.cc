@@ -160,6 +160,24 @@ class CheckConfigTest : public ::testing::Test {
     }
     return header;
   }
+  // `key = value` refused by --check-config, naming `named` (else `key`) at its line.
+  struct Case {
+    const char* key;
+    std::string value;
+    const char* why;
+    const char* named = nullptr;  // the key the problem names, when not `key`
+  };
+  void ExpectRefused(const Case& c) {
+    SCOPED_TRACE(std::string(c.key) + " = " + c.value);
+    Write(c.key, c.value);
+    const testing::CommandResult r = Check();
+    EXPECT_EQ(r.code, 1);
+    const std::string named = c.named ? c.named : c.key;
+    EXPECT_THAT(r.err, HasSubstr("rig.toml:" + std::to_string(LineOf(named)) + ": " +
+                                 named + ": "))
+        << r.err;
+    EXPECT_THAT(r.err, HasSubstr(c.why)) << r.err;
+  }
   testing::CommandResult Check() {
     return testing::RunCommand(
         std::string("'") + TENSORCALD + "' --check-config rig.toml", tmp_.path());
@@ -176,12 +194,6 @@ TEST_F(CheckConfigTest, TheBaseRigIsValid) {
 // Issue 10, items 8 and 9: each was accepted, or found only at start without
 // file:line. Each is now refused by --check-config with the line and the key.
 TEST_F(CheckConfigTest, EveryInvalidValueIsRefusedWithItsLineAndKey) {
-  struct Case {
-    const char* key;
-    std::string value;
-    const char* why;
-    const char* named = nullptr;  // the key the problem names, when not `key`
-  };
   const Case cases[] = {
       {"adc.rate_hz", "4294967496", "expected a whole number in 1..250000"},
       {"adc.rate_hz", "-200", "expected a whole number in 1..250000"},
@@ -227,17 +239,7 @@ TEST_F(CheckConfigTest, EveryInvalidValueIsRefusedWithItsLineAndKey) {
       {"calibration.quality.min_coverage", "2", "expected a number in 0..0.3333333333"},
       {"geometry.layout", "\"cross\"", "expected planar-cross"},
   };
-  for (const Case& c : cases) {
-    SCOPED_TRACE(std::string(c.key) + " = " + c.value);
-    Write(c.key, c.value);
-    const testing::CommandResult r = Check();
-    EXPECT_EQ(r.code, 1);
-    const std::string named = c.named ? c.named : c.key;
-    EXPECT_THAT(r.err, HasSubstr("rig.toml:" + std::to_string(LineOf(named)) + ": " +
-                                 named + ": "))
-        << r.err;
-    EXPECT_THAT(r.err, HasSubstr(c.why)) << r.err;
-  }
+  for (const Case& c : cases) ExpectRefused(c);
 }
 
 // The gates of `tensorcal calibrate --gates` come from the same declarations.
@@ -293,12 +295,6 @@ TEST(Config, DiffConfigsNamesEveryKeyThatChanged) {
 // Issue 12: [temperature] values that cannot work, each refused with its line and
 // key (the channels on the card, apart from the sensors', one scale per channel).
 TEST_F(CheckConfigTest, BadTemperatureValuesAreRefusedWithTheirLineAndKey) {
-  struct Case {
-    const char* key;
-    std::string value;
-    const char* why;
-    const char* named = nullptr;  // the key the problem names, when not `key`
-  };
   const Case cases[] = {
       {"temperature.source", "\"tmi\"", "expected none or adc"},
       {"temperature.channels", "[12, 12]", "expected different channels"},
@@ -316,17 +312,7 @@ TEST_F(CheckConfigTest, BadTemperatureValuesAreRefusedWithTheirLineAndKey) {
        "expected one number, or one per channel", "temperature.c_per_v"},
       {"adc.sim_scenario", "\"no-such-scenario.toml\"", "no-such-scenario.toml"},
   };
-  for (const Case& c : cases) {
-    SCOPED_TRACE(std::string(c.key) + " = " + c.value);
-    Write(c.key, c.value);
-    const testing::CommandResult r = Check();
-    EXPECT_EQ(r.code, 1);
-    const std::string named = c.named ? c.named : c.key;
-    EXPECT_THAT(r.err, HasSubstr("rig.toml:" + std::to_string(LineOf(named)) + ": " +
-                                 named + ": "))
-        << r.err;
-    EXPECT_THAT(r.err, HasSubstr(c.why)) << r.err;
-  }
+  for (const Case& c : cases) ExpectRefused(c);
 }
 
 }  // namespace
