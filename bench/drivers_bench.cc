@@ -112,11 +112,9 @@ void BM_CaptureRead(benchmark::State& state) {
 }
 BENCHMARK(BM_CaptureRead)->Unit(benchmark::kMillisecond);
 
-void BM_ProcessCodesToTensor(benchmark::State& state) {
-  rig::RigConfig rig;
-  rig::Processor p(rig, static_cast<int>(state.range(0)));
-  calib::Calibration cal;
-  p.SetCalibration(cal, "bench");
+// A 16-channel block at the card's full rate through p, again and again; the
+// last block's frames.
+std::vector<rig::TensorFrame> RunProcessor(benchmark::State& state, rig::Processor& p) {
   drivers::adc::AdcBlock b;
   b.channels = 16;
   b.codes.assign(156 * 16, 0);
@@ -132,8 +130,36 @@ void BM_ProcessCodesToTensor(benchmark::State& state) {
     benchmark::DoNotOptimize(out.data());
   }
   state.SetItemsProcessed(static_cast<int64_t>(frames));
+  return out;
+}
+
+void BM_ProcessCodesToTensor(benchmark::State& state) {
+  rig::RigConfig rig;
+  rig::Processor p(rig, static_cast<int>(state.range(0)));
+  calib::Calibration cal;
+  p.SetCalibration(cal, "bench");
+  RunProcessor(state, p);
 }
 BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
+
+// The same with the heads' temperatures (issue 12): channels 12..15 read and
+// smoothed over 10 s, and a calibration with a temperature model applied with
+// them (Corrector(raw, head_temp_C)); beside BM_ProcessCodesToTensor above.
+void BM_ProcessCodesToTensorWithTemperature(benchmark::State& state) {
+  rig::RigConfig rig;
+  rig.temperature.channel = {12, 13, 14, 15};
+  rig::Processor p(rig, static_cast<int>(state.range(0)));
+  calib::Calibration cal;
+  for (calib::SensorCalibration& s : cal.sensors) {
+    s.params.temp.scale_per_C = calib::Vec3(2e-5, -1e-5, 3e-5);
+    s.params.temp.bias_nT_per_C = calib::Vec3(0.5, -0.3, 0.2);
+  }
+  cal.temperature = calib::TemperatureModel{.t0_C = 20, .min_C = 10, .max_C = 30};
+  p.SetCalibration(cal, "bench");
+  const std::vector<rig::TensorFrame> out = RunProcessor(state, p);
+  if (!out.empty() && !out.back().temp_C) state.SkipWithError("no temperature");
+}
+BENCHMARK(BM_ProcessCodesToTensorWithTemperature)->Arg(1)->Arg(10);
 
 // The TENSOR line as built before rig/lines.h (formats/stream_json.cc at
 // ca4be90), kept here as the baseline that rig::TensorLine must not fall behind.

@@ -7,6 +7,7 @@
 
 #include "daemon/session.h"
 #include "drivers/registry.h"
+#include "formats/scenario_toml.h"
 
 namespace tensorcal::daemon {
 
@@ -56,6 +57,11 @@ Result<std::unique_ptr<adc::AdcDevice>> DeviceSet::MakeAdc(const Config& c) {
   if (c.replay_capture != cfg_.replay_capture)
     playback_ = capture::CapturePlayback(c.replay_capture);
   drivers::AdcSettings s;
+  if (!c.sim_scenario.empty()) {  // presets, noise, temperature profile
+    auto f = formats::ReadScenarioToml(c.sim_scenario);
+    if (!f) return Error("adc sim: " + f.error());
+    s.sim.scenario = f->scenario;
+  }
   s.adc = c.adc;
   s.sim.nt_per_v = c.rig.nt_per_v;
   s.sim.unplug_at_s = c.sim_unplug_at_s;
