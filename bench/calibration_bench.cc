@@ -1,6 +1,8 @@
 // Google Benchmark of the whole calibration: reference fit + 48-parameter fit +
 // outlier search + covariance, on one core, the paper's method (artificial) and
-// joint side by side in the same run (joint=1 runs artificial first as its start). Also
+// joint side by side in the same run (joint=1 runs artificial first as its start;
+// joint=2 is the joint fit with its previous solver, Ceres' DENSE_SCHUR over
+// autodiff blocks, JointFitOptions::ceres_solver, as the baseline). Also
 // counts the peak heap the call uses, to show memory linear in postures (counters
 // peak_MB, bytes_per_posture).
 #include <benchmark/benchmark.h>
@@ -59,6 +61,7 @@ void BM_Calibrate(benchmark::State& state) {
   CalibrationOptions opt;  // robust, covariance
   opt.robust = state.range(1) != 0;
   opt.method = state.range(2) != 0 ? Method::kJoint : Method::kArtificial;
+  opt.joint.ceres_solver = state.range(2) == 2;
   long peak = 0;
   for (auto _ : state) {
     const long before = g_current.load();
@@ -73,7 +76,7 @@ void BM_Calibrate(benchmark::State& state) {
   state.counters["bytes_per_posture"] = static_cast<double>(peak) / ps.size();
 }
 BENCHMARK(BM_Calibrate)
-    ->ArgsProduct({{183, 1000, 10000, 100000}, {1, 0}, {0, 1}})
+    ->ArgsProduct({{183, 1000, 10000, 100000}, {1, 0}, {0, 1, 2}})
     ->ArgNames({"postures", "robust", "joint"})
     ->Unit(benchmark::kMillisecond);
 

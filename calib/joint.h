@@ -8,8 +8,9 @@
 // with b_k the centre field (tied to the magnetometer's TMI through its σ), G the
 // site gradient (symmetric, trace-free, constant in the level frame L), R_k the
 // platform attitude (P → L) and x_n the sensor's position on the planar cross.
-// The posture vectors b_k are eliminated by Ceres' Schur complement, so cost and
-// memory are linear in the number of postures.
+// The posture vectors b_k are eliminated by the Schur complement (the joint
+// solver of joint_solver.h), so cost and memory are linear in the number of
+// postures.
 //
 //   JointStart start{artificial_sensors, artificial_reference};
 //   JointFitOptions opt;
@@ -53,6 +54,10 @@ struct JointFitOptions {
   int max_iterations = 50;
   // Standard deviations of the parameters and the gradient's identifiability.
   bool covariance = true;
+  // Solve with Ceres (DENSE_SCHUR over autodiff residual blocks, six per
+  // posture) instead of the joint fit's own LM (calib/joint_solver.h): the same
+  // cost and stopping rules, 5–10× slower; kept as the benches' baseline.
+  bool ceres_solver = false;
 
   bool IsValid(std::string* error) const;
 };

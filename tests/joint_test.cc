@@ -303,5 +303,44 @@ TEST(JointFit, WithoutAnglesTheGradientIsHeldAtZeroAndTheResidualsTell) {
   }
 }
 
+// The joint fit's own solver (analytic Jacobians, calib/joint_solver.h) against
+// the Ceres solve it replaced (autodiff residual blocks, DENSE_SCHUR): the same
+// cost, so the same optimum, σ and gradient, with angles and without, over seeds.
+TEST(JointFit, OwnSolverReachesTheCeresOptimum) {
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    sim::Scenario s = GradientSite(seed % 2 ? 25.0 : 0.0, seed);
+    s.sensor_noise_each_nT = {0.5, 1.0, 2.0, 4.0};
+    s.write_attitude = seed != 4;
+    const sim::SimulatedSet set = sim::Simulate(s, seed);
+    CalibrationOptions o;
+    o.method = Method::kJoint;
+    const Result<Calibration> own = Calibrate(set.postures, o);
+    o.joint.ceres_solver = true;
+    const Result<Calibration> ceres = Calibrate(set.postures, o);
+    ASSERT_TRUE(own && ceres) << (own ? ceres.error() : own.error());
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    EXPECT_TRUE(own->fit.converged);
+    for (int n = 0; n < kSensors; ++n) {
+      const SensorCalibration &a = own->sensors[n], &b = ceres->sensors[n];
+      ASSERT_TRUE(a.stddev && b.stddev && a.noise_nT && b.noise_nT);
+      const auto pa = a.params.ToArray(), pb = b.params.ToArray();
+      for (int j = 0; j < kSensorParams; ++j) {
+        // Both stop at a relative cost change of 1e-10: far inside one σ.
+        EXPECT_NEAR(pa[j], pb[j], 1e-3 * (*b.stddev)[j]) << kParamNames[j];
+        EXPECT_NEAR((*a.stddev)[j], (*b.stddev)[j], 1e-3 * (*b.stddev)[j]);
+      }
+      EXPECT_NEAR(*a.noise_nT, *b.noise_nT, 1e-4 * *b.noise_nT);
+    }
+    ASSERT_TRUE(own->site && ceres->site);
+    EXPECT_EQ(own->site->estimated, ceres->site->estimated);
+    EXPECT_LT((own->site->g_L - ceres->site->g_L).cwiseAbs().maxCoeff(), 1e-3);
+    if (ceres->site->stddev) {
+      ASSERT_TRUE(own->site->stddev);
+      EXPECT_LT((*own->site->stddev - *ceres->site->stddev).cwiseAbs().maxCoeff(),
+                1e-3 * ceres->site->stddev->maxCoeff());
+    }
+  }
+}
+
 }  // namespace
 }  // namespace tensorcal::calib

@@ -1,0 +1,75 @@
+// The joint fit's own Levenberg–Marquardt solver: analytic Jacobians and the
+// Schur complement of the posture fields, formed posture by posture (internal).
+//
+// The joint problem (calib/joint.h) has per posture six small residual blocks
+// over one field vector b_k and at most 56 global parameters. Ceres' DENSE_SCHUR
+// solves it, but with autodiff through 20-dimensional jets, mixed residual block
+// sizes (so none of its template-specialised Schur eliminators applies) and six
+// heap-allocated blocks per posture, it spends ≈ 5 kB and ≈ 0.16 ms of CPU per
+// posture. Here every posture's Jacobian is written out by hand from the bilinear
+// model, the reduced (Schur) system is accumulated with the posture terms
+// batched into one rank update of the 56×56 matrix, and nothing is stored per
+// posture but its field. The cost, steps and stopping rules are Ceres' LM ones
+// (Jacobi-scaled damping, the same tolerances), so the optimum is the same.
+//
+//   JointModel m{...};  JointUnknowns x{k, g, f, b};
+//   JointLmResult r = SolveJointLm(m, 50, x);
+//
+// A common mistake: m holds spans, not copies, so the postures, indices and
+// attitudes must outlive it; its inv_sigma is a copy, so re-estimated noise
+// levels must be copied in before the next call.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <span>
+#include <vector>
+
+#include "calib/model.h"
+#include "calib/posture.h"
+
+namespace tensorcal::calib::detail {
+
+inline constexpr int kJointGradientParams = 5;
+using JointSensorBlock = std::array<double, kSensorParams>;
+
+// What the joint fit sees (JointSensorResidual, TmiResidual and the two gauge
+// priors of calib/residuals.h), one entry per fitted posture.
+struct JointModel {
+  std::span<const Posture> postures;      // the whole set
+  std::span<const size_t> used;           // index into postures of each fitted one
+  std::span<const Mat3> rot;              // R_k (P → L) of each fitted posture
+  std::span<const Vec3> target;           // without angles: gauge target per posture
+  std::array<Vec3, kSensors> position{};  // sensor positions in P, m
+  bool angles = false;        // gauge b ≈ Rᵀ·f with f a parameter, else b ≈ target
+  bool gradient = false;      // the gradient is a parameter (else held where it is)
+  double inv_tmi_sigma = 10;  // 1/σ of the TMI tie, 1/nT
+  double inv_gauge_sigma = 0.1;              // 1/σ of the gauge prior, 1/nT
+  std::array<double, kSensors> inv_sigma{};  // each sensor's weight, 1/nT
+};
+
+// The unknowns, held by the caller and updated in place.
+struct JointUnknowns {
+  std::array<JointSensorBlock, kSensors>& k;  // forward maps (K row-major, i)
+  std::array<double, kJointGradientParams>& g;
+  Vec3& f;               // gauge field in L (with angles)
+  std::vector<Vec3>& b;  // centre field of each fitted posture
+};
+
+struct JointLmResult {
+  bool converged = false;
+  int iterations = 0;  // accepted and rejected steps
+  double cost = 0;     // ½·Σ r² at the end
+};
+
+// Levenberg–Marquardt from x, at most max_iterations steps.
+JointLmResult SolveJointLm(const JointModel& m, int max_iterations, JointUnknowns x);
+
+// Number of global parameters: 48 sensor ones, the gradient's 5 when it is a
+// parameter, then f's 3 with angles (the column order of ReducedInformation).
+int JointGlobalSize(const JointModel& m);
+
+// JᵀJ of the global parameters with every posture field eliminated, at x.
+Eigen::MatrixXd JointReducedInformation(const JointModel& m, JointUnknowns x);
+
+}  // namespace tensorcal::calib::detail
