@@ -409,7 +409,10 @@ std::optional<Method> ParseMethod(std::string_view name) {
   return std::nullopt;
 }
 
-Method DefaultMethod() { return Method::kArtificial; }
+// Joint: never worse than the paper's method in the tests (tests/joint_test.cc,
+// tests/generalization_test.cc) and at the oracle where the paper's assumptions
+// break (docs/accuracy.md); artificial stays available as the paper's method.
+Method DefaultMethod() { return Method::kJoint; }
 
 int MinPostures(Method m) { return m == Method::kVector ? 5 : 10; }
 

@@ -419,7 +419,7 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
               CheckPlan),
       Choice<Config>(
           "calibration.method", [](auto& c) -> auto& { return c.calibration.method; },
-          methods, "artificial", "", kSession),
+          methods, "joint", "", kSession),
       Boolean<Config>(
           "calibration.robust", [](auto& c) -> auto& { return c.calibration.robust; },
           true, "find and exclude outlier postures", kSession),

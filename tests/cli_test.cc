@@ -61,7 +61,7 @@ TEST_F(Cli, SimulateCalibrateApplyCompare) {
   EXPECT_THAT(r.out, HasSubstr("verdict: pass"));
   const nlohmann::json j = nlohmann::json::parse(Read("c.json"));
   EXPECT_EQ(j["format"], "tensorcal-calibration/1");
-  EXPECT_EQ(j["method"], "artificial");
+  EXPECT_EQ(j["method"], "joint");
   EXPECT_EQ(j["postures"], 183);
   EXPECT_EQ(j["sensors"].size(), 4u);
   EXPECT_EQ(j["sensors"][3]["id"], 4);
@@ -181,7 +181,7 @@ TEST_F(Cli, TooFewPosturesIsAnError) {
   EXPECT_EQ(r.code, 1);
   EXPECT_THAT(
       r.out,
-      HasSubstr("few.csv: method artificial needs at least 10 postures, the file has 9"));
+      HasSubstr("few.csv: method joint needs at least 10 postures, the file has 9"));
   EXPECT_FALSE(Exists("c.json"));
 }
 

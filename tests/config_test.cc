@@ -32,7 +32,7 @@ TEST(Config, TheExamplesAreValid) {
   EXPECT_EQ(c.rig.channel_of[11], 11);
   EXPECT_EQ(c.platform.endpoint, "tcp://192.168.1.20:502");
   EXPECT_EQ(c.tmi_serial.parser.min_quality, 50);
-  EXPECT_EQ(c.calibration.method, calib::Method::kArtificial);
+  EXPECT_EQ(c.calibration.method, calib::Method::kJoint);
   EXPECT_EQ(c.listen, "127.0.0.1:4850");
 }
 

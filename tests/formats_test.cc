@@ -114,7 +114,7 @@ TEST(CalibrationJson, RoundTripsEveryParameterAndTheVerdict) {
     ASSERT_TRUE(f->cal.sensors[n].stddev);
   }
   EXPECT_TRUE(f->cal.quality.pass);
-  EXPECT_EQ(f->cal.method, calib::Method::kArtificial);
+  EXPECT_EQ(f->cal.method, calib::Method::kJoint);
   EXPECT_EQ(f->input_digest, "fnv1a64:0");
 }
 

@@ -243,6 +243,7 @@ TEST(JointFit, OutputFrameIsTheArtificialMethodsFrame) {
   const sim::SimulatedSet set = sim::Simulate(s, 4);
   CalibrationOptions o;
   o.covariance = false;
+  o.method = Method::kArtificial;  // not the default any more
   const Result<Calibration> art = Calibrate(set.postures, o);
   o.method = Method::kJoint;
   const Result<Calibration> joint = Calibrate(set.postures, o);
