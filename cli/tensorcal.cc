@@ -18,6 +18,7 @@
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/corrected_csv.h"
+#include "formats/csv.h"
 #include "formats/posture_csv.h"
 #include "formats/quality_gates_toml.h"
 #include "formats/scenario_toml.h"
@@ -166,7 +167,9 @@ int Calibrate(const CalibrateArgs& a) {
   }
   std::string why;
   if (!opt.IsValid(&why)) throw CliError(why);
-  const std::string text = Need(formats::ReadFile(a.postures));
+  // Mapped, not read: see formats::MappedFile (issue 15's whole-process time).
+  const formats::MappedFile file_in = Need(formats::MappedFile::Open(a.postures));
+  const std::string_view text = file_in.text();
   formats::PostureFile pf = Need(formats::ParsePostureCsv(text, a.postures));
   for (const std::string& w : pf.warnings)
     std::cerr << "tensorcal: warning: " << w << "\n";

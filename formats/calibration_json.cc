@@ -96,7 +96,7 @@ std::string NowIso8601() {
   return buf;
 }
 
-std::string Digest(const std::string& bytes) {
+std::string Digest(std::string_view bytes) {
   uint64_t h = 1469598103934665603ull;
   for (unsigned char c : bytes) {
     h ^= c;

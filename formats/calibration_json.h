@@ -7,6 +7,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "calib/calibrate.h"
 #include "common/result.h"
@@ -29,6 +30,6 @@ Result<CalibrationFile> ReadCalibrationJson(const std::string& path);
 // The current time as ISO 8601 UTC with seconds ("2026-12-13T04:05:06Z").
 std::string NowIso8601();
 // FNV-1a 64 of a byte string, as 16 hex digits (a cheap input fingerprint).
-std::string Digest(const std::string& bytes);
+std::string Digest(std::string_view bytes);
 
 }  // namespace tensorcal::formats

@@ -2,7 +2,16 @@
 // machine for the rest.
 #include "formats/csv.h"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstring>
+#include <utility>
+
+#include "formats/atomic_file.h"
 
 namespace tensorcal::formats {
 namespace {
@@ -27,6 +36,46 @@ std::string_view LineAt(std::string_view text, size_t pos) {
 }
 
 }  // namespace
+
+Result<MappedFile> MappedFile::Open(const std::string& path) {
+  MappedFile f;
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Error(path + ": cannot open: " + std::strerror(errno));
+  struct stat st {};
+  if (fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    const size_t size = static_cast<size_t>(st.st_size);
+    void* m = mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    if (m != MAP_FAILED) {
+      f.map_ = m;
+      f.size_ = size;
+    }
+  }
+  close(fd);
+  if (f.map_) return f;
+  Result<std::string> text = ReadFile(path);
+  if (!text) return Error(text.error());
+  f.copy_ = std::move(*text);
+  return f;
+}
+
+MappedFile::MappedFile(MappedFile&& other) noexcept
+    : map_(std::exchange(other.map_, nullptr)),
+      size_(std::exchange(other.size_, 0)),
+      copy_(std::move(other.copy_)) {}
+
+MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
+  if (this != &other) {
+    if (map_) munmap(map_, size_);
+    map_ = std::exchange(other.map_, nullptr);
+    size_ = std::exchange(other.size_, 0);
+    copy_ = std::move(other.copy_);
+  }
+  return *this;
+}
+
+MappedFile::~MappedFile() {
+  if (map_) munmap(map_, size_);
+}
 
 bool CsvOptions::IsValid(std::string* error) const {
   if (separator != ',' && separator != ';' && separator != '\t') {

@@ -17,8 +17,13 @@
 // fields with "" escapes, which live in the reader until the next call to Next().
 // Spaces and tabs around a field are not part of it. The common mistake: keeping
 // a field's view past the next Next().
+//
+// MappedFile gives such a text straight from the page cache:
+//   Result<MappedFile> f = MappedFile::Open("postures.csv");
+//   CsvReader csv(f->text(), "postures.csv");
 #pragma once
 
+#include <cstddef>
 #include <deque>
 #include <string>
 #include <string_view>
@@ -43,6 +48,34 @@ struct CsvOptions {
 char DetectSeparator(std::string_view text);
 // "','", "';'" or "tab", for messages.
 std::string SeparatorName(char separator);
+
+// A file's bytes mapped read-only and prefaulted in one call: a 26 MB posture set
+// costs no copy into 26 MB of fresh heap and none of its 6 400 first-touch page
+// faults (each ≈ 9 µs on a virtual machine). A file that cannot be mapped (a pipe,
+// a /proc file, an empty file) is read into memory instead. The text stays valid
+// while the MappedFile lives; it is a snapshot only as long as nobody rewrites the
+// file in place (tensorcal's own writers replace files by rename).
+class MappedFile {
+ public:
+  // Errors name the path and the reason, like ReadFile.
+  static Result<MappedFile> Open(const std::string& path);
+  MappedFile(MappedFile&& other) noexcept;
+  MappedFile& operator=(MappedFile&& other) noexcept;
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  ~MappedFile();
+
+  std::string_view text() const {
+    return map_ ? std::string_view(static_cast<const char*>(map_), size_) : copy_;
+  }
+
+ private:
+  MappedFile() = default;
+
+  void* map_ = nullptr;  // the mapping, or null when copy_ holds the bytes
+  size_t size_ = 0;
+  std::string copy_;
+};
 
 class CsvReader {
  public:

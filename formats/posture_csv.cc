@@ -1,10 +1,13 @@
 // The posture-set CSV of SPEC §9.1.
 #include "formats/posture_csv.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <optional>
 #include <sstream>
@@ -14,6 +17,17 @@
 
 namespace tensorcal::formats {
 namespace {
+
+// 100 000 postures are 20 MB of fresh heap: first touched 4 kB at a time, that is
+// 5 000 page faults (≈ 9 µs each on a virtual machine, issue 15). Transparent huge
+// pages on it (when the kernel's THP mode is "madvise", as on the development
+// machine, or "always") make that ten. A hint: where it fails nothing changes.
+void AdviseHugePages(void* p, size_t bytes) {
+  constexpr uintptr_t kHuge = uintptr_t{2} << 20;
+  const uintptr_t at = reinterpret_cast<uintptr_t>(p);
+  const uintptr_t a = (at + kHuge - 1) & ~(kHuge - 1), e = (at + bytes) & ~(kHuge - 1);
+  if (e > a) madvise(reinterpret_cast<void*>(a), e - a, MADV_HUGEPAGE);
+}
 
 using calib::kDeg;
 
@@ -186,6 +200,7 @@ Result<PostureFile> ParsePostureCsv(std::string_view text, const std::string& na
   if (!cols) return Error(cols.error());
   // One line per posture, nearly always: one allocation instead of ~17.
   out.postures.reserve(static_cast<size_t>(std::count(text.begin(), text.end(), '\n')));
+  AdviseHugePages(out.postures.data(), out.postures.capacity() * sizeof(calib::Posture));
   for (;;) {
     more = csv.Next();
     if (!more) return Error(more.error());
@@ -198,9 +213,9 @@ Result<PostureFile> ParsePostureCsv(std::string_view text, const std::string& na
 }
 
 Result<PostureFile> ReadPostureCsv(const std::string& path) {
-  Result<std::string> text = ReadFile(path);
-  if (!text) return Error(text.error());
-  return ParsePostureCsv(*text, path);
+  Result<MappedFile> file = MappedFile::Open(path);
+  if (!file) return Error(file.error());
+  return ParsePostureCsv(file->text(), path);
 }
 
 std::string FormatPostureCsv(const calib::PostureSet& postures,

@@ -186,5 +186,33 @@ TEST(SpreadsheetCli, CalibrateReadsASemicolonSpreadsheetAsTheOriginal) {
   EXPECT_NE(sensors("p.json")[0]["cx"].get<double>(), 1.0);  // a real fit, not defaults
 }
 
+// The mapped view is the file's bytes; what cannot be mapped is read instead, and a
+// missing file is an error that names it (what `tensorcal calibrate` then prints).
+TEST(MappedFile, GivesTheFilesBytesReadsWhatCannotBeMappedAndNamesAMissingFile) {
+  testing::TempDir dir("mapped");
+  const std::string text =
+      "\xEF\xBB\xBF\"posture\";x\r\n1;2\r\n" + std::string(70000, 'z');
+  const std::string path = (dir.path() / "p.csv").string();
+  std::ofstream(path, std::ios::binary) << text;
+  Result<MappedFile> f = MappedFile::Open(path);
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_EQ(f->text(), text);
+  MappedFile moved = std::move(*f);  // the view moves with it
+  EXPECT_EQ(moved.text(), text);
+
+  std::ofstream(dir.path() / "empty.csv");  // mmap refuses length 0
+  Result<MappedFile> empty = MappedFile::Open((dir.path() / "empty.csv").string());
+  ASSERT_TRUE(empty) << empty.error();
+  EXPECT_EQ(empty->text(), "");
+
+  Result<MappedFile> proc = MappedFile::Open("/proc/self/status");  // size 0 in stat
+  ASSERT_TRUE(proc) << proc.error();
+  EXPECT_THAT(std::string(proc->text()), HasSubstr("Name:"));
+
+  Result<MappedFile> missing = MappedFile::Open((dir.path() / "nope.csv").string());
+  ASSERT_FALSE(missing);
+  EXPECT_THAT(missing.error(), HasSubstr("nope.csv: cannot open"));
+}
+
 }  // namespace
 }  // namespace tensorcal::formats
