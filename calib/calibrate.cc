@@ -3,9 +3,11 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numeric>
 #include <set>
 
@@ -382,6 +384,335 @@ void JudgeSite(const Calibration& cal, const CalibrationOptions& opt, Quality* q
   }
 }
 
+// What a method's fit leaves for the temperature rounds and the verdict.
+struct CoreFit {
+  std::vector<double> w;   // 0/1 per posture: outliers have 0
+  std::vector<Vec3> bref;  // the reference (centre) field per posture
+  double condition = 0;    // the largest of the linear systems'
+  bool rank_deficient = false;
+};
+
+// The method's fit of cal's sensors (cal: method, baseline and ids set).
+Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
+                          Calibration* cal) {
+  const Columns c(ps);
+  CoreFit out;
+  std::vector<double>& w = out.w;
+  w.assign(c.size(), 1.0);
+  std::vector<Vec3>& bref = out.bref;
+  double& condition = out.condition;
+  bool& rank_deficient = out.rank_deficient;
+  ScalarFitOptions so;
+  so.covariance = opt.covariance;
+  so.max_iterations = opt.max_iterations;
+
+  switch (opt.method) {
+    case Method::kArtificial:
+    case Method::kJoint:
+    case Method::kVector: {
+      std::vector<Vec3> fixed;
+      if (opt.method == Method::kVector) {
+        Result<std::vector<Vec3>> r = VectorReference(ps, opt);
+        if (!r) return Error(r.error());
+        fixed = std::move(*r);
+      }
+      const ReferenceBuilder build{c, opt.method == Method::kVector ? &fixed : nullptr};
+      if (opt.robust) {
+        Result<std::vector<double>> found = FindOutliers(c, build, opt.outlier_sigma);
+        if (!found) return Error(found.error());
+        w = std::move(*found);
+      }
+      if (opt.method == Method::kVector) {
+        bref = std::move(fixed);
+      } else {
+        Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, w, so);
+        if (!ref) return Error("artificial reference: " + ref.error());
+        cal->reference = ToReference(*ref);
+        cal->fit.converged = ref->converged;
+        condition = ref->condition;
+        rank_deficient = rank_deficient || ref->rank_deficient;
+        bref = ApplyScalar(*ref, c.centre);
+      }
+      CalibrationOptions start = opt;
+      start.covariance = opt.covariance && opt.method != Method::kJoint;
+      if (Status s =
+              FitAllSensors(c, bref, w, start, 0, cal, &condition, &rank_deficient);
+          !s) {
+        return Error(s.error());
+      }
+      if (opt.method == Method::kJoint) {
+        if (Status s = RefineJoint(ps, w, opt, cal, &bref); !s) return Error(s.error());
+      }
+      break;
+    }
+    case Method::kTwoStep: {
+      // Yin et al.: everything scalar against the constant mean TMI.
+      const double mean_f = std::accumulate(c.tmi.begin(), c.tmi.end(), 0.0) / c.size();
+      const std::vector<double> constant(c.size(), mean_f);
+      so.covariance = false;
+      Result<ScalarFit> ref = FitScalar(c.centre, constant, {}, so);
+      if (!ref) return Error("two-step reference: " + ref.error());
+      cal->reference = ToReference(*ref);
+      condition = ref->condition;
+      rank_deficient = ref->rank_deficient;
+      bref = ApplyScalar(*ref, c.centre);
+      if (Status s = FitScalarThenRotate(c, bref, constant, false, cal, &condition,
+                                         &rank_deficient);
+          !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+    case Method::kFirstOrder: {
+      so.covariance = false;
+      Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, {}, so);
+      if (!ref) return Error("first-order reference: " + ref.error());
+      cal->reference = ToReference(*ref);
+      condition = ref->condition;
+      rank_deficient = ref->rank_deficient;
+      bref = ApplyScalar(*ref, c.centre);
+      if (Status s =
+              FitScalarThenRotate(c, bref, c.tmi, true, cal, &condition, &rank_deficient);
+          !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+    case Method::kSingleSensor: {
+      // Pang et al.: sensor 1's scalar-calibrated output is the vector reference.
+      Result<ScalarFit> s1 = FitScalar(c.raw[0], c.tmi, {}, so);
+      if (!s1) return Error("sensor 1 (reference): " + s1.error());
+      cal->sensors[0].params = s1->params;
+      if (s1->stddev) {
+        std::array<double, kSensorParams> sd{};
+        std::copy(s1->stddev->begin(), s1->stddev->end(), sd.begin());
+        cal->sensors[0].stddev = sd;
+      }
+      condition = s1->condition;
+      rank_deficient = s1->rank_deficient;
+      bref = ApplyScalar(*s1, c.raw[0]);
+      if (Status s = FitAllSensors(c, bref, w, opt, 1, cal, &condition, &rank_deficient);
+          !s) {
+        return Error(s.error());
+      }
+      break;
+    }
+  }
+
+  return out;
+}
+
+// Outliers, the RMSEs on the postures used, coverage and the verdict.
+void Finish(const PostureSet& ps, const CalibrationOptions& opt, const CoreFit& core,
+            Calibration* out) {
+  const std::vector<double>& w = core.w;
+  const std::vector<Vec3>& bref = core.bref;
+  Calibration& cal = *out;
+  for (size_t k = 0; k < ps.size(); ++k) {
+    if (w[k] <= 0) cal.outliers.push_back(ps[k].id);
+  }
+  const Corrector correct(cal);
+  RmseAccumulator acc(opt.baseline_m);
+  std::vector<Vec3> field;
+  field.reserve(ps.size());
+  for (size_t k = 0; k < ps.size(); ++k) {
+    if (w[k] <= 0) continue;
+    PostureVectors b = correct(ps[k]);
+    // With a modelled site gradient, the RMSEs are those of the residual from it:
+    // the sensors legitimately differ from the centre's TMI and from each other.
+    if (cal.site && cal.site->estimated && ps[k].attitude) {
+      const Mat3 r =
+          AttitudeMatrix(ps[k].attitude->x(), ps[k].attitude->y(), ps[k].attitude->z());
+      for (int n = 0; n < kSensors; ++n) b[n] -= cal.site->AtSensor(n, r, opt.baseline_m);
+    }
+    acc.Add(b, ps[k].tmi);
+    field.push_back(bref[k]);
+  }
+  cal.fit.tmi_rmse_nT = acc.Tmi();
+  cal.fit.tensor_rmse_nT_per_m = acc.Tensor();
+
+  Vec3 least_axis;
+  const double coverage = Coverage(field, &least_axis);
+  Judge(cal, opt.gates, coverage, least_axis, core.condition, core.rank_deficient,
+        &cal.quality);
+  if (cal.site) JudgeSite(cal, opt, &cal.quality);
+  if (cal.temperature && cal.temperature->source != TemperatureModel::Source::kFitted) {
+    cal.quality.warnings.push_back(cal.temperature->why);
+  }
+}
+
+// Every posture's temperature of head n minus T₀, °C.
+std::vector<double> HeadDt(const PostureSet& ps, int n, double t0_C) {
+  std::vector<double> dt(ps.size());
+  for (size_t k = 0; k < ps.size(); ++k) dt[k] = *HeadTemp(ps[k], n) - t0_C;
+  return dt;
+}
+
+// The postures with every reading taken back to T₀ by the sensors' i and temp.
+PostureSet AtReference(const PostureSet& ps, const std::array<SensorParams, kSensors>& s,
+                       double t0_C) {
+  PostureSet out = ps;
+  for (Posture& p : out) {
+    for (int n = 0; n < kSensors; ++n) {
+      p.raw[n] = AtReferenceTemperature(s[n], p.raw[n], *HeadTemp(p, n) - t0_C);
+    }
+  }
+  return out;
+}
+
+// Decides from the postures' temperatures whether there is a temperature model
+// and whether its coefficients are fitted; nullopt: none, the calibration of
+// SPEC §2 exactly.
+Result<std::optional<TemperatureModel>> PlanTemperature(const PostureSet& ps,
+                                                        const CalibrationOptions& opt) {
+  const auto has = [](const Posture& p) { return HeadTemp(p, 0).has_value(); };
+  const size_t with = std::count_if(ps.begin(), ps.end(), has);
+  if (with == 0) {
+    if (!opt.lab_temperature) return std::optional<TemperatureModel>();
+    return Error(
+        "a lab temperature model was given, but the postures carry no temperature "
+        "(temp_C or s1_temp_C … s4_temp_C)");
+  }
+  if (with != ps.size()) {
+    const Posture& p = *std::find_if_not(ps.begin(), ps.end(), has);
+    return Error("posture " + std::to_string(p.id) +
+                 " has no temperature while others have one: give every posture "
+                 "temp_C (or s1_temp_C … s4_temp_C), or none");
+  }
+  TemperatureModel m;
+  m.min_C = m.max_C = *HeadTemp(ps[0], 0);
+  double sum = 0, span = std::numeric_limits<double>::infinity();
+  int narrow = 1;
+  for (int n = 0; n < kSensors; ++n) {
+    double lo = *HeadTemp(ps[0], n), hi = lo;
+    for (const Posture& p : ps) {
+      const double t = *HeadTemp(p, n);
+      lo = std::min(lo, t);
+      hi = std::max(hi, t);
+      sum += t;
+    }
+    m.min_C = std::min(m.min_C, lo);
+    m.max_C = std::max(m.max_C, hi);
+    if (hi - lo < span) {
+      span = hi - lo;
+      narrow = n + 1;
+    }
+  }
+  // T₀: the postures' mean temperature (to 0.1 °C), which decorrelates the
+  // coefficients from the scale factors and biases.
+  m.t0_C = std::round(sum / (kSensors * double(ps.size())) * 10) / 10;
+  const bool can = opt.method == Method::kArtificial || opt.method == Method::kJoint;
+  if (can && span >= opt.gates.min_temperature_span_C) {
+    m.source = TemperatureModel::Source::kFitted;
+    return std::optional<TemperatureModel>(m);
+  }
+  m.source = opt.lab_temperature ? TemperatureModel::Source::kLab
+                                 : TemperatureModel::Source::kHeldZero;
+  const std::string held =
+      opt.lab_temperature
+          ? "the temperature coefficients were held at the lab model's"
+          : Format(
+                "the temperature coefficients were held at zero: the calibration "
+                "holds near %.1f °C only",
+                m.t0_C);
+  m.why = can ? Format(
+                    "head %.0f spans only %.1f °C over the postures, less than the "
+                    "%.1f °C (min_temperature_span_C) needed to fit its drift; ",
+                    narrow, span, opt.gates.min_temperature_span_C) +
+                    held
+              : "method " + std::string(MethodName(opt.method)) +
+                    " does not fit temperature coefficients; " + held;
+  return std::optional<TemperatureModel>(m);
+}
+
+// Each sensor's 18 parameters on the raw readings against the artificial centre
+// field with the common drift taken out (FitReferenceTemperature). The joint
+// method keeps its own 12 and takes the coefficients: its centre field, tied to
+// the TMI only through its σ, would take up part of the common drift, and
+// alternating with it converges slowly.
+Status FitTemperatures(const PostureSet& ps, const PostureSet& at_ref,
+                       const CalibrationOptions& opt, double t0_C, CoreFit* core,
+                       Calibration* cal) {
+  std::array<std::vector<double>, kSensors> dt;
+  for (int n = 0; n < kSensors; ++n) dt[n] = HeadDt(ps, n, t0_C);
+  std::vector<Vec3> centre;
+  std::vector<double> dt_centre, tmi;
+  for (size_t k = 0; k < ps.size(); ++k) {
+    centre.push_back(CentreReading(at_ref[k]));
+    dt_centre.push_back((dt[0][k] + dt[1][k] + dt[2][k] + dt[3][k]) / kSensors);
+    tmi.push_back(ps[k].tmi);
+  }
+  const SensorParams& r = cal->reference->params;
+  Result<TemperatureReference> ref = FitReferenceTemperature(
+      centre, dt_centre, tmi, core->w, CorrectionMatrix(r), r.i, opt.max_iterations);
+  if (!ref) return Error("temperature reference: " + ref.error());
+  cal->fit.converged = cal->fit.converged && ref->converged;
+  const bool joint = cal->method == Method::kJoint;
+  TemperatureFitOptions to;
+  to.covariance = opt.covariance;
+  to.max_iterations = opt.max_iterations;
+  for (int n = 0; n < kSensors; ++n) {
+    std::vector<Vec3> raw(ps.size());
+    for (size_t k = 0; k < ps.size(); ++k) raw[k] = ps[k].raw[n];
+    SensorCalibration& s = cal->sensors[n];
+    Result<TemperatureSensorFit> f =
+        FitSensorTemperature(raw, dt[n], ref->field, core->w, s.params, to);
+    if (!f) return Error("sensor " + std::to_string(n + 1) + ": " + f.error());
+    s.temp_stddev = f->temp_stddev;
+    cal->fit.converged = cal->fit.converged && f->converged;
+    if (joint) {
+      s.params.temp = f->params.temp;
+      continue;
+    }
+    s.params = f->params;
+    s.stddev = f->stddev;
+  }
+  if (!joint) core->bref = std::move(ref->field);
+  return Status::Ok();
+}
+
+// Rounds of a fit with a temperature model: the method on the readings taken back
+// to T₀ by the last round's coefficients, then (when fitted) the coefficients
+// again, against the artificial reference. The first round of a fit runs without the
+// outlier search: readings that still drift would look like outliers.
+constexpr int kTemperatureRounds = 3;
+Result<CoreFit> FitWithTemperature(const PostureSet& ps, const CalibrationOptions& opt,
+                                   const TemperatureModel& model, Calibration* cal) {
+  cal->temperature = model;
+  const bool fit = model.source == TemperatureModel::Source::kFitted;
+  std::array<SensorParams, kSensors> now;
+  for (int n = 0; n < kSensors; ++n) {
+    if (opt.lab_temperature) now[n].temp = (*opt.lab_temperature)[n];
+  }
+  const bool lab = model.source == TemperatureModel::Source::kLab;
+  const int rounds = fit ? kTemperatureRounds : lab ? 2 : 1;
+  Result<CoreFit> core = Error("no round");
+  for (int r = 0; r < rounds; ++r) {
+    const bool last = r + 1 == rounds;
+    CalibrationOptions o = opt;
+    o.robust = opt.robust && !(fit && r == 0);
+    o.covariance = opt.covariance && last;
+    // The coefficients come from the artificial reference (FitTemperatures), so
+    // the joint fit runs once, in the last round.
+    if (!last) o.method = Method::kArtificial;
+    Calibration round = *cal;
+    round.method = o.method;
+    const PostureSet at_ref = AtReference(ps, now, model.t0_C);
+    core = FitMethod(at_ref, o, &round);
+    if (!core) return core;
+    for (int n = 0; n < kSensors; ++n) round.sensors[n].params.temp = now[n].temp;
+    if (fit) {
+      if (Status s = FitTemperatures(ps, at_ref, o, model.t0_C, &*core, &round); !s) {
+        return Error(s.error());
+      }
+    }
+    for (int n = 0; n < kSensors; ++n) now[n] = round.sensors[n].params;
+    *cal = std::move(round);
+  }
+  cal->method = opt.method;
+  return core;
+}
+
 }  // namespace
 
 std::string_view MethodName(Method m) {
@@ -454,6 +785,10 @@ bool QualityGates::IsValid(std::string* error) const {
     return false;
   }
   if (!(gradient_warning_fraction > 0)) return bad("gradient_warning_fraction");
+  if (!(min_temperature_span_C >= 0)) {
+    *error = "quality gate min_temperature_span_C must be ≥ 0";
+    return false;
+  }
   return true;
 }
 
@@ -509,141 +844,17 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
     return Error("method " + std::string(MethodName(opt.method)) + " needs at least " +
                  std::to_string(need) + " postures, got " + std::to_string(ps.size()));
   }
-  const Columns c(ps);
+  Result<std::optional<TemperatureModel>> model = PlanTemperature(ps, opt);
+  if (!model) return Error(model.error());
   Calibration cal;
   cal.method = opt.method;
   cal.baseline_m = opt.baseline_m;
   cal.postures = static_cast<int>(ps.size());
   for (int n = 0; n < kSensors; ++n) cal.sensors[n].id = n + 1;
-
-  std::vector<double> w(c.size(), 1.0);
-  std::vector<Vec3> bref;
-  double condition = 0;
-  bool rank_deficient = false;
-  ScalarFitOptions so;
-  so.covariance = opt.covariance;
-  so.max_iterations = opt.max_iterations;
-
-  switch (opt.method) {
-    case Method::kArtificial:
-    case Method::kJoint:
-    case Method::kVector: {
-      std::vector<Vec3> fixed;
-      if (opt.method == Method::kVector) {
-        Result<std::vector<Vec3>> r = VectorReference(ps, opt);
-        if (!r) return Error(r.error());
-        fixed = std::move(*r);
-      }
-      const ReferenceBuilder build{c, opt.method == Method::kVector ? &fixed : nullptr};
-      if (opt.robust) {
-        Result<std::vector<double>> found = FindOutliers(c, build, opt.outlier_sigma);
-        if (!found) return Error(found.error());
-        w = std::move(*found);
-      }
-      if (opt.method == Method::kVector) {
-        bref = std::move(fixed);
-      } else {
-        Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, w, so);
-        if (!ref) return Error("artificial reference: " + ref.error());
-        cal.reference = ToReference(*ref);
-        cal.fit.converged = ref->converged;
-        condition = ref->condition;
-        rank_deficient = rank_deficient || ref->rank_deficient;
-        bref = ApplyScalar(*ref, c.centre);
-      }
-      CalibrationOptions start = opt;
-      start.covariance = opt.covariance && opt.method != Method::kJoint;
-      if (Status s =
-              FitAllSensors(c, bref, w, start, 0, &cal, &condition, &rank_deficient);
-          !s) {
-        return Error(s.error());
-      }
-      if (opt.method == Method::kJoint) {
-        if (Status s = RefineJoint(ps, w, opt, &cal, &bref); !s) return Error(s.error());
-      }
-      break;
-    }
-    case Method::kTwoStep: {
-      // Yin et al.: everything scalar against the constant mean TMI.
-      const double mean_f = std::accumulate(c.tmi.begin(), c.tmi.end(), 0.0) / c.size();
-      const std::vector<double> constant(c.size(), mean_f);
-      so.covariance = false;
-      Result<ScalarFit> ref = FitScalar(c.centre, constant, {}, so);
-      if (!ref) return Error("two-step reference: " + ref.error());
-      cal.reference = ToReference(*ref);
-      condition = ref->condition;
-      rank_deficient = ref->rank_deficient;
-      bref = ApplyScalar(*ref, c.centre);
-      if (Status s = FitScalarThenRotate(c, bref, constant, false, &cal, &condition,
-                                         &rank_deficient);
-          !s) {
-        return Error(s.error());
-      }
-      break;
-    }
-    case Method::kFirstOrder: {
-      so.covariance = false;
-      Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, {}, so);
-      if (!ref) return Error("first-order reference: " + ref.error());
-      cal.reference = ToReference(*ref);
-      condition = ref->condition;
-      rank_deficient = ref->rank_deficient;
-      bref = ApplyScalar(*ref, c.centre);
-      if (Status s = FitScalarThenRotate(c, bref, c.tmi, true, &cal, &condition,
-                                         &rank_deficient);
-          !s) {
-        return Error(s.error());
-      }
-      break;
-    }
-    case Method::kSingleSensor: {
-      // Pang et al.: sensor 1's scalar-calibrated output is the vector reference.
-      Result<ScalarFit> s1 = FitScalar(c.raw[0], c.tmi, {}, so);
-      if (!s1) return Error("sensor 1 (reference): " + s1.error());
-      cal.sensors[0].params = s1->params;
-      if (s1->stddev) {
-        std::array<double, kSensorParams> sd{};
-        std::copy(s1->stddev->begin(), s1->stddev->end(), sd.begin());
-        cal.sensors[0].stddev = sd;
-      }
-      condition = s1->condition;
-      rank_deficient = s1->rank_deficient;
-      bref = ApplyScalar(*s1, c.raw[0]);
-      if (Status s = FitAllSensors(c, bref, w, opt, 1, &cal, &condition, &rank_deficient);
-          !s) {
-        return Error(s.error());
-      }
-      break;
-    }
-  }
-
-  for (size_t k = 0; k < c.size(); ++k) {
-    if (w[k] <= 0) cal.outliers.push_back(c.ids[k]);
-  }
-  const Corrector correct(cal);
-  RmseAccumulator acc(opt.baseline_m);
-  std::vector<Vec3> field;
-  field.reserve(c.size());
-  for (size_t k = 0; k < c.size(); ++k) {
-    if (w[k] <= 0) continue;
-    PostureVectors b = correct(ps[k]);
-    // With a modelled site gradient, the RMSEs are those of the residual from it:
-    // the sensors legitimately differ from the centre's TMI and from each other.
-    if (cal.site && cal.site->estimated && ps[k].attitude) {
-      const Mat3 r =
-          AttitudeMatrix(ps[k].attitude->x(), ps[k].attitude->y(), ps[k].attitude->z());
-      for (int n = 0; n < kSensors; ++n) b[n] -= cal.site->AtSensor(n, r, opt.baseline_m);
-    }
-    acc.Add(b, c.tmi[k]);
-    field.push_back(bref[k]);
-  }
-  cal.fit.tmi_rmse_nT = acc.Tmi();
-  cal.fit.tensor_rmse_nT_per_m = acc.Tensor();
-
-  Vec3 least_axis;
-  const double coverage = Coverage(field, &least_axis);
-  Judge(cal, opt.gates, coverage, least_axis, condition, rank_deficient, &cal.quality);
-  if (cal.site) JudgeSite(cal, opt, &cal.quality);
+  Result<CoreFit> core =
+      *model ? FitWithTemperature(ps, opt, **model, &cal) : FitMethod(ps, opt, &cal);
+  if (!core) return Error(core.error());
+  Finish(ps, opt, *core, &cal);
   cal.fit.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
           .count();

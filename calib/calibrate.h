@@ -24,6 +24,7 @@
 #include "calib/model.h"
 #include "calib/posture.h"
 #include "calib/quality.h"
+#include "calib/temperature.h"
 #include "common/result.h"
 
 namespace tensorcal::calib {
@@ -63,6 +64,10 @@ struct CalibrationOptions {
   // are taken from the members above.
   JointFitOptions joint;
   QualityGates gates;
+  // Temperature coefficients from a lab characterisation (`--temperature-model`),
+  // sensors 1..4: held, instead of zero, when the postures do not span
+  // QualityGates::min_temperature_span_C or the method fits none.
+  std::optional<std::array<TemperatureCoeffs, kSensors>> lab_temperature;
 
   bool IsValid(std::string* error) const;
 };
@@ -147,7 +152,13 @@ class Corrector {
     for (int n = 0; n < kSensors; ++n) b[n] = g_[n] * (raw[n] - i_[n]);
     return b;
   }
-  PostureVectors operator()(const Posture& p) const { return (*this)(p.raw); }
+  // A posture is corrected at its heads' temperatures when it has them.
+  PostureVectors operator()(const Posture& p) const {
+    if (!temperature_ || !HeadTemp(p, 0)) return (*this)(p.raw);
+    std::array<double, kSensors> t;
+    for (int n = 0; n < kSensors; ++n) t[n] = *HeadTemp(p, n);
+    return (*this)(p.raw, t);
+  }
   // With the heads' temperatures (°C), when the calibration has a temperature
   // model: G(T) = G·diag(1/(1 + k_c·dT)) and i(T) = i + k_i·dT, dT = T − T₀. Without
   // a model this is operator()(raw).

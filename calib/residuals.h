@@ -71,6 +71,71 @@ struct VectorResidual {
   const std::span<const Vec3> c_;
 };
 
+// The 12-parameter fit with the sensor's temperature coefficients (issue 12), for a
+// posture chunk: T·M·((r_k − i − k_i·dT_k) ⊘ (1 + k_c·dT_k)) − c_k, i.e. the
+// reading taken back to T₀ and corrected as in VectorResidual. Parameters p[18]:
+// SensorParams::ToArray order, then k_c x, y, z in ppm/°C (so that every column of
+// the Jacobian has a similar size) and k_i x, y, z in nT/°C.
+struct TemperatureVectorResidual {
+  TemperatureVectorResidual(std::span<const Vec3> raw, std::span<const double> dt,
+                            std::span<const Vec3> c)
+      : raw_(raw), dt_(dt), c_(c) {}
+
+  template <typename T>
+  bool operator()(const T* p, T* residuals) const {
+    T g[9];
+    CalibrationMatrixT(p, g);
+    for (size_t k = 0; k < raw_.size(); ++k) {
+      const T dt(dt_[k]);
+      T d[3];
+      for (int a = 0; a < 3; ++a) {
+        d[a] = (T(raw_[k][a]) - p[6 + a] - p[15 + a] * dt) /
+               (T(1) + p[12 + a] * T(1e-6) * dt);
+      }
+      for (int a = 0; a < 3; ++a) {
+        residuals[3 * k + a] =
+            g[3 * a] * d[0] + g[3 * a + 1] * d[1] + g[3 * a + 2] * d[2] - T(c_[k][a]);
+      }
+    }
+    return true;
+  }
+
+  const std::span<const Vec3> raw_;
+  const std::span<const double> dt_;  // T − T₀ per posture, °C
+  const std::span<const Vec3> c_;
+};
+
+// The scalar (reference) fit with temperature coefficients of the virtual centre
+// sensor: ‖Mo·((ro_k − io − k_i·dT_k) ⊘ (1 + k_c·dT_k))‖ − F_k. q[9] as in
+// ScalarResidual; t[6]: k_c in ppm/°C, then k_i in nT/°C. The sensors' common
+// drift shows only here: the vector fits against this reference cannot see it.
+struct TemperatureScalarResidual {
+  TemperatureScalarResidual(std::span<const Vec3> raw, std::span<const double> dt,
+                            std::span<const double> tmi)
+      : raw_(raw), dt_(dt), tmi_(tmi) {}
+
+  template <typename T>
+  bool operator()(const T* q, const T* t, T* residuals) const {
+    for (size_t k = 0; k < raw_.size(); ++k) {
+      const T dt(dt_[k]);
+      T d[3];
+      for (int a = 0; a < 3; ++a) {
+        d[a] = (T(raw_[k][a]) - q[6 + a] - t[3 + a] * dt) / (T(1) + t[a] * T(1e-6) * dt);
+      }
+      const T u0 = q[0] * d[0] + q[1] * d[1] + q[2] * d[2];
+      const T u1 = q[3] * d[1] + q[4] * d[2];
+      const T u2 = q[5] * d[2];
+      using std::sqrt;
+      residuals[k] = sqrt(u0 * u0 + u1 * u1 + u2 * u2) - T(tmi_[k]);
+    }
+    return true;
+  }
+
+  const std::span<const Vec3> raw_;
+  const std::span<const double> dt_;  // T − T₀ per posture, °C
+  const std::span<const double> tmi_;
+};
+
 // The site gradient in L from its 5 free parameters (symmetric, trace-free):
 // g = (Gxx, Gxy, Gxz, Gyy, Gyz), Gzz = −Gxx − Gyy. Row-major out[9], nT/m.
 template <typename T>

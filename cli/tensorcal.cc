@@ -7,8 +7,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "calib/calibrate.h"
 #include "calib/metrics.h"
@@ -102,9 +104,10 @@ int Simulate(const SimulateArgs& a) {
 // ---- calibrate --------------------------------------------------------------
 
 struct CalibrateArgs {
+  std::vector<std::string> postures;  // fitted together; ids prefixed when several
   // The default method is calib's (the daemon's sessions use the same one).
-  std::string postures, out,
-      method{calib::MethodName(calib::CalibrationOptions().method)}, gates, field;
+  std::string out, method{calib::MethodName(calib::CalibrationOptions().method)}, gates,
+      field, temperature_model;
   double baseline = 0.5;
   bool no_robust = false;
   bool no_covariance = false;
@@ -146,6 +149,43 @@ void PrintSummary(const calib::Calibration& c) {
   }
 }
 
+// Posture ids of file f (0-based) of several: f+1 millions plus the file's own id,
+// so that an outlier list names the file (2000017: file 2, posture 17).
+constexpr int kFileIdStride = 1000000;
+
+// The posture files read and joined, with the digest of their bytes.
+struct Inputs {
+  calib::PostureSet postures;
+  std::string digest;
+  std::string name;  // for messages: the file, or "A + B"
+};
+
+Inputs LoadInputs(const std::vector<std::string>& paths) {
+  Inputs in;
+  std::string bytes;
+  for (size_t f = 0; f < paths.size(); ++f) {
+    const std::string text = Need(formats::ReadFile(paths[f]));
+    formats::PostureFile pf = Need(formats::ParsePostureCsv(text, paths[f]));
+    for (const std::string& w : pf.warnings)
+      std::cerr << "tensorcal: warning: " << w << "\n";
+    for (calib::Posture& p : pf.postures) {
+      if (paths.size() > 1) {
+        if (p.id < 0 || p.id >= kFileIdStride) {
+          throw CliError(paths[f] + ": posture " + std::to_string(p.id) +
+                         ": with several --postures files ids must be within 0..999999 "
+                         "(they become FILE·1000000 + id)");
+        }
+        p.id += static_cast<int>(f + 1) * kFileIdStride;
+      }
+      in.postures.push_back(std::move(p));
+    }
+    bytes += text;
+    in.name += (f ? " + " : "") + paths[f];
+  }
+  in.digest = formats::Digest(bytes);
+  return in;
+}
+
 int Calibrate(const CalibrateArgs& a) {
   calib::CalibrationOptions opt;
   const auto method = calib::ParseMethod(a.method);
@@ -164,21 +204,21 @@ int Calibrate(const CalibrateArgs& a) {
     }
     opt.known_field_L = calib::EarthField(f, i * calib::kDeg, d * calib::kDeg);
   }
+  if (!a.temperature_model.empty()) {
+    opt.lab_temperature = Need(formats::ReadTemperatureModelJson(a.temperature_model));
+  }
   std::string why;
   if (!opt.IsValid(&why)) throw CliError(why);
-  const std::string text = Need(formats::ReadFile(a.postures));
-  formats::PostureFile pf = Need(formats::ParsePostureCsv(text, a.postures));
-  for (const std::string& w : pf.warnings)
-    std::cerr << "tensorcal: warning: " << w << "\n";
+  const Inputs in = LoadInputs(a.postures);
   const int need = calib::MinPostures(opt.method);
-  if (static_cast<int>(pf.postures.size()) < need) {
-    throw CliError(a.postures + ": method " + a.method + " needs at least " +
-                   std::to_string(need) + " postures, the file has " +
-                   std::to_string(pf.postures.size()));
+  if (static_cast<int>(in.postures.size()) < need) {
+    throw CliError(in.name + ": method " + a.method + " needs at least " +
+                   std::to_string(need) + " postures, the input has " +
+                   std::to_string(in.postures.size()));
   }
-  tc::Result<calib::Calibration> cal = calib::Calibrate(pf.postures, opt);
-  if (!cal) throw CliError(a.postures + ": " + cal.error());
-  formats::CalibrationFile file{*cal, formats::NowIso8601(), formats::Digest(text)};
+  tc::Result<calib::Calibration> cal = calib::Calibrate(in.postures, opt);
+  if (!cal) throw CliError(in.name + ": " + cal.error());
+  formats::CalibrationFile file{*cal, formats::NowIso8601(), in.digest};
   PrintSummary(*cal);
   std::string target = a.out;
   if (!cal->quality.pass && std::filesystem::exists(a.out)) {
@@ -204,10 +244,29 @@ int Calibrate(const CalibrateArgs& a) {
 
 // ---- apply ------------------------------------------------------------------
 
+// A calibration with a temperature model needs every posture's temperature: its
+// own columns, or `fallback` (--temperature) for postures without them.
+void NeedTemperatures(const calib::Calibration& cal, const std::string& postures,
+                      std::optional<double> fallback, calib::PostureSet* ps) {
+  if (!cal.temperature) return;
+  for (calib::Posture& p : *ps) {
+    if (calib::HeadTemp(p, 0)) continue;
+    if (!fallback) {
+      throw CliError(postures + ": posture " + std::to_string(p.id) +
+                     " has no temperature (temp_C or s1_temp_C … s4_temp_C), but the "
+                     "calibration has a temperature model (T0 " +
+                     Fmt("%.1f", cal.temperature->t0_C) +
+                     " °C): give the heads' temperature with --temperature C");
+    }
+    p.temp_c = *fallback;
+  }
+}
+
 int Apply(const std::string& cal_path, const std::string& postures,
-          const std::string& out) {
+          const std::string& out, std::optional<double> temperature) {
   const formats::CalibrationFile cal = Need(formats::ReadCalibrationJson(cal_path));
-  const formats::PostureFile pf = LoadPostures(postures);
+  formats::PostureFile pf = LoadPostures(postures);
+  NeedTemperatures(cal.cal, postures, temperature, &pf.postures);
   Need(formats::WriteFileAtomic(out, formats::FormatCorrectedCsv(cal.cal, pf.postures)));
   std::cerr << "wrote " << pf.postures.size() << " corrected postures to " << out << "\n";
   return 0;
@@ -387,17 +446,14 @@ int Compare(const std::string& postures, const std::string& presets, double base
 
 // ---- report -----------------------------------------------------------------
 
-int Report(const std::string& cal_path, const std::string& postures,
+int Report(const std::string& cal_path, const std::vector<std::string>& postures,
            const std::string& previous, const std::string& out) {
   tensorcal::report::ReportInputs in;
   in.calibration = Need(formats::ReadCalibrationJson(cal_path));
-  const std::string text = Need(formats::ReadFile(postures));
-  formats::PostureFile pf = Need(formats::ParsePostureCsv(text, postures));
-  for (const std::string& w : pf.warnings)
-    std::cerr << "tensorcal: warning: " << w << "\n";
-  in.postures = std::move(pf.postures);
-  in.postures_name = postures;
-  in.postures_digest = formats::Digest(text);
+  Inputs read = LoadInputs(postures);
+  in.postures = std::move(read.postures);
+  in.postures_name = read.name;
+  in.postures_digest = read.digest;
   if (!previous.empty()) {
     in.previous = Need(formats::ReadCalibrationJson(previous));
     in.previous_name = previous;
@@ -438,7 +494,11 @@ int main(int argc, char** argv) {
 
   CalibrateArgs ca;
   auto* cal_cmd = app.add_subcommand("calibrate", "estimate the 48 parameters");
-  cal_cmd->add_option("--postures", ca.postures, "posture CSV (SPEC §9.1)")->required();
+  cal_cmd
+      ->add_option("--postures", ca.postures,
+                   "posture CSV (SPEC §9.1); several are fitted together, their ids "
+                   "then prefixed by the file's number (2000017: file 2, posture 17)")
+      ->required();
   cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
   cal_cmd
       ->add_option("--method", ca.method,
@@ -452,12 +512,21 @@ int main(int argc, char** argv) {
   cal_cmd->add_flag("--no-robust", ca.no_robust,
                     "plain least squares on every posture (the paper's method)");
   cal_cmd->add_flag("--no-covariance", ca.no_covariance, "skip parameter uncertainties");
+  cal_cmd
+      ->add_option("--temperature-model", ca.temperature_model,
+                   "lab temperature coefficients (tensorcal-temperature/1 JSON), held "
+                   "when the postures cannot determine them")
+      ->check(CLI::ExistingFile);
 
   std::string ap_cal, ap_post, ap_out;
   auto* apply_cmd = app.add_subcommand("apply", "correct a posture set (SPEC §9.3)");
   apply_cmd->add_option("--calibration", ap_cal, "calibration JSON")->required();
   apply_cmd->add_option("--postures", ap_post, "posture CSV")->required();
   apply_cmd->add_option("--out", ap_out, "corrected CSV to write")->required();
+  std::optional<double> ap_temp;
+  apply_cmd->add_option("--temperature", ap_temp,
+                        "heads' temperature, °C, for postures without temperature "
+                        "columns (needed with a temperature model)");
 
   std::string cmp_post, cmp_presets;
   double cmp_baseline = 0.5;
@@ -470,10 +539,11 @@ int main(int argc, char** argv) {
   cmp_cmd->add_option("--baseline", cmp_baseline, "baseline d, m")->capture_default_str();
   cmp_cmd->add_flag("--no-robust", cmp_no_robust, "plain least squares for every method");
 
-  std::string rp_cal, rp_post, rp_prev, rp_out;
+  std::string rp_cal, rp_prev, rp_out;
+  std::vector<std::string> rp_post;
   auto* rep_cmd = app.add_subcommand("report", "the HTML report an operator reads");
   rep_cmd->add_option("--calibration", rp_cal, "calibration JSON")->required();
-  rep_cmd->add_option("--postures", rp_post, "the posture CSV it was made from")
+  rep_cmd->add_option("--postures", rp_post, "the posture CSVs it was made from")
       ->required();
   rep_cmd->add_option("--previous", rp_prev, "an earlier calibration to compare with");
   rep_cmd->add_option("--out", rp_out, "HTML file to write")->required();
@@ -486,7 +556,7 @@ int main(int argc, char** argv) {
     sa.seed_given = seed->count() > 0;
     if (*sim_cmd) return Simulate(sa);
     if (*cal_cmd) return Calibrate(ca);
-    if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out);
+    if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out, ap_temp);
     if (const int code = tensorcal::cli::RunDeviceTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunCaptureTools(); code >= 0) return code;
     if (*rep_cmd) return Report(rp_cal, rp_post, rp_prev, rp_out);

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <ctime>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 
 #include "formats/atomic_file.h"
 
@@ -74,6 +75,84 @@ calib::SiteGradient SiteFromJson(const json& o) {
   return s;
 }
 
+const char* SourceName(calib::TemperatureModel::Source s) {
+  switch (s) {
+    case calib::TemperatureModel::Source::kFitted:
+      return "fitted";
+    case calib::TemperatureModel::Source::kLab:
+      return "lab";
+    case calib::TemperatureModel::Source::kHeldZero:
+      return "held-zero";
+  }
+  return "?";
+}
+
+json Vec3Json(const calib::Vec3& v, double unit) {
+  return json::array({v.x() * unit, v.y() * unit, v.z() * unit});
+}
+
+calib::Vec3 Vec3FromJson(const json& a, double unit) {
+  if (!a.is_array() || a.size() != 3) throw std::invalid_argument("expected 3 numbers");
+  return calib::Vec3(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()) / unit;
+}
+
+// sensors[].temperature (issue 12): the coefficients in ppm/°C and nT/°C, their σ
+// when fitted, and the model's T₀, source and temperature range.
+json TemperatureJson(const calib::TemperatureModel& m,
+                     const calib::SensorCalibration& s) {
+  json o;
+  o["t0_C"] = m.t0_C;
+  o["scale_ppm_per_C"] = Vec3Json(s.params.temp.scale_per_C, 1e6);
+  o["bias_nT_per_C"] = Vec3Json(s.params.temp.bias_nT_per_C, 1);
+  if (s.temp_stddev) {
+    const auto& sd = *s.temp_stddev;
+    o["stddev"] = {{"scale_ppm_per_C", {sd[0] * 1e6, sd[1] * 1e6, sd[2] * 1e6}},
+                   {"bias_nT_per_C", {sd[3], sd[4], sd[5]}}};
+  }
+  o["source"] = SourceName(m.source);
+  o["range_C"] = {m.min_C, m.max_C};
+  if (!m.why.empty()) o["why"] = m.why;
+  return o;
+}
+
+calib::TemperatureCoeffs CoeffsFromJson(const json& o) {
+  calib::TemperatureCoeffs t;
+  t.scale_per_C = Vec3FromJson(o.at("scale_ppm_per_C"), 1e6);
+  t.bias_nT_per_C = Vec3FromJson(o.at("bias_nT_per_C"), 1);
+  return t;
+}
+
+// Reads one sensor's temperature object into s and, from sensor 1, the model.
+void TemperatureFromJson(const json& o, int n, calib::SensorCalibration* s,
+                         std::optional<calib::TemperatureModel>* model) {
+  s->params.temp = CoeffsFromJson(o);
+  if (o.contains("stddev")) {
+    const calib::Vec3 sc = Vec3FromJson(o["stddev"].at("scale_ppm_per_C"), 1e6);
+    const calib::Vec3 bi = Vec3FromJson(o["stddev"].at("bias_nT_per_C"), 1);
+    s->temp_stddev =
+        std::array<double, 6>{sc.x(), sc.y(), sc.z(), bi.x(), bi.y(), bi.z()};
+  }
+  if (n != 0) return;
+  calib::TemperatureModel m;
+  m.t0_C = o.at("t0_C").get<double>();
+  const std::string source = o.value("source", "fitted");
+  if (source == "lab") {
+    m.source = calib::TemperatureModel::Source::kLab;
+  } else if (source == "held-zero") {
+    m.source = calib::TemperatureModel::Source::kHeldZero;
+  } else if (source == "fitted") {
+    m.source = calib::TemperatureModel::Source::kFitted;
+  } else {
+    throw std::invalid_argument("temperature source '" + source + "' is unknown");
+  }
+  if (o.contains("range_C")) {
+    m.min_C = o["range_C"].at(0).get<double>();
+    m.max_C = o["range_C"].at(1).get<double>();
+  }
+  m.why = o.value("why", "");
+  *model = m;
+}
+
 std::string FrameOf(calib::Method m) {
   switch (m) {
     case calib::Method::kVector:
@@ -132,6 +211,7 @@ std::string FormatCalibrationJson(const CalibrationFile& file) {
     o.update(ParamsJson(s.params.ToArray(), kSensorParams));
     if (s.stddev) o["stddev"] = ParamsJson(*s.stddev, kSensorParams);
     if (s.noise_nT) o["noise_nT"] = *s.noise_nT;
+    if (c.temperature) o["temperature"] = TemperatureJson(*c.temperature, s);
     j["sensors"].push_back(o);
   }
   json fit;
@@ -217,6 +297,14 @@ Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
         c.sensors[n].stddev = sd;
       }
       if (s.contains("noise_nT")) c.sensors[n].noise_nT = s["noise_nT"].get<double>();
+      if (s.contains("temperature") != sensors[0].contains("temperature")) {
+        return Error(name + ": sensor " + std::to_string(id) +
+                     (s.contains("temperature") ? " has" : " lacks") +
+                     " a 'temperature' object, unlike sensor 1");
+      }
+      if (s.contains("temperature")) {
+        TemperatureFromJson(s["temperature"], n, &c.sensors[n], &c.temperature);
+      }
     }
     if (j.contains("site")) c.site = SiteFromJson(j["site"]);
     if (j.contains("reference")) {
@@ -259,6 +347,8 @@ Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
     return f;
   } catch (const json::exception& e) {
     return Error(name + ": malformed calibration: " + e.what());
+  } catch (const std::invalid_argument& e) {
+    return Error(name + ": malformed calibration: " + e.what());
   }
 }
 
@@ -266,6 +356,62 @@ Result<CalibrationFile> ReadCalibrationJson(const std::string& path) {
   Result<std::string> text = ReadFile(path);
   if (!text) return Error(text.error());
   return ParseCalibrationJson(*text, path);
+}
+
+}  // namespace tensorcal::formats
+
+namespace tensorcal::formats {
+
+Result<LabTemperature> ParseTemperatureModelJson(const std::string& text,
+                                                 const std::string& name) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    return Error(name + ": not valid JSON: " + e.what());
+  }
+  try {
+    const std::string fmt = j.is_object() ? j.value("format", "") : "";
+    if (fmt == kCalibrationFormat) {
+      Result<CalibrationFile> f = ParseCalibrationJson(text, name);
+      if (!f) return Error(f.error());
+      if (!f->cal.temperature)
+        return Error(name + ": the calibration has no temperature model");
+      LabTemperature lab;
+      for (int n = 0; n < calib::kSensors; ++n) lab[n] = f->cal.sensors[n].params.temp;
+      return lab;
+    }
+    if (fmt != kTemperatureModelFormat) {
+      return Error(name + ": format '" + fmt + "' is neither '" +
+                   kTemperatureModelFormat + "' nor '" + kCalibrationFormat + "'");
+    }
+    const json& sensors = j.at("sensors");
+    if (!sensors.is_array() || sensors.size() != calib::kSensors) {
+      return Error(name + ": 'sensors' must be an array of 4 objects");
+    }
+    LabTemperature lab;
+    for (int n = 0; n < calib::kSensors; ++n) {
+      if (sensors[n].value("id", 0) != n + 1) {
+        return Error(name + ": sensors[" + std::to_string(n) + "] must have id " +
+                     std::to_string(n + 1));
+      }
+      lab[n] = CoeffsFromJson(sensors[n]);
+      const calib::TemperatureCoeffs& t = lab[n];
+      if (!t.scale_per_C.allFinite() || !t.bias_nT_per_C.allFinite()) {
+        return Error(name + ": sensor " + std::to_string(n + 1) +
+                     ": coefficients must be finite");
+      }
+    }
+    return lab;
+  } catch (const std::exception& e) {
+    return Error(name + ": malformed temperature model: " + e.what());
+  }
+}
+
+Result<LabTemperature> ReadTemperatureModelJson(const std::string& path) {
+  Result<std::string> text = ReadFile(path);
+  if (!text) return Error(text.error());
+  return ParseTemperatureModelJson(*text, path);
 }
 
 }  // namespace tensorcal::formats

@@ -3,6 +3,9 @@
 // Beyond SPEC's members the writer adds, as SPEC allows: "stddev" objects beside
 // each parameter set (same keys), "outliers" (posture ids), "quality" (verdict,
 // reasons, coverage, condition), "frame" (what the output frame is), "software".
+// With a temperature model (issue 12) every sensor has "temperature": {t0_C,
+// scale_ppm_per_C[3], bias_nT_per_C[3], stddev {same keys} when fitted, source
+// ("fitted", "lab" or "held-zero"), range_C [min, max], why when not fitted}.
 // The reader ignores members it does not know and rejects any other format.
 #pragma once
 
@@ -25,6 +28,18 @@ std::string FormatCalibrationJson(const CalibrationFile& file);
 Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
                                              const std::string& name);
 Result<CalibrationFile> ReadCalibrationJson(const std::string& path);
+
+// A lab characterisation's temperature coefficients (`calibrate
+// --temperature-model`), sensors 1..4: a file of format "tensorcal-temperature/1",
+//   {"format": "tensorcal-temperature/1", "sensors": [
+//     {"id": 1, "scale_ppm_per_C": [12, 15, 9], "bias_nT_per_C": [0.3, -0.2, 0.5]},
+//     … ids 2, 3, 4 ]}
+// or a calibration JSON with a temperature model (its coefficients are taken).
+inline constexpr const char* kTemperatureModelFormat = "tensorcal-temperature/1";
+using LabTemperature = std::array<calib::TemperatureCoeffs, calib::kSensors>;
+Result<LabTemperature> ParseTemperatureModelJson(const std::string& text,
+                                                 const std::string& name);
+Result<LabTemperature> ReadTemperatureModelJson(const std::string& path);
 
 // The current time as ISO 8601 UTC with seconds ("2026-12-13T04:05:06Z").
 std::string NowIso8601();

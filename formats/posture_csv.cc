@@ -22,6 +22,7 @@ const char* const kRequired[] = {"posture", "time_s",  "tmi_nT",  "s1_x_nT", "s1
                                  "s3_y_nT", "s3_z_nT", "s4_x_nT", "s4_y_nT", "s4_z_nT"};
 const char* const kRef[] = {"ref_x_nT", "ref_y_nT", "ref_z_nT"};
 const char* const kAtt[] = {"roll_deg", "pitch_deg", "yaw_deg"};
+const char* const kHeadTemp[] = {"s1_temp_C", "s2_temp_C", "s3_temp_C", "s4_temp_C"};
 
 constexpr int kNoColumn = -1;
 
@@ -31,6 +32,7 @@ struct Columns {
   std::array<int, 3> ref{kNoColumn, kNoColumn, kNoColumn};
   std::array<int, 3> att{kNoColumn, kNoColumn, kNoColumn};
   int temp = kNoColumn;
+  std::array<int, calib::kSensors> head_temp{kNoColumn, kNoColumn, kNoColumn, kNoColumn};
   size_t count = 0;
   int line = 0;
 };
@@ -71,7 +73,8 @@ Result<Columns> ReadHeader(const CsvReader& csv, char separator,
     const int col = static_cast<int>(j);
     const bool known = Place(h[j], kRequired, &c.required, col) ||
                        Place(h[j], kRef, &c.ref, col) || Place(h[j], kAtt, &c.att, col) ||
-                       h[j] == "temp_C" || IsSdColumn(h[j]);
+                       Place(h[j], kHeadTemp, &c.head_temp, col) || h[j] == "temp_C" ||
+                       IsSdColumn(h[j]);
     if (h[j] == "temp_C") c.temp = col;
     if (!known) {
       warnings->push_back(csv.Where(col + 1) + "unknown column '" + std::string(h[j]) +
@@ -85,6 +88,18 @@ Result<Columns> ReadHeader(const CsvReader& csv, char separator,
               ? ""
               : " (the header was read as " + SeparatorName(separator) + "-separated)";
       return Error(csv.Where(0) + "missing required column '" + kRequired[k] + "'" + how);
+    }
+  }
+  // Per-head temperatures come as all four heads or none: a head without one
+  // would silently take another's.
+  const auto heads = std::count(c.head_temp.begin(), c.head_temp.end(), kNoColumn);
+  if (heads != 0 && heads != calib::kSensors) {
+    for (int n = 0; n < calib::kSensors; ++n) {
+      if (c.head_temp[n] == kNoColumn) {
+        return Error(csv.Where(0) + "column '" + kHeadTemp[n] +
+                     "' is missing: per-head temperatures need all of s1_temp_C … "
+                     "s4_temp_C");
+      }
     }
   }
   return c;
@@ -170,6 +185,17 @@ Result<calib::Posture> ReadRow(const CsvReader& csv, const Columns& c) {
     if (!t) return Error(t.error());
     p.temp_c = *t;
   }
+  if (c.head_temp[0] != kNoColumn) {
+    std::array<double, calib::kSensors> head;
+    double sum = 0;
+    for (int n = 0; n < calib::kSensors; ++n) {
+      Result<double> t = Number(csv, c.head_temp[n], kHeadTemp[n]);
+      if (!t) return Error(t.error());
+      sum += head[n] = *t;
+    }
+    p.head_temp_c = head;
+    if (!p.temp_c) p.temp_c = sum / calib::kSensors;  // Posture: temp_c is their mean
+  }
   return p;
 }
 
@@ -206,10 +232,12 @@ Result<PostureFile> ReadPostureCsv(const std::string& path) {
 std::string FormatPostureCsv(const calib::PostureSet& postures,
                              const std::string& comment) {
   bool ref = !postures.empty(), att = !postures.empty(), temp = !postures.empty();
+  bool heads = !postures.empty();
   for (const calib::Posture& p : postures) {
     ref = ref && p.ref.has_value();
     att = att && p.attitude.has_value();
     temp = temp && p.temp_c.has_value();
+    heads = heads && p.head_temp_c.has_value();
   }
   std::string out;
   if (!comment.empty()) {
@@ -222,6 +250,7 @@ std::string FormatPostureCsv(const calib::PostureSet& postures,
   if (ref) out += ",ref_x_nT,ref_y_nT,ref_z_nT";
   if (att) out += ",roll_deg,pitch_deg,yaw_deg";
   if (temp) out += ",temp_C";
+  if (heads) out += ",s1_temp_C,s2_temp_C,s3_temp_C,s4_temp_C";
   out += "\n";
   char buf[400];  // %.6f of the largest double is 316 characters
   auto num = [&](double v) {
@@ -244,6 +273,9 @@ std::string FormatPostureCsv(const calib::PostureSet& postures,
       for (int a = 0; a < 3; ++a) num((*p.attitude)[a] / kDeg);
     }
     if (temp) num(*p.temp_c);
+    if (heads) {
+      for (double t : *p.head_temp_c) num(t);
+    }
     out += "\n";
   }
   return out;

@@ -23,7 +23,8 @@ Result<PostureFile> ParsePostureCsv(std::string_view text, const std::string& na
 Result<PostureFile> ReadPostureCsv(const std::string& path);
 
 // The CSV text of a posture set: required columns, then ref_* when every posture
-// has a reference, roll/pitch/yaw when every posture has angles, temp_C likewise.
+// has a reference, roll/pitch/yaw when every posture has angles, temp_C likewise,
+// s1_temp_C … s4_temp_C when every posture has per-head temperatures.
 std::string FormatPostureCsv(const calib::PostureSet& postures,
                              const std::string& comment = "");
 

@@ -58,6 +58,10 @@ std::vector<Key<T>> GateKeys(const std::string& prefix, G gates) {
        &calib::QualityGates::gradient_warning_fraction,
        {0, 1e6},
        "joint: warn when the gradient would matter to the paper's method"},
+      {"min_temperature_span_C",
+       &calib::QualityGates::min_temperature_span_C,
+       {0, 1e3},
+       "every head's temperature span needed to fit the temperature coefficients"},
   };
   std::vector<Key<T>> keys;
   for (const Row& r : rows) {

@@ -9,7 +9,7 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 foreach(name model residuals reference calibration paper generalization joint formats cli report
-    tmi device_tools platform capture replay config stream daemon csv rig parts)
+    temperature tmi device_tools platform capture replay config stream daemon csv rig parts)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -296,3 +296,126 @@ TEST(ScenarioToml, SiteGradientAndPerSensorNoise) {
 
 }  // namespace
 }  // namespace tensorcal::formats
+
+namespace tensorcal::formats {
+namespace {
+
+// A simulated set whose heads ramp 10 → 30 °C, each head a little apart.
+sim::SimulatedSet DriftingSet() {
+  sim::Scenario s;
+  s.plan = {{sim::PlanStep::Kind::kRandom, 'z', 0, 300, calib::Vec3::Zero()}};
+  for (int n = 0; n < 4; ++n) {
+    s.sensors[n].temp.scale_per_C = calib::Vec3(10e-6 * (n + 1), -20e-6, 5e-6);
+    s.sensors[n].temp.bias_nT_per_C = calib::Vec3(0.5, -0.25 * n, 0.75);
+  }
+  sim::TemperatureProfile t;
+  t.start_C = 10;
+  t.ramp_C_per_h = 20.0 / (300 * s.seconds_per_posture / 3600.0);
+  t.head_offset_C = {0, 0.5, -0.5, 0.25};
+  s.temperature = t;
+  return sim::Simulate(s, 4);
+}
+
+TEST(PostureCsv, PerHeadTemperaturesRoundTripAndComeAsFourOrNone) {
+  const sim::SimulatedSet set = DriftingSet();
+  const std::string text = FormatPostureCsv(set.postures);
+  EXPECT_THAT(text.substr(0, text.find('\n')),
+              HasSubstr(",temp_C,s1_temp_C,s2_temp_C,s3_temp_C,s4_temp_C"));
+  const Result<PostureFile> f = ParsePostureCsv(text, "t.csv");
+  ASSERT_TRUE(f) << f.error();
+  for (size_t k = 0; k < set.postures.size(); ++k) {
+    ASSERT_TRUE(f->postures[k].head_temp_c);
+    for (int n = 0; n < 4; ++n) {
+      EXPECT_NEAR((*f->postures[k].head_temp_c)[n], (*set.postures[k].head_temp_c)[n],
+                  1e-6);
+    }
+    EXPECT_NEAR(*f->postures[k].temp_c, *set.postures[k].temp_c, 1e-6);
+  }
+  // Per-head columns alone: temp_C is their mean.
+  const Result<PostureFile> g = ParsePostureCsv(
+      std::string(kHeader) + ",s1_temp_C,s2_temp_C,s3_temp_C,s4_temp_C\n" + kRow +
+          ",10,11,12,13\n",
+      "h.csv");
+  ASSERT_TRUE(g) << g.error();
+  EXPECT_DOUBLE_EQ(*g->postures[0].temp_c, 11.5);
+  EXPECT_DOUBLE_EQ((*g->postures[0].head_temp_c)[3], 13);
+  const Result<PostureFile> three = ParsePostureCsv(
+      std::string(kHeader) + ",s1_temp_C,s2_temp_C,s4_temp_C\n" + kRow + ",10,11,13\n",
+      "three.csv");
+  ASSERT_FALSE(three);
+  EXPECT_THAT(three.error(), HasSubstr("three.csv:1"));
+  EXPECT_THAT(three.error(), HasSubstr("'s3_temp_C' is missing"));
+  const Result<PostureFile> bad = ParsePostureCsv(
+      std::string(kHeader) + ",s1_temp_C,s2_temp_C,s3_temp_C,s4_temp_C\n" + kRow +
+          ",10,11,warm,13\n",
+      "bad.csv");
+  ASSERT_FALSE(bad);
+  EXPECT_THAT(bad.error(), HasSubstr("bad.csv:2"));
+  EXPECT_THAT(bad.error(), HasSubstr("column 's3_temp_C': 'warm' is not a number"));
+}
+
+TEST(CalibrationJson, TemperatureModelRoundTripsWithItsStddevRangeAndSource) {
+  const sim::SimulatedSet set = DriftingSet();
+  const Result<calib::Calibration> c =
+      calib::Calibrate(set.postures, calib::CalibrationOptions());
+  ASSERT_TRUE(c) << c.error();
+  ASSERT_TRUE(c->temperature);
+  const std::string text = FormatCalibrationJson({*c, "", ""});
+  EXPECT_THAT(text, HasSubstr("\"temperature\": {"));
+  EXPECT_THAT(text, HasSubstr("\"scale_ppm_per_C\": ["));
+  EXPECT_THAT(text, HasSubstr("\"source\": \"fitted\""));
+  const Result<CalibrationFile> f = ParseCalibrationJson(text, "t.json");
+  ASSERT_TRUE(f) << f.error();
+  ASSERT_TRUE(f->cal.temperature);
+  EXPECT_EQ(f->cal.temperature->source, calib::TemperatureModel::Source::kFitted);
+  EXPECT_DOUBLE_EQ(f->cal.temperature->t0_C, c->temperature->t0_C);
+  EXPECT_DOUBLE_EQ(f->cal.temperature->min_C, c->temperature->min_C);
+  EXPECT_DOUBLE_EQ(f->cal.temperature->max_C, c->temperature->max_C);
+  for (int n = 0; n < 4; ++n) {
+    const calib::TemperatureCoeffs& a = c->sensors[n].params.temp;
+    const calib::TemperatureCoeffs& b = f->cal.sensors[n].params.temp;
+    EXPECT_LT((a.scale_per_C - b.scale_per_C).norm(), 1e-15);
+    EXPECT_LT((a.bias_nT_per_C - b.bias_nT_per_C).norm(), 1e-12);
+    ASSERT_TRUE(f->cal.sensors[n].temp_stddev);
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_NEAR((*f->cal.sensors[n].temp_stddev)[j], (*c->sensors[n].temp_stddev)[j],
+                  1e-12 * std::max(1.0, (*c->sensors[n].temp_stddev)[j]));
+    }
+  }
+  // The same text again: a round trip loses nothing the writer writes.
+  EXPECT_EQ(FormatCalibrationJson(*f), text);
+  // Without temperatures the file has no temperature member at all.
+  calib::PostureSet plain = set.postures;
+  for (calib::Posture& p : plain) p.temp_c.reset(), p.head_temp_c.reset();
+  const Result<calib::Calibration> none =
+      calib::Calibrate(plain, calib::CalibrationOptions());
+  ASSERT_TRUE(none);
+  EXPECT_THAT(FormatCalibrationJson({*none, "", ""}),
+              ::testing::Not(HasSubstr("temperature")));
+  // A calibration's temperature model serves as a lab model.
+  const Result<LabTemperature> lab = ParseTemperatureModelJson(text, "t.json");
+  ASSERT_TRUE(lab) << lab.error();
+  EXPECT_EQ((*lab)[2].scale_per_C, c->sensors[2].params.temp.scale_per_C);
+}
+
+TEST(TemperatureModelJson, ReadsTheLabFormatAndNamesTheFileOnErrors) {
+  std::string text = R"({"format": "tensorcal-temperature/1", "sensors": [
+    {"id": 1, "scale_ppm_per_C": [12, 15, 9], "bias_nT_per_C": [0.3, -0.2, 0.5]},
+    {"id": 2, "scale_ppm_per_C": [1, 2, 3], "bias_nT_per_C": [0, 0, 0]},
+    {"id": 3, "scale_ppm_per_C": [1, 2, 3], "bias_nT_per_C": [0, 0, 0]},
+    {"id": 4, "scale_ppm_per_C": [1, 2, 3], "bias_nT_per_C": [0, 0, 1]}]})";
+  const Result<LabTemperature> lab = ParseTemperatureModelJson(text, "lab.json");
+  ASSERT_TRUE(lab) << lab.error();
+  EXPECT_NEAR((*lab)[0].scale_per_C.y(), 15e-6, 1e-18);
+  EXPECT_DOUBLE_EQ((*lab)[3].bias_nT_per_C.z(), 1);
+  const std::string two = std::regex_replace(text, std::regex("\\[1, 2, 3\\]"), "[1, 2]");
+  Result<LabTemperature> bad = ParseTemperatureModelJson(two, "lab.json");
+  ASSERT_FALSE(bad);
+  EXPECT_THAT(bad.error(), HasSubstr("lab.json: malformed temperature model"));
+  bad = ParseTemperatureModelJson(R"({"format": "x/1"})", "x.json");
+  ASSERT_FALSE(bad);
+  EXPECT_THAT(bad.error(), HasSubstr("x.json: format 'x/1' is neither"));
+}
+
+}  // namespace
+}  // namespace tensorcal::formats
