@@ -88,6 +88,39 @@ void BM_Correct(benchmark::State& state) {
 }
 BENCHMARK(BM_Correct);
 
+// The per-frame correction with the heads' temperatures (issue 12) beside the one
+// without, in the same run: temperature 0 is operator()(raw), 1 is
+// operator()(raw, temp_C) of a calibration with a temperature model.
+void BM_CorrectTemperature(benchmark::State& state) {
+  constexpr size_t kFrames = 4096;
+  const PostureSet ps = Postures(kFrames);
+  Calibration cal;
+  const auto presets = sim::PaperPresets();
+  for (int n = 0; n < kSensors; ++n) {
+    cal.sensors[n].params = presets[n];
+    cal.sensors[n].params.temp.scale_per_C = Vec3(20e-6, -15e-6, 30e-6);
+    cal.sensors[n].params.temp.bias_nT_per_C = Vec3(0.5, -0.3, 0.8);
+  }
+  cal.temperature = TemperatureModel{};
+  const Corrector correct(cal);
+  std::vector<std::array<double, kSensors>> temp(kFrames);
+  for (size_t k = 0; k < kFrames; ++k) {
+    for (int n = 0; n < kSensors; ++n) temp[k][n] = 10 + 20.0 * k / kFrames + n;
+  }
+  const bool with = state.range(0) != 0;
+  size_t k = 0;
+  for (auto _ : state) {
+    const size_t j = k++ & (kFrames - 1);
+    if (with) {
+      benchmark::DoNotOptimize(correct(ps[j].raw, temp[j]));
+    } else {
+      benchmark::DoNotOptimize(correct(ps[j].raw));
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_CorrectTemperature)->Arg(0)->Arg(1)->ArgName("temperature");
+
 }  // namespace
 }  // namespace tensorcal::calib
 

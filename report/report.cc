@@ -233,6 +233,78 @@ std::string SiteSection(const calib::Calibration& c) {
   return h.str();
 }
 
+const char* SourceWords(calib::TemperatureModel::Source s) {
+  switch (s) {
+    case calib::TemperatureModel::Source::kFitted:
+      return "fitted with the other parameters";
+    case calib::TemperatureModel::Source::kLab:
+      return "held at the lab characterisation's (--temperature-model)";
+    case calib::TemperatureModel::Source::kHeldZero:
+      return "held at zero";
+  }
+  return "?";
+}
+
+// The temperature model (issue 12): its coefficients ± σ, and the TMI error of the
+// postures used against their temperature, with and without the compensation.
+std::string TemperatureSection(const calib::Calibration& c, const ReportInputs& in,
+                               const std::vector<bool>& outlier) {
+  const calib::TemperatureModel& m = *c.temperature;
+  std::ostringstream h;
+  h << "<h2 id=\"temperature\">Temperature</h2>\n<p>Reference temperature T₀ "
+    << F("%.1f", m.t0_C) << " °C; the postures span " << F("%.1f", m.min_C) << " to "
+    << F("%.1f", m.max_C) << " °C. The coefficients were " << SourceWords(m.source)
+    << (m.why.empty() ? "." : ": " + Esc(m.why) + ".") << "</p>\n";
+  h << "<table id=\"temperature-coefficients\"><tr><th class=\"l\"></th>";
+  for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << "</th>";
+  h << "</tr>\n";
+  const char* names[] = {"k_cx (ppm/°C)", "k_cy (ppm/°C)", "k_cz (ppm/°C)",
+                         "k_ix (nT/°C)",  "k_iy (nT/°C)",  "k_iz (nT/°C)"};
+  for (int j = 0; j < 6; ++j) {
+    h << "<tr><td class=\"l\">" << names[j] << "</td>";
+    for (const calib::SensorCalibration& sc : c.sensors) {
+      const calib::TemperatureCoeffs& t = sc.params.temp;
+      const double u = j < 3 ? 1e6 : 1;
+      const double v = j < 3 ? t.scale_per_C[j] : t.bias_nT_per_C[j - 3];
+      h << "<td>" << F(j < 3 ? "%.2f" : "%.3f", v * u);
+      if (sc.temp_stddev) h << " ± " << F("%.2g", (*sc.temp_stddev)[j] * u);
+      h << "</td>";
+    }
+    h << "</tr>\n";
+  }
+  h << "</table>\n";
+  // Five bins of the postures' mean temperature: RMS over sensors of ‖b̂‖ − TMI.
+  constexpr int kBins = 5;
+  const double width = std::max(m.max_C - m.min_C, 1e-9) / kBins;
+  std::array<double, kBins> before{}, after{};
+  std::array<int, kBins> count{};
+  const calib::Corrector correct(c);
+  for (size_t k = 0; k < in.postures.size(); ++k) {
+    const calib::Posture& p = in.postures[k];
+    if (outlier[k] || !p.temp_c) continue;
+    const int b = std::clamp(int((*p.temp_c - m.min_C) / width), 0, kBins - 1);
+    const calib::PostureVectors raw = correct(p.raw), comp = correct(p);
+    for (int n = 0; n < kSensors; ++n) {
+      before[b] += std::pow(raw[n].norm() - p.tmi, 2) / kSensors;
+      after[b] += std::pow(comp[n].norm() - p.tmi, 2) / kSensors;
+    }
+    ++count[b];
+  }
+  h << "<table id=\"temperature-tmi\"><tr><th class=\"l\">temperature (°C)</th>"
+       "<th>postures</th><th>TMI RMSE without compensation (nT)</th>"
+       "<th>with (nT)</th></tr>\n";
+  for (int b = 0; b < kBins; ++b) {
+    if (!count[b]) continue;
+    h << "<tr><td class=\"l\">" << F("%.1f", m.min_C + b * width) << " – "
+      << F("%.1f", m.min_C + (b + 1) * width) << "</td><td>" << count[b] << "</td><td>"
+      << F("%.3f", std::sqrt(before[b] / count[b])) << "</td><td>"
+      << F("%.3f", std::sqrt(after[b] / count[b])) << "</td></tr>\n";
+  }
+  h << "</table>\n<p>Without compensation: this calibration applied as if every head "
+       "were at T₀. RMS over the four sensors, on the postures the fit used.</p>\n";
+  return h.str();
+}
+
 }  // namespace
 
 Status CheckMatch(const ReportInputs& in) {
@@ -490,6 +562,7 @@ Result<std::string> RenderReport(const ReportInputs& in, const ReportOptions& op
   h << "</tr></table>\n<p>RMSEs over the " << used << " postures the fit used.</p>\n";
 
   if (c.site) h << SiteSection(c);
+  if (c.temperature) h << TemperatureSection(c, in, s.outlier);
   h << "<h2>Plots</h2>\n";
   for (size_t k = 0; k < plots.size(); ++k) {
     h << "<figure class=\"plot\" id=\"plot-" << k + 1 << "\">" << plots[k].second

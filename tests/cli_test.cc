@@ -7,9 +7,11 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <sstream>
 
 #include "formats/posture_csv.h"
+#include "sim/scenario.h"
 #include "tests/cli_runner.h"
 #include "tests/temp_dir.h"
 
@@ -250,6 +252,127 @@ TEST_F(Cli, BadScenarioAndUnknownMethodAreErrors) {
   r = Tc("calibrate --postures p.csv --out c.json --method best");
   EXPECT_EQ(r.code, 1);
   EXPECT_THAT(r.out, HasSubstr("unknown method 'best'"));
+}
+
+}  // namespace
+}  // namespace tensorcal
+
+namespace tensorcal {
+namespace {
+
+// A posture file of one rig whose heads ramp from `from_C` to `to_C`.
+std::string Session(int seed, double from_C, double to_C, int postures = 500) {
+  sim::Scenario s;
+  s.plan = {{sim::PlanStep::Kind::kRandom, 'z', 0, postures, calib::Vec3::Zero()}};
+  for (int n = 0; n < 4; ++n) {
+    s.sensors[n].temp.scale_per_C = calib::Vec3(8e-6 * (n + 1), -25e-6, 15e-6);
+    s.sensors[n].temp.bias_nT_per_C = calib::Vec3(0.6, -0.2 * n, 0.9);
+  }
+  sim::TemperatureProfile t;
+  t.start_C = from_C;
+  t.ramp_C_per_h = (to_C - from_C) / (postures * s.seconds_per_posture / 3600.0);
+  s.temperature = t;
+  return formats::FormatPostureCsv(sim::Simulate(s, seed).postures);
+}
+
+// The posture CSV without its temp_C column (the last one Session writes).
+std::string WithoutTemperature(const std::string& csv) {
+  std::istringstream in(csv);
+  std::string l, out;
+  while (std::getline(in, l)) out += l.substr(0, l.rfind(',')) + "\n";
+  return out;
+}
+
+TEST_F(Cli, SessionsAtDifferentTemperaturesCalibrateTogetherAndApplyNeedsATemperature) {
+  Write("cool.csv", Session(1, 10, 20));
+  // A kicked sensor in posture 17 of the second file: its id names the file.
+  std::string warm = Session(2, 20, 30);
+  const size_t at = warm.find("\n17,");
+  const size_t s1x = warm.find(',', warm.find(',', warm.find(',', at + 1) + 1) + 1) + 1;
+  const size_t end = warm.find(',', s1x);
+  warm.replace(s1x, end - s1x, std::to_string(std::stod(warm.substr(s1x)) + 3000));
+  Write("warm.csv", warm);
+  CliRun r = Tc("calibrate --postures cool.csv warm.csv --out c.json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(Read("c.json"));
+  EXPECT_EQ(j["postures"], 1000);
+  EXPECT_EQ(j["outliers"], nlohmann::json::array({2000017}));
+  const nlohmann::json& t = j["sensors"][2]["temperature"];
+  EXPECT_EQ(t["source"], "fitted");
+  EXPECT_NEAR(t["t0_C"].get<double>(), 20, 0.2);
+  EXPECT_NEAR(t["scale_ppm_per_C"][0].get<double>(), 24, 1.5);
+  EXPECT_NEAR(t["bias_nT_per_C"][1].get<double>(), -0.4, 0.1);
+  EXPECT_GT(t["stddev"]["scale_ppm_per_C"][0].get<double>(), 0);
+  EXPECT_NEAR(t["range_C"][0].get<double>(), 10, 0.1);
+  EXPECT_NEAR(t["range_C"][1].get<double>(), 30, 0.1);
+
+  // The report: the coefficients ± σ, and the TMI error against temperature with
+  // and without the compensation (worst at the ends of the range without it).
+  r = Tc("report --calibration c.json --postures cool.csv warm.csv --out r.html");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string html = Read("r.html");
+  EXPECT_THAT(html, HasSubstr("<h2 id=\"temperature\">Temperature</h2>"));
+  EXPECT_THAT(html, HasSubstr("fitted with the other parameters"));
+  EXPECT_THAT(html, HasSubstr("<td class=\"l\">k_cx (ppm/°C)</td><td>"));
+  const std::string table = html.substr(html.find("<table id=\"temperature-tmi\">"));
+  const std::regex row(R"(<td>(\d+)</td><td>([0-9.]+)</td><td>([0-9.]+)</td></tr>)");
+  std::vector<std::array<double, 2>> rows;
+  for (auto it = std::sregex_iterator(table.begin(),
+                                      table.begin() + table.find("</table>"), row);
+       it != std::sregex_iterator(); ++it) {
+    rows.push_back({std::stod((*it)[2]), std::stod((*it)[3])});
+  }
+  ASSERT_EQ(rows.size(), 5u);
+  for (const auto& [without, with] : {rows.front(), rows.back()}) {
+    EXPECT_GT(without, 4 * with);
+    EXPECT_LT(with, 1.5);
+  }
+
+  // apply: the temperature columns when there, else --temperature, else an error.
+  Write("at25.csv", Session(3, 25, 25, 50));
+  Write("bare.csv", WithoutTemperature(Read("at25.csv")));
+  r = Tc("apply --calibration c.json --postures bare.csv --out x.csv");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("bare.csv: posture 1 has no temperature"));
+  EXPECT_THAT(r.out, HasSubstr("--temperature"));
+  EXPECT_FALSE(Exists("x.csv"));
+  ASSERT_EQ(Tc("apply --calibration c.json --postures at25.csv --out a.csv").code, 0);
+  ASSERT_EQ(Tc("apply --calibration c.json --postures bare.csv --temperature 25 --out "
+               "b.csv")
+                .code,
+            0);
+  ASSERT_EQ(Tc("apply --calibration c.json --postures bare.csv --temperature 5 --out "
+               "c5.csv")
+                .code,
+            0);
+  EXPECT_EQ(Read("a.csv"), Read("b.csv"));
+  EXPECT_NE(Read("a.csv"), Read("c5.csv"));
+}
+
+TEST_F(Cli, ASessionAtOneTemperatureHoldsTheCoefficientsOrTakesTheLabModel) {
+  Write("flat.csv", Session(4, 22, 22));
+  CliRun r = Tc("calibrate --postures flat.csv --out c.json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("warning: head 1 spans only 0.0 °C"));
+  nlohmann::json j = nlohmann::json::parse(Read("c.json"));
+  EXPECT_EQ(j["sensors"][0]["temperature"]["source"], "held-zero");
+  EXPECT_THAT(j["sensors"][0]["temperature"]["why"].get<std::string>(),
+              HasSubstr("held at zero"));
+  EXPECT_EQ(j["sensors"][0]["temperature"]["scale_ppm_per_C"][0], 0.0);
+  Write("lab.json", R"({"format": "tensorcal-temperature/1", "sensors": [
+    {"id": 1, "scale_ppm_per_C": [8, -25, 15], "bias_nT_per_C": [0.6, 0, 0.9]},
+    {"id": 2, "scale_ppm_per_C": [16, -25, 15], "bias_nT_per_C": [0.6, -0.2, 0.9]},
+    {"id": 3, "scale_ppm_per_C": [24, -25, 15], "bias_nT_per_C": [0.6, -0.4, 0.9]},
+    {"id": 4, "scale_ppm_per_C": [32, -25, 15], "bias_nT_per_C": [0.6, -0.6, 0.9]}]})");
+  r = Tc("calibrate --postures flat.csv --temperature-model lab.json --out l.json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  j = nlohmann::json::parse(Read("l.json"));
+  EXPECT_EQ(j["sensors"][3]["temperature"]["source"], "lab");
+  EXPECT_EQ(j["sensors"][3]["temperature"]["scale_ppm_per_C"][0], 32.0);
+  Write("broken.json", R"({"format": "tensorcal-temperature/1", "sensors": []})");
+  r = Tc("calibrate --postures flat.csv --temperature-model broken.json --out b.json");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("broken.json: 'sensors' must be an array of 4 objects"));
 }
 
 }  // namespace

@@ -75,6 +75,61 @@ void CheckJacobian(const ceres::CostFunction& cost, std::array<double, kParams> 
   }
 }
 
+// The temperature functors: zero at the truth for readings made at other
+// temperatures (the model of AtTemperature), and autodiff Jacobians.
+TEST(Residuals, TemperatureVectorResidualIsZeroAtTheTruthAndItsJacobianMatches) {
+  SensorParams p = sim::PaperPresets()[1];
+  p.temp.scale_per_C = Vec3(20e-6, -35e-6, 8e-6);
+  p.temp.bias_nT_per_C = Vec3(0.4, -0.9, 0.2);
+  const std::vector<Vec3> b = {{21000, -3000, 47000}, {-5000, 40000, 20000}};
+  const std::vector<double> dt = {-12.5, 17.0};
+  std::vector<Vec3> raw;
+  for (size_t k = 0; k < b.size(); ++k)
+    raw.push_back(Forward(AtTemperature(p, dt[k]), b[k]));
+  ceres::AutoDiffCostFunction<TemperatureVectorResidual, 6, 18> cost(
+      new TemperatureVectorResidual(raw, dt, b));
+  std::array<double, 18> x{};
+  const auto p12 = p.ToArray();
+  std::copy(p12.begin(), p12.end(), x.begin());
+  for (int a = 0; a < 3; ++a) {
+    x[12 + a] = p.temp.scale_per_C[a] * 1e6;
+    x[15 + a] = p.temp.bias_nT_per_C[a];
+  }
+  double r[6];
+  const double* params[] = {x.data()};
+  ASSERT_TRUE(cost.Evaluate(params, r, nullptr));
+  for (double v : r) EXPECT_NEAR(v, 0, 1e-7);
+  CheckJacobian<18>(cost, x, 1e-5);
+}
+
+TEST(Residuals, TemperatureScalarResidualIsZeroAtTheTruthAndItsJacobianMatches) {
+  SensorParams p = sim::PaperPresets()[0];
+  p.alpha = p.beta = p.gamma = 0;  // the scalar model has no misalignment
+  p.temp.scale_per_C = Vec3(-15e-6, 30e-6, 12e-6);
+  p.temp.bias_nT_per_C = Vec3(-0.3, 0.7, 0.5);
+  const std::vector<Vec3> b = {{21000, -3000, 47000}, {-5000, 40000, 20000}};
+  const std::vector<double> dt = {-9.0, 14.0};
+  std::vector<Vec3> raw;
+  std::vector<double> tmi;
+  for (size_t k = 0; k < b.size(); ++k) {
+    raw.push_back(Forward(AtTemperature(p, dt[k]), b[k]));
+    tmi.push_back(b[k].norm());
+  }
+  const Mat3 m = CorrectionMatrix(p);
+  std::vector<double> q = {m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2),
+                           m(2, 2), p.i.x(), p.i.y(), p.i.z()};
+  std::vector<double> t = {p.temp.scale_per_C.x() * 1e6, p.temp.scale_per_C.y() * 1e6,
+                           p.temp.scale_per_C.z() * 1e6, p.temp.bias_nT_per_C.x(),
+                           p.temp.bias_nT_per_C.y(),     p.temp.bias_nT_per_C.z()};
+  ceres::AutoDiffCostFunction<TemperatureScalarResidual, 2, 9, 6> cost(
+      new TemperatureScalarResidual(raw, dt, tmi));
+  double r[2];
+  const double* params[] = {q.data(), t.data()};
+  ASSERT_TRUE(cost.Evaluate(params, r, nullptr));
+  for (double v : r) EXPECT_NEAR(v, 0, 1e-7);
+  CheckJacobians(cost, {q, t}, 1e-5);
+}
+
 TEST(Residuals, VectorResidualValueIsCorrectMinusReference) {
   const SensorParams p = sim::PaperPresets()[2];
   const std::vector<Vec3> raw = {{21000, -3000, 47000}, {-5000, 40000, 20000}};
