@@ -345,9 +345,7 @@ Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
     }
     f.input_digest = j.value("input_digest", "");
     return f;
-  } catch (const json::exception& e) {
-    return Error(name + ": malformed calibration: " + e.what());
-  } catch (const std::invalid_argument& e) {
+  } catch (const std::exception& e) {  // json's, and the readers' invalid_argument
     return Error(name + ": malformed calibration: " + e.what());
   }
 }
@@ -357,10 +355,6 @@ Result<CalibrationFile> ReadCalibrationJson(const std::string& path) {
   if (!text) return Error(text.error());
   return ParseCalibrationJson(*text, path);
 }
-
-}  // namespace tensorcal::formats
-
-namespace tensorcal::formats {
 
 Result<LabTemperature> ParseTemperatureModelJson(const std::string& text,
                                                  const std::string& name) {
