@@ -213,7 +213,8 @@ int Calibrate(const CalibrateArgs& a) {
   const int need = calib::MinPostures(opt.method);
   if (static_cast<int>(in.postures.size()) < need) {
     throw CliError(in.name + ": method " + a.method + " needs at least " +
-                   std::to_string(need) + " postures, the input has " +
+                   std::to_string(need) + " postures, the " +
+                   (a.postures.size() > 1 ? "files have " : "file has ") +
                    std::to_string(in.postures.size()));
   }
   tc::Result<calib::Calibration> cal = calib::Calibrate(in.postures, opt);
