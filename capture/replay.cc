@@ -208,7 +208,8 @@ std::unique_ptr<platform::Platform> MakeReplayPlatform(std::shared_ptr<Recording
 }
 
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
-                             const std::function<void(const std::string&)>& sink) {
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frame_sink) {
   Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
   if (!reader) return Error(reader.error());
   Result<rig::RigConfig> rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
@@ -237,9 +238,10 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
         proc.Process(r->adc, &frames);
         for (const rig::TensorFrame& f : frames) {
           if (f.gap_before) ++sum.gaps;
-          sink(rig::TensorLine(f, *t0));
-          ++sum.tensors;
+          if (!frame_sink) sink(rig::TensorLine(f, *t0));
         }
+        sum.tensors += frames.size();
+        if (frame_sink && !frames.empty()) frame_sink(frames);
         break;
       }
       case RecordType::kTmiLine: {

@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,7 @@
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/tmi.h"
 #include "rig/rig_config.h"
+#include "rig/tensor_frame.h"
 
 namespace tensorcal::capture {
 
@@ -56,8 +58,12 @@ struct ReplaySummary {
   std::vector<std::string> warnings;
 };
 
-// Replays every record in file order and writes one NDJSON line each to sink.
+// Replays every record in file order and writes one NDJSON line each to sink;
+// with `frames` set, the TENSOR frames go there instead (a block's at a time,
+// for a writer that takes frames: NetCDF, CSV) and sink gets the other lines.
+using FrameSink = std::function<void(std::span<const rig::TensorFrame>)>;
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& options,
-                             const std::function<void(const std::string&)>& sink);
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frames = {});
 
 }  // namespace tensorcal::capture

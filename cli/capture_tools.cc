@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -23,7 +24,9 @@
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/scenario_toml.h"
+#include "rig/netcdf_writer.h"
 #include "rig/rig_config.h"
+#include "rig/tensor_csv.h"
 
 namespace tensorcal::cli {
 namespace {
@@ -49,7 +52,7 @@ struct StreamArgs {
 CLI::App* g_str_cmd = nullptr;
 
 struct ReplayArgs {
-  std::string capture, calibration, out = "-", tmi_format = "gsm19";
+  std::string capture, calibration, out = "-", tmi_format = "gsm19", format = "ndjson";
   int decimate = 1;
   bool real_time = false;
 } g_rep;
@@ -299,52 +302,145 @@ int RunStream() {
   return 0;
 }
 
-int RunReplay() {
-  capture::ReplayOptions o;
-  o.decimate = g_rep.decimate;
-  o.real_time = g_rep.real_time;
+// The replay's options from the command line; false (and a message) on a bad one.
+bool ReplayOptionsFromArgs(capture::ReplayOptions* o, std::string* cal_json) {
+  o->decimate = g_rep.decimate;
+  o->real_time = g_rep.real_time;
   if (auto f = drivers::tmi::ParseLineFormat(g_rep.tmi_format)) {
-    o.tmi.format = *f;
+    o->tmi.format = *f;
   } else {  // "regex" has no --regex here, and a typo must not read as gsm19
     std::cerr << "tensorcal replay: --tmi-format " << g_rep.tmi_format
               << ": expected gsm19, g882 or regex\n";
+    return false;
+  }
+  if (g_rep.format != "ndjson" && g_rep.format != "csv" && g_rep.format != "netcdf") {
+    std::cerr << "tensorcal replay: --format " << g_rep.format
+              << ": expected ndjson, csv or netcdf\n";
+    return false;
+  }
+  if (g_rep.format == "netcdf" && g_rep.out == "-") {
+    std::cerr << "tensorcal replay: --format netcdf needs --out FILE\n";
+    return false;
+  }
+  if (g_rep.calibration.empty()) return true;
+  auto c = formats::ReadCalibrationJson(g_rep.calibration);
+  if (!c) {
+    std::cerr << "tensorcal replay: " << c.error() << "\n";
+    return false;
+  }
+  o->calibration = c->cal;
+  o->calibration_id = c->created.empty() ? g_rep.calibration : c->created;
+  *cal_json = formats::FormatCalibrationJson(*c);
+  return true;
+}
+
+void PrintReplaySummary(const capture::ReplaySummary& sum) {
+  for (const std::string& w : sum.warnings)
+    std::cerr << "tensorcal replay: warning: " << w << "\n";
+  std::cerr << g_rep.capture << ": " << sum.adc_blocks << " ADC blocks (" << sum.frames
+            << " frames, " << sum.gaps << " gaps) → " << sum.tensors << " tensors; "
+            << sum.tmi_lines << " magnetometer lines (" << sum.tmi_readings
+            << " readings); " << sum.platform << " platform readings; " << sum.events
+            << " events\n";
+}
+
+// The capture's rig, as the NetCDF file's "rig" attribute.
+Result<std::string> CaptureRigJson(const std::string& path) {
+  auto reader = capture::CaptureReader::Open(path);
+  if (!reader) return Error(reader.error());
+  auto rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
+  if (!rig) return Error(rig.error());
+  return rig->ToJson();
+}
+
+// Frames to a NetCDF file written beside --out and renamed over it when complete,
+// so that a failed replay never leaves a file that looks whole.
+int ReplayToNetcdf(const capture::ReplayOptions& o, const std::string& cal_json) {
+  auto rig_json = CaptureRigJson(g_rep.capture);
+  if (!rig_json) {
+    std::cerr << "tensorcal replay: " << rig_json.error() << "\n";
     return 1;
   }
-  if (!g_rep.calibration.empty()) {
-    auto c = formats::ReadCalibrationJson(g_rep.calibration);
-    if (!c) {
-      std::cerr << "tensorcal replay: " << c.error() << "\n";
-      return 1;
-    }
-    o.calibration = c->cal;
-    o.calibration_id = c->created.empty() ? g_rep.calibration : c->created;
+  rig::NetcdfOptions no;
+  no.calibration_json = cal_json;
+  no.calibration_id = o.calibration_id;
+  no.rig_json = *rig_json;
+  no.trajectory = std::filesystem::path(g_rep.capture).stem().string();
+  if (no.trajectory.empty()) no.trajectory = "tensorcal";
+  no.source = "tensorcal " TENSORCAL_VERSION " replay of " + g_rep.capture;
+  const std::string tmp = g_rep.out + ".part";
+  auto w = rig::NetcdfWriter::Create(tmp, no);
+  if (!w) {
+    std::cerr << "tensorcal replay: " << w.error() << "\n";
+    return 1;
   }
-  std::string out;
-  auto sum = capture::Replay(g_rep.capture, o, [&](const std::string& line) {
-    if (g_rep.out == "-") {
-      std::cout << line << '\n';
-    } else {
-      out += line + '\n';
-    }
-  });
+  Status written = Status::Ok();
+  auto sum = capture::Replay(
+      g_rep.capture, o, [](const std::string&) {},
+      [&](std::span<const rig::TensorFrame> frames) {
+        if (written) written = (*w)->Append(frames);
+      });
+  if (written) written = (*w)->Close();
+  std::error_code ec;
+  if (sum && written) std::filesystem::rename(tmp, g_rep.out, ec);
+  if (!sum || !written || ec) {
+    std::filesystem::remove(tmp, ec);
+    std::cerr << "tensorcal replay: "
+              << (!sum       ? sum.error()
+                  : !written ? written.error()
+                             : g_rep.out + ": " + ec.message())
+              << "\n";
+    return 1;
+  }
+  PrintReplaySummary(*sum);
+  return 0;
+}
+
+// NDJSON (every record a line) or the tensor CSV (a frame a row), to --out or stdout.
+int ReplayToText(const capture::ReplayOptions& o) {
+  const bool csv = g_rep.format == "csv";
+  std::string out = csv ? rig::TensorCsvHeader() : std::string();
+  auto flush = [&](bool last) {
+    if (g_rep.out != "-" || (!last && out.size() < (1u << 16))) return;
+    std::cout << out;
+    out.clear();
+  };
+  capture::FrameSink frames;
+  if (csv) {
+    frames = [&](std::span<const rig::TensorFrame> fs) {
+      for (const rig::TensorFrame& f : fs) rig::AppendTensorCsvRow(f, &out);
+      flush(false);
+    };
+  }
+  auto sum = capture::Replay(
+      g_rep.capture, o,
+      [&](const std::string& line) {
+        if (csv) return;
+        out += line;
+        out += '\n';
+        flush(false);
+      },
+      frames);
   if (!sum) {
     std::cerr << "tensorcal replay: " << sum.error() << "\n";
     return 1;
   }
-  for (const std::string& w : sum->warnings)
-    std::cerr << "tensorcal replay: warning: " << w << "\n";
+  flush(true);
   if (g_rep.out != "-") {
     if (Status s = formats::WriteFileAtomic(g_rep.out, out); !s) {
       std::cerr << "tensorcal replay: " << s.error() << "\n";
       return 1;
     }
   }
-  std::cerr << g_rep.capture << ": " << sum->adc_blocks << " ADC blocks (" << sum->frames
-            << " frames, " << sum->gaps << " gaps) → " << sum->tensors << " tensors; "
-            << sum->tmi_lines << " magnetometer lines (" << sum->tmi_readings
-            << " readings); " << sum->platform << " platform readings; " << sum->events
-            << " events\n";
+  PrintReplaySummary(*sum);
   return 0;
+}
+
+int RunReplay() {
+  capture::ReplayOptions o;
+  std::string cal_json;
+  if (!ReplayOptionsFromArgs(&o, &cal_json)) return 1;
+  return g_rep.format == "netcdf" ? ReplayToNetcdf(o, cal_json) : ReplayToText(o);
 }
 
 }  // namespace
@@ -376,8 +472,8 @@ void AddCaptureTools(CLI::App& app) {
   g_rec_cmd->add_option("--gap-at", g_rec.gap_at,
                         "drop frames at this frame (an overrun)");
 
-  g_rep_cmd =
-      app.add_subcommand("replay", "run the processing path over a capture (NDJSON out)");
+  g_rep_cmd = app.add_subcommand(
+      "replay", "run the processing path over a capture (NDJSON, CSV, NetCDF)");
   g_rep_cmd->add_option("--capture", g_rep.capture, "capture file")->required();
   g_rep_cmd->add_option("--calibration", g_rep.calibration,
                         "calibration JSON (none: raw vectors)");
@@ -385,7 +481,11 @@ void AddCaptureTools(CLI::App& app) {
       ->capture_default_str();
   g_rep_cmd->add_option("--tmi-format", g_rep.tmi_format, "gsm19 | g882")
       ->capture_default_str();
-  g_rep_cmd->add_option("--out", g_rep.out, "NDJSON file, or - for stdout")
+  g_rep_cmd->add_option("--out", g_rep.out, "output file, or - for stdout (not netcdf)")
+      ->capture_default_str();
+  g_rep_cmd
+      ->add_option("--format", g_rep.format,
+                   "ndjson (every record) | csv (tensor CSV) | netcdf (CF trajectory)")
       ->capture_default_str();
   g_rep_cmd->add_flag("--real-time", g_rep.real_time,
                       "pace the output as the capture was recorded");

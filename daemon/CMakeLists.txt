@@ -7,7 +7,7 @@ add_library(tensorcal_daemon STATIC config.cc stream_server.cc session.cc
   session_manager.cc reload_plan.cc observed_platform.cc daemon.cc)
 target_link_libraries(tensorcal_daemon PUBLIC tensorcal_capture tensorcal_rig tensorcal_drivers
   tensorcal_calib tensorcal_formats tensorcal_report nlohmann_json::nlohmann_json
-  tomlplusplus::tomlplusplus spdlog::spdlog tensorcal_mqtt PRIVATE PkgConfig::SYSTEMD)
+  tomlplusplus::tomlplusplus spdlog::spdlog tensorcal_mqtt tensorcal_netcdf_sink PRIVATE PkgConfig::SYSTEMD)
 target_compile_definitions(tensorcal_daemon PRIVATE TENSORCAL_VERSION="${PROJECT_VERSION}")
 
 add_executable(tensorcald tensorcald.cc)

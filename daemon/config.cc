@@ -384,6 +384,26 @@ std::vector<Key<Config>> MqttKeys() {
   };
 }
 
+// [netcdf]: the NetCDF-CF survey output (daemon/sinks/netcdf_sink.h, docs/netcdf.md).
+std::vector<Key<Config>> NetcdfKeys() {
+  const NetcdfSinkOptions d;
+  const formats::KeyRange positive{0, std::numeric_limits<double>::infinity(), true};
+  return {
+      Boolean<Config>(
+          "netcdf.enabled", [](auto& c) -> auto& { return c.netcdf.enabled; }, d.enabled,
+          "write every TENSOR frame to NetCDF-CF survey files"),
+      Text<Config>(
+          "netcdf.dir", [](auto& c) -> auto& { return c.netcdf.dir; }, d.dir, {},
+          "folder of the files (\"\": STATE_DIR/survey)"),
+      Number<Config>(
+          "netcdf.rotate_mb", [](auto& c) -> auto& { return c.netcdf.rotate_mb; },
+          d.rotate_mb, positive, "a new file beyond this size"),
+      Number<Config>(
+          "netcdf.flush_s", [](auto& c) -> auto& { return c.netcdf.flush_s; }, d.flush_s,
+          {0.05, 3600, false}, "written and synced this often: what a power cut loses"),
+  };
+}
+
 std::vector<Key<Config>> SessionAndOutputKeys() {
   const Reload kSession = Reload::kNextSession;
   std::vector<std::pair<std::string, calib::Method>> methods;
@@ -467,6 +487,7 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
   };
   for (Key<Config>& o : out) k.push_back(std::move(o));
   for (Key<Config>& o : MqttKeys()) k.push_back(std::move(o));
+  for (Key<Config>& o : NetcdfKeys()) k.push_back(std::move(o));
   return k;
 }
 

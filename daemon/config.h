@@ -20,6 +20,7 @@
 #include "common/result.h"
 #include "daemon/rig.h"
 #include "daemon/sinks/mqtt_sink.h"
+#include "daemon/sinks/netcdf_sink.h"
 #include "drivers/adc/adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/modbus_tmi.h"
@@ -74,6 +75,8 @@ struct Config {
   int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
   // [mqtt] (daemon/sinks/mqtt_sink.h); its state_dir is derived from [daemon].
   MqttOptions mqtt;
+  // [netcdf] (daemon/sinks/netcdf_sink.h); dir "" is STATE_DIR/survey.
+  NetcdfSinkOptions netcdf;
   // [capture]
   bool capture = true;
   double capture_rotate_mb = 512;

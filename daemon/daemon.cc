@@ -10,6 +10,7 @@
 
 #include "daemon/file_sink.h"
 #include "daemon/reload_plan.h"
+#include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "rig/lines.h"
 
@@ -115,6 +116,9 @@ Status Daemon::OpenOutputs() {
   if (!cfg_.stream_file.empty())
     out_.Add(std::make_unique<FileSink>(
         FileSinkOptions{cfg_.stream_file, cfg_.stream_file_rotate_mb}));
+  if (cfg_.netcdf.enabled) {
+    if (Status s = OpenNetcdf(); !s) return s;
+  }
   if (cfg_.mqtt.enabled) {
     auto mqtt = MqttSink::Start(cfg_.mqtt);
     if (!mqtt) return Error(mqtt.error());
@@ -122,6 +126,21 @@ Status Daemon::OpenOutputs() {
     out_.Add(std::move(*mqtt));
   }
   for (const auto& s : out_.sinks()) board_.Watch(s.get());
+  return Status::Ok();
+}
+
+// The survey files: the rig and the config file's text in their attributes.
+Status Daemon::OpenNetcdf() {
+  NetcdfSinkOptions o = cfg_.netcdf;
+  if (o.dir.empty()) o.dir = (fs::path(cfg_.state_dir) / "survey").string();
+  o.rig_json = cfg_.rig.ToJson();
+  if (auto text = formats::ReadFile(config_path_)) o.config = *text;
+  auto sink = NetcdfSink::Start(o);
+  if (!sink) return Error(sink.error());
+  netcdf_ = sink->get();
+  netcdf_->SetCalibration(proc_->calibration_id(), calibration_json_);
+  spdlog::info("netcdf: survey files in {}", o.dir);
+  out_.Add(std::move(*sink));
   return Status::Ok();
 }
 
@@ -204,7 +223,7 @@ void Daemon::ProcessBlock(const drivers::adc::AdcBlock& b) {
     window_->Feed(f.raw, (f.mono_ns - *t0_) / 1e9);
     texts_[k].clear();
     rig::AppendTensorLine(f, *t0_, &texts_[k]);
-    lines_.push_back({LineClass::kTensor, f.utc_ns, texts_[k]});
+    lines_.push_back({LineClass::kTensor, f.utc_ns, texts_[k], &f});
   }
   board_.Add(Counter::kTensors, frames_.size());
   out_.Publish(lines_);  // one lock and one wake-up of each output per block
@@ -306,6 +325,8 @@ void Daemon::ApplyCalibration(const Config& c, bool announce) {
   if (!cal || id == proc_->calibration_id()) return;
   proc_->SetCalibration(cal->cal, id);  // between two frames
   board_.SetCalibration(id);
+  calibration_json_ = formats::FormatCalibrationJson(*cal);
+  if (netcdf_) netcdf_->SetCalibration(id, calibration_json_);  // before its frames
   if (!announce) return;
   out_.Publish(LineClass::kCalibration, drivers::Timestamp::Now().utc_ns,
                rig::CalibrationLine(id, calib::MethodName(cal->cal.method),

@@ -72,6 +72,7 @@ class Daemon {
 
  private:
   Status OpenOutputs();
+  Status OpenNetcdf();
   void OpenCapture();
   void StartSession(const Config& c);
   bool DrainBlocks();
@@ -95,6 +96,8 @@ class Daemon {
   std::unique_ptr<RotatingCapture> capture_;
   FanOut out_;
   const StreamSink* stream_ = nullptr;  // in out_
+  NetcdfSink* netcdf_ = nullptr;        // in out_, when [netcdf] enabled
+  std::string calibration_json_;        // of the calibration in force ("" : none)
   Mailbox mailbox_;
   RecordBox records_;  // the platform's, from the session thread
   std::unique_ptr<SessionManager> sessions_;

@@ -26,6 +26,8 @@
 #include <string>
 #include <string_view>
 
+#include "rig/tensor_frame.h"
+
 namespace tensorcal::daemon {
 
 // The class member of a stream line (SPEC §9.3), so a sink can route, decimate
@@ -49,6 +51,9 @@ struct Line {
   LineClass cls = LineClass::kTensor;
   int64_t utc_ns = 0;     // when it was measured (the frame's time, not "now")
   std::string_view json;  // one JSON object, no newline
+  // A TENSOR line's frame, for outputs that write values rather than text
+  // (NetCDF); null for other classes. Lives as long as json does.
+  const rig::TensorFrame* frame = nullptr;
 };
 
 // What STATUS shows of a sink: "ok", or "failing: <why>", with the lines it lost.

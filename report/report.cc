@@ -15,6 +15,7 @@
 #include "calib/calibrate.h"
 #include "calib/tensor.h"
 #include "formats/atomic_file.h"
+#include "report/gnuplot.h"
 
 namespace tensorcal::report {
 namespace {
@@ -55,52 +56,17 @@ std::string F(const char* fmt, double v) {
 // Runs gnuplot on a script and returns the SVG it writes to stdout, without its
 // XML prologue (the SVG is inlined into the page).
 Result<std::string> Gnuplot(const std::string& body, const ReportOptions& opt) {
-  char script[] = "/tmp/tensorcal-plot-XXXXXX";
-  const int fd = mkstemp(script);
-  if (fd < 0)
-    return Error(std::string("report: cannot create a temporary file: ") +
-                 std::strerror(errno));
-  const std::string err = std::string(script) + ".err";
   std::ostringstream s;
   s << "set terminal svg size " << opt.plot_width << "," << opt.plot_height
     << " dynamic enhanced font 'DejaVu Sans,11' background rgb 'white'\n"
     << "set output\nset grid lc rgb '#dddddd'\nset border lc rgb '#444444'\n"
     << "set key outside right top box lc rgb '#cccccc'\n"
     << body;
-  const std::string text = s.str();
-  const bool wrote =
-      write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
-  close(fd);
-  if (!wrote) {
-    unlink(script);
-    return Error("report: cannot write the plot script");
-  }
-  const std::string cmd = "'" + opt.gnuplot + "' '" + script + "' 2>'" + err + "'";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string svg;
-  if (p) {
-    char buf[65536];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) svg.append(buf, n);
-  }
-  const int status = p ? pclose(p) : -1;
-  std::string why;
-  {
-    std::ifstream e(err);
-    std::getline(e, why, '\0');
-  }
-  unlink(script);
-  unlink(err.c_str());
-  if (status != 0) {
-    if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
-      return Error("report: gnuplot not found (" + opt.gnuplot +
-                   "); install the gnuplot-nox package");
-    }
-    return Error("report: gnuplot failed: " + why.substr(0, 400));
-  }
-  const size_t at = svg.find("<svg");
+  Result<std::string> svg = RunGnuplot(s.str(), opt.gnuplot);
+  if (!svg) return svg;
+  const size_t at = svg->find("<svg");
   if (at == std::string::npos) return Error("report: gnuplot wrote no SVG");
-  return svg.substr(at);
+  return svg->substr(at);
 }
 
 // A gnuplot datablock named $name with one row per posture.

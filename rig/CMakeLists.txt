@@ -1,5 +1,8 @@
 # rig/: what the processing path needs, below capture/ and daemon/: the rig's
-# configuration, codes -> nT -> calibration -> tensor, and the stream's lines.
-add_library(tensorcal_rig STATIC rig_config.cc processor.cc json_writer.cc lines.cc)
+# configuration, codes -> nT -> calibration -> tensor, the stream's lines, and
+# the NetCDF-CF survey file (libnetcdf, Debian libnetcdf-dev).
+pkg_check_modules(NETCDF REQUIRED IMPORTED_TARGET GLOBAL netcdf)
+add_library(tensorcal_rig STATIC rig_config.cc processor.cc json_writer.cc lines.cc
+  netcdf_writer.cc tensor_csv.cc survey_track.cc)
 target_link_libraries(tensorcal_rig PUBLIC tensorcal_drivers tensorcal_calib tensorcal_formats
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json PkgConfig::NETCDF)

@@ -20,6 +20,16 @@ kill -TERM $daemon && wait $daemon || true
 trap - EXIT
 echo "== the session's files"
 ls /tmp/tensorcal-demo/sessions/demo
+echo "== the survey file (NetCDF-CF, docs/netcdf.md)"
+survey=$(ls -t /tmp/tensorcal-demo/survey/*.nc 2>/dev/null | head -n 1 || true)
+if [ -n "$survey" ] && grep -Eq '^\[gnss\]' config/sim-rig-demo.toml &&
+   sed -n '/^\[gnss\]/,/^\[/p' config/sim-rig-demo.toml | grep -Eq '^driver *= *"sim"'; then
+  mkdir -p out/demo
+  "$tc" survey-map --netcdf "$survey" --out out/demo/survey-map.png
+  echo "the map of the tensor invariant along the lines: out/demo/survey-map.png"
+else
+  echo "${survey:-no survey file}: no simulated GNSS configured ([gnss] driver = \"sim\"), no map"
+fi
 echo "== the paper's simulation, every method (docs/accuracy.md)"
 out=out/demo
 mkdir -p "$out"

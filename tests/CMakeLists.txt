@@ -108,6 +108,21 @@ add_test(NAME PythonClient
           --tensorcal $<TARGET_FILE:tensorcal> --tensorcald $<TARGET_FILE:tensorcald>)
 set_tests_properties(PythonClient PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
+# The NetCDF-CF survey files (issue 13), read back by Python's netCDF4 (Debian
+# python3-netcdf4): replay's files against its NDJSON and CSV (pytest), the
+# writer's frames and the daemon's sink killed by SIGKILL (GoogleTest).
+add_test(NAME NetcdfFiles
+  COMMAND ${TENSORCAL_PYTHON} -m pytest -q -p no:cacheprovider
+          ${CMAKE_CURRENT_SOURCE_DIR}/netcdf/test_netcdf_files.py)
+set_tests_properties(NetcdfFiles PROPERTIES TIMEOUT 600
+  ENVIRONMENT "TENSORCAL_CLI=$<TARGET_FILE:tensorcal>;PYTHONDONTWRITEBYTECODE=1")
+add_executable(netcdf_test netcdf_test.cc)
+target_link_libraries(netcdf_test PRIVATE tensorcal_testing tensorcal_rig)
+add_dependencies(netcdf_test tensorcald tensorcal)
+target_compile_definitions(netcdf_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
+  TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TENSORCAL_PYTHON="${TENSORCAL_PYTHON}")
+gtest_discover_tests(netcdf_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
 # The unit's hardening, as systemd scores it.
 add_test(NAME Unit.HardeningExposureIsAtMost2_5
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_unit_security.sh

@@ -4,3 +4,6 @@ find_package(ZLIB REQUIRED)
 add_library(tensorcal_mqtt STATIC mqtt_sink.cc disk_queue.cc)
 target_link_libraries(tensorcal_mqtt PUBLIC tensorcal_formats tomlplusplus::tomlplusplus
   PkgConfig::MOSQUITTO PRIVATE spdlog::spdlog ZLIB::ZLIB Threads::Threads)
+add_library(tensorcal_netcdf_sink STATIC netcdf_sink.cc)
+target_link_libraries(tensorcal_netcdf_sink PUBLIC tensorcal_rig tensorcal_formats
+  PRIVATE spdlog::spdlog Threads::Threads)

@@ -114,6 +114,32 @@ def test_read_netcdf_gives_columns_named_as_read_ndjson(tmp_path):
     assert json.loads(df.attrs["calibration"])["format"] == "tensorcal-calibration/1"
 
 
+def test_read_netcdf_of_a_replay_matches_read_ndjson_of_the_same_replay(run, tmp_path,
+                                                                      test_data):
+    """The writer's real file (tensorcal replay --format netcdf), not a hand-made one."""
+    for fmt, out in (("netcdf", "s.nc"), ("ndjson", "s.ndjson")):
+        run(f"replay --capture {test_data}/sim-rig.tcap --calibration "
+            f"{test_data}/sim-rig.calibration.json --decimate 10 --format {fmt} --out {out}")
+    nc = tensorcal.read_netcdf(tmp_path / "s.nc")
+    nd = tensorcal.read_ndjson(tmp_path / "s.ndjson")
+    assert len(nc) == len(nd) > 10
+    assert nc["seq"].tolist() == nd["seq"].tolist()
+    # The line truncates to ms; the file's double holds 0.24 µs at this epoch.
+    late = nc["time"] - nd["time"]
+    assert (late > -pd.Timedelta(microseconds=1)).all()
+    assert (late < pd.Timedelta(milliseconds=1)).all()
+    for col in ("b_x", "b_y", "b_z", "tmi"):
+        assert np.allclose(nc[col], nd[col], rtol=0, atol=0.5e-4 + 1e-9), col
+    for i in "xyz":
+        for j in "xyz":  # the file's nine B_ij are the line's G
+            assert np.allclose(nc[f"B{i}{j}"], nd[f"G_{i}{j}"], rtol=2e-7, atol=0.5e-4)
+    assert nc["flags_gap"].tolist() == nd["gap"].fillna(False).astype(bool).tolist()
+    assert nc["flags_no_fix"].all() and nc["lat"].isna().all() and (nc["fix"] == 0).all()
+    assert nc["calibration"].tolist() == nd["calibration"].tolist()
+    assert nc.attrs["featureType"] == "trajectory" and nc.attrs["Conventions"] == "CF-1.8"
+    assert json.loads(nc.attrs["calibration"])["format"] == "tensorcal-calibration/1"
+
+
 def test_read_netcdf_refuses_a_file_without_time(tmp_path):
     import netCDF4
     with netCDF4.Dataset(tmp_path / "x.nc", "w") as ds:

@@ -175,7 +175,8 @@ def _times(tvar, netCDF4, pd, np):
     values = np.ma.getdata(tvar[:]).astype(float)
     units = getattr(tvar, "units", "seconds since 1970-01-01T00:00:00Z")
     if units.split() in (["seconds", "since", "1970-01-01T00:00:00Z"],
-                         ["seconds", "since", "1970-01-01", "00:00:00"]):
+                         ["seconds", "since", "1970-01-01", "00:00:00"],
+                         ["seconds", "since", "1970-01-01", "00:00:00", "UTC"]):
         # The writer's units: whole seconds and the fraction apart, so the
         # nanoseconds do not round through a double of 1.8e18.
         whole = np.floor(values)

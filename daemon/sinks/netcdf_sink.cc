@@ -1,0 +1,187 @@
+// NetcdfSink: TENSOR frames through a queue to a rotated NetCDF file.
+#include "daemon/sinks/netcdf_sink.h"
+
+#include <spdlog/spdlog.h>
+
+#include <pthread.h>
+
+#include <ctime>
+#include <filesystem>
+
+#include "formats/calibration_json.h"
+
+namespace tensorcal::daemon {
+
+namespace fs = std::filesystem;
+
+bool NetcdfSinkOptions::IsValid(std::string* error) const {
+  if (dir.empty()) {
+    *error = "[netcdf] dir is empty (the daemon derives STATE_DIR/survey)";
+    return false;
+  }
+  if (!(rotate_mb > 0) || !(flush_s > 0) || queue_frames == 0) {
+    *error = "[netcdf] needs rotate_mb > 0, flush_s > 0 and queue_frames > 0";
+    return false;
+  }
+  return true;
+}
+
+NetcdfSink::NetcdfSink(NetcdfSinkOptions o) : o_(std::move(o)) {}
+
+Result<std::unique_ptr<NetcdfSink>> NetcdfSink::Start(NetcdfSinkOptions o) {
+  std::string why;
+  if (!o.IsValid(&why)) return Error(why);
+  std::error_code ec;
+  fs::create_directories(o.dir, ec);
+  if (ec) return Error(o.dir + ": cannot create the survey folder: " + ec.message());
+  std::unique_ptr<NetcdfSink> s(new NetcdfSink(std::move(o)));
+  s->last_flush_ = std::chrono::steady_clock::now();
+  s->thread_ = std::thread([p = s.get()] { p->Run(); });
+  return s;
+}
+
+NetcdfSink::~NetcdfSink() {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    stop_ = true;
+  }
+  wake_.notify_one();
+  thread_.join();
+}
+
+void NetcdfSink::Publish(std::span<const Line> lines) {
+  uint64_t lost = 0;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    for (const Line& line : lines) {
+      if (line.cls != LineClass::kTensor || !line.frame) continue;
+      if (queue_.size() >= o_.queue_frames) {
+        ++lost;
+      } else {
+        queue_.push_back(*line.frame);
+      }
+    }
+    health_.dropped += lost;
+  }
+  wake_.notify_one();
+}
+
+void NetcdfSink::SetCalibration(const std::string& id, const std::string& json) {
+  std::lock_guard<std::mutex> l(mu_);
+  calibrations_[id] = json;
+}
+
+SinkHealth NetcdfSink::Health() const {
+  std::lock_guard<std::mutex> l(mu_);
+  return health_;
+}
+
+double NetcdfSink::ThreadCpuSeconds() const {
+  clockid_t clock{};
+  timespec ts{};
+  if (pthread_getcpuclockid(const_cast<std::thread&>(thread_).native_handle(), &clock) != 0 ||
+      clock_gettime(clock, &ts) != 0)
+    return 0;
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+std::vector<std::string> NetcdfSink::files() const {
+  std::lock_guard<std::mutex> l(mu_);
+  return files_;
+}
+
+void NetcdfSink::Fail(const std::string& why) {
+  std::lock_guard<std::mutex> l(mu_);
+  if (health_.ok) spdlog::error("netcdf: {}", why);  // once per failure, not per block
+  health_.ok = false;
+  health_.why = why;
+}
+
+// Wakes for frames or every 100 ms; writes, flushes every flush_s; at the end
+// writes what is left and closes the file.
+void NetcdfSink::Run() {
+  const auto every = std::chrono::duration<double>(o_.flush_s);
+  for (bool stopping = false; !stopping;) {
+    {
+      std::unique_lock<std::mutex> l(mu_);
+      wake_.wait_for(l, std::chrono::milliseconds(100),
+                     [&] { return stop_ || queue_.size() >= 4096; });
+      stopping = stop_;
+      taken_.swap(queue_);
+    }
+    Write(taken_);
+    taken_.clear();
+    const auto now = std::chrono::steady_clock::now();
+    if (w_ && (stopping || now - last_flush_ >= every)) {
+      last_flush_ = now;
+      if (Status s = w_->Flush(); !s) Fail(s.error());
+    }
+  }
+  if (w_) {
+    if (Status s = w_->Close(); !s) Fail(s.error());
+  }
+}
+
+void NetcdfSink::Write(const std::vector<rig::TensorFrame>& frames) {
+  size_t from = 0;
+  while (from < frames.size()) {
+    // The run of frames with the open file's calibration; another one opens a file.
+    const std::string& id = frames[from].calibration;
+    size_t to = from;
+    while (to < frames.size() && frames[to].calibration == id) ++to;
+    const bool full = w_ && w_->bytes() > o_.rotate_mb * 1e6;
+    if (!w_ || id != w_calibration_ || full) {
+      if (Status s = Open(id); !s) {
+        Fail(s.error());
+        std::lock_guard<std::mutex> l(mu_);
+        health_.dropped += to - from;
+        from = to;
+        continue;
+      }
+    }
+    const std::span<const rig::TensorFrame> run(frames.data() + from, to - from);
+    if (Status s = w_->Append(run); !s) {
+      Fail(s.error());
+      w_.reset();  // a fresh file at the next frames
+    } else {
+      written_ += run.size();
+    }
+    from = to;
+  }
+}
+
+Status NetcdfSink::Open(const std::string& calibration_id) {
+  if (w_) {
+    Status s = w_->Close();
+    w_.reset();
+    if (!s) return s;
+  }
+  rig::NetcdfOptions no;
+  no.calibration_id = calibration_id;
+  no.rig_json = o_.rig_json;
+  no.config = o_.config;
+  no.source = "tensorcald";
+  const std::string stem = "survey-" + formats::NowIso8601();
+  no.trajectory = stem;
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    auto c = calibrations_.find(calibration_id);
+    if (c != calibrations_.end()) no.calibration_json = c->second;
+  }
+  fs::path p = fs::path(o_.dir) / (stem + ".nc");
+  for (int n = 1; fs::exists(p); ++n)  // two files within one second
+    p = fs::path(o_.dir) / (stem + "." + std::to_string(n) + ".nc");
+  auto w = rig::NetcdfWriter::Create(p.string(), no);
+  if (!w) return Error(w.error());
+  w_ = std::move(*w);
+  w_calibration_ = calibration_id;
+  last_flush_ = std::chrono::steady_clock::now();
+  std::lock_guard<std::mutex> l(mu_);
+  files_.push_back(p.string());
+  health_.ok = true;
+  health_.why.clear();
+  spdlog::info("netcdf: writing {}", p.string());
+  return Status::Ok();
+}
+
+}  // namespace tensorcal::daemon

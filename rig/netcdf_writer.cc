@@ -1,0 +1,354 @@
+// NetcdfWriter: frames into columns, columns into a CF trajectory file.
+#include "rig/netcdf_writer.h"
+
+#include <netcdf.h>
+
+#include <algorithm>
+#include <array>
+#include <cstring>
+#include <functional>
+
+namespace tensorcal::rig {
+
+namespace {
+
+constexpr const char* kAxes = "xyz";
+constexpr const char* kCoordinates = "time lat lon alt";
+
+// One variable along obs: what it is called and says, and where its buffered
+// column lives (the pointer is read at each write: the vector may have moved).
+struct Var {
+  std::string name;
+  nc_type type;
+  const char* units;          // nullptr: none (flags, ids)
+  const char* standard_name;  // nullptr: long_name only
+  std::string long_name;
+  std::function<const void*()> data;
+  int id = -1;
+};
+
+Status NcError(const std::string& path, int rc, const std::string& what) {
+  return Error(path + ": " + what + ": " + nc_strerror(rc));
+}
+
+}  // namespace
+
+uint8_t FrameFlags(const TensorFrame& f) {
+  const bool stale = f.position && f.position->stale;
+  return static_cast<uint8_t>((f.gap_before ? kFlagGap : 0) | (HasFix(f) ? 0 : kFlagNoFix) |
+                              (f.temp_out_of_range ? kFlagOutOfRange : 0) |
+                              (stale ? kFlagStaleFix : 0));
+}
+
+// The frames since the last write, one vector per variable.
+struct NetcdfWriter::Columns {
+  std::vector<double> time, lat, lon, tmi;
+  std::array<std::vector<double>, 3> b;
+  std::vector<float> alt, temp, age;
+  std::array<std::vector<float>, 9> g;
+  std::vector<unsigned long long> seq;
+  std::vector<signed char> fix;
+  std::vector<unsigned char> flags;
+  std::vector<char> cal;  // cal_len_ bytes a frame, NUL-padded
+  std::vector<Var> vars;
+  int cal_id = -1;
+
+  void Reserve(size_t n, size_t cal_len) {
+    for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->reserve(n);
+    for (auto* v : {&alt, &temp, &age}) v->reserve(n);
+    for (auto& v : g) v.reserve(n);
+    seq.reserve(n);
+    fix.reserve(n);
+    flags.reserve(n);
+    cal.reserve(n * cal_len);
+  }
+  void Clear() {
+    for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->clear();
+    for (auto* v : {&alt, &temp, &age}) v->clear();
+    for (auto& v : g) v.clear();
+    seq.clear();
+    fix.clear();
+    flags.clear();
+    cal.clear();
+  }
+  void Add(const TensorFrame& f, size_t cal_len);
+  void DescribeVars();
+};
+
+void NetcdfWriter::Columns::Add(const TensorFrame& f, size_t cal_len) {
+  time.push_back(static_cast<double>(f.utc_ns / 1'000'000'000) +
+                 static_cast<double>(f.utc_ns % 1'000'000'000) * 1e-9);
+  seq.push_back(f.seq);
+  const FramePosition* p = f.position ? &*f.position : nullptr;
+  const bool horizontal = HasFix(f);
+  lat.push_back(horizontal ? p->lat_deg : NC_FILL_DOUBLE);
+  lon.push_back(horizontal ? p->lon_deg : NC_FILL_DOUBLE);
+  alt.push_back(horizontal ? static_cast<float>(p->alt_m) : NC_FILL_FLOAT);
+  age.push_back(p ? static_cast<float>(p->age_s) : NC_FILL_FLOAT);
+  fix.push_back(static_cast<signed char>(p ? p->fix : 0));
+  for (int a = 0; a < 3; ++a) b[a].push_back(f.tensor.centre[a]);
+  tmi.push_back(f.tensor.tmi);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) g[3 * i + j].push_back(static_cast<float>(f.tensor.g(i, j)));
+  temp.push_back(f.temp_C ? static_cast<float>(*f.temp_C) : NC_FILL_FLOAT);
+  flags.push_back(FrameFlags(f));
+  const size_t at = cal.size();
+  cal.resize(at + cal_len, '\0');
+  std::memcpy(cal.data() + at, f.calibration.data(), std::min(cal_len, f.calibration.size()));
+}
+
+void NetcdfWriter::Columns::DescribeVars() {
+  auto add = [this](std::string name, nc_type t, const char* units, const char* std_name,
+                    std::string long_name, auto* column) {
+    vars.push_back({std::move(name), t, units, std_name, std::move(long_name),
+                    [column] { return static_cast<const void*>(column->data()); }});
+  };
+  add("time", NC_DOUBLE, "seconds since 1970-01-01 00:00:00 UTC", "time",
+      "time of the frame (the last averaged ADC frame), UTC", &time);
+  add("seq", NC_UINT64, nullptr, nullptr, "output frame number (the TENSOR line's seq)",
+      &seq);
+  add("lat", NC_DOUBLE, "degrees_north", "latitude", "latitude (WGS 84) of the rig", &lat);
+  add("lon", NC_DOUBLE, "degrees_east", "longitude", "longitude (WGS 84) of the rig", &lon);
+  add("alt", NC_FLOAT, "m", "altitude", "height of the rig above mean sea level", &alt);
+  for (int a = 0; a < 3; ++a)
+    add(std::string("b_") + kAxes[a], NC_DOUBLE, "nT", nullptr,
+        std::string("centre magnetic field, ") + kAxes[a] + " (platform frame)", &b[a]);
+  add("tmi", NC_DOUBLE, "nT", nullptr, "total magnetic intensity (norm of the centre field)",
+      &tmi);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      add(std::string("B") + kAxes[i] + kAxes[j], NC_FLOAT, "nT m-1", nullptr,
+          std::string("magnetic gradient tensor dB") + kAxes[i] + "/d" + kAxes[j],
+          &g[3 * i + j]);
+  add("temperature", NC_FLOAT, "degree_Celsius", nullptr,
+      "mean temperature of the sensor heads", &temp);
+  add("gnss_age", NC_FLOAT, "s", nullptr, "frame time minus the time of the GNSS fix used",
+      &age);
+  add("fix", NC_BYTE, nullptr, nullptr, "GNSS fix mode (0 none, 2 2-D, 3 3-D)", &fix);
+  add("flags", NC_UBYTE, nullptr, nullptr, "frame quality flags", &flags);
+}
+
+bool NetcdfOptions::IsValid(std::string* error) const {
+  if (chunk_frames == 0 || chunk_frames > (1u << 24)) {
+    *error = "netcdf: chunk_frames must be 1..16777216";
+    return false;
+  }
+  if (trajectory.empty()) {
+    *error = "netcdf: trajectory (the trajectory's id) must not be empty";
+    return false;
+  }
+  return true;
+}
+
+NetcdfWriter::NetcdfWriter(std::string path, NetcdfOptions o, int ncid)
+    : path_(std::move(path)), o_(std::move(o)), ncid_(ncid), cols_(new Columns) {
+  cal_len_ = std::max<size_t>(1, o_.calibration_id.size());
+  cols_->Reserve(o_.chunk_frames, cal_len_);
+}
+
+NetcdfWriter::~NetcdfWriter() {
+  if (ncid_ >= 0) nc_close(ncid_);
+}
+
+Result<std::unique_ptr<NetcdfWriter>> NetcdfWriter::Create(const std::string& path,
+                                                           NetcdfOptions o) {
+  std::string why;
+  if (!o.IsValid(&why)) return Error(path + ": " + why);
+  int ncid = -1;
+  if (int rc = nc_create(path.c_str(), NC_NETCDF4 | NC_CLOBBER, &ncid); rc != NC_NOERR)
+    return Error(NcError(path, rc, "cannot create").error());
+  std::unique_ptr<NetcdfWriter> w(new NetcdfWriter(path, std::move(o), ncid));
+  if (Status s = w->Define(); !s) return Error(s.error());
+  return w;
+}
+
+Status NetcdfWriter::Check(int rc, const char* what) const {
+  if (rc == NC_NOERR) return Status::Ok();
+  return NcError(path_, rc, what);
+}
+
+namespace {
+
+Status PutText(int ncid, int var, const char* name, const std::string& value) {
+  const int rc = nc_put_att_text(ncid, var, name, value.size(), value.data());
+  if (rc != NC_NOERR) return Error(std::string("attribute ") + name + ": " + nc_strerror(rc));
+  return Status::Ok();
+}
+
+// _FillValue of the variable's type: the netCDF defaults, which every tool knows.
+int DefineFill(int ncid, const Var& v) {
+  switch (v.type) {
+    case NC_DOUBLE: {
+      const double f = NC_FILL_DOUBLE;
+      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
+    }
+    case NC_FLOAT: {
+      const float f = NC_FILL_FLOAT;
+      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
+    }
+    case NC_BYTE: {
+      const signed char f = NC_FILL_BYTE;
+      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
+    }
+    case NC_UBYTE: {
+      const unsigned char f = NC_FILL_UBYTE;
+      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
+    }
+    case NC_UINT64: {
+      const unsigned long long f = NC_FILL_UINT64;
+      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
+    }
+    default:
+      return NC_NOERR;
+  }
+}
+
+Status DescribeVar(int ncid, const Var& v) {
+  Status s = PutText(ncid, v.id, "long_name", v.long_name);
+  if (s && v.units) s = PutText(ncid, v.id, "units", v.units);
+  if (s && v.standard_name) s = PutText(ncid, v.id, "standard_name", v.standard_name);
+  if (s && v.name != "time" && v.name != "lat" && v.name != "lon" && v.name != "alt")
+    s = PutText(ncid, v.id, "coordinates", kCoordinates);
+  if (!s) return Error(v.name + ": " + s.error());
+  return Status::Ok();
+}
+
+// The attributes CF gives coordinates and flags beyond units and names.
+Status DescribeSpecial(int ncid, const Var& v) {
+  Status s;
+  if (v.name == "time") {
+    s = PutText(ncid, v.id, "calendar", "standard");
+    if (s) s = PutText(ncid, v.id, "axis", "T");
+  } else if (v.name == "lat" || v.name == "lon") {
+    s = PutText(ncid, v.id, "axis", v.name == "lat" ? "Y" : "X");
+  } else if (v.name == "alt") {
+    s = PutText(ncid, v.id, "axis", "Z");
+    if (s) s = PutText(ncid, v.id, "positive", "up");
+  } else if (v.name == "fix") {
+    const signed char values[] = {0, 2, 3};
+    if (int rc = nc_put_att_schar(ncid, v.id, "flag_values", NC_BYTE, 3, values); rc)
+      return Error("fix: flag_values: " + std::string(nc_strerror(rc)));
+    s = PutText(ncid, v.id, "flag_meanings", "no_fix fix_2d fix_3d");
+  } else if (v.name == "flags") {
+    const unsigned char masks[] = {kFlagGap, kFlagNoFix, kFlagOutOfRange, kFlagStaleFix};
+    if (int rc = nc_put_att_uchar(ncid, v.id, "flag_masks", NC_UBYTE, 4, masks); rc)
+      return Error("flags: flag_masks: " + std::string(nc_strerror(rc)));
+    s = PutText(ncid, v.id, "flag_meanings",
+                "gap no_fix out_of_calibrated_range stale_fix");
+  }
+  if (!s) return Error(v.name + ": " + s.error());
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status NetcdfWriter::Define() {
+  int obs = -1, cal_dim = -1, traj_dim = -1;
+  if (Status s = Check(nc_def_dim(ncid_, "obs", NC_UNLIMITED, &obs), "obs"); !s) return s;
+  if (Status s = Check(nc_def_dim(ncid_, "calibration_strlen", cal_len_, &cal_dim), "dim");
+      !s)
+    return s;
+  if (Status s = Check(nc_def_dim(ncid_, "trajectory_strlen", o_.trajectory.size(), &traj_dim),
+                       "dim");
+      !s)
+    return s;
+  cols_->DescribeVars();
+  const size_t chunk = o_.chunk_frames;
+  for (Var& v : cols_->vars) {
+    if (Status s = Check(nc_def_var(ncid_, v.name.c_str(), v.type, 1, &obs, &v.id), "var");
+        !s)
+      return s;
+    if (Status s = Check(nc_def_var_chunking(ncid_, v.id, NC_CHUNKED, &chunk), "chunking");
+        !s)
+      return s;
+    if (Status s = Check(DefineFill(ncid_, v), "fill value"); !s) return s;
+    if (Status s = DescribeVar(ncid_, v); !s) return Error(path_ + ": " + s.error());
+    if (Status s = DescribeSpecial(ncid_, v); !s) return Error(path_ + ": " + s.error());
+    size_t size = 0;
+    if (Status s = Check(nc_inq_type(ncid_, v.type, nullptr, &size), "type"); !s) return s;
+    bytes_per_frame_ += size;
+  }
+  return DefineStrings(obs, cal_dim, traj_dim);
+}
+
+
+// The per-frame calibration id, the trajectory's id, and the global attributes.
+Status NetcdfWriter::DefineStrings(int obs, int cal_dim, int traj_dim) {
+  const int cal_dims[] = {obs, cal_dim};
+  int& cal = cols_->cal_id;
+  if (Status s = Check(nc_def_var(ncid_, "calibration", NC_CHAR, 2, cal_dims, &cal), "var");
+      !s)
+    return s;
+  const size_t chunks[] = {o_.chunk_frames, cal_len_};
+  if (Status s = Check(nc_def_var_chunking(ncid_, cal, NC_CHUNKED, chunks), "chunking"); !s)
+    return s;
+  bytes_per_frame_ += cal_len_;
+  int traj = -1;
+  if (Status s = Check(nc_def_var(ncid_, "trajectory", NC_CHAR, 1, &traj_dim, &traj), "var");
+      !s)
+    return s;
+  Status s = PutText(ncid_, cal, "long_name", "id of the calibration in force");
+  if (s) s = PutText(ncid_, cal, "_Encoding", "utf-8");
+  if (s) s = PutText(ncid_, traj, "cf_role", "trajectory_id");
+  if (s) s = PutText(ncid_, traj, "long_name", "survey trajectory");
+  if (s) s = PutText(ncid_, NC_GLOBAL, "Conventions", "CF-1.8");
+  if (s) s = PutText(ncid_, NC_GLOBAL, "featureType", "trajectory");
+  if (s) s = PutText(ncid_, NC_GLOBAL, "title", "magnetic gradient tensor survey");
+  if (s) s = PutText(ncid_, NC_GLOBAL, "source", o_.source);
+  if (s) s = PutText(ncid_, NC_GLOBAL, "calibration", o_.calibration_json);
+  if (s) s = PutText(ncid_, NC_GLOBAL, "calibration_id", o_.calibration_id);
+  if (s) s = PutText(ncid_, NC_GLOBAL, "rig", o_.rig_json);
+  if (s && !o_.config.empty()) s = PutText(ncid_, NC_GLOBAL, "config", o_.config);
+  if (!s) return Error(path_ + ": " + s.error());
+  if (Status e = Check(nc_enddef(ncid_), "enddef"); !e) return e;
+  return Check(nc_put_var_text(ncid_, traj, o_.trajectory.c_str()), "trajectory");
+}
+
+size_t NetcdfWriter::buffered() const { return cols_->time.size(); }
+
+Status NetcdfWriter::Append(std::span<const TensorFrame> frames) {
+  if (ncid_ < 0) return Error(path_ + ": the file is closed");
+  for (const TensorFrame& f : frames) {
+    cols_->Add(f, cal_len_);
+    if (buffered() >= o_.chunk_frames) {
+      if (Status s = WriteBuffered(); !s) return s;
+    }
+  }
+  return Status::Ok();
+}
+
+Status NetcdfWriter::WriteBuffered() {
+  const size_t n = buffered();
+  if (n == 0) return Status::Ok();
+  const size_t start = written_;
+  for (const Var& v : cols_->vars) {
+    if (Status s = Check(nc_put_vara(ncid_, v.id, &start, &n, v.data()), "write"); !s)
+      return Error(s.error() + " (" + v.name + ")");
+  }
+  const size_t starts[] = {start, 0}, counts[] = {n, cal_len_};
+  if (Status s = Check(nc_put_vara_text(ncid_, cols_->cal_id, starts, counts,
+                                        cols_->cal.data()),
+                       "write calibration");
+      !s)
+    return s;
+  written_ += n;
+  cols_->Clear();
+  return Status::Ok();
+}
+
+Status NetcdfWriter::Flush() {
+  if (ncid_ < 0) return Status::Ok();
+  if (Status s = WriteBuffered(); !s) return s;
+  return Check(nc_sync(ncid_), "sync");
+}
+
+Status NetcdfWriter::Close() {
+  if (ncid_ < 0) return Status::Ok();
+  Status s = WriteBuffered();
+  const int rc = nc_close(ncid_);
+  ncid_ = -1;
+  if (!s) return s;
+  return Check(rc, "close");
+}
+
+}  // namespace tensorcal::rig

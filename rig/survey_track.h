@@ -1,0 +1,32 @@
+// SurveyTrack: what a map needs of a NetCDF survey file (docs/netcdf.md): the
+// positions of the frames with a fix and the tensor's invariant there. Reads any
+// file NetcdfWriter writes (replay's or the daemon's).
+//
+//   auto t = ReadSurveyTrack("survey.nc");
+//   if (!t) ...;                      // the message names the file and variable
+//   for (size_t k = 0; k < t->lat.size(); ++k) plot(t->lon[k], t->lat[k], t->invariant[k]);
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "common/result.h"
+
+namespace tensorcal::rig {
+
+struct SurveyTrack {
+  // Frames with a horizontal fix only (fix ≥ 2, lat and lon not fill values).
+  std::vector<double> lat, lon;
+  // √(−I1) of the gradient tensor, nT/m: I1 = BxxByy + ByyBzz + BxxBzz − Bxy² −
+  // Byz² − Bxz² (Pedersen and Rasmussen), the rotation-invariant strength of
+  // the gradient; for a symmetric trace-free tensor it is ‖G‖_F/√2.
+  std::vector<double> invariant;
+  size_t frames = 0;  // in the file, with a fix or not
+};
+
+Result<SurveyTrack> ReadSurveyTrack(const std::string& path);
+
+// √(−I1) of a tensor given row first (g[3*i+j] = dBi/dj).
+double TensorInvariant(const double* g);
+
+}  // namespace tensorcal::rig
