@@ -45,7 +45,8 @@ const std::string& Capture() {
     b.codes.resize(156 * 16);
     for (int k = 0; k < 2000; ++k) {
       for (size_t i = 0; i < b.codes.size(); ++i)
-        b.codes[i] = static_cast<uint16_t>(30000 + (i * 7 + static_cast<size_t>(k)) % 5000);
+        b.codes[i] =
+            static_cast<uint16_t>(30000 + (i * 7 + static_cast<size_t>(k)) % 5000);
       b.first_frame = static_cast<uint64_t>(k) * 156;
       b.at.mono_ns = k * 10'000'000LL;
       b.at.utc_ns = kUtc0 + b.at.mono_ns;
@@ -107,10 +108,11 @@ void BM_ReplayToNetcdf(benchmark::State& state) {
     rig::NetcdfOptions no;
     no.calibration_id = "2026-12-13T00:00:00Z";
     auto w = rig::NetcdfWriter::Create((dir.path / "out.nc").string(), no);
-    auto sum = capture::Replay(cap, Options(), [](const std::string&) {},
-                               [&](std::span<const rig::TensorFrame> fs) {
-                                 if (!(*w)->Append(fs)) std::abort();
-                               });
+    auto sum = capture::Replay(
+        cap, Options(), [](const std::string&) {},
+        [&](std::span<const rig::TensorFrame> fs) {
+          if (!(*w)->Append(fs)) std::abort();
+        });
     if (!(*w)->Close()) std::abort();
     tensors += sum->tensors;
     bytes += fs::file_size(dir.path / "out.nc");
@@ -158,10 +160,11 @@ void BM_NetcdfSinkCpu(benchmark::State& state) {
       if (sink) sink->Publish(lines);
       std::this_thread::sleep_until(t0 + std::chrono::milliseconds(10 * (block + 1)));
     }
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
-                            .count();
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     state.counters["cpu_pct"] = 100 * (CpuSeconds(RUSAGE_SELF) - cpu0) / wall;
-    if (sink) state.counters["sink_thread_pct"] = 100 * (sink->ThreadCpuSeconds() - sink0) / wall;
+    if (sink)
+      state.counters["sink_thread_pct"] = 100 * (sink->ThreadCpuSeconds() - sink0) / wall;
   }
   if (sink) {
     state.counters["dropped"] = static_cast<double>(sink->Health().dropped);

@@ -46,7 +46,8 @@ int RunSurveyMap() {
 void AddSurveyTools(CLI::App& app) {
   g_map_cmd = app.add_subcommand(
       "survey-map", "map the tensor invariant along the lines of a NetCDF survey file");
-  g_map_cmd->add_option("--netcdf", g_map.netcdf, "survey file (replay's or tensorcald's)")
+  g_map_cmd
+      ->add_option("--netcdf", g_map.netcdf, "survey file (replay's or tensorcald's)")
       ->required();
   g_map_cmd->add_option("--out", g_map.out, "PNG to write")->capture_default_str();
   g_map_cmd->add_option("--gnuplot", g_map.gnuplot, "the gnuplot program")

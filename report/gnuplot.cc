@@ -13,7 +13,8 @@
 
 namespace tensorcal::report {
 
-Result<std::string> RunGnuplot(const std::string& script_text, const std::string& gnuplot) {
+Result<std::string> RunGnuplot(const std::string& script_text,
+                               const std::string& gnuplot) {
   char script[] = "/tmp/tensorcal-plot-XXXXXX";
   const int fd = mkstemp(script);
   if (fd < 0)
@@ -82,7 +83,7 @@ Status PlotMap(const std::vector<double>& lon, const std::vector<double>& lat,
     << "set grid lc rgb '#dddddd'\n"
     << "set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', "
        "4 '#fde725')\n"
-    << "set format x '%.5f'\nset format y '%.5f'\nunset key\n"
+    << "set format x '%.5f'\nset format y '%.5f'\nset xtics rotate by -40\nunset key\n"
     << "$track << EOD\n";
   char row[96];
   for (size_t k = 0; k < lon.size(); ++k) {

@@ -35,9 +35,9 @@ Status NcError(const std::string& path, int rc, const std::string& what) {
 
 uint8_t FrameFlags(const TensorFrame& f) {
   const bool stale = f.position && f.position->stale;
-  return static_cast<uint8_t>((f.gap_before ? kFlagGap : 0) | (HasFix(f) ? 0 : kFlagNoFix) |
-                              (f.temp_out_of_range ? kFlagOutOfRange : 0) |
-                              (stale ? kFlagStaleFix : 0));
+  return static_cast<uint8_t>(
+      (f.gap_before ? kFlagGap : 0) | (HasFix(f) ? 0 : kFlagNoFix) |
+      (f.temp_out_of_range ? kFlagOutOfRange : 0) | (stale ? kFlagStaleFix : 0));
 }
 
 // The frames since the last write, one vector per variable.
@@ -89,12 +89,14 @@ void NetcdfWriter::Columns::Add(const TensorFrame& f, size_t cal_len) {
   for (int a = 0; a < 3; ++a) b[a].push_back(f.tensor.centre[a]);
   tmi.push_back(f.tensor.tmi);
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) g[3 * i + j].push_back(static_cast<float>(f.tensor.g(i, j)));
+    for (int j = 0; j < 3; ++j)
+      g[3 * i + j].push_back(static_cast<float>(f.tensor.g(i, j)));
   temp.push_back(f.temp_C ? static_cast<float>(*f.temp_C) : NC_FILL_FLOAT);
   flags.push_back(FrameFlags(f));
   const size_t at = cal.size();
   cal.resize(at + cal_len, '\0');
-  std::memcpy(cal.data() + at, f.calibration.data(), std::min(cal_len, f.calibration.size()));
+  std::memcpy(cal.data() + at, f.calibration.data(),
+              std::min(cal_len, f.calibration.size()));
 }
 
 void NetcdfWriter::Columns::DescribeVars() {
@@ -107,14 +109,16 @@ void NetcdfWriter::Columns::DescribeVars() {
       "time of the frame (the last averaged ADC frame), UTC", &time);
   add("seq", NC_UINT64, nullptr, nullptr, "output frame number (the TENSOR line's seq)",
       &seq);
-  add("lat", NC_DOUBLE, "degrees_north", "latitude", "latitude (WGS 84) of the rig", &lat);
-  add("lon", NC_DOUBLE, "degrees_east", "longitude", "longitude (WGS 84) of the rig", &lon);
+  add("lat", NC_DOUBLE, "degrees_north", "latitude", "latitude (WGS 84) of the rig",
+      &lat);
+  add("lon", NC_DOUBLE, "degrees_east", "longitude", "longitude (WGS 84) of the rig",
+      &lon);
   add("alt", NC_FLOAT, "m", "altitude", "height of the rig above mean sea level", &alt);
   for (int a = 0; a < 3; ++a)
     add(std::string("b_") + kAxes[a], NC_DOUBLE, "nT", nullptr,
         std::string("centre magnetic field, ") + kAxes[a] + " (platform frame)", &b[a]);
-  add("tmi", NC_DOUBLE, "nT", nullptr, "total magnetic intensity (norm of the centre field)",
-      &tmi);
+  add("tmi", NC_DOUBLE, "nT", nullptr,
+      "total magnetic intensity (norm of the centre field)", &tmi);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       add(std::string("B") + kAxes[i] + kAxes[j], NC_FLOAT, "nT m-1", nullptr,
@@ -122,8 +126,8 @@ void NetcdfWriter::Columns::DescribeVars() {
           &g[3 * i + j]);
   add("temperature", NC_FLOAT, "degree_Celsius", nullptr,
       "mean temperature of the sensor heads", &temp);
-  add("gnss_age", NC_FLOAT, "s", nullptr, "frame time minus the time of the GNSS fix used",
-      &age);
+  add("gnss_age", NC_FLOAT, "s", nullptr,
+      "frame time minus the time of the GNSS fix used", &age);
   add("fix", NC_BYTE, nullptr, nullptr, "GNSS fix mode (0 none, 2 2-D, 3 3-D)", &fix);
   add("flags", NC_UBYTE, nullptr, nullptr, "frame quality flags", &flags);
 }
@@ -171,7 +175,8 @@ namespace {
 
 Status PutText(int ncid, int var, const char* name, const std::string& value) {
   const int rc = nc_put_att_text(ncid, var, name, value.size(), value.data());
-  if (rc != NC_NOERR) return Error(std::string("attribute ") + name + ": " + nc_strerror(rc));
+  if (rc != NC_NOERR)
+    return Error(std::string("attribute ") + name + ": " + nc_strerror(rc));
   return Status::Ok();
 }
 
@@ -245,46 +250,52 @@ Status DescribeSpecial(int ncid, const Var& v) {
 Status NetcdfWriter::Define() {
   int obs = -1, cal_dim = -1, traj_dim = -1;
   if (Status s = Check(nc_def_dim(ncid_, "obs", NC_UNLIMITED, &obs), "obs"); !s) return s;
-  if (Status s = Check(nc_def_dim(ncid_, "calibration_strlen", cal_len_, &cal_dim), "dim");
+  if (Status s =
+          Check(nc_def_dim(ncid_, "calibration_strlen", cal_len_, &cal_dim), "dim");
       !s)
     return s;
-  if (Status s = Check(nc_def_dim(ncid_, "trajectory_strlen", o_.trajectory.size(), &traj_dim),
-                       "dim");
+  if (Status s = Check(
+          nc_def_dim(ncid_, "trajectory_strlen", o_.trajectory.size(), &traj_dim), "dim");
       !s)
     return s;
   cols_->DescribeVars();
   const size_t chunk = o_.chunk_frames;
   for (Var& v : cols_->vars) {
-    if (Status s = Check(nc_def_var(ncid_, v.name.c_str(), v.type, 1, &obs, &v.id), "var");
+    if (Status s =
+            Check(nc_def_var(ncid_, v.name.c_str(), v.type, 1, &obs, &v.id), "var");
         !s)
       return s;
-    if (Status s = Check(nc_def_var_chunking(ncid_, v.id, NC_CHUNKED, &chunk), "chunking");
+    if (Status s =
+            Check(nc_def_var_chunking(ncid_, v.id, NC_CHUNKED, &chunk), "chunking");
         !s)
       return s;
     if (Status s = Check(DefineFill(ncid_, v), "fill value"); !s) return s;
     if (Status s = DescribeVar(ncid_, v); !s) return Error(path_ + ": " + s.error());
     if (Status s = DescribeSpecial(ncid_, v); !s) return Error(path_ + ": " + s.error());
     size_t size = 0;
-    if (Status s = Check(nc_inq_type(ncid_, v.type, nullptr, &size), "type"); !s) return s;
+    if (Status s = Check(nc_inq_type(ncid_, v.type, nullptr, &size), "type"); !s)
+      return s;
     bytes_per_frame_ += size;
   }
   return DefineStrings(obs, cal_dim, traj_dim);
 }
 
-
 // The per-frame calibration id, the trajectory's id, and the global attributes.
 Status NetcdfWriter::DefineStrings(int obs, int cal_dim, int traj_dim) {
   const int cal_dims[] = {obs, cal_dim};
   int& cal = cols_->cal_id;
-  if (Status s = Check(nc_def_var(ncid_, "calibration", NC_CHAR, 2, cal_dims, &cal), "var");
+  if (Status s =
+          Check(nc_def_var(ncid_, "calibration", NC_CHAR, 2, cal_dims, &cal), "var");
       !s)
     return s;
   const size_t chunks[] = {o_.chunk_frames, cal_len_};
-  if (Status s = Check(nc_def_var_chunking(ncid_, cal, NC_CHUNKED, chunks), "chunking"); !s)
+  if (Status s = Check(nc_def_var_chunking(ncid_, cal, NC_CHUNKED, chunks), "chunking");
+      !s)
     return s;
   bytes_per_frame_ += cal_len_;
   int traj = -1;
-  if (Status s = Check(nc_def_var(ncid_, "trajectory", NC_CHAR, 1, &traj_dim, &traj), "var");
+  if (Status s =
+          Check(nc_def_var(ncid_, "trajectory", NC_CHAR, 1, &traj_dim, &traj), "var");
       !s)
     return s;
   Status s = PutText(ncid_, cal, "long_name", "id of the calibration in force");
@@ -326,9 +337,9 @@ Status NetcdfWriter::WriteBuffered() {
       return Error(s.error() + " (" + v.name + ")");
   }
   const size_t starts[] = {start, 0}, counts[] = {n, cal_len_};
-  if (Status s = Check(nc_put_vara_text(ncid_, cols_->cal_id, starts, counts,
-                                        cols_->cal.data()),
-                       "write calibration");
+  if (Status s =
+          Check(nc_put_vara_text(ncid_, cols_->cal_id, starts, counts, cols_->cal.data()),
+                "write calibration");
       !s)
     return s;
   written_ += n;

@@ -47,8 +47,8 @@ struct NetcdfOptions {
   // The id frames carry (TensorFrame::calibration); sizes the per-frame
   // "calibration" variable (a longer id is cut to this length).
   std::string calibration_id;
-  std::string rig_json = "{}";          // the global attribute "rig"
-  std::string config;                   // the global attribute "config" ("" : none)
+  std::string rig_json = "{}";           // the global attribute "rig"
+  std::string config;                    // the global attribute "config" ("" : none)
   std::string trajectory = "tensorcal";  // the trajectory's id (cf_role)
   std::string source = "tensorcal";      // the global attribute "source"
   // Frames buffered per write and per HDF5 chunk along obs: larger is faster,

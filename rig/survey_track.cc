@@ -41,8 +41,8 @@ Status ReadColumn(int nc, const std::string& path, const char* name, size_t n,
 }  // namespace
 
 double TensorInvariant(const double* g) {
-  const double i1 = g[0] * g[4] + g[4] * g[8] + g[0] * g[8] - g[1] * g[3] - g[5] * g[7] -
-                    g[2] * g[6];
+  const double i1 =
+      g[0] * g[4] + g[4] * g[8] + g[0] * g[8] - g[1] * g[3] - g[5] * g[7] - g[2] * g[6];
   return std::sqrt(std::max(0.0, -i1));
 }
 

@@ -4,7 +4,8 @@
 //
 //   auto t = ReadSurveyTrack("survey.nc");
 //   if (!t) ...;                      // the message names the file and variable
-//   for (size_t k = 0; k < t->lat.size(); ++k) plot(t->lon[k], t->lat[k], t->invariant[k]);
+//   for (size_t k = 0; k < t->lat.size(); ++k) plot(t->lon[k], t->lat[k],
+//   t->invariant[k]);
 #pragma once
 
 #include <string>

@@ -54,7 +54,8 @@ void AppendTensorCsvRow(const TensorFrame& f, std::string* out) {
     *out += f.calibration;
   } else {
     *out += '"';
-    for (char c : f.calibration) *out += c == '"' ? std::string("\"\"") : std::string(1, c);
+    for (char c : f.calibration)
+      *out += c == '"' ? std::string("\"\"") : std::string(1, c);
     *out += '"';
   }
   *out += '\n';

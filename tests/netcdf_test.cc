@@ -89,10 +89,12 @@ TEST(NetcdfWriter, FramesAsTheyAreReadBackByNetCDF4WithFillValuesAndFlags) {
       EXPECT_EQ(v["lat"][k], 45.0 + 1e-5 * k);  // a double: every digit
       EXPECT_EQ(v["alt"][k], 300.5);
     } else {
-      EXPECT_TRUE(v["lat"][k].is_null() && v["lon"][k].is_null() && v["alt"][k].is_null());
+      EXPECT_TRUE(v["lat"][k].is_null() && v["lon"][k].is_null() &&
+                  v["alt"][k].is_null());
     }
     EXPECT_EQ(v["temperature"][k].is_null(), !f.temp_C);
-    const int want = (k == 3 ? 1 : 0) | (fix ? 0 : 2) | (k == 5 ? 4 : 0) | (k == 6 ? 8 : 0);
+    const int want =
+        (k == 3 ? 1 : 0) | (fix ? 0 : 2) | (k == 5 ? 4 : 0) | (k == 6 ? 8 : 0);
     EXPECT_EQ(v["flags"][k], want);
     EXPECT_EQ(v["calibration"][k], "2026-12-13T00:00:00Z");
   }
@@ -107,7 +109,8 @@ TEST(NetcdfWriter, AFileThatCannotBeCreatedIsAnErrorNamingIt) {
   EXPECT_THAT(w.error(), HasSubstr("/nonexistent-dir/s.nc: cannot create"));
   rig::NetcdfOptions bad;
   bad.chunk_frames = 0;
-  EXPECT_THAT(rig::NetcdfWriter::Create("/tmp/x.nc", bad).error(), HasSubstr("chunk_frames"));
+  EXPECT_THAT(rig::NetcdfWriter::Create("/tmp/x.nc", bad).error(),
+              HasSubstr("chunk_frames"));
 }
 
 // A small survey: 4 lines of 50 frames, 1e-4° apart, the gradient growing east;
@@ -120,10 +123,8 @@ TEST(SurveyMap, DrawsThePositionedFramesOfAFileAndRefusesOneWithoutPositions) {
   for (int line = 0; line < 4; ++line) {
     for (int k = 0; k < 50; ++k) {
       rig::TensorFrame f = Frame(static_cast<int>(frames.size()));
-      f.position = rig::FramePosition{.lat_deg = 45 + 1e-4 * line,
-                                      .lon_deg = 7 + 2e-5 * k,
-                                      .alt_m = 300,
-                                      .fix = 3};
+      f.position = rig::FramePosition{
+          .lat_deg = 45 + 1e-4 * line, .lon_deg = 7 + 2e-5 * k, .alt_m = 300, .fix = 3};
       f.tensor.g = calib::Mat3::Zero();
       f.tensor.g(0, 0) = k;
       f.tensor.g(1, 1) = -k;
@@ -140,15 +141,19 @@ TEST(SurveyMap, DrawsThePositionedFramesOfAFileAndRefusesOneWithoutPositions) {
   ASSERT_TRUE(png);
   EXPECT_EQ(png->substr(1, 3), "PNG");
   EXPECT_GT(png->size(), 5000u);
-  EXPECT_DOUBLE_EQ(rig::TensorInvariant(std::array<double, 9>{3, 0, 0, 0, -3, 0, 0, 0, 0}.data()),
-                   3.0);  // sqrt(-(3*-3)) = ‖G‖_F/√2
+  EXPECT_DOUBLE_EQ(
+      rig::TensorInvariant(std::array<double, 9>{3, 0, 0, 0, -3, 0, 0, 0, 0}.data()),
+      3.0);  // sqrt(-(3*-3)) = ‖G‖_F/√2
 
   auto w2 = rig::NetcdfWriter::Create((tmp.path() / "none.nc").string(), o);
-  ASSERT_TRUE(w2 && (*w2)->Append(std::vector<rig::TensorFrame>{Frame(4)}) && (*w2)->Close());
-  const auto none = testing::Tensorcal("survey-map --netcdf none.nc --out n.png", tmp.path());
+  ASSERT_TRUE(w2 && (*w2)->Append(std::vector<rig::TensorFrame>{Frame(4)}) &&
+              (*w2)->Close());
+  const auto none =
+      testing::Tensorcal("survey-map --netcdf none.nc --out n.png", tmp.path());
   EXPECT_EQ(none.code, 1);
   EXPECT_THAT(none.err, HasSubstr("none.nc: none of its 1 frames has a position"));
-  const auto bad = testing::Tensorcal("survey-map --netcdf rig.toml --out n.png", tmp.path());
+  const auto bad =
+      testing::Tensorcal("survey-map --netcdf rig.toml --out n.png", tmp.path());
   EXPECT_EQ(bad.code, 1);
   EXPECT_THAT(bad.err, HasSubstr("rig.toml: cannot open as NetCDF"));
 }
@@ -181,7 +186,8 @@ TEST(NetcdfDaemon, KilledBySigkillTheFileHoldsTheFramesUpToTheLastFlush) {
   d.Signal(SIGKILL);
   d.Wait(5);
   std::vector<fs::path> files;
-  for (const auto& e : fs::directory_iterator(state / "survey")) files.push_back(e.path());
+  for (const auto& e : fs::directory_iterator(state / "survey"))
+    files.push_back(e.path());
   ASSERT_EQ(files.size(), 1u) << d.Log();
   EXPECT_EQ(files[0].extension(), ".nc");
   const nlohmann::json dump = Dump(files[0]);

@@ -1,9 +1,8 @@
 // NetcdfSink: TENSOR frames through a queue to a rotated NetCDF file.
 #include "daemon/sinks/netcdf_sink.h"
 
-#include <spdlog/spdlog.h>
-
 #include <pthread.h>
+#include <spdlog/spdlog.h>
 
 #include <ctime>
 #include <filesystem>
@@ -79,7 +78,8 @@ SinkHealth NetcdfSink::Health() const {
 double NetcdfSink::ThreadCpuSeconds() const {
   clockid_t clock{};
   timespec ts{};
-  if (pthread_getcpuclockid(const_cast<std::thread&>(thread_).native_handle(), &clock) != 0 ||
+  if (pthread_getcpuclockid(const_cast<std::thread&>(thread_).native_handle(), &clock) !=
+          0 ||
       clock_gettime(clock, &ts) != 0)
     return 0;
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);

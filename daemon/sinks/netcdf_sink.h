@@ -34,10 +34,10 @@
 namespace tensorcal::daemon {
 
 struct NetcdfSinkOptions {
-  bool enabled = false;   // [netcdf] enabled
-  std::string dir;        // where the files go; "" : STATE_DIR/survey
-  double rotate_mb = 256;  // a new file beyond this size (MB, 1e6 bytes)
-  double flush_s = 1;      // written and synced at least this often, s
+  bool enabled = false;           // [netcdf] enabled
+  std::string dir;                // where the files go; "" : STATE_DIR/survey
+  double rotate_mb = 256;         // a new file beyond this size (MB, 1e6 bytes)
+  double flush_s = 1;             // written and synced at least this often, s
   size_t queue_frames = 1 << 18;  // frames queued at most (16 s at 15 625/s)
   std::string rig_json = "{}";    // the files' "rig" attribute (the daemon sets it)
   std::string config;             // the files' "config" attribute ("" : none)
