@@ -275,8 +275,11 @@ class Replayer {
  public:
   Replayer(const rig::RigConfig& rig, const ReplayOptions& o,
            std::unique_ptr<tmi::LineParser> parser,
-           const std::function<void(const std::string&)>& sink)
-      : proc_(rig, o.decimate), parser_(std::move(parser)), sink_(sink) {
+           const std::function<void(const std::string&)>& sink, const FrameSink& frames)
+      : proc_(rig, o.decimate),
+        parser_(std::move(parser)),
+        sink_(sink),
+        frame_sink_(frames) {
     if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
   }
   void Play(Record& r);
@@ -294,6 +297,7 @@ class Replayer {
   rig::Processor proc_;
   std::unique_ptr<tmi::LineParser> parser_;
   const std::function<void(const std::string&)>& sink_;
+  const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to sink_
   std::optional<int64_t> t0_;  // the first frame's, as in the daemon (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;
   std::optional<uint64_t> next_frame_;  // where the next block should start
@@ -340,9 +344,10 @@ void Replayer::Adc(Record& r) {
   for (const rig::TensorFrame& f : frames_) {
     if (!t0_) t0_ = f.mono_ns;
     if (f.gap_before) ++sum.gaps;
-    sink_(rig::TensorLine(f, *t0_));
+    if (!frame_sink_) sink_(rig::TensorLine(f, *t0_));
     ++sum.tensors;
   }
+  if (frame_sink_ && !frames_.empty()) frame_sink_(frames_);
 }
 
 void Replayer::TmiLine(const Record& r) {
@@ -374,14 +379,15 @@ void Replayer::Command(const Record& r) {
 }  // namespace
 
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
-                             const std::function<void(const std::string&)>& sink) {
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frame_sink) {
   Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
   if (!reader) return Error(reader.error());
   Result<rig::RigConfig> rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
   if (!rig) return Error(rig.error());
   Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
   if (!parser) return Error(path + ": " + parser.error());
-  Replayer replayer(*rig, o, std::move(*parser), sink);
+  Replayer replayer(*rig, o, std::move(*parser), sink, frame_sink);
   std::optional<int64_t> first;
   const auto wall0 = std::chrono::steady_clock::now();
   while (std::optional<Record> r = (*reader)->Next()) {

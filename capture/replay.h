@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,7 @@
 #include "drivers/registry.h"
 #include "drivers/tmi/tmi.h"
 #include "rig/rig_config.h"
+#include "rig/tensor_frame.h"
 
 namespace tensorcal::capture {
 
@@ -70,8 +72,12 @@ struct ReplaySummary {
 // with the formatters and the clock of the daemon's stream: t counts from the
 // first TENSOR frame, and lines before it have none. So a capture the daemon
 // wrote from its start replays to the TMI lines it streamed, byte for byte
-// (a rotated capture's later files start their own clock).
+// (a rotated capture's later files start their own clock). With `frames` set,
+// the TENSOR frames go there instead (a block's at a time, for a writer that
+// takes frames: NetCDF, CSV) and sink gets the other lines.
+using FrameSink = std::function<void(std::span<const rig::TensorFrame>)>;
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& options,
-                             const std::function<void(const std::string&)>& sink);
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frames = {});
 
 }  // namespace tensorcal::capture

@@ -20,6 +20,7 @@
 #include "common/result.h"
 #include "daemon/rig.h"
 #include "daemon/sinks/mqtt_sink.h"
+#include "daemon/sinks/netcdf_sink.h"
 #include "drivers/adc/adc.h"
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/modbus_tmi.h"
@@ -81,6 +82,8 @@ struct Config {
   std::vector<double> temperature_c_per_v, temperature_offset_C;
   // [adc] sim_scenario: a scenario TOML the simulated card follows ("" : the paper's).
   std::string sim_scenario;
+  // [netcdf] (daemon/sinks/netcdf_sink.h); dir "" is STATE_DIR/survey.
+  NetcdfSinkOptions netcdf;
   // [capture]
   bool capture = true;
   double capture_rotate_mb = 512;
