@@ -11,6 +11,8 @@ packages=(
   # the tests and benches
   libgtest-dev libgmock-dev libbenchmark-dev libpng-dev clang-format
   socat libumockdev-dev umockdev systemd
+  # the NetCDF-CF survey output (its tests read the files back with python3-netcdf4)
+  libnetcdf-dev
   # the MQTT output's tests: a real broker, and a CA made by openssl
   libmosquitto-dev mosquitto mosquitto-clients openssl
   # the fuzz targets (libFuzzer is in clang's runtime, a mere recommend of clang)
