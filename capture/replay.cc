@@ -298,7 +298,7 @@ class Replayer {
   std::unique_ptr<tmi::LineParser> parser_;
   const std::function<void(const std::string&)>& sink_;
   const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to sink_
-  std::optional<int64_t> t0_;  // the first frame's, as in the daemon (TENSOR t = 0)
+  std::optional<int64_t> t0_;    // the first frame's, as in the daemon (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;
   std::optional<uint64_t> next_frame_;  // where the next block should start
 };

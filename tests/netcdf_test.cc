@@ -173,7 +173,7 @@ TEST(NetcdfDaemon, KilledBySigkillTheFileHoldsTheFramesUpToTheLastFlush) {
   testing::Daemon d(tmp.path() / "rig.toml", tmp.path() / "log.txt");
   const int port = d.Port();
   ASSERT_GT(port, 0) << d.Log();
-  testing::Stream s(port);
+  testing::StreamClient s(port);
   std::map<uint64_t, double> tmi;  // seq -> the stream's tmi
   for (int k = 0; k < 150; ++k) {
     const nlohmann::json j = s.Next("TENSOR");

@@ -496,6 +496,7 @@ TEST(Daemon, ASessionsPlatformReadingsAndCommandsAreCapturedAndReplayed) {
                               R"("command":"move","roll":-?[0-9.]+,"pitch":-?[0-9.]+,)"
                               R"("yaw":-?[0-9.]+\})"));
   EXPECT_GE(platform.size(), 1u);  // where it settled, read after the move
+}
 
 // Issue 12 through the daemon: a simulated rig whose heads warm by 10 °C/s, the
 // card's channels 12..15 carrying their temperatures, and a calibration with

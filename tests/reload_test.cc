@@ -27,13 +27,14 @@ namespace fs = std::filesystem;
 class ReloadTest : public ::testing::Test {
  protected:
   // The simulated rig, as TOML literals by key; channels 2..13 of 0..15 so that
-  // either end of the card's range can move.
+  // either end of the card's range can move, and 14, 15 free for temperatures.
   std::map<std::string, std::string> Base() const {
     return {{"daemon.state_dir", "\"" + (tmp_.path() / "state").string() + "\""},
             {"adc.driver", "\"sim\""},
             {"adc.rate_hz", "200"},
             {"adc.last_channel", "15"},
             {"adc.channel_of", "[2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13]"},
+            {"temperature.channels", "[14, 15]"},
             {"platform.driver", "\"sim\""},
             {"platform.endpoint", "\"tcp://127.0.0.1:0\""},
             {"tmi.driver", "\"sim\""},
@@ -75,11 +76,16 @@ KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::pa
       {"calibration.plan", std::string("random:30")},
       {"stream.listen", std::string("127.0.0.1:1")},
       {"stream.output_rate_hz", 40.0},
+      {"temperature.offset_C", std::vector<double>{1.5}},  // 0 doubled is 0
   };
   if (auto it = special.find(k.spec.name); it != special.end()) return it->second;
   if (k.spec.name == "daemon.state_dir") return (tmp / "state2").string();
   if (k.spec.name == "stream.file") return (tmp / "lines.ndjson").string();
   if (k.spec.name == "adc.capture") return (tmp / "none.tcap").string();
+  if (k.spec.name == "adc.sim_scenario") {  // must be a scenario that reads
+    std::ofstream(tmp / "scenario.toml") << "presets = \"paper\"\n";
+    return (tmp / "scenario.toml").string();
+  }
   KeyValue v = now;
   if (auto* b = std::get_if<bool>(&v)) {
     *b = !*b;
