@@ -91,13 +91,21 @@ void SessionTest::ExpectABlockedFileFails(const std::string& name,
   ASSERT_NO_FATAL_FAILURE(Start());
   Daemon& d = *d_;
   StreamClient& s = *s_;
-  const nlohmann::json end = End(s);
-  ASSERT_FALSE(end.is_null()) << d.Log();
-  EXPECT_EQ(end["state"], "failed");
-  EXPECT_THAT(end.value("reason", ""), HasSubstr(file + ": cannot open: Is a directory"));
+  // A session that fails at its first write (log.txt, at the start) may end
+  // before this client connects: its SESSION line is then gone, and STATUS,
+  // which every client gets, is where the stream says it.
+  const bool at_start = file == "log.txt";
+  const nlohmann::json end = at_start ? nlohmann::json() : End(s);
+  if (!at_start) {
+    ASSERT_FALSE(end.is_null()) << d.Log();
+    EXPECT_EQ(end["state"], "failed");
+  }
   const nlohmann::json js = SessionJson(name);
   EXPECT_EQ(js["state"], "failed");
-  EXPECT_EQ(js["reason"], end["reason"]);
+  EXPECT_THAT(js.value("reason", ""), HasSubstr(file + ": cannot open: Is a directory"));
+  if (!at_start) {
+    EXPECT_EQ(js["reason"], end["reason"]);
+  }
   EXPECT_THAT(SessionStatus(s), HasSubstr("failed: "));
   EXPECT_THAT(d.Log(), HasSubstr("session " + name + " failed: "));
   StreamsOnAndStops();
