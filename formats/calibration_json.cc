@@ -224,14 +224,18 @@ std::string FormatCalibrationJson(const CalibrationFile& file) {
   return j.dump(2) + "\n";
 }
 
-Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
-                                             const std::string& name) {
-  json j;
+namespace {
+
+// The text as JSON, or why not, naming the file.
+Result<json> ParseJsonText(const std::string& text, const std::string& name) {
   try {
-    j = json::parse(text);
+    return json::parse(text);
   } catch (const json::parse_error& e) {
     return Error(name + ": not valid JSON: " + e.what());
   }
+}
+
+Result<CalibrationFile> CalibrationFromJson(const json& j, const std::string& name) {
   try {
     if (!j.is_object()) return Error(name + ": expected a JSON object");
     if (!j.contains("format")) return Error(name + ": no 'format' member");
@@ -340,6 +344,15 @@ Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
   }
 }
 
+}  // namespace
+
+Result<CalibrationFile> ParseCalibrationJson(const std::string& text,
+                                             const std::string& name) {
+  Result<json> j = ParseJsonText(text, name);
+  if (!j) return Error(j.error());
+  return CalibrationFromJson(*j, name);
+}
+
 Result<CalibrationFile> ReadCalibrationJson(const std::string& path) {
   Result<std::string> text = ReadFile(path);
   if (!text) return Error(text.error());
@@ -348,16 +361,13 @@ Result<CalibrationFile> ReadCalibrationJson(const std::string& path) {
 
 Result<LabTemperature> ParseTemperatureModelJson(const std::string& text,
                                                  const std::string& name) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    return Error(name + ": not valid JSON: " + e.what());
-  }
+  Result<json> parsed = ParseJsonText(text, name);
+  if (!parsed) return Error(parsed.error());
+  const json& j = *parsed;
   try {
     const std::string fmt = j.is_object() ? j.value("format", "") : "";
     if (fmt == kCalibrationFormat) {
-      Result<CalibrationFile> f = ParseCalibrationJson(text, name);
+      Result<CalibrationFile> f = CalibrationFromJson(j, name);
       if (!f) return Error(f.error());
       if (!f->cal.temperature)
         return Error(name + ": the calibration has no temperature model");
