@@ -279,49 +279,76 @@ CaptureWriter::~CaptureWriter() {
 
 void CaptureWriter::Add(const Record& r) { buffer_ += EncodeRecord(r); }
 
-void CaptureWriter::AddAdc(const drivers::adc::AdcBlock& b) {
-  Record r;
-  r.type = RecordType::kAdcBlock;
-  r.at = b.at;
+Record AdcRecord(const drivers::adc::AdcBlock& b) {
+  Record r = Stamped(RecordType::kAdcBlock, b.at);
   r.adc = b;
-  Add(r);
+  return r;
 }
 
+Record TmiLineRecord(const drivers::Timestamp& at, std::string_view line) {
+  Record r = Stamped(RecordType::kTmiLine, at);
+  r.text = std::string(line);
+  return r;
+}
+
+Record PlatformRecord(const drivers::Timestamp& at, const PlatformReading& p) {
+  Record r = Stamped(RecordType::kPlatform, at);
+  r.platform = p;
+  return r;
+}
+
+Record EventRecord(const drivers::Timestamp& at, std::string_view json) {
+  Record r = Stamped(RecordType::kEvent, at);
+  r.text = std::string(json);
+  return r;
+}
+
+Record TmiReadingRecord(const drivers::Timestamp& at, const TmiValue& v) {
+  Record r = Stamped(RecordType::kTmiReading, at);
+  r.tmi = v;
+  return r;
+}
+
+Record TmiRejectedRecord(const drivers::Timestamp& at, std::string_view what,
+                         std::string_view why) {
+  Record r = Stamped(RecordType::kTmiRejected, at);
+  r.text = std::string(what);
+  r.why = std::string(why);
+  return r;
+}
+
+Record PlatformCommandRecord(const drivers::Timestamp& at, const PlatformCommand& c) {
+  Record r = Stamped(RecordType::kPlatformCommand, at);
+  r.command = c;
+  return r;
+}
+
+void CaptureWriter::AddAdc(const drivers::adc::AdcBlock& b) { Add(AdcRecord(b)); }
+
 void CaptureWriter::AddTmiLine(const drivers::Timestamp& at, std::string_view line) {
-  AddText(RecordType::kTmiLine, at, line);
+  Add(TmiLineRecord(at, line));
 }
 
 void CaptureWriter::AddPlatform(const drivers::Timestamp& at, const PlatformReading& p) {
-  Record r;
-  r.type = RecordType::kPlatform;
-  r.at = at;
-  r.platform = p;
-  Add(r);
+  Add(PlatformRecord(at, p));
 }
 
 void CaptureWriter::AddEvent(const drivers::Timestamp& at, std::string_view json) {
-  AddText(RecordType::kEvent, at, json);
+  Add(EventRecord(at, json));
 }
 
 void CaptureWriter::AddTmiReading(const drivers::Timestamp& at, const TmiValue& v) {
-  Record r = Stamped(RecordType::kTmiReading, at);
-  r.tmi = v;
-  Add(r);
+  Add(TmiReadingRecord(at, v));
 }
 
 void CaptureWriter::AddTmiRejected(const drivers::Timestamp& at, std::string_view what,
                                    std::string_view why) {
-  Record r = Stamped(RecordType::kTmiRejected, at);
-  r.text = std::string(what);
-  r.why = std::string(why);
-  Add(r);
+  Add(TmiRejectedRecord(at, what, why));
 }
 
 void CaptureWriter::AddPlatformCommand(const drivers::Timestamp& at,
                                        const PlatformCommand& c) {
-  Record r = Stamped(RecordType::kPlatformCommand, at);
-  r.command = c;
-  Add(r);
+  Add(PlatformCommandRecord(at, c));
 }
 
 std::string_view CommandName(PlatformCommand::Kind k) {
@@ -334,15 +361,6 @@ std::string_view CommandName(PlatformCommand::Kind k) {
       return "stop";
   }
   return "?";
-}
-
-void CaptureWriter::AddText(RecordType type, const drivers::Timestamp& at,
-                            std::string_view text) {
-  Record r;
-  r.type = type;
-  r.at = at;
-  r.text = std::string(text);
-  Add(r);
 }
 
 Status CaptureWriter::MaybeFlush() {

@@ -80,6 +80,17 @@ struct Record {
   uint64_t offset = 0;         // where it starts in the file
 };
 
+// One record of each kind, made here for every writer (CaptureWriter, the
+// daemon's rotating capture), so a kind's fields are filled in one place.
+Record AdcRecord(const drivers::adc::AdcBlock& b);
+Record TmiLineRecord(const drivers::Timestamp& at, std::string_view line);
+Record PlatformRecord(const drivers::Timestamp& at, const PlatformReading& p);
+Record EventRecord(const drivers::Timestamp& at, std::string_view json);
+Record TmiReadingRecord(const drivers::Timestamp& at, const TmiValue& v);
+Record TmiRejectedRecord(const drivers::Timestamp& at, std::string_view what,
+                         std::string_view why);
+Record PlatformCommandRecord(const drivers::Timestamp& at, const PlatformCommand& c);
+
 // Payload encoding, shared by the writer, the reader and the fuzz target.
 std::string EncodeRecord(const Record& r);
 // Decodes one record at the start of `bytes`. Returns nullopt with *consumed = 0
@@ -116,7 +127,6 @@ class CaptureWriter {
   const std::string& path() const { return path_; }
 
  private:
-  void AddText(RecordType type, const drivers::Timestamp& at, std::string_view text);
   CaptureWriter(int fd, std::string path, double flush_s)
       : fd_(fd), path_(std::move(path)), flush_s_(flush_s) {}
   int fd_;

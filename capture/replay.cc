@@ -169,12 +169,18 @@ class ReplayPlatform final : public platform::Platform {
 
 // A block whose first frame is past where the previous one ended, with no gap
 // of its own: the blocks between were in records the reader skipped as
-// corrupt. Every lost frame is a gap, so that one is marked too.
+// corrupt. One whose count went back starts another run of the card (a later
+// capture file of a restarted daemon, or files given out of order). Every lost
+// frame is a gap, so both are marked too.
 void MarkHole(adc::AdcBlock* b, std::optional<uint64_t>* next_frame) {
-  if (*next_frame && b->first_frame > **next_frame && !b->gap_before) {
+  if (*next_frame && b->first_frame != **next_frame && !b->gap_before) {
     b->gap_before = true;
-    b->gap_reason = std::to_string(b->first_frame - **next_frame) +
-                    " frames missing from the capture (corrupt records skipped)";
+    b->gap_reason =
+        b->first_frame > **next_frame
+            ? std::to_string(b->first_frame - **next_frame) +
+                  " frames missing from the capture (corrupt records skipped)"
+            : "the frame count went back from " + std::to_string(**next_frame) + " to " +
+                  std::to_string(b->first_frame) + " (another run of the card)";
   }
   *next_frame = b->first_frame + b->frames();
 }
@@ -378,27 +384,56 @@ void Replayer::Command(const Record& r) {
 
 }  // namespace
 
+namespace {
+
+// One capture's records into the replayer; `first` is the pacing origin, kept
+// across files so that real time runs on over a rotation.
+void PlayFile(CaptureReader* reader, const ReplayOptions& o,
+              std::optional<int64_t>* first, std::chrono::steady_clock::time_point wall0,
+              Replayer* replayer) {
+  while (std::optional<Record> r = reader->Next()) {
+    if (!*first) *first = r->at.mono_ns;
+    if (o.real_time)
+      std::this_thread::sleep_until(wall0 +
+                                    std::chrono::nanoseconds(r->at.mono_ns - **first));
+    replayer->Play(*r);
+  }
+  for (const std::string& w : reader->warnings()) replayer->sum.warnings.push_back(w);
+}
+
+}  // namespace
+
+Result<ReplaySummary> Replay(std::span<const std::string> paths, const ReplayOptions& o,
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frame_sink) {
+  if (paths.empty()) return Error("no capture to replay");
+  std::optional<Replayer> replayer;
+  std::string rig0;  // the first file's rig: every later file must have the same
+  std::optional<int64_t> first;
+  const auto wall0 = std::chrono::steady_clock::now();
+  for (const std::string& path : paths) {
+    Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
+    if (!reader) return Error(reader.error());
+    Result<rig::RigConfig> rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
+    if (!rig) return Error(rig.error());
+    if (!replayer) {
+      Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
+      if (!parser) return Error(path + ": " + parser.error());
+      replayer.emplace(*rig, o, std::move(*parser), sink, frame_sink);
+      rig0 = rig->ToJson();
+    } else if (rig->ToJson() != rig0) {
+      return Error(path + ": its rig (channels, scales, baseline) is not that of " +
+                   paths.front() + "; replay the two separately");
+    }
+    PlayFile(reader->get(), o, &first, wall0, &*replayer);
+  }
+  return replayer->sum;
+}
+
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
                              const std::function<void(const std::string&)>& sink,
                              const FrameSink& frame_sink) {
-  Result<std::unique_ptr<CaptureReader>> reader = CaptureReader::Open(path);
-  if (!reader) return Error(reader.error());
-  Result<rig::RigConfig> rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
-  if (!rig) return Error(rig.error());
-  Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
-  if (!parser) return Error(path + ": " + parser.error());
-  Replayer replayer(*rig, o, std::move(*parser), sink, frame_sink);
-  std::optional<int64_t> first;
-  const auto wall0 = std::chrono::steady_clock::now();
-  while (std::optional<Record> r = (*reader)->Next()) {
-    if (!first) first = r->at.mono_ns;
-    if (o.real_time)
-      std::this_thread::sleep_until(wall0 +
-                                    std::chrono::nanoseconds(r->at.mono_ns - *first));
-    replayer.Play(*r);
-  }
-  replayer.sum.warnings = (*reader)->warnings();
-  return replayer.sum;
+  return Replay(std::span<const std::string>(&path, 1), o, sink, frame_sink);
 }
 
 }  // namespace tensorcal::capture

@@ -72,11 +72,20 @@ struct ReplaySummary {
 // with the formatters and the clock of the daemon's stream: t counts from the
 // first TENSOR frame, and lines before it have none. So a capture the daemon
 // wrote from its start replays to the TMI lines it streamed, byte for byte
-// (a rotated capture's later files start their own clock). With `frames` set,
-// the TENSOR frames go there instead (a block's at a time, for a writer that
-// takes frames: NetCDF, CSV) and sink gets the other lines.
+// (a rotated capture's later files start their own clock, unless they are
+// replayed after the earlier ones, below). With `frames` set, the TENSOR frames go
+// there instead (a block's at a time, for a writer that takes frames: NetCDF, CSV)
+// and sink gets the other lines.
 using FrameSink = std::function<void(std::span<const rig::TensorFrame>)>;
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& options,
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frames = {});
+// Several captures, in the order given, as one stream: the files a daemon rotated
+// (a day of them, say) replay with one clock, one averaging and one processing
+// state, as the daemon streamed them, and a hole between two files is a gap.
+// Every file must have the first one's rig.
+Result<ReplaySummary> Replay(std::span<const std::string> paths,
+                             const ReplayOptions& options,
                              const std::function<void(const std::string&)>& sink,
                              const FrameSink& frames = {});
 

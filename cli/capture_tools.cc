@@ -14,7 +14,9 @@
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "capture/capture.h"
 #include "capture/replay.h"
@@ -52,7 +54,8 @@ struct StreamArgs {
 CLI::App* g_str_cmd = nullptr;
 
 struct ReplayArgs {
-  std::string capture, calibration, out = "-", tmi_format = "gsm19", format = "ndjson";
+  std::vector<std::string> captures;  // in order: a rotated capture's files as one
+  std::string calibration, out = "-", tmi_format = "gsm19", format = "ndjson";
   int decimate = 1;
   bool real_time = false;
 } g_rep;
@@ -340,14 +343,20 @@ bool ReplayOptionsFromArgs(capture::ReplayOptions* o, std::string* cal_json) {
   return true;
 }
 
+std::string Joined(const std::vector<std::string>& files) {
+  std::string all;
+  for (const std::string& f : files) all += (all.empty() ? "" : ", ") + f;
+  return all;
+}
+
 void PrintReplaySummary(const capture::ReplaySummary& sum) {
   for (const std::string& w : sum.warnings)
     std::cerr << "tensorcal replay: warning: " << w << "\n";
-  std::cerr << g_rep.capture << ": " << sum.adc_blocks << " ADC blocks (" << sum.frames
-            << " frames, " << sum.gaps << " gaps) → " << sum.tensors << " tensors; "
-            << sum.tmi_lines << " magnetometer lines (" << sum.tmi_readings
-            << " readings); " << sum.platform << " platform readings; " << sum.events
-            << " events\n";
+  std::cerr << Joined(g_rep.captures) << ": " << sum.adc_blocks << " ADC blocks ("
+            << sum.frames << " frames, " << sum.gaps << " gaps) → " << sum.tensors
+            << " tensors; " << sum.tmi_lines << " magnetometer lines ("
+            << sum.tmi_readings << " readings); " << sum.platform
+            << " platform readings; " << sum.events << " events\n";
 }
 
 // The capture's rig, as the NetCDF file's "rig" attribute.
@@ -362,7 +371,7 @@ Result<std::string> CaptureRigJson(const std::string& path) {
 // Frames to a NetCDF file written beside --out and renamed over it when complete,
 // so that a failed replay never leaves a file that looks whole.
 int ReplayToNetcdf(const capture::ReplayOptions& o, const std::string& cal_json) {
-  auto rig_json = CaptureRigJson(g_rep.capture);
+  auto rig_json = CaptureRigJson(g_rep.captures.front());
   if (!rig_json) {
     std::cerr << "tensorcal replay: " << rig_json.error() << "\n";
     return 1;
@@ -371,9 +380,9 @@ int ReplayToNetcdf(const capture::ReplayOptions& o, const std::string& cal_json)
   no.calibration_json = cal_json;
   no.calibration_id = o.calibration_id;
   no.rig_json = *rig_json;
-  no.trajectory = std::filesystem::path(g_rep.capture).stem().string();
+  no.trajectory = std::filesystem::path(g_rep.captures.front()).stem().string();
   if (no.trajectory.empty()) no.trajectory = "tensorcal";
-  no.source = "tensorcal " TENSORCAL_VERSION " replay of " + g_rep.capture;
+  no.source = "tensorcal " TENSORCAL_VERSION " replay of " + Joined(g_rep.captures);
   const std::string tmp = g_rep.out + ".part";
   auto w = rig::NetcdfWriter::Create(tmp, no);
   if (!w) {
@@ -382,7 +391,7 @@ int ReplayToNetcdf(const capture::ReplayOptions& o, const std::string& cal_json)
   }
   Status written = Status::Ok();
   auto sum = capture::Replay(
-      g_rep.capture, o, [](const std::string&) {},
+      g_rep.captures, o, [](const std::string&) {},
       [&](std::span<const rig::TensorFrame> frames) {
         if (written) written = (*w)->Append(frames);
       });
@@ -419,7 +428,7 @@ int ReplayToText(const capture::ReplayOptions& o) {
     };
   }
   auto sum = capture::Replay(
-      g_rep.capture, o,
+      g_rep.captures, o,
       [&](const std::string& line) {
         if (csv) return;
         out += line;
@@ -480,7 +489,10 @@ void AddCaptureTools(CLI::App& app) {
 
   g_rep_cmd = app.add_subcommand(
       "replay", "run the processing path over a capture (NDJSON, CSV, NetCDF)");
-  g_rep_cmd->add_option("--capture", g_rep.capture, "capture file")->required();
+  g_rep_cmd
+      ->add_option("--capture", g_rep.captures,
+                   "capture file; several (a rotated capture's, in order) play as one")
+      ->required();
   g_rep_cmd->add_option("--calibration", g_rep.calibration,
                         "calibration JSON (none: raw vectors)");
   g_rep_cmd->add_option("--decimate", g_rep.decimate, "ADC frames averaged per TENSOR")

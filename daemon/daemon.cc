@@ -265,31 +265,18 @@ bool Daemon::DrainReadings() {
     rig::TmiReport rep{.utc_ns = r->at.utc_ns, .reading = false, .dropped = r->why};
     if (t0_) rep.t = (r->at.mono_ns - *t0_) / 1e9;
     out_.Publish(LineClass::kTmi, r->at.utc_ns, rig::TmiLine(rep));
-    if (capture_) {
-      capture::Record rec;
-      rec.type = capture::RecordType::kTmiRejected;
-      rec.at = r->at;
-      rec.text = r->what;
-      rec.why = r->why;
-      capture_->Add(rec);
-    }
+    if (capture_) capture_->Add(capture::TmiRejectedRecord(r->at, r->what, r->why));
   }
   return any;
 }
 
 void Daemon::CaptureReading(const drivers::tmi::TmiReading& r) {
   if (!capture_) return;
-  capture::Record rec;
-  rec.at = r.at;
-  if (!r.line.empty()) {
-    rec.type = capture::RecordType::kTmiLine;
-    rec.text = r.line;  // as received: replays through the same parser
-  } else {
-    // An instrument with no text (Modbus): the reading itself.
-    rec.type = capture::RecordType::kTmiReading;
-    rec.tmi = {r.field_nT, r.quality, r.device_time};
-  }
-  capture_->Add(rec);
+  // As received, so it replays through the same parser; an instrument with no
+  // text (Modbus) gives the reading itself.
+  capture_->Add(!r.line.empty() ? capture::TmiLineRecord(r.at, r.line)
+                                : capture::TmiReadingRecord(
+                                      r.at, {r.field_nT, r.quality, r.device_time}));
 }
 
 bool Daemon::DrainMailbox() {

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 
+#include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 
 namespace tensorcal::daemon {
@@ -71,9 +72,7 @@ void FileSink::MaybeRotate() {
   if (std::ftell(f_) <= o_.rotate_mb * 1e6) return;
   std::fclose(f_);
   f_ = nullptr;
-  std::string to = o_.path + "." + formats::NowIso8601();
-  for (int n = 1; std::filesystem::exists(to); ++n)  // two rotations in one second
-    to = o_.path + "." + formats::NowIso8601() + "." + std::to_string(n);
+  const std::string to = formats::UnusedPath(o_.path + "." + formats::NowIso8601(), "");
   std::error_code ec;
   std::filesystem::rename(o_.path, to, ec);
   if (ec)

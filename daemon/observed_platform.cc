@@ -23,11 +23,9 @@ Status ObservedPlatform::Command(capture::PlatformCommand::Kind kind,
     board_->Add(Counter::kDeviceErrors);
     board_->DeviceError("platform", s.error());
   }
-  capture::Record r;
-  r.type = capture::RecordType::kPlatformCommand;
-  r.at = drivers::Timestamp::Now();
-  r.command = {kind, a.x(), a.y(), a.z(), s ? std::string() : s.error()};
-  box_->Post(std::move(r));
+  box_->Post(capture::PlatformCommandRecord(
+      drivers::Timestamp::Now(),
+      {kind, a.x(), a.y(), a.z(), s ? std::string() : s.error()}));
   return s;
 }
 
@@ -60,14 +58,12 @@ Result<platform::PlatformState> ObservedPlatform::Reading(
   }
   board_->DeviceState("platform",
                       s->fault ? "fault " + std::to_string(s->fault_code) : "ok");
-  capture::Record r;
-  r.type = capture::RecordType::kPlatform;
-  r.at = drivers::Timestamp::Now();
-  r.platform = {s->attitude_deg.x(), s->attitude_deg.y(), s->attitude_deg.z(),
-                static_cast<uint16_t>(s->moving | s->in_position << 1 | s->fault << 2 |
-                                      s->homed << 3),
-                s->fault_code};
-  box_->Post(std::move(r));
+  box_->Post(capture::PlatformRecord(
+      drivers::Timestamp::Now(),
+      {s->attitude_deg.x(), s->attitude_deg.y(), s->attitude_deg.z(),
+       static_cast<uint16_t>(s->moving | s->in_position << 1 | s->fault << 2 |
+                             s->homed << 3),
+       s->fault_code}));
   return s;
 }
 

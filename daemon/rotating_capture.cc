@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 
 namespace tensorcal::daemon {
@@ -45,10 +46,8 @@ bool RotatingCapture::OpenNext() {
     }
   }
   w_.reset();
-  const std::string stem = "capture-" + formats::NowIso8601();
-  fs::path p = fs::path(o_.folder) / (stem + ".tcap");
-  for (int n = 1; fs::exists(p); ++n)  // two files within one second
-    p = fs::path(o_.folder) / (stem + "." + std::to_string(n) + ".tcap");
+  const fs::path p = formats::UnusedPath(
+      (fs::path(o_.folder) / ("capture-" + formats::NowIso8601())).string(), ".tcap");
   auto w = capture::CaptureWriter::Create(p.string(), header_, o_.flush_s);
   if (!w) {
     std::error_code ec;  // no empty file per retry on a full disk
@@ -91,10 +90,7 @@ void RotatingCapture::Add(const capture::Record& r) {
 }
 
 void RotatingCapture::AddAdc(const drivers::adc::AdcBlock& b) {
-  capture::Record r;
-  r.type = capture::RecordType::kAdcBlock;
-  r.at = b.at;
-  r.adc = b;
+  capture::Record r = capture::AdcRecord(b);
   if (w_ && lost_now_ > 0) {  // the hole the failure left, for replay to report
     const std::string lost =
         "capture lost " + std::to_string(lost_now_) + " records (" + lost_why_ + ")";

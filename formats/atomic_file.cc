@@ -108,4 +108,11 @@ Result<std::string> ReadFile(const std::string& path) {
   return out;
 }
 
+std::string UnusedPath(const std::string& stem, const std::string& ext) {
+  std::string p = stem + ext;
+  for (int n = 1; std::filesystem::exists(p); ++n)
+    p = stem + "." + std::to_string(n) + ext;
+  return p;
+}
+
 }  // namespace tensorcal::formats

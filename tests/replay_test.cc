@@ -13,6 +13,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <string>
+#include <tuple>
+#include <vector>
 
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
@@ -139,6 +142,56 @@ TEST_F(Replay, ASkippedAdcRecordIsMarkedAsAGap) {
   }
   EXPECT_EQ(holes, 1);
   EXPECT_THAT(r.err, HasSubstr("2 gaps"));  // the recorded overrun and the hole
+}
+
+// A capture the daemon rotated, given in order, replays as the one stream it was:
+// the same clock, averaging and gap detection as the unrotated file. Cut between
+// two ADC blocks where a TENSOR average is half full, so a replay that restarted
+// its state per file would differ.
+TEST_F(Replay, RotatedFilesGivenInOrderReplayAsOneCapture) {
+  auto reader = CaptureReader::Open(kData + "/sim-rig.tcap");
+  ASSERT_TRUE(reader) << reader.error();
+  const std::string header = (*reader)->header_json();
+  std::vector<Record> all;
+  while (auto r = (*reader)->Next()) all.push_back(*r);
+  size_t cut = all.size() / 2;
+  while (cut < all.size() && all[cut].type != RecordType::kAdcBlock) ++cut;
+  ASSERT_LT(cut, all.size());
+  for (const auto& [name, from, to] :
+       {std::tuple{"a.tcap", size_t{0}, cut}, std::tuple{"b.tcap", cut, all.size()}}) {
+    auto w = CaptureWriter::Create((dir_ / name).string(), header);
+    ASSERT_TRUE(w) << w.error();
+    for (size_t i = from; i < to; ++i) (*w)->Add(all[i]);
+    ASSERT_TRUE((*w)->Flush());
+  }
+  const std::string opts =
+      " --calibration " + kData + "/sim-rig.calibration.json --decimate 10";
+  const auto both = Tensorcal("replay --capture a.tcap --capture b.tcap" + opts, dir_);
+  ASSERT_EQ(both.code, 0) << both.err;
+  EXPECT_EQ(both.out, *formats::ReadFile(kData + "/sim-rig.expected.ndjson"));
+  EXPECT_THAT(both.err, HasSubstr("a.tcap, b.tcap: 18 ADC blocks (175 frames, 1 gaps)"));
+  // Alone, the second file starts its own clock and its own averages.
+  const auto second = Tensorcal("replay --capture b.tcap" + opts, dir_);
+  ASSERT_EQ(second.code, 0) << second.err;
+  EXPECT_EQ(both.out.find(second.out), std::string::npos);
+
+  // Files out of order leave a hole, which is a gap, never a silent splice...
+  const auto swapped = Tensorcal("replay --capture b.tcap --capture a.tcap" + opts, dir_);
+  ASSERT_EQ(swapped.code, 0) << swapped.err;
+  EXPECT_THAT(swapped.err, HasSubstr("2 gaps"));
+  // ...and a file of another rig is refused, naming both.
+  std::string other = header;
+  const size_t at = other.find("\"baseline_m\"");
+  ASSERT_NE(at, std::string::npos);
+  other.replace(at, std::string("\"baseline_m\"").size(), "\"baseline_m\":0.75,\"x\"");
+  auto w = CaptureWriter::Create((dir_ / "c.tcap").string(), other);
+  ASSERT_TRUE(w) << w.error();
+  (*w)->Add(all[cut]);
+  ASSERT_TRUE((*w)->Flush());
+  const auto mixed = Tensorcal("replay --capture a.tcap --capture c.tcap" + opts, dir_);
+  EXPECT_EQ(mixed.code, 1);
+  EXPECT_THAT(mixed.err, HasSubstr("c.tcap: its rig"));
+  EXPECT_THAT(mixed.err, HasSubstr("is not that of a.tcap"));
 }
 
 TEST_F(Replay, AMissingOrForeignFileIsAnError) {

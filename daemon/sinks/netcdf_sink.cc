@@ -7,6 +7,7 @@
 #include <ctime>
 #include <filesystem>
 
+#include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 
 namespace tensorcal::daemon {
@@ -168,9 +169,7 @@ Status NetcdfSink::Open(const std::string& calibration_id) {
     auto c = calibrations_.find(calibration_id);
     if (c != calibrations_.end()) no.calibration_json = c->second;
   }
-  fs::path p = fs::path(o_.dir) / (stem + ".nc");
-  for (int n = 1; fs::exists(p); ++n)  // two files within one second
-    p = fs::path(o_.dir) / (stem + "." + std::to_string(n) + ".nc");
+  const fs::path p = formats::UnusedPath((fs::path(o_.dir) / stem).string(), ".nc");
   auto w = rig::NetcdfWriter::Create(p.string(), no);
   if (!w) return Error(w.error());
   w_ = std::move(*w);
