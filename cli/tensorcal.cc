@@ -15,6 +15,7 @@
 #include "calib/calibrate.h"
 #include "calib/metrics.h"
 #include "calib/sensor_fit.h"
+#include "cli/batch_heap.h"
 #include "cli/capture_tools.h"
 #include "cli/device_tools.h"
 #include "cli/survey_tools.h"
@@ -162,6 +163,19 @@ struct Inputs {
   std::string name;  // for messages: the file, or "A + B"
 };
 
+// What calibrating these files allocates, about: the posture vector (≈ 0.8 of
+// the text) and the calibration's per-sensor columns and references (≈ 1.2),
+// measured at 100 000 postures (docs/performance.md).
+size_t HeapForPostures(const std::vector<std::string>& paths) {
+  size_t text = 0;
+  std::error_code ec;
+  for (const std::string& p : paths) {
+    const auto n = std::filesystem::file_size(p, ec);
+    if (!ec) text += n;
+  }
+  return 2 * text;
+}
+
 Inputs LoadInputs(const std::vector<std::string>& paths) {
   Inputs in;
   std::string bytes;  // several files: theirs in order, for the digest
@@ -216,6 +230,7 @@ int Calibrate(const CalibrateArgs& a) {
   }
   std::string why;
   if (!opt.IsValid(&why)) throw CliError(why);
+  tc::cli::PrepareHeapForBatch(HeapForPostures(a.postures));
   const Inputs in = LoadInputs(a.postures);
   const int need = calib::MinPostures(opt.method);
   if (static_cast<int>(in.postures.size()) < need) {
