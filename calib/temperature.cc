@@ -14,13 +14,28 @@ constexpr size_t kChunk = 128;  // postures per residual block
 constexpr int kTempParams = kSensorParams + 6;
 constexpr double kPpm = 1e-6;
 
-// The postures with weight > 0, gathered so that chunks can view them.
+// The postures with weight > 0 (weights empty: all), gathered so that chunks
+// can view them: the readings, their dT and what they are fitted to (the
+// reference vectors, or the TMI).
+template <typename T>
 struct Used {
-  std::vector<Vec3> raw, target;
-  std::vector<double> dt, tmi;
+  std::vector<Vec3> raw;
+  std::vector<double> dt;
+  std::vector<T> to;
 };
 
-bool Uses(std::span<const double> w, size_t k) { return w.empty() || w[k] > 0; }
+template <typename T>
+Used<T> Gather(std::span<const Vec3> raw, std::span<const double> dt,
+               std::span<const T> to, std::span<const double> weights) {
+  Used<T> u;
+  for (size_t k = 0; k < raw.size(); ++k) {
+    if (!weights.empty() && !(weights[k] > 0)) continue;
+    u.raw.push_back(raw[k]);
+    u.dt.push_back(dt[k]);
+    u.to.push_back(to[k]);
+  }
+  return u;
+}
 
 }  // namespace
 
@@ -43,13 +58,7 @@ Result<TemperatureSensorFit> FitSensorTemperature(std::span<const Vec3> raw,
   if (raw.size() != dt.size() || raw.size() != target.size()) {
     return Error("temperature fit: raw, temperature and reference differ in length");
   }
-  Used u;
-  for (size_t k = 0; k < raw.size(); ++k) {
-    if (!Uses(weights, k)) continue;
-    u.raw.push_back(raw[k]);
-    u.dt.push_back(dt[k]);
-    u.target.push_back(target[k]);
-  }
+  const Used<Vec3> u = Gather(raw, dt, target, weights);
   if (u.raw.size() < 10) return Error("temperature fit: fewer than 10 postures");
   std::array<double, kTempParams> p{};
   const std::array<double, kSensorParams> p12 = start.ToArray();
@@ -65,7 +74,7 @@ Result<TemperatureSensorFit> FitSensorTemperature(std::span<const Vec3> raw,
     const size_t len = std::min(kChunk, u.raw.size() - s);
     auto* f = new TemperatureVectorResidual(std::span(u.raw).subspan(s, len),
                                             std::span(u.dt).subspan(s, len),
-                                            std::span(u.target).subspan(s, len));
+                                            std::span(u.to).subspan(s, len));
     problem.AddResidualBlock(
         new ceres::AutoDiffCostFunction<TemperatureVectorResidual, ceres::DYNAMIC,
                                         kTempParams>(f, static_cast<int>(3 * len)),
@@ -108,13 +117,7 @@ Result<TemperatureReference> FitReferenceTemperature(
   if (centre.size() != dt.size() || centre.size() != tmi.size()) {
     return Error("temperature reference: inputs differ in length");
   }
-  Used u;
-  for (size_t k = 0; k < centre.size(); ++k) {
-    if (!Uses(weights, k)) continue;
-    u.raw.push_back(centre[k]);
-    u.dt.push_back(dt[k]);
-    u.tmi.push_back(tmi[k]);
-  }
+  const Used<double> u = Gather(centre, dt, tmi, weights);
   if (u.raw.size() < 10) return Error("temperature reference: fewer than 10 postures");
   std::array<double, 9> q = {mo(0, 0), mo(0, 1), mo(0, 2), mo(1, 1), mo(1, 2),
                              mo(2, 2), io.x(),   io.y(),   io.z()};
@@ -126,7 +129,7 @@ Result<TemperatureReference> FitReferenceTemperature(
     const size_t len = std::min(kChunk, u.raw.size() - s);
     auto* f = new TemperatureScalarResidual(std::span(u.raw).subspan(s, len),
                                             std::span(u.dt).subspan(s, len),
-                                            std::span(u.tmi).subspan(s, len));
+                                            std::span(u.to).subspan(s, len));
     problem.AddResidualBlock(
         new ceres::AutoDiffCostFunction<TemperatureScalarResidual, ceres::DYNAMIC, 9, 6>(
             f, static_cast<int>(len)),
