@@ -151,10 +151,6 @@ void PrintSummary(const calib::Calibration& c) {
   }
 }
 
-// Posture ids of file f (0-based) of several: f+1 millions plus the file's own id,
-// so that an outlier list names the file (2000017: file 2, posture 17).
-constexpr int kFileIdStride = 1000000;
-
 // The posture files read and joined, with the digest of their bytes.
 struct Inputs {
   calib::PostureSet postures;
@@ -178,15 +174,11 @@ Inputs LoadInputs(const std::vector<std::string>& paths) {
       in.digest = formats::Digest(text);
       return in;
     }
-    for (calib::Posture& p : pf.postures) {
-      if (p.id < 0 || p.id >= kFileIdStride) {
-        throw CliError(paths[f] + ": posture " + std::to_string(p.id) +
-                       ": with several --postures files ids must be within 0..999999 "
-                       "(they become FILE·1000000 + id)");
-      }
-      p.id += static_cast<int>(f + 1) * kFileIdStride;
-      in.postures.push_back(std::move(p));
-    }
+    // Ids become FILE·1000000 + id, so an outlier list names the file.
+    if (tc::Status s =
+            formats::JoinPostures(std::move(pf.postures), f, paths[f], &in.postures);
+        !s)
+      throw CliError(s.error());
     bytes += text;
   }
   in.digest = formats::Digest(bytes);

@@ -296,4 +296,18 @@ std::string FormatPostureCsv(const calib::PostureSet& postures,
   return out;
 }
 
+Status JoinPostures(calib::PostureSet from, size_t f, const std::string& name,
+                    calib::PostureSet* into) {
+  for (calib::Posture& p : from) {
+    if (p.id < 0 || p.id >= kPostureIdStride) {
+      return Error(name + ": posture " + std::to_string(p.id) +
+                   ": with several posture sets ids must be within 0..999999 (they "
+                   "become SET·1000000 + id)");
+    }
+    p.id += static_cast<int>(f + 1) * kPostureIdStride;
+    into->push_back(std::move(p));
+  }
+  return Status::Ok();
+}
+
 }  // namespace tensorcal::formats

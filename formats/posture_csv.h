@@ -28,4 +28,14 @@ Result<PostureFile> ReadPostureCsv(const std::string& path);
 std::string FormatPostureCsv(const calib::PostureSet& postures,
                              const std::string& comment = "");
 
+// Several posture sets fitted together (issue 12: `tensorcal calibrate` with
+// several --postures files, a session with [calibration] combine): posture ids
+// of set f (0-based) become (f+1)·kPostureIdStride + id, so that an outlier list
+// names the set (2000017: set 2, posture 17).
+inline constexpr int kPostureIdStride = 1000000;
+// Appends `from`, set f of several, to *into with its ids so renumbered; an id
+// outside 0..999999 is an error naming `name`.
+Status JoinPostures(calib::PostureSet from, size_t f, const std::string& name,
+                    calib::PostureSet* into);
+
 }  // namespace tensorcal::formats
