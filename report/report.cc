@@ -98,6 +98,10 @@ struct Series {
   std::vector<int> ids;
   std::vector<double> tmi, time;
   std::vector<calib::PostureVectors> raw, cal;
+  // With a temperature model: each posture's mean temperature (NaN: none) and
+  // the calibration applied without its compensation (as if at T₀).
+  std::vector<double> temp;
+  std::vector<calib::PostureVectors> uncompensated;
   std::vector<Vec3> ref;
   std::vector<bool> outlier;
 };
@@ -117,6 +121,9 @@ Series Compute(const ReportInputs& in) {
     s.ref.push_back(reference(p, b));
     s.outlier.push_back(std::find(c.outliers.begin(), c.outliers.end(), p.id) !=
                         c.outliers.end());
+    if (!c.temperature) continue;
+    s.temp.push_back(p.temp_c ? *p.temp_c : NAN);
+    s.uncompensated.push_back(correct(p.raw));
   }
   return s;
 }
@@ -248,7 +255,8 @@ std::string TemperatureSection(const calib::Calibration& c, const ReportInputs& 
       << F("%.3f", std::sqrt(after[b] / count[b])) << "</td></tr>\n";
   }
   h << "</table>\n<p>Without compensation: this calibration applied as if every head "
-       "were at T₀. RMS over the four sensors, on the postures the fit used.</p>\n";
+       "were at T₀. RMS over the four sensors, on the postures the fit used; the last "
+       "plot shows each posture's error against its temperature.</p>\n";
   return h.str();
 }
 
@@ -474,6 +482,49 @@ Status PlotResiduals(const Series& s, const calib::Calibration& c,
       b.str());
 }
 
+// 11 (with a temperature model): each sensor's TMI error against the posture's
+// temperature, without the compensation (open) and with it (filled), on the
+// postures the fit used; the coefficients ± σ are the Temperature table's.
+Status PlotTemperature(const Series& s, const calib::Calibration& c, Plots* plots) {
+  if (!c.temperature || s.temp.empty()) return Status::Ok();
+  Block t("temp");
+  size_t rows = 0;
+  for (size_t k = 0; k < s.ids.size(); ++k) {
+    if (s.outlier[k] || !std::isfinite(s.temp[k])) continue;
+    std::vector<double> row = {s.temp[k]};
+    for (int n = 0; n < kSensors; ++n)
+      row.push_back(s.uncompensated[k][n].norm() - s.tmi[k]);
+    for (int n = 0; n < kSensors; ++n) row.push_back(s.cal[k][n].norm() - s.tmi[k]);
+    t.Row(row);
+    ++rows;
+  }
+  if (rows == 0) return Status::Ok();
+  const calib::TemperatureModel& m = *c.temperature;
+  std::ostringstream b;
+  b << t.str() << "set xlabel 'posture temperature (°C)'\n"
+    << "set ylabel '‖b̂_n‖ − TMI (nT)'\n"
+    << "set arrow from " << F("%.6g", m.t0_C) << ", graph 0 to " << F("%.6g", m.t0_C)
+    << ", graph 1 nohead dt 2 lc rgb '#888888'\n"
+    << "set title 'TMI error against temperature: without compensation (open), with "
+       "it (filled); T_0 dashed'\n"
+    << "plot ";
+  for (int n = 0; n < kSensors; ++n) {
+    b << (n ? ", " : "") << "$temp u 1:" << 2 + n << " w p pt 6 ps 0.6 lc rgb '"
+      << kColours[n] << "' t 'sensor " << n + 1 << " without'";
+    b << ", $temp u 1:" << 6 + n << " w p pt 7 ps 0.5 lc rgb '" << kColours[n]
+      << "' t 'sensor " << n + 1 << " with'";
+  }
+  b << "\n";
+  return plots->Add(
+      std::string("TMI error of each sensor against the posture's "
+                  "temperature, before and after temperature "
+                  "compensation (coefficients ") +
+          (m.source == calib::TemperatureModel::Source::kFitted ? "fitted"
+                                                                : "not fitted") +
+          "; their values ± σ are in the Temperature table).",
+      b.str());
+}
+
 Status DrawPlots(const Series& s, const calib::Calibration& c, const Metrics& m,
                  const std::string& refname, Plots* plots) {
   Status st = PlotTmi(s, m, plots);
@@ -481,6 +532,7 @@ Status DrawPlots(const Series& s, const calib::Calibration& c, const Metrics& m,
   if (st) st = PlotSensors(s, m, refname, plots);
   if (st) st = PlotCoverage(s, c, plots);
   if (st) st = PlotResiduals(s, c, refname, plots);
+  if (st) st = PlotTemperature(s, c, plots);
   return st;
 }
 

@@ -145,6 +145,18 @@ class Report : public ::testing::Test {
     std::ofstream(dir_ / "one-axis.toml")
         << "[plan]\nbuiltin = \"none\"\n[[plan.step]]\nkind = \"sweep\"\naxis = \"z\"\n"
            "step_deg = 10\ncount = 36\n";
+    // Issue 12: postures over 10..30 °C from the sensors' true drift.
+    std::ofstream(dir_ / "temp.toml")
+        << "seed = 4\n[temperature]\nreference_C = 20\nstart_C = 10\n"
+           "ramp_C_per_h = 50\nhead_offset_C = [0, 0.3, -0.2, 1.5]\n"
+           "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
+           "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
+           "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
+           "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
+           "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
+           "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
+           "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
+           "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
     const std::string tc = "'" TENSORCAL_CLI "'";
     for (const char* c :
          {"simulate --config outliers.toml --out pass.csv",
@@ -155,7 +167,10 @@ class Report : public ::testing::Test {
           "calibrate --postures fail.csv --out fail.json",
           "report --calibration pass.json --postures pass.csv --previous again.json "
           "--out pass.html",
-          "report --calibration fail.json --postures fail.csv --out fail.html"}) {
+          "report --calibration fail.json --postures fail.csv --out fail.html",
+          "simulate --config temp.toml --out temp.csv",
+          "calibrate --postures temp.csv --out temp.json",
+          "report --calibration temp.json --postures temp.csv --out temp.html"}) {
       const Shell r = Sh(tc + " " + c, dir_);
       ASSERT_TRUE(r.code == 0 ||
                   (r.code == 3 && std::string(c).find("fail.csv") != std::string::npos))
@@ -165,14 +180,15 @@ class Report : public ::testing::Test {
   static void TearDownTestSuite() { fs::remove_all(dir_); }
 
   // Renders a page in Chromium and checks it the way an operator would need it.
-  static void ExpectRendersCompletely(const fs::path& page,
-                                      const std::string& shot_name) {
+  // `plots`: ten, and an eleventh with a temperature model.
+  static void ExpectRendersCompletely(const fs::path& page, const std::string& shot_name,
+                                      size_t plots = 10) {
     Browser b(dir_);
     const nlohmann::json probe = b.Probe(page);
     ASSERT_TRUE(probe.is_object()) << "the probe did not run";
     EXPECT_TRUE(probe["resources"].empty())
         << "the page fetched " << probe["resources"].dump();
-    ASSERT_EQ(probe["plots"].size(), 10u);
+    ASSERT_EQ(probe["plots"].size(), plots);
     const fs::path png = dir_ / shot_name;
     const std::vector<std::string> console =
         b.Screenshot(page, probe["height"].get<int>(), png);
@@ -198,7 +214,7 @@ class Report : public ::testing::Test {
 fs::path Report::dir_;
 
 TEST_F(Report, IsOneSelfContainedFile) {
-  for (const char* name : {"pass.html", "fail.html"}) {
+  for (const char* name : {"pass.html", "fail.html", "temp.html"}) {
     const std::string html = Slurp(dir_ / name);
     EXPECT_EQ(html.find("<script"), std::string::npos) << name;
     EXPECT_EQ(html.find("@import"), std::string::npos) << name;
@@ -272,6 +288,25 @@ TEST_F(Report, RendersInHeadlessChromiumWithEveryPlotDrawn) {
 
 // The browser checks above can fail: a page that fetches, logs an error, or has
 // a blank plot is caught by the same probes.
+// Issue 12: with a temperature model, the TMI error against temperature before
+// and after the compensation is one more plot, drawn like the others, and the
+// Temperature section keeps its tables of coefficients ± σ and of errors by bin.
+TEST_F(Report, ATemperatureModelAddsItsPlotAndKeepsItsTables) {
+  const std::string html = Slurp(dir_ / "temp.html");
+  EXPECT_THAT(html, HasSubstr("id=\"temperature-coefficients\""));
+  EXPECT_THAT(html, HasSubstr("id=\"temperature-tmi\""));
+  EXPECT_THAT(html, HasSubstr(" ± "));
+  EXPECT_THAT(html, HasSubstr("id=\"plot-11\""));
+  EXPECT_THAT(html,
+              HasSubstr("TMI error of each sensor against the posture's temperature"));
+  EXPECT_THAT(html, HasSubstr("coefficients fitted"));
+  const std::string plain = Slurp(dir_ / "pass.html");
+  EXPECT_THAT(plain, ::testing::Not(HasSubstr("id=\"plot-11\"")));
+  if (!Browser::Available())
+    GTEST_SKIP() << "chromium is not installed (apt-get install chromium)";
+  ExpectRendersCompletely(dir_ / "temp.html", "report-temperature.png", 11);
+}
+
 TEST_F(Report, TheBrowserChecksCatchABrokenPage) {
   if (!Browser::Available())
     GTEST_SKIP() << "chromium is not installed (apt-get install chromium)";
