@@ -114,6 +114,18 @@ std::variant<KeyValue, std::string> ParseKeyValue(const KeySpec& s, const toml::
     case KeyType::kNumberList:
       r = ParseList<double>(s, n, ParseNumber, "numbers");
       break;
+    case KeyType::kStringList: {
+      const toml::array* a = n.as_array();
+      if (!a) return std::string("expected a list of strings, e.g. [\"a\", \"b\"]");
+      std::vector<std::string> out;
+      for (const toml::node& e : *a) {
+        if (!e.is_string())
+          return "element " + std::to_string(out.size() + 1) + ": expected a string";
+        out.push_back(*e.value<std::string>());
+      }
+      r = KeyValue(std::move(out));
+      break;
+    }
   }
   if (const KeyValue* v = std::get_if<KeyValue>(&r); v && s.check) {
     if (std::string why = s.check(*v); !why.empty()) return why;
@@ -139,6 +151,11 @@ struct Literal {
   std::string operator()(const std::vector<int64_t>& l) const { return ListText(l); }
   std::string operator()(const std::vector<double>& l) const {
     return l.size() == 1 ? Num(l[0]) : ListText(l);
+  }
+  std::string operator()(const std::vector<std::string>& l) const {
+    std::string s = "[";
+    for (size_t k = 0; k < l.size(); ++k) s += (k ? ", " : "") + (*this)(l[k]);
+    return s + "]";
   }
 };
 

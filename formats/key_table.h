@@ -36,9 +36,9 @@
 namespace tensorcal::formats {
 
 using KeyValue = std::variant<bool, int64_t, double, std::string, std::vector<int64_t>,
-                              std::vector<double>>;
+                              std::vector<double>, std::vector<std::string>>;
 
-enum class KeyType { kBool, kInt, kNumber, kString, kIntList, kNumberList };
+enum class KeyType { kBool, kInt, kNumber, kString, kIntList, kNumberList, kStringList };
 
 // What a running program does with a key changed by a reload (the daemon's
 // use; other tables leave the default).
@@ -200,6 +200,25 @@ Key<T> Text(std::string name, F field, std::string def, std::vector<std::string>
             std::move(choices), std::move(comment), reload,         {}};
   return {std::move(s), [field](const T& t) { return KeyValue(std::string(field(t))); },
           [field](T* t, const KeyValue& v) { field(*t) = std::get<std::string>(v); }};
+}
+
+// A list of strings of any length (a check of its own goes in spec.check).
+template <typename T, typename F>
+Key<T> TextList(std::string name, F field, std::vector<std::string> def,
+                std::string comment, Reload reload = Reload::kRestart) {
+  KeySpec s{std::move(name),
+            KeyType::kStringList,
+            std::move(def),
+            {},
+            0,
+            {},
+            std::move(comment),
+            reload,
+            {}};
+  return {std::move(s), [field](const T& t) { return KeyValue(field(t)); },
+          [field](T* t, const KeyValue& v) {
+            field(*t) = std::get<std::vector<std::string>>(v);
+          }};
 }
 
 // A string naming one of a fixed set of values of another type (an enum, a
