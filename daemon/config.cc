@@ -19,6 +19,7 @@
 #include "drivers/registry.h"
 #include "drivers/tmi/line_parser.h"
 #include "formats/atomic_file.h"
+#include "formats/posture_csv.h"
 #include "formats/quality_gates_toml.h"
 #include "formats/scenario_toml.h"
 
@@ -88,6 +89,24 @@ std::string CheckSessionName(const std::string& s) {
   if (s.find('/') != std::string::npos || s == "." || s == "..")
     return "a session name is a folder name: no '/', not . or ..";
   return "";
+}
+
+// calibration.combine: earlier sessions' names, each once.
+Key<Config> CombineKey() {
+  Key<Config> k = formats::TextList<Config>(
+      "calibration.combine", [](auto& c) -> auto& { return c.combine; }, {},
+      "earlier sessions whose postures the calibration joins", Reload::kNextSession);
+  k.spec.check = [](const KeyValue& v) {
+    const auto& l = std::get<std::vector<std::string>>(v);
+    for (const std::string& s : l) {
+      if (s.empty()) return std::string("expected session names, not \"\"");
+      if (std::string why = CheckSessionName(s); !why.empty()) return s + ": " + why;
+    }
+    if (std::set<std::string>(l.begin(), l.end()).size() != l.size())
+      return std::string("a session is named twice");
+    return std::string();
+  };
+  return k;
 }
 
 std::string CheckHex16(const std::string& s) {
@@ -507,6 +526,7 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
                   "calibration.plan", [](auto& c) -> auto& { return c.plan; },
                   "experiment", {}, "experiment | paper | sweeps | random:N", kSession),
               CheckPlan),
+      CombineKey(),
       Choice<Config>(
           "calibration.method", [](auto& c) -> auto& { return c.calibration.method; },
           methods, "joint", "", kSession),
@@ -599,6 +619,9 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
     if (!parser) r->Problem("tmi.regex", parser.error());
   }
   if (!c.calibration.gates.IsValid(&why)) r->Problem("calibration.quality", why);
+  if (!c.session.empty() &&
+      std::find(c.combine.begin(), c.combine.end(), c.session) != c.combine.end())
+    r->Problem("calibration.combine", "names the session itself (" + c.session + ")");
 }
 
 // What the keys imply for other members.
@@ -662,6 +685,10 @@ void CheckHost(const Config& c, formats::KeyReport* r) {
   if (c.adc_driver == "sim" && !c.sim_scenario.empty()) {
     if (auto f = formats::ReadScenarioToml(c.sim_scenario); !f)
       r->Problem("adc.sim_scenario", f.error());
+  }
+  for (const std::string& id : c.combine) {
+    if (auto f = ReadCombinedSession(c.state_dir, id); !f)
+      r->Problem("calibration.combine", f.error());
   }
   if (std::string why = CanWriteFolder(c.state_dir); !why.empty() && !c.state_dir.empty())
     r->Problem("daemon.state_dir", why);
@@ -763,6 +790,23 @@ void TakeAdcSettings(const Config& from, Config* to) {
   to->temperature_channels = from.temperature_channels;
   to->temperature_c_per_v = from.temperature_c_per_v;
   to->temperature_offset_C = from.temperature_offset_C;
+}
+
+Result<CombinedSession> ReadCombinedSession(const std::string& state_dir,
+                                            const std::string& id) {
+  const fs::path csv = fs::path(state_dir) / "sessions" / id / "postures.csv";
+  std::error_code ec;
+  if (!fs::is_regular_file(csv, ec))
+    return Error("session '" + id + "' has no postures: " + csv.string() +
+                 " does not exist");
+  CombinedSession out;
+  Result<std::string> text = formats::ReadFile(csv.string());
+  if (!text) return Error("session '" + id + "': " + text.error());
+  out.text = std::move(*text);
+  Result<formats::PostureFile> f = formats::ParsePostureCsv(out.text, csv.string());
+  if (!f) return Error("session '" + id + "': " + f.error());
+  out.postures = std::move(f->postures);
+  return out;
 }
 
 void TakeTmiSettings(const Config& from, Config* to) {

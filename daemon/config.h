@@ -64,6 +64,9 @@ struct Config {
   // [calibration]
   std::string session;              // a name that has not run yet starts a session
   std::string plan = "experiment";  // experiment | paper | sweeps | random:N
+  // Earlier sessions whose postures (STATE_DIR/sessions/ID/postures.csv) this
+  // session's calibration fits together with its own (issue 12).
+  std::vector<std::string> combine;
   calib::CalibrationOptions calibration;
   // [stream]
   std::string listen = "127.0.0.1:4850";
@@ -122,6 +125,15 @@ std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next);
 // one list of them, for the device set and the daemon's running config alike).
 void TakeAdcSettings(const Config& from, Config* to);
 void TakeTmiSettings(const Config& from, Config* to);
+// The postures of an earlier session that [calibration] combine names: its
+// STATE_DIR/sessions/ID/postures.csv (its text, for the digest, and what it
+// holds), or why it cannot be read.
+struct CombinedSession {
+  std::string text;
+  calib::PostureSet postures;
+};
+Result<CombinedSession> ReadCombinedSession(const std::string& state_dir,
+                                            const std::string& id);
 // True when one of the changes is in `section` ("adc", "tmi", …) and reopens it.
 bool Reopens(const std::vector<KeyChange>& changes, const std::string& section);
 

@@ -219,7 +219,7 @@ void Daemon::ProcessBlock(const drivers::adc::AdcBlock& b) {
   for (size_t k = 0; k < frames_.size(); ++k) {
     const rig::TensorFrame& f = frames_[k];
     if (!t0_) t0_ = f.mono_ns;
-    window_->Feed(f.raw, (f.mono_ns - *t0_) / 1e9);
+    window_->Feed(f.raw, (f.mono_ns - *t0_) / 1e9, f.head_temp_C);
     texts_[k].clear();
     rig::AppendTensorLine(f, *t0_, &texts_[k]);
     lines_.push_back({LineClass::kTensor, f.utc_ns, texts_[k], &f});

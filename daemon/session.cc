@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -63,7 +64,8 @@ uint64_t Seed(const std::string& s) {
 
 }  // namespace
 
-void PostureWindow::Feed(const calib::PostureVectors& raw, double t) {
+void PostureWindow::Feed(const calib::PostureVectors& raw, double t,
+                         const std::optional<std::array<double, calib::kSensors>>& head) {
   Vec3 centre = Vec3::Zero();
   for (const Vec3& v : raw) centre += v / 4.0;
   still_.Add(centre, t);
@@ -75,6 +77,9 @@ void PostureWindow::Feed(const calib::PostureVectors& raw, double t) {
     sq_[n] += raw[n].cwiseProduct(raw[n]);
   }
   ++frames_;
+  if (!head) return;
+  for (int n = 0; n < calib::kSensors; ++n) temp_sum_[n] += (*head)[n];
+  ++temp_n_;
 }
 
 void PostureWindow::FeedTmi(double field, double) {
@@ -89,8 +94,9 @@ void PostureWindow::Begin() {
   recording_ = true;
   moved_ = false;
   for (int n = 0; n < calib::kSensors; ++n) sum_[n].setZero(), sq_[n].setZero();
-  frames_ = tmi_n_ = 0;
+  frames_ = tmi_n_ = temp_n_ = 0;
   tmi_sum_ = 0;
+  temp_sum_.fill(0);
 }
 
 PostureWindow::Window PostureWindow::End() {
@@ -108,6 +114,11 @@ PostureWindow::Window PostureWindow::End() {
                       : Vec3::Zero();
   }
   w.still = !moved_ && still_.still();
+  if (frames_ > 0 && temp_n_ == frames_) {
+    w.head_temp_C.emplace();
+    for (int n = 0; n < calib::kSensors; ++n)
+      (*w.head_temp_C)[n] = temp_sum_[n] / temp_n_;
+  }
   return w;
 }
 
@@ -166,43 +177,76 @@ struct SessionRunner::Progress {
   std::vector<calib::Mat3> plan;
   size_t first = 0;            // the posture this run starts at
   bool platform_lost = false;  // unreachable for longer than sampler.outage_s
+  // [calibration] combine: the named sessions' postures, their ids already
+  // those of sets 2, 3, … (Inputs), and their files' bytes in that order.
+  calib::PostureSet combined;
+  std::string combined_bytes;
   nlohmann::ordered_json js;
 };
 
+// Begin, the postures of the plan one by one, then Finish; every step that
+// cannot go on ends in Fail, and a stop leaves the session resumable.
 void SessionRunner::Run() {
   Progress p;
   Status begun = Begin(&p);
   if (begun) begun = Logged();
   if (!begun) return Fail(&p, begun.error());
   for (size_t k = p.first; k < p.plan.size() && !stop_; ++k) {
-    Result<calib::Posture> got = Sample(k, &p);
-    if (stop_) break;
-    if (got) {
-      p.postures.push_back(*got);
-    } else {
-      p.js["dropped"].push_back({{"posture", k + 1}, {"reason", got.error()}});
-      Log("posture " + std::to_string(k + 1) + " dropped: " + got.error());
-    }
-    if (p.platform_lost) {
-      if (Status s = SavePostures(p); !s) return Fail(&p, s.error());
-      return Fail(&p, "the platform was unreachable for more than " +
-                          std::to_string(static_cast<int>(cfg_.outage_s)) +
-                          " s: " + got.error());
-    }
-    Status s = SavePostures(p);
-    if (s) s = Save(&p, "running");
-    if (s) s = Logged();
-    if (!s) return Fail(&p, s.error());
-    Publish(p, "posture", k + 1);
+    if (Status s = Step(k, &p); !s) return Fail(&p, s.error());
   }
-  if (stop_) {
-    if (Status s = Save(&p, "running"); !s)
-      spdlog::error("session {}: {}", cfg_.session, s.error());
-    Log("interrupted after " + std::to_string(p.postures.size()) +
-        " postures; it resumes on the next start");
-    return;
-  }
+  if (stop_) return Interrupted(&p);
   if (Status s = Finish(&p); !s) Fail(&p, s.error());
+}
+
+// Posture k sampled (kept or dropped with why) and the session's files updated;
+// nothing recorded when stopped meanwhile. An error ends the session.
+Status SessionRunner::Step(size_t k, Progress* pp) {
+  Progress& p = *pp;
+  Result<calib::Posture> got = Sample(k, &p);
+  if (stop_) return Status::Ok();
+  if (got) {
+    p.postures.push_back(*got);
+  } else {
+    p.js["dropped"].push_back({{"posture", k + 1}, {"reason", got.error()}});
+    Log("posture " + std::to_string(k + 1) + " dropped: " + got.error());
+  }
+  if (p.platform_lost) {
+    if (Status s = SavePostures(p); !s) return s;
+    return Error("the platform was unreachable for more than " +
+                 std::to_string(static_cast<int>(cfg_.outage_s)) + " s: " + got.error());
+  }
+  Status s = SavePostures(p);
+  if (s) s = Save(&p, "running");
+  if (s) s = Logged();
+  if (!s) return s;
+  Publish(p, "posture", k + 1);
+  return Status::Ok();
+}
+
+// Stopped midway: session.json stays "running", so the next start resumes.
+void SessionRunner::Interrupted(Progress* p) {
+  if (Status s = Save(p, "running"); !s)
+    spdlog::error("session {}: {}", cfg_.session, s.error());
+  Log("interrupted after " + std::to_string(p->postures.size()) +
+      " postures; it resumes on the next start");
+}
+
+// The earlier sessions [calibration] combine names, read before the platform
+// turns: one that is missing or unreadable, or whose ids cannot be renumbered
+// (≥ 1000000), ends the session at once.
+Status SessionRunner::ReadCombined(Progress* p) {
+  for (size_t f = 0; f < cfg_.combine.size(); ++f) {
+    Result<CombinedSession> c = ReadCombinedSession(cfg_.state_dir, cfg_.combine[f]);
+    if (!c) return Error("calibration.combine: " + c.error());
+    if (Status s =
+            formats::JoinPostures(std::move(c->postures), f + 1,
+                                  "session '" + cfg_.combine[f] + "'", &p->combined);
+        !s)
+      return Error("calibration.combine: " + s.error());
+    p->combined_bytes += c->text;
+  }
+  if (!cfg_.combine.empty()) p->js["combine"] = cfg_.combine;
+  return Status::Ok();
 }
 
 // The folder, the postures of an interrupted run (kept: it resumes), the plan.
@@ -233,6 +277,7 @@ Status SessionRunner::Begin(Progress* pp) {
   }
   p.plan = sim::PlanAttitudes(PlanSteps(cfg_.plan), Seed(cfg_.session));
   p.first = p.postures.size() + p.js["dropped"].size();
+  if (Status s = ReadCombined(&p); !s) return s;
   Log(p.first > 0 ? "resuming at posture " + std::to_string(p.first + 1) + " of " +
                         std::to_string(p.plan.size())
                   : "started: plan " + cfg_.plan + ", " + std::to_string(p.plan.size()) +
@@ -280,6 +325,12 @@ Result<calib::Posture> SessionRunner::Sample(size_t k, Progress* p) {
       q.tmi = w.tmi;
       q.raw = w.mean;
       q.attitude = st->attitude_deg * calib::kDeg;
+      if (w.head_temp_C) {  // the calibration fits the temperature model from these
+        q.head_temp_c = w.head_temp_C;
+        double sum = 0;
+        for (double c : *w.head_temp_C) sum += c;
+        q.temp_c = sum / calib::kSensors;
+      }
       return q;
     }
   }
@@ -367,18 +418,59 @@ void SessionRunner::Fail(Progress* p, const std::string& reason) {
   }
 }
 
+// The postures the calibration fits: the session's own, or with [calibration]
+// combine its own (ids 1000000 + id) and the named sessions' (2000000 + id, …),
+// as `tensorcal calibrate` joins several --postures files; and the digest of
+// their files' bytes, in that order.
+Result<SessionRunner::Fitted> SessionRunner::Inputs(const Progress& p) {
+  Result<std::string> text = formats::ReadFile((p.dir / "postures.csv").string());
+  if (!text) return Error(text.error());
+  Fitted in;
+  if (cfg_.combine.empty()) {
+    in.postures = p.postures;
+    in.digest = formats::Digest(*text);
+    return in;
+  }
+  if (Status s = formats::JoinPostures(p.postures, 0, cfg_.session, &in.postures); !s)
+    return Error(s.error());
+  in.postures.insert(in.postures.end(), p.combined.begin(), p.combined.end());
+  in.digest = formats::Digest(*text + p.combined_bytes);
+  Log("calibrating " + std::to_string(in.postures.size()) +
+      " postures: " + std::to_string(p.postures.size()) + " of this session, " +
+      std::to_string(p.combined.size()) + " of " + std::to_string(cfg_.combine.size()) +
+      " earlier");
+  return in;
+}
+
+// What the session.json says of the temperature model: fitted, or why not.
+void SessionRunner::NoteTemperature(const calib::Calibration& cal, Progress* p) {
+  if (!cal.temperature) return;  // no temperatures: the calibration of SPEC §2
+  const calib::TemperatureModel& t = *cal.temperature;
+  const bool fitted = t.source == calib::TemperatureModel::Source::kFitted;
+  p->js["temperature"] = {{"model", formats::TemperatureSourceName(t.source)},
+                          {"t0_C", t.t0_C},
+                          {"min_C", t.min_C},
+                          {"max_C", t.max_C}};
+  if (!fitted) p->js["temperature"]["why"] = t.why;
+  char range[96];
+  std::snprintf(range, sizeof range, "%.1f..%.1f °C, T0 %.1f °C", t.min_C, t.max_C,
+                t.t0_C);
+  Log(fitted ? std::string("temperature model fitted over ") + range
+             : "temperature model not fitted (" + std::string(range) + "): " + t.why);
+}
+
 // Calibrates, writes the calibration and its report, and activates it if it passes.
 Status SessionRunner::Finish(Progress* pp) {
   Progress& p = *pp;
-  Result<calib::Calibration> cal = calib::Calibrate(p.postures, cfg_.calibration);
+  Result<Fitted> in = Inputs(p);
+  if (!in) return Error(in.error());
+  Result<calib::Calibration> cal = calib::Calibrate(in->postures, cfg_.calibration);
   if (!cal) {
     p.js["verdict"] = "fail";
     p.js["reasons"] = {cal.error()};
     return Error("calibration impossible: " + cal.error());
   }
-  Result<std::string> text = formats::ReadFile((p.dir / "postures.csv").string());
-  if (!text) return Error(text.error());
-  formats::CalibrationFile file{*cal, formats::NowIso8601(), formats::Digest(*text)};
+  formats::CalibrationFile file{*cal, formats::NowIso8601(), in->digest};
   if (Status s = formats::WriteFileAtomic((p.dir / "calibration.json").string(),
                                           formats::FormatCalibrationJson(file));
       !s)
@@ -387,15 +479,8 @@ Status SessionRunner::Finish(Progress* pp) {
   p.js["reasons"] = cal->quality.reasons;
   p.js["outliers"] = cal->outliers;
   p.js["tmi_rmse_nT"] = cal->fit.tmi_rmse_nT;
-  report::ReportInputs ri{
-      file,         p.postures, (p.dir / "postures.csv").string(), file.input_digest,
-      std::nullopt, ""};
-  if (auto html = report::RenderReport(ri, report::ReportOptions())) {
-    if (Status s = formats::WriteFileAtomic((p.dir / "report.html").string(), *html); !s)
-      return s;
-  } else {
-    Log("no report: " + html.error());  // the calibration stands without it
-  }
+  NoteTemperature(*cal, &p);
+  if (Status s = WriteReport(file, in->postures, p); !s) return s;
   if (cal->quality.pass) {
     if (Status s = Activate(file, &p); !s) return s;
   } else {
@@ -408,6 +493,21 @@ Status SessionRunner::Finish(Progress* pp) {
   if (Status s = Save(&p, state); !s) return s;
   Publish(p, state, p.postures.size());
   return Status::Ok();
+}
+
+// report.html; a report gnuplot cannot draw is logged, and the calibration
+// stands without it.
+Status SessionRunner::WriteReport(const formats::CalibrationFile& file,
+                                  const calib::PostureSet& postures, const Progress& p) {
+  std::string name = (p.dir / "postures.csv").string();
+  for (const std::string& id : cfg_.combine) name += " + session " + id;
+  report::ReportInputs ri{file, postures, name, file.input_digest, std::nullopt, ""};
+  Result<std::string> html = report::RenderReport(ri, report::ReportOptions());
+  if (!html) {
+    Log("no report: " + html.error());
+    return Status::Ok();
+  }
+  return formats::WriteFileAtomic((p.dir / "report.html").string(), *html);
 }
 
 Status SessionRunner::Activate(const formats::CalibrationFile& file, Progress* p) {

@@ -21,6 +21,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -36,8 +37,10 @@ namespace tensorcal::daemon {
 class PostureWindow {
  public:
   explicit PostureWindow(drivers::platform::StillnessOptions o) : still_(o) {}
-  // Processing loop: every output frame (raw vectors, nT) and magnetometer reading.
-  void Feed(const calib::PostureVectors& raw, double t_s);
+  // Processing loop: every output frame (raw vectors, nT; the heads' smoothed
+  // temperatures, °C, when [temperature] gives them) and magnetometer reading.
+  void Feed(const calib::PostureVectors& raw, double t_s,
+            const std::optional<std::array<double, calib::kSensors>>& head_temp_C = {});
   void FeedTmi(double field_nT, double t_s);
   // Sampler: start recording, then stop and take the window.
   void Begin();
@@ -47,6 +50,9 @@ class PostureWindow {
     double tmi = 0;
     int tmi_readings = 0;
     bool still = false;  // still at the end and never moving within it
+    // The heads' temperatures averaged over the window, °C: when every frame
+    // of it had them.
+    std::optional<std::array<double, calib::kSensors>> head_temp_C;
   };
   Window End();
   drivers::platform::StillnessDetector& stillness() { return still_; }
@@ -56,8 +62,9 @@ class PostureWindow {
   std::mutex mu_;
   bool recording_ = false, moved_ = false;
   calib::PostureVectors sum_{}, sq_{};
-  int frames_ = 0, tmi_n_ = 0;
+  int frames_ = 0, tmi_n_ = 0, temp_n_ = 0;
   double tmi_sum_ = 0;
+  std::array<double, calib::kSensors> temp_sum_{};
 };
 
 class SessionRunner {
@@ -78,8 +85,16 @@ class SessionRunner {
 
  private:
   struct Progress;  // what one run has done so far (session.cc)
+  // The postures the calibration fits and the digest of their files.
+  struct Fitted {
+    calib::PostureSet postures;
+    std::string digest;
+  };
   void Run();
   Status Begin(Progress* p);
+  Status ReadCombined(Progress* p);
+  Status Step(size_t k, Progress* p);
+  void Interrupted(Progress* p);
   // One posture, tried up to 1 + max_retries times: kept, or why not.
   Result<calib::Posture> Sample(size_t k, Progress* p);
   Result<drivers::platform::PlatformState> Move(const calib::Vec3& attitude_deg,
@@ -88,6 +103,10 @@ class SessionRunner {
   Status Save(Progress* p, const std::string& state, bool show = true);
   Status SavePostures(const Progress& p);
   Status Finish(Progress* p);
+  Result<Fitted> Inputs(const Progress& p);
+  void NoteTemperature(const calib::Calibration& cal, Progress* p);
+  Status WriteReport(const formats::CalibrationFile& file,
+                     const calib::PostureSet& postures, const Progress& p);
   Status Activate(const formats::CalibrationFile& f, Progress* p);
   void Fail(Progress* p, const std::string& reason);
   void Publish(const Progress& p, const std::string& state, size_t k,

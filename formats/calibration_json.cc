@@ -408,4 +408,8 @@ Result<LabTemperature> ReadTemperatureModelJson(const std::string& path) {
   return ParseTemperatureModelJson(*text, path);
 }
 
+const char* TemperatureSourceName(calib::TemperatureModel::Source s) {
+  return SourceName(s);
+}
+
 }  // namespace tensorcal::formats

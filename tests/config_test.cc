@@ -6,9 +6,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <map>
 
+#include "formats/posture_csv.h"
 #include "formats/quality_gates_toml.h"
 #include "tests/cli_runner.h"
 #include "tests/temp_dir.h"
@@ -20,6 +22,15 @@ using ::testing::HasSubstr;
 using ::testing::UnorderedElementsAre;
 
 const std::string kConfig = TENSORCAL_SOURCE_DIR "/config";
+
+// A posture set that reads: one posture.
+calib::PostureSet OnePosture() {
+  calib::Posture p;
+  p.id = 1;
+  p.tmi = 50000;
+  for (calib::Vec3& r : p.raw) r = calib::Vec3(50000, 0, 0);
+  return {p};
+}
 
 TEST(Config, TheExamplesAreValid) {
   for (const char* f : {"/tensorcal.toml", "/sim-rig.toml", "/sim-rig-demo.toml"}) {
@@ -278,6 +289,8 @@ TEST(Config, DiffConfigsNamesEveryKeyThatChanged) {
       std::swap((*l)[0], (*l)[1]);
     } else if (auto* n = std::get_if<std::vector<double>>(&v)) {
       (*n)[0] = (*n)[0] * 2 + 1;  // a default of 0 changes too
+    } else if (auto* t = std::get_if<std::vector<std::string>>(&v)) {
+      t->push_back("earlier");
     }
     if (k.spec.name == "adc.vid" || k.spec.name == "adc.pid") v = std::string("abcd");
     if (k.spec.name == "adc.driver" || k.spec.name == "platform.driver" ||
@@ -313,6 +326,32 @@ TEST_F(CheckConfigTest, BadTemperatureValuesAreRefusedWithTheirLineAndKey) {
       {"adc.sim_scenario", "\"no-such-scenario.toml\"", "no-such-scenario.toml"},
   };
   for (const Case& c : cases) ExpectRefused(c);
+}
+
+// Issue 12: [calibration] combine names earlier sessions of the state folder;
+// one that is not there, or whose postures do not read, is refused with the
+// key's line, and so are names that cannot be sessions.
+TEST_F(CheckConfigTest, CombineNamesEarlierSessionsThatCanBeRead) {
+  const std::filesystem::path sessions = tmp_.path() / "state" / "sessions";
+  std::filesystem::create_directories(sessions / "morning");
+  std::filesystem::create_directories(sessions / "broken");
+  std::ofstream(sessions / "broken" / "postures.csv") << "posture,tmi\n1,x\n";
+  const Case cases[] = {
+      {"calibration.combine", "[\"noon\"]", "session 'noon' has no postures"},
+      {"calibration.combine", "[\"morning\"]", "session 'morning' has no postures"},
+      {"calibration.combine", "[\"broken\"]", "session 'broken': "},
+      {"calibration.combine", "\"morning\"", "expected a list of strings"},
+      {"calibration.combine", "[\"../x\"]", "no '/'"},
+      {"calibration.combine", "[\"a\", \"a\"]", "named twice"},
+      {"calibration.combine", "[\"x\"]\nsession = \"x\"", "names the session itself"},
+  };
+  for (const Case& c : cases) ExpectRefused(c);
+  // A session whose postures read is accepted.
+  std::ofstream(sessions / "morning" / "postures.csv")
+      << formats::FormatPostureCsv(OnePosture(), "test");
+  Write("calibration.combine", "[\"morning\"]");
+  const testing::CommandResult r = Check();
+  EXPECT_EQ(r.code, 0) << r.err;
 }
 
 }  // namespace

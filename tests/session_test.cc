@@ -6,7 +6,10 @@
 
 #include <fstream>
 
+#include "calib/calibrate.h"
 #include "formats/atomic_file.h"
+#include "formats/calibration_json.h"
+#include "formats/posture_csv.h"
 #include "tests/daemon_runner.h"
 #include "tests/temp_dir.h"
 #include "tests/tmpfs.h"
@@ -22,7 +25,7 @@ namespace fs = std::filesystem;
 class SessionTest : public ::testing::Test {
  protected:
   void WriteConfig(const std::string& session, const std::string& platform = "",
-                   const std::string& sampler = "") {
+                   const std::string& sampler = "", const std::string& calibration = "") {
     std::ofstream(tmp_.path() / "rig.toml")
         << "[daemon]\nstate_dir = \"" << state_.string() << "\"\n"
         << "[adc]\ndriver = \"sim\"\nrate_hz = 200\n"
@@ -31,8 +34,9 @@ class SessionTest : public ::testing::Test {
         << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
         << "[capture]\nenabled = false\n"
         << "[sampler]\nwindow_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 20\n"
-        << sampler << "[calibration]\nsession = \"" << session
-        << "\"\nplan = \"random:20\"\n";
+        << sampler << "[calibration]\nsession = \"" << session << "\"\nplan = \"" << plan_
+        << "\"\n"
+        << calibration;
   }
   nlohmann::json SessionJson(const std::string& name) {
     auto t = formats::ReadFile((state_ / "sessions" / name / "session.json").string());
@@ -77,6 +81,7 @@ class SessionTest : public ::testing::Test {
   }
   testing::TempDir tmp_{"session"};
   fs::path state_ = tmp_.path() / "state";
+  std::string plan_ = "random:20";  // [calibration] plan of WriteConfig
   std::unique_ptr<Daemon> d_;
   std::unique_ptr<StreamClient> s_;
 };
@@ -187,6 +192,163 @@ TEST_F(SessionTest, AnOutageLongerThanOutageSFailsTheSessionWithItsReason) {
       end.value("reason", ""),
       HasSubstr("the platform was unreachable for more than 3 s: platform tcp://"));
   EXPECT_EQ(SessionJson("lost")["reason"], end["reason"]);
+  StreamsOnAndStops();
+}
+
+// Issue 12 through a forked tensorcald: the simulated heads warm by 1 °C/s
+// (adc.sim_scenario's [temperature] ramp, head 4 1 °C above head 1) and the
+// card's channels 12..15 carry their temperatures. The session's postures carry
+// each head's temperature, tracking the ramp; its calibration fits the
+// temperature model over the span; TENSOR lines carry temp_C, and once the
+// heads warm past the calibrated range and its margin, temp_out_of_range.
+TEST_F(SessionTest, ASessionOverATemperatureRampFitsTheTemperatureModel) {
+  const fs::path scen = tmp_.path() / "ramp.toml";
+  std::ofstream(scen) << "presets = \"paper\"\n"
+                         "[temperature]\nreference_C = 20\nstart_C = 5\n"
+                         "ramp_C_per_h = 3600\nhead_offset_C = [0, 0.5, -0.5, 1]\n"
+                         "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
+                         "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
+                         "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
+                         "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
+                         "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
+                         "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
+                         "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
+                         "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
+  std::ofstream(tmp_.path() / "rig.toml")
+      << "[daemon]\nstate_dir = \"" << state_.string() << "\"\n"
+      << "[adc]\ndriver = \"sim\"\nrate_hz = 200\nlast_channel = 15\nsim_scenario = \""
+      << scen.string() << "\"\n"
+      << "[temperature]\nsource = \"adc\"\nchannels = [12, 13, 14, 15]\n"
+      << "c_per_v = 100\nsmooth_s = 0.1\nmargin_C = 8\n"
+      << "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n"
+      << "[tmi]\ndriver = \"sim\"\n"
+      << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
+      << "[capture]\nenabled = false\n"
+      << "[sampler]\nwindow_s = 0.5\nstill_hold_s = 0.2\nmove_timeout_s = 20\n"
+      << "[calibration]\nsession = \"warm\"\nplan = \"random:20\"\n";
+  ASSERT_NO_FATAL_FAILURE(Start());
+  Daemon& d = *d_;
+  StreamClient& s = *s_;
+  const nlohmann::json end = End(s);
+  ASSERT_FALSE(end.is_null()) << d.Log();
+  const nlohmann::json js = SessionJson("warm");
+  ASSERT_EQ(end["state"], "done") << js.dump(1) << d.Log();
+
+  // postures.csv: every head's temperature, rising with the ramp (1 °C per
+  // second of the posture's time) and offset as the profile has it.
+  auto csv =
+      formats::ReadPostureCsv((state_ / "sessions" / "warm" / "postures.csv").string());
+  ASSERT_TRUE(csv) << csv.error();
+  const calib::PostureSet& ps = csv->postures;
+  ASSERT_GE(ps.size(), 18u);
+  double st = 0, sT = 0, stt = 0, stT = 0;
+  for (const calib::Posture& p : ps) {
+    ASSERT_TRUE(p.head_temp_c) << "posture " << p.id;
+    const auto& h = *p.head_temp_c;
+    EXPECT_NEAR(h[1] - h[0], 0.5, 0.05) << "posture " << p.id;
+    EXPECT_NEAR(h[2] - h[0], -0.5, 0.05) << "posture " << p.id;
+    EXPECT_NEAR(h[3] - h[0], 1.0, 0.05) << "posture " << p.id;
+    st += p.time_s, sT += h[0], stt += p.time_s * p.time_s, stT += p.time_s * h[0];
+  }
+  const double n = static_cast<double>(ps.size());
+  const double slope = (n * stT - st * sT) / (n * stt - st * st);
+  EXPECT_NEAR(slope, 1.0, 0.05) << "°C per second of the session";
+  const double span = ps.back().head_temp_c->at(0) - ps.front().head_temp_c->at(0);
+  EXPECT_GT(span, 10.0);
+
+  // The calibration fitted the temperature model over that span.
+  ASSERT_TRUE(js.contains("temperature")) << js.dump(1);
+  EXPECT_EQ(js["temperature"]["model"], "fitted") << js.dump(1);
+  auto cal = formats::ReadCalibrationJson(
+      (state_ / "sessions" / "warm" / "calibration.json").string());
+  ASSERT_TRUE(cal) << cal.error();
+  ASSERT_TRUE(cal->cal.temperature);
+  const calib::TemperatureModel& tm = *cal->cal.temperature;
+  EXPECT_EQ(tm.source, calib::TemperatureModel::Source::kFitted);
+  EXPECT_NEAR(tm.max_C - tm.min_C, span + 1.5, 1.0);  // heads from −0.5 to +1
+  EXPECT_NEAR(cal->cal.sensors[0].params.temp.scale_per_C.x(), 30e-6, 10e-6);
+  EXPECT_NEAR(cal->cal.sensors[3].params.temp.bias_nT_per_C.x(), 1.0, 0.5);
+  EXPECT_EQ(js["verdict"], "pass") << js.dump(1);
+
+  // The stream: temp_C on every TENSOR line, and the flag beyond max_C + 8 °C
+  // (the calibration is in force a few seconds after the last posture; the
+  // hottest head, 0.75 °C above the mean, leaves the range first).
+  bool was_in = false, flagged = false;
+  for (int k = 0; k < 600 && !flagged; ++k) {
+    const nlohmann::json t = s.Next("TENSOR");
+    ASSERT_FALSE(t.is_null()) << d.Log();
+    ASSERT_TRUE(t.contains("temp_C")) << t.dump();
+    if (t.value("calibration", "").empty()) continue;  // before the switch
+    const double hottest = t["temp_C"].get<double>() + 0.75;
+    const bool out = t.value("temp_out_of_range", false);
+    if (hottest < tm.max_C + 8 - 0.3) {
+      EXPECT_FALSE(out) << hottest << " °C, calibrated to " << tm.max_C;
+      was_in = was_in || !out;
+    } else if (hottest > tm.max_C + 8 + 0.3) {
+      EXPECT_TRUE(out) << hottest << " °C, calibrated to " << tm.max_C;
+    }
+    flagged = out;
+  }
+  EXPECT_TRUE(was_in) << "no frame inside the range after the switch";
+  EXPECT_TRUE(flagged) << "no temp_out_of_range as the heads warmed on";
+  StreamsOnAndStops();
+}
+
+// Issue 12: [calibration] combine. A session that names an earlier one fits both
+// sets of postures (ids 1000000 + its own, 2000000 + the earlier one's), and
+// says so in session.json and its calibration.
+TEST_F(SessionTest, ASessionCombinesItsPosturesWithThoseOfAnEarlierOne) {
+  plan_ = "random:10";  // each alone is the least a calibration takes
+  WriteConfig("morning");
+  ASSERT_NO_FATAL_FAILURE(Start());
+  Daemon& d = *d_;
+  StreamClient& s = *s_;
+  nlohmann::json end = End(s);
+  ASSERT_FALSE(end.is_null()) << d.Log();
+  ASSERT_EQ(SessionJson("morning")["postures_kept"], 10) << d.Log();
+  WriteConfig("afternoon", "", "", "combine = [\"morning\"]\n");
+  d.Signal(SIGHUP);
+  end = End(s);
+  ASSERT_FALSE(end.is_null()) << d.Log();
+  EXPECT_EQ(end["state"], "done") << d.Log();
+  const nlohmann::json js = SessionJson("afternoon");
+  EXPECT_EQ(js["combine"], nlohmann::json::array({"morning"}));
+  EXPECT_EQ(js["verdict"], "pass") << js.dump(1);
+  auto cal = formats::ReadCalibrationJson(
+      (state_ / "sessions" / "afternoon" / "calibration.json").string());
+  ASSERT_TRUE(cal) << cal.error();
+  EXPECT_EQ(cal->cal.postures, 20);  // 10 of each
+  auto text =
+      formats::ReadFile((state_ / "sessions" / "afternoon" / "postures.csv").string());
+  auto morning =
+      formats::ReadFile((state_ / "sessions" / "morning" / "postures.csv").string());
+  ASSERT_TRUE(text && morning);
+  EXPECT_EQ(cal->input_digest, formats::Digest(*text + *morning));
+  EXPECT_THAT(
+      *formats::ReadFile((state_ / "sessions" / "afternoon" / "log.txt").string()),
+      HasSubstr("calibrating 20 postures: 10 of this session, 10 of 1 earlier"));
+  StreamsOnAndStops();
+}
+
+// A named session --check-config could not refuse (its ids do not fit in a
+// combined set) fails the session at its start, with the reason, and the daemon
+// streams on.
+TEST_F(SessionTest, ACombinedSessionThatCannotBeUsedFailsTheSession) {
+  calib::Posture p;
+  p.id = 1000001;
+  p.tmi = 50000;
+  for (calib::Vec3& r : p.raw) r = calib::Vec3(50000, 0, 0);
+  fs::create_directories(state_ / "sessions" / "old");
+  std::ofstream(state_ / "sessions" / "old" / "postures.csv")
+      << formats::FormatPostureCsv({p}, "test");
+  WriteConfig("new", "", "", "combine = [\"old\"]\n");
+  ASSERT_NO_FATAL_FAILURE(Start());
+  const std::string why =
+      "calibration.combine: session 'old': posture 1000001: with several posture sets "
+      "ids "
+      "must be within 0..999999";
+  EXPECT_THAT(SessionStatus(*s_), HasSubstr("failed: " + why)) << d_->Log();
+  EXPECT_THAT(SessionJson("new").value("reason", ""), HasSubstr(why));
   StreamsOnAndStops();
 }
 
