@@ -105,8 +105,14 @@ void SessionTest::ExpectABlockedFileFails(const std::string& name,
     ASSERT_FALSE(end.is_null()) << d.Log();
     EXPECT_EQ(end["state"], "failed");
   }
-  const nlohmann::json js = SessionJson(name);
-  EXPECT_EQ(js["state"], "failed");
+  // The session thread may not have written session.json yet when the stream
+  // is up (a failure at the start): give it a few seconds.
+  nlohmann::json js = SessionJson(name);
+  for (int k = 0; k < 100 && js.value("state", "") != "failed"; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    js = SessionJson(name);
+  }
+  EXPECT_EQ(js["state"], "failed") << d.Log();
   EXPECT_THAT(js.value("reason", ""), HasSubstr(file + ": cannot open: Is a directory"));
   if (!at_start) {
     EXPECT_EQ(js["reason"], end["reason"]);
