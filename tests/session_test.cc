@@ -319,6 +319,7 @@ TEST_F(SessionTest, ASessionCombinesItsPosturesWithThoseOfAnEarlierOne) {
   EXPECT_EQ(end["state"], "done") << d.Log();
   const nlohmann::json js = SessionJson("afternoon");
   EXPECT_EQ(js["combine"], nlohmann::json::array({"morning"}));
+  EXPECT_FALSE(js.contains("temperature")) << "no temperatures: no temperature model";
   EXPECT_EQ(js["verdict"], "pass") << js.dump(1);
   auto cal = formats::ReadCalibrationJson(
       (state_ / "sessions" / "afternoon" / "calibration.json").string());
@@ -355,6 +356,34 @@ TEST_F(SessionTest, ACombinedSessionThatCannotBeUsedFailsTheSession) {
       "must be within 0..999999";
   EXPECT_THAT(SessionStatus(*s_), HasSubstr("failed: " + why)) << d_->Log();
   EXPECT_THAT(SessionJson("new").value("reason", ""), HasSubstr(why));
+  StreamsOnAndStops();
+}
+
+// The same path at one temperature: the postures carry it, but they span less
+// than min_temperature_span_C, so the coefficients are held at zero and
+// session.json and the log say why.
+TEST_F(SessionTest, ASessionAtOneTemperatureSaysWhyItFitsNoTemperatureModel) {
+  const fs::path scen = tmp_.path() / "flat.toml";
+  std::ofstream(scen) << "presets = \"paper\"\n[temperature]\nreference_C = 20\n"
+                         "start_C = 22\nramp_C_per_h = 0\n";
+  plan_ = "random:14";
+  WriteConfig("flat", "", "", "");
+  std::ofstream(tmp_.path() / "rig.toml", std::ios::app)
+      << "[temperature]\nsource = \"adc\"\nchannels = [12, 13, 14, 15]\n";
+  // [adc] is written first: add its keys by rewriting that table's header.
+  std::string text = *formats::ReadFile((tmp_.path() / "rig.toml").string());
+  text.replace(text.find("[adc]\n"), 6,
+               "[adc]\nlast_channel = 15\nsim_scenario = \"" + scen.string() + "\"\n");
+  std::ofstream(tmp_.path() / "rig.toml") << text;
+  ASSERT_NO_FATAL_FAILURE(Start());
+  const nlohmann::json end = End(*s_);
+  ASSERT_FALSE(end.is_null()) << d_->Log();
+  const nlohmann::json js = SessionJson("flat");
+  ASSERT_TRUE(js.contains("temperature")) << js.dump(1) << d_->Log();
+  EXPECT_EQ(js["temperature"]["model"], "held-zero");
+  EXPECT_NEAR(js["temperature"]["min_C"].get<double>(), 22, 0.5);
+  EXPECT_THAT(js["temperature"].value("why", ""), HasSubstr("min_temperature_span_C"));
+  EXPECT_THAT(d_->Log(), HasSubstr("temperature model not fitted"));
   StreamsOnAndStops();
 }
 
