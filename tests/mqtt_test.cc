@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <future>
@@ -154,10 +156,12 @@ TEST(DiskQueue, KeepsOrderAcrossSegmentsAndReopensAfterATornWrite) {
     ASSERT_TRUE(q) << q.error();
     for (int k = 0; k < 100; ++k)
       ASSERT_TRUE((*q)->Append("record " + std::to_string(k)));
+    EXPECT_GT((*q)->staged(), 0u);  // appends are batched: not all written yet
     daemon::DiskQueue::Record r;
     for (int k = 0; k < 30; ++k) {
       ASSERT_TRUE((*q)->Next(&r));
       EXPECT_EQ(r.payload, "record " + std::to_string(k));
+      EXPECT_EQ((*q)->staged(), 0u) << "a record was handed out before it was written";
       (*q)->Ack(r.pos);
     }
     EXPECT_EQ((*q)->records(), 70u);
@@ -343,6 +347,40 @@ TEST(MqttSink, TheQueueSurvivesARestartOfTheDaemon) {
     PublishTensors(**sink, 0, 1000);
     ASSERT_TRUE(WaitFor([&] { return (*sink)->queued() == 1000; }, 10));
   }
+  ASSERT_TRUE(away.broker.Start());
+  Subscriber sub(away.broker.port(), "tensorcal/r1/#");
+  auto sink = MqttSink::Start(OptionsFor(away.broker, dir));
+  ASSERT_TRUE(sink) << sink.error();
+  ASSERT_TRUE(WaitFor([&] { return sub.count("/tensor") >= 1000; }, 30));
+  ExpectAllInOrder(SeqsOf(sub), 0, 999);
+}
+
+// Killed without a word (no destructor, no fsync) while the broker is away: what
+// the sink counted as queued was in the queue's file, and reaches the broker
+// in order after the restart. (What a crash may lose is only what was handed
+// over after the last round wrote its batch: see mqtt_sink.h.)
+TEST(MqttSink, TheQueueSurvivesACrashOfTheDaemon) {
+  TempDir dir("mqtt");
+  AwayBroker away(dir);
+  int ready[2];
+  ASSERT_EQ(pipe(ready), 0);
+  const pid_t rig = fork();
+  if (rig == 0) {
+    auto sink = MqttSink::Start(OptionsFor(away.broker, dir));
+    if (!sink) _exit(1);
+    PublishTensors(**sink, 0, 1000);
+    if (!WaitFor([&] { return (*sink)->queued() == 1000; }, 20)) _exit(2);
+    const char one = 1;
+    if (write(ready[1], &one, 1) != 1) _exit(3);
+    for (;;) pause();
+  }
+  close(ready[1]);
+  char got = 0;
+  const bool queued = read(ready[0], &got, 1) == 1;  // EOF if the child failed
+  close(ready[0]);
+  kill(rig, SIGKILL);
+  waitpid(rig, nullptr, 0);
+  ASSERT_TRUE(queued) << "the rig did not queue its 1000 lines";
   ASSERT_TRUE(away.broker.Start());
   Subscriber sub(away.broker.port(), "tensorcal/r1/#");
   auto sink = MqttSink::Start(OptionsFor(away.broker, dir));

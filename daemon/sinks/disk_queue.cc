@@ -141,6 +141,7 @@ Status DiskQueue::Scan(uint64_t ack_segment, uint64_t ack_offset) {
   }
   read_ = ack_;
   if (segments_.empty()) return StartSegment(0);
+  written_ = segments_.back().bytes;
   write_fd_ =
       open(PathOf(segments_.back().number).c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
   if (write_fd_ < 0)
@@ -166,6 +167,7 @@ Status DiskQueue::StartSegment(uint64_t number) {
   if (write_fd_ < 0) return Error(Errno("disk queue: cannot create", path));
   if (segments_.empty()) ack_ = read_ = {number, 0};
   segments_.push_back({number, 0, 0});
+  written_ = 0;
   return Status::Ok();
 }
 
@@ -175,28 +177,55 @@ Status DiskQueue::Append(std::string_view payload) {
                  " bytes is over the limit of " + std::to_string(o_.max_record_bytes));
   }
   if (segments_.back().bytes >= o_.segment_bytes) {
+    if (Status s = WriteStaged(); !s) return s;
     if (Status s = StartSegment(segments_.back().number + 1); !s) return s;
   }
-  std::string r;
-  r.reserve(kHead + payload.size());
-  PutU32(&r, static_cast<uint32_t>(payload.size()));
-  PutU32(&r, Crc(payload.data(), payload.size()));
-  r.append(payload);
-  if (write(write_fd_, r.data(), r.size()) != static_cast<ssize_t>(r.size())) {
+  const size_t size = kHead + payload.size();
+  PutU32(&staged_, static_cast<uint32_t>(payload.size()));
+  PutU32(&staged_, Crc(payload.data(), payload.size()));
+  staged_.append(payload);
+  ++staged_records_;
+  segments_.back().bytes += size;
+  ++segments_.back().records;
+  ++records_;
+  bytes_ += size;
+  while (bytes_ > o_.max_bytes && segments_.size() > 1) DropOldest();
+  return Status::Ok();
+}
+
+Status DiskQueue::Flush() { return WriteStaged(); }
+
+// One write(2) for the staged records of back(). A reader waiting exactly where
+// they start takes them as its buffer instead of reading them back.
+Status DiskQueue::WriteStaged() {
+  if (staged_.empty()) return Status::Ok();
+  Segment& b = segments_.back();
+  if (write(write_fd_, staged_.data(), staged_.size()) !=
+      static_cast<ssize_t>(staged_.size())) {
     // A short write would leave a torn record: cut it off again.
-    const std::string path = PathOf(segments_.back().number);
-    const std::string why = Errno("disk queue: cannot write", path);
-    if (ftruncate(write_fd_, static_cast<off_t>(segments_.back().bytes)) != 0) {
-      return Error(why + " (and cannot truncate it back)");
+    std::string why = Errno("disk queue: cannot write", PathOf(b.number));
+    if (ftruncate(write_fd_, static_cast<off_t>(written_)) != 0) {
+      why += " (and cannot truncate it back)";
     }
+    b.bytes -= staged_.size();
+    b.records -= staged_records_;
+    records_ -= staged_records_;
+    bytes_ -= staged_.size();
+    failed_ += staged_records_;
+    staged_.clear();
+    staged_records_ = 0;
     return Error(why);
   }
   dirty_ = true;
-  segments_.back().bytes += r.size();
-  ++segments_.back().records;
-  ++records_;
-  bytes_ += r.size();
-  while (bytes_ > o_.max_bytes && segments_.size() > 1) DropOldest();
+  const size_t n = staged_.size();
+  if (read_.segment == b.number && read_.offset == written_) {
+    std::swap(buf_, staged_);
+    buf_at_ = written_;
+    buf_len_ = n;
+  }
+  written_ += n;
+  staged_.clear();
+  staged_records_ = 0;
   return Status::Ok();
 }
 
@@ -210,7 +239,7 @@ void DiskQueue::DeleteFront() {
   acked_in_first_ = 0;
   if (read_.segment < ack_.segment) {
     read_ = ack_;
-    buf_.clear();
+    buf_len_ = 0;
   }
 }
 
@@ -230,9 +259,11 @@ void DiskQueue::Ack(Pos end) {
 
 void DiskQueue::Rewind() {
   read_ = ack_;
-  buf_.clear();
+  buf_len_ = 0;
 }
 
+// Reads what the file holds of read_.segment from read_.offset, into a buffer
+// allocated once (no zero-fill of a megabyte per call).
 bool DiskQueue::FillRead() {
   if (read_fd_ < 0 || read_fd_segment_ != read_.segment) {
     if (read_fd_ >= 0) close(read_fd_);
@@ -240,10 +271,10 @@ bool DiskQueue::FillRead() {
     read_fd_segment_ = read_.segment;
     if (read_fd_ < 0) return false;
   }
-  buf_.resize(std::max<size_t>(1 << 20, kHead + o_.max_record_bytes));
-  const ssize_t n =
-      pread(read_fd_, buf_.data(), buf_.size(), static_cast<off_t>(read_.offset));
-  buf_.resize(n > 0 ? static_cast<size_t>(n) : 0);
+  const size_t cap = std::max<size_t>(1 << 20, kHead + o_.max_record_bytes);
+  if (buf_.size() < cap) buf_.resize(cap);
+  const ssize_t n = pread(read_fd_, buf_.data(), cap, static_cast<off_t>(read_.offset));
+  buf_len_ = n > 0 ? static_cast<size_t>(n) : 0;
   buf_at_ = read_.offset;
   return n > 0;
 }
@@ -254,10 +285,15 @@ bool DiskQueue::Next(Record* r) {
     if (read_.offset < s.bytes) break;
     if (read_.segment == segments_.back().number) return false;
     read_ = {read_.segment + 1, 0};
-    buf_.clear();
+    buf_len_ = 0;
+  }
+  // Never hand out a record that is not in the file yet.
+  if (read_.segment == segments_.back().number && read_.offset >= written_ &&
+      !WriteStaged()) {
+    return false;
   }
   const auto have = [&](size_t n) {
-    return read_.offset >= buf_at_ && read_.offset + n <= buf_at_ + buf_.size();
+    return read_.offset >= buf_at_ && read_.offset + n <= buf_at_ + buf_len_;
   };
   if (!have(kHead) && !FillRead()) return false;
   const size_t at = read_.offset - buf_at_;
@@ -271,6 +307,7 @@ bool DiskQueue::Next(Record* r) {
 }
 
 Status DiskQueue::Sync() {
+  if (Status s = WriteStaged(); !s) return s;
   if (write_fd_ >= 0 && dirty_) {
     if (fdatasync(write_fd_) != 0) return Error(Errno("disk queue: fsync", o_.dir));
     dirty_ = false;

@@ -3,7 +3,8 @@
 // oldest whole segment. What the MQTT sink holds while its broker is away.
 //
 //   auto q = DiskQueue::Open({.dir = STATE_DIR + "/mqtt-queue", .max_bytes = 64 << 20});
-//   (*q)->Append(record);                  // written at once, fsync'd by Sync()
+//   (*q)->Append(record);                  // staged in memory ...
+//   (*q)->Flush();                         // ... one write(2) for all staged
 //   DiskQueue::Record r;
 //   while ((*q)->Next(&r)) Send(r);        // r.pos: where the record ends
 //   (*q)->Ack(r.pos);                      // every record up to r.pos is done
@@ -16,6 +17,12 @@
 // segment (the file is truncated there: a torn write at a power cut), and the
 // records before the ack cursor are skipped. Delivery is at least once: records
 // sent but not acknowledged when the daemon stopped are sent again.
+//
+// Appends are staged and written together by Flush() (or by Next(), Sync() or
+// the destructor, whichever comes first), so a batch costs one write(2): a record
+// is always in the file (the page cache) before Next() hands it out, and fsync'd
+// within a Sync() period. A reader that has caught up with the writer is served
+// the batch just written from memory, without reading the file back.
 //
 // Threading: one thread owns a DiskQueue (the MQTT sink's own thread); nothing
 // here is safe to share.
@@ -55,11 +62,15 @@ class DiskQueue {
   DiskQueue(const DiskQueue&) = delete;
   DiskQueue& operator=(const DiskQueue&) = delete;
 
-  // Appends one record (a write(2) per call: batch with AppendMany). May drop
-  // the oldest segments to stay within max_bytes.
+  // Stages one record, written by the next Flush(); refused only when longer
+  // than max_record_bytes. May drop the oldest segments to stay within max_bytes.
   [[nodiscard]] Status Append(std::string_view payload);
+  // Writes the staged records with one write(2) (one per segment when the batch
+  // starts a new one). On an error the staged records are lost (counted in
+  // failed()) and the file is cut back to its last whole record.
+  [[nodiscard]] Status Flush();
   // The next record not yet handed out by Next(), in append order; false when
-  // there is none.
+  // there is none. Flushes first when the next record is still staged.
   [[nodiscard]] bool Next(Record* r);
   // Every record up to `end` (a Record::pos) is delivered: wholly delivered
   // segments are deleted. Positions in segments already dropped are ignored.
@@ -67,12 +78,14 @@ class DiskQueue {
   // Hands the unacknowledged records out again from the ack cursor (after a
   // connection was lost with records in flight that the peer never confirmed).
   void Rewind();
-  // fsync of the segment being written and the ack cursor file.
+  // Flush(), fsync of the segment being written and the ack cursor file.
   [[nodiscard]] Status Sync();
 
   uint64_t records() const { return records_ - acked_in_first_; }  // not yet acked
-  uint64_t bytes() const { return bytes_; }                        // on disk
-  uint64_t dropped() const { return dropped_; }  // records lost to max_bytes
+  uint64_t staged() const { return staged_records_; }  // appended, not yet written
+  uint64_t bytes() const { return bytes_; }            // on disk
+  uint64_t dropped() const { return dropped_; }        // records lost to max_bytes
+  uint64_t failed() const { return failed_; }          // staged records a write lost
   // Records skipped at Open() because of a bad CRC or length (torn writes).
   uint64_t corrupt() const { return corrupt_; }
 
@@ -89,19 +102,24 @@ class DiskQueue {
   void DropOldest();
   void DeleteFront();
   [[nodiscard]] bool FillRead();
+  [[nodiscard]] Status WriteStaged();
 
   DiskQueueOptions o_;
   std::deque<Segment> segments_;  // oldest first; back() is being written
   int write_fd_ = -1;             // back()'s file
   bool dirty_ = false;            // written since the last Sync()
-  uint64_t records_ = 0, bytes_ = 0, dropped_ = 0, corrupt_ = 0;
+  std::string staged_;            // records for back(), not yet written
+  uint64_t staged_records_ = 0;
+  uint64_t written_ = 0;  // bytes of back() in its file (the rest is staged_)
+  uint64_t records_ = 0, bytes_ = 0, dropped_ = 0, corrupt_ = 0, failed_ = 0;
   Pos ack_;                      // first unacknowledged byte
   uint64_t acked_in_first_ = 0;  // records of segments_.front() before ack_
   Pos read_;                     // first byte not yet handed out by Next()
   int read_fd_ = -1;             // read_.segment's file
   uint64_t read_fd_segment_ = 0;
-  std::string buf_;  // bytes of read_.segment from buf_at_
+  std::string buf_;  // bytes of read_.segment from buf_at_ (buf_len_ of them)
   uint64_t buf_at_ = 0;
+  size_t buf_len_ = 0;
 };
 
 }  // namespace tensorcal::daemon

@@ -221,7 +221,8 @@ struct MqttSink::Conn {
   };
   MqttSink* sink = nullptr;
   BrokerAddress addr;
-  std::string prefix;  // tensorcal/<rig_id>/
+  std::string prefix;                                              // tensorcal/<rig_id>/
+  std::string topics[static_cast<size_t>(LineClass::kError) + 1];  // by class
   std::unique_ptr<DiskQueue> queue;
   mosquitto* mosq = nullptr;
   enum class State { kIdle, kConnecting, kConnected } state = State::kIdle;
@@ -236,6 +237,7 @@ struct MqttSink::Conn {
   std::string logged;         // the last failure logged, and when
   Clock::time_point logged_at{};
   ErrorThrottle disk_errors;  // the queue's: a full disk fails every line
+  DiskQueue::Record record;   // reused: no allocation per line sent
 
   ~Conn() { Close(); }
   void Close() {
@@ -270,10 +272,10 @@ struct MqttSink::Conn {
     }
   }
   void Retire();
-  void Pump();
+  bool Pump();
   void Announce();
   void Housekeeping(Clock::time_point now);
-  void Absorb(std::vector<Item>* items);
+  void Absorb(Batch* batch);
 };
 
 Status MqttSink::Conn::Connect() {
@@ -388,29 +390,37 @@ void MqttSink::Conn::Retire() {
   }
 }
 
-// More lines go out, up to max_inflight.
-void MqttSink::Conn::Pump() {
+// More lines go out, up to max_inflight. True when every queued line is out
+// (nothing to do until more lines or PUBACKs come).
+bool MqttSink::Conn::Pump() {
   Retire();
-  DiskQueue::Record r;
-  while (inflight.size() < static_cast<size_t>(sink->o_.max_inflight) &&
-         queue->Next(&r)) {
-    const auto cls = static_cast<LineClass>(r.payload[0]);
+  for (;;) {
+    if (inflight.size() >= static_cast<size_t>(sink->o_.max_inflight)) break;
+    if (!queue->Next(&record)) {
+      sink->queued_ = queue->records();
+      return true;
+    }
+    const auto cls = static_cast<LineClass>(record.payload[0]);
+    const std::string& topic = topics[static_cast<size_t>(cls)];
     int mid = 0;
-    const int rc = mosquitto_publish(mosq, &mid, Topic(TopicOf(cls)).c_str(),
-                                     static_cast<int>(r.payload.size() - 1),
-                                     r.payload.data() + 1, 1, Retained(cls));
+    const int rc = topic.empty()
+                       ? MOSQ_ERR_INVAL
+                       : mosquitto_publish(mosq, &mid, topic.c_str(),
+                                           static_cast<int>(record.payload.size() - 1),
+                                           record.payload.data() + 1, 1, Retained(cls));
     if (rc != MOSQ_ERR_SUCCESS) {
       Lost(rc == MOSQ_ERR_ERRNO ? std::strerror(errno) : mosquitto_strerror(rc));
-      return;
+      return false;
     }
-    inflight.push_back({mid, r.pos, false});
+    inflight.push_back({mid, record.pos, false});
   }
   sink->queued_ = queue->records();
+  return false;
 }
 
 // Lines lost since the last announcement, told to the subscribers.
 void MqttSink::Conn::Announce() {
-  const uint64_t total = sink->memory_dropped_ + queue->dropped();
+  const uint64_t total = sink->memory_dropped_ + queue->dropped() + queue->failed();
   if (total == announced) return;
   const std::string j = R"({"class":"DROPPED","rig":")" + sink->o_.rig_id +
                         R"(","time":")" + formats::IsoTime(UtcNowNs()) + R"(","lines":)" +
@@ -436,25 +446,31 @@ void MqttSink::Conn::Housekeeping(Clock::time_point now) {
   if (Status s = queue->Sync(); !s) {
     if (auto line = disk_errors.Note(s.error())) spdlog::warn("mqtt: {}", *line);
   }
-  sink->disk_dropped_ = queue->dropped();
+  sink->disk_dropped_ = queue->dropped() + queue->failed();
   sink->queued_ = queue->records();
   if (state == State::kConnected) Announce();
 }
 
-// Lines handed over by Publish() go to disk first.
-void MqttSink::Conn::Absorb(std::vector<Item>* items) {
-  std::string record;
-  for (Item& it : *items) {
-    record.assign(1, static_cast<char>(it.cls));
-    record += it.json;
-    if (Status s = queue->Append(record); !s) {
+// Lines handed over by Publish() go to disk first: the whole batch with one
+// write, before any of it is sent.
+void MqttSink::Conn::Absorb(Batch* batch) {
+  if (batch->ends.empty()) return;
+  auto failed = [&](const Status& s) {
+    sink->SetFailure(s.error());
+    if (auto line = disk_errors.Note(s.error())) spdlog::warn("mqtt: {}", *line);
+  };
+  size_t start = 0;
+  for (const size_t end : batch->ends) {
+    if (Status s = queue->Append({batch->bytes.data() + start, end - start}); !s) {
       ++sink->memory_dropped_;
-      sink->SetFailure(s.error());
-      if (auto line = disk_errors.Note(s.error())) spdlog::warn("mqtt: {}", *line);
+      failed(s);
     }
+    start = end;
   }
-  items->clear();
-  sink->disk_dropped_ = queue->dropped();
+  if (Status s = queue->Flush(); !s) failed(s);
+  batch->bytes.clear();
+  batch->ends.clear();
+  sink->disk_dropped_ = queue->dropped() + queue->failed();
   sink->queued_ = queue->records();
 }
 
@@ -479,6 +495,11 @@ Result<std::unique_ptr<MqttSink>> MqttSink::Start(const MqttOptions& o) {
   s->conn_->sink = s.get();
   s->conn_->addr = *ParseBroker(o.broker);
   s->conn_->prefix = "tensorcal/" + o.rig_id + "/";
+  for (size_t k = 0; k < std::size(s->conn_->topics); ++k) {
+    if (const char* level = TopicOf(static_cast<LineClass>(k))) {
+      s->conn_->topics[k] = s->conn_->prefix + level;
+    }
+  }
   DiskQueueOptions q;
   q.dir = (std::filesystem::path(o.state_dir) / "mqtt-queue").string();
   q.max_bytes = static_cast<uint64_t>(o.queue_mb * 1024 * 1024);
@@ -525,9 +546,10 @@ SinkHealth MqttSink::Health() const {
 void MqttSink::Publish(std::span<const Line> lines) {
   const int64_t period =
       o_.tensor_rate_hz > 0 ? static_cast<int64_t>(1e9 / o_.tensor_rate_hz) : 0;
-  bool any = false;
+  bool wake = false;
   {
     std::lock_guard<std::mutex> l(mu_);
+    const bool was_empty = pending_.ends.empty();  // else a wake-up is on its way
     for (const Line& line : lines) {
       if (!TopicOf(line.cls)) continue;
       if (line.cls == LineClass::kTensor && period > 0) {
@@ -538,36 +560,45 @@ void MqttSink::Publish(std::span<const Line> lines) {
                               ? next_tensor_ns_ + period
                               : line.utc_ns + period;
       }
-      if (pending_.size() >= o_.memory_lines) {
+      if (pending_.ends.size() >= o_.memory_lines) {
         ++memory_dropped_;
         continue;
       }
-      pending_.push_back({line.cls, std::string(line.json)});
-      any = true;
+      pending_.bytes += static_cast<char>(line.cls);
+      pending_.bytes += line.json;
+      pending_.ends.push_back(pending_.bytes.size());
     }
+    wake = was_empty && !pending_.ends.empty();
   }
   const uint64_t one = 1;
-  if (any) (void)!write(wake_fd_, &one, sizeof one);
+  if (wake) (void)!write(wake_fd_, &one, sizeof one);
 }
 
 void MqttSink::Run() {
+  constexpr auto kRound = std::chrono::milliseconds(50);
   Conn& c = *conn_;
-  std::vector<Item> items;
-  Clock::time_point stop_by{};
+  Batch batch;
+  Clock::time_point stop_by{}, round_at{};
+  bool idle = false;  // the last round left nothing to send
   for (;;) {
+    // Caught up: wait for the round's time, so that a round takes a batch of
+    // lines and of PUBACKs instead of waking for each (see the header).
+    if (idle && !stop_) std::this_thread::sleep_until(round_at + kRound);
     const int sock = c.mosq ? mosquitto_socket(c.mosq) : -1;
     pollfd fds[2] = {{wake_fd_, POLLIN, 0}, {sock, POLLIN, 0}};
     if (sock >= 0 && mosquitto_want_write(c.mosq)) fds[1].events |= POLLOUT;
     if (poll(fds, sock >= 0 ? 2 : 1, 100) < 0 && errno != EINTR) break;
+    round_at = Clock::now();
     uint64_t n;
     if (fds[0].revents & POLLIN) (void)!read(wake_fd_, &n, sizeof n);
     {
       std::lock_guard<std::mutex> l(mu_);
-      items.swap(pending_);
+      std::swap(batch, pending_);
     }
-    c.Absorb(&items);
+    c.Absorb(&batch);
     if (c.mosq) c.Network(sock >= 0 ? fds[1].revents : 0);
-    if (c.state == Conn::State::kConnected) c.Pump();
+    idle =
+        c.state == Conn::State::kConnected && c.Pump() && !mosquitto_want_write(c.mosq);
     const auto now = Clock::now();
     c.Housekeeping(now);
     if (stop_ && stop_by == Clock::time_point{}) stop_by = now + std::chrono::seconds(1);

@@ -26,9 +26,20 @@
 // in-memory queue (a full one drops and counts) → the sink's thread appends it to
 // the disk queue (daemon/sinks/disk_queue.h) → publishes it from there at QoS 1
 // and acknowledges it in the queue when the broker's PUBACK arrives. So every
-// line is on disk before it is sent, survives a restart, and is sent in order
-// with its own `time`. The common mistake: reading Health().ok as "connected";
-// it is false while the broker is unreachable, with the reason and the backlog.
+// line is in the queue's file before it is sent, survives a restart, and is sent
+// in order with its own `time`.
+//
+// Batching (the cost at 1 kHz): the thread works in rounds. A round writes all
+// lines handed over since the last one with one write(2), sends them, and reads
+// every PUBACK that has arrived. While the thread is caught up (nothing left to
+// send) a round starts at most every kRound (10 ms), so at 1 kHz a round handles
+// ~10 lines and their PUBACKs instead of waking once per PUBACK; while it drains
+// a backlog it does not wait. What a crash of the daemon (SIGKILL, abort) loses:
+// the lines handed over but not yet written, at most one round (≤ 10 ms + one
+// round's work). A power cut loses also what was written but not yet fsync'd
+// (≤ 1 s). Lines written but not acknowledged are sent again after a restart. The common
+// mistake: reading Health().ok as "connected"; it is false while the broker is
+// unreachable, with the reason and the backlog.
 //
 // Threading: the sink's own thread owns the libmosquitto client (driven by its
 // own poll loop, so a TLS or authentication failure is retried with a capped
@@ -112,9 +123,12 @@ class MqttSink final : public Sink {
   uint64_t sent() const { return acked_.load(); }     // acknowledged by the broker
 
  private:
-  struct Item {
-    LineClass cls;
-    std::string json;
+  // Lines handed from Publish() to the sink's thread, as disk-queue records
+  // (class byte + JSON) end to end; two of them are swapped, so their capacity
+  // is reused and a line costs no allocation.
+  struct Batch {
+    std::string bytes;
+    std::vector<size_t> ends;  // where each record ends in `bytes`
   };
   struct Conn;  // the sink thread's state (libmosquitto client, disk queue)
   explicit MqttSink(MqttOptions o);
@@ -127,7 +141,7 @@ class MqttSink final : public Sink {
   int wake_fd_ = -1;
 
   std::mutex mu_;  // guards pending_ and next_tensor_ns_
-  std::vector<Item> pending_;
+  Batch pending_;
   int64_t next_tensor_ns_ = 0;
 
   mutable std::mutex health_mu_;  // guards why_
