@@ -35,13 +35,20 @@ double CpuSeconds(int who = RUSAGE_SELF) {
          1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
+// CPU time over wall time, in % of one core: the whole process, and its threads
+// other than the bench's own (the sink's or the server's threads: what the
+// output costs beyond formatting the lines and calling Publish()).
+struct Share {
+  double process = 0, others = 0;
+};
+
 // `rate` tensor lines a second, in blocks every 10 ms, for `seconds`, through
-// `publish`; returns the process's CPU time over that wall time.
+// `publish`.
 template <typename F>
-double CpuShare(double rate, double seconds, F publish) {
+Share CpuShare(double rate, double seconds, F publish) {
   std::vector<std::string> json;
   std::vector<daemon::Line> lines;
-  const double cpu0 = CpuSeconds();
+  const double cpu0 = CpuSeconds(), own0 = CpuSeconds(RUSAGE_THREAD);
   const auto t0 = Clock::now();
   uint64_t seq = 0;
   for (int block = 0; block < seconds * 100; ++block) {
@@ -64,7 +71,14 @@ double CpuShare(double rate, double seconds, F publish) {
     publish(lines, json);
     std::this_thread::sleep_until(t0 + std::chrono::milliseconds(10 * (block + 1)));
   }
-  return (CpuSeconds() - cpu0) / std::chrono::duration<double>(Clock::now() - t0).count();
+  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double cpu = CpuSeconds() - cpu0, own = CpuSeconds(RUSAGE_THREAD) - own0;
+  return {100 * cpu / wall, 100 * (cpu - own) / wall};
+}
+
+void Report(benchmark::State& state, Share s) {
+  state.counters["cpu_pct"] = s.process;
+  state.counters["threads_pct"] = s.others;
 }
 
 daemon::MqttOptions Options(const testing::Broker& b, const Dir& d) {
@@ -90,9 +104,8 @@ void BM_MqttSinkCpu(benchmark::State& state) {
     return state.SkipWithError("the sink did not connect");
   }
   for (auto _ : state) {
-    state.counters["cpu_pct"] =
-        100 * CpuShare(static_cast<double>(state.range(0)), 5,
-                       [&](auto& lines, auto&) { (*sink)->Publish(lines); });
+    Report(state, CpuShare(static_cast<double>(state.range(0)), 5,
+                           [&](auto& lines, auto&) { (*sink)->Publish(lines); }));
   }
   state.counters["sent"] = static_cast<double>((*sink)->sent());
   state.counters["dropped"] = static_cast<double>((*sink)->Health().dropped);
@@ -111,9 +124,8 @@ void BM_StreamServerCpu(benchmark::State& state) {
   auto server = daemon::StreamServer::Start(so, nullptr);
   if (!server) return state.SkipWithError(server.error().c_str());
   for (auto _ : state) {
-    state.counters["cpu_pct"] =
-        100 * CpuShare(static_cast<double>(state.range(0)), 5,
-                       [&](auto&, auto& json) { (*server)->Publish(json); });
+    Report(state, CpuShare(static_cast<double>(state.range(0)), 5,
+                           [&](auto&, auto& json) { (*server)->Publish(json); }));
   }
 }
 BENCHMARK(BM_StreamServerCpu)->Arg(100)->Arg(15625)->Iterations(1)->UseRealTime();

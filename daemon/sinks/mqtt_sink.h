@@ -32,12 +32,13 @@
 // Batching (the cost at 1 kHz): the thread works in rounds. A round writes all
 // lines handed over since the last one with one write(2), sends them, and reads
 // every PUBACK that has arrived. While the thread is caught up (nothing left to
-// send) a round starts at most every kRound (10 ms), so at 1 kHz a round handles
-// ~10 lines and their PUBACKs instead of waking once per PUBACK; while it drains
-// a backlog it does not wait. What a crash of the daemon (SIGKILL, abort) loses:
-// the lines handed over but not yet written, at most one round (≤ 10 ms + one
-// round's work). A power cut loses also what was written but not yet fsync'd
-// (≤ 1 s). Lines written but not acknowledged are sent again after a restart. The common
+// send) a round starts at most every 50 ms, so at 1 kHz a round handles ~50
+// lines and their PUBACKs instead of waking once per PUBACK (subscribers see
+// lines up to 50 ms later); while it drains a backlog it does not wait. What a
+// crash of the daemon (SIGKILL, abort) loses: the lines handed over but not yet
+// written, at most one round (≤ 50 ms and one round's work). A power cut loses
+// also what was written but not yet fsync'd (≤ 1 s). Lines written but not
+// acknowledged are sent again after a restart (at least once). The common
 // mistake: reading Health().ok as "connected"; it is false while the broker is
 // unreachable, with the reason and the backlog.
 //
