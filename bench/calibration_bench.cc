@@ -1,8 +1,8 @@
 // Google Benchmark of the whole calibration: reference fit + 48-parameter fit +
 // outlier search + covariance, on one core, the paper's method (artificial) and
 // joint side by side in the same run (joint=1 runs artificial first as its start;
-// joint=2 is the joint fit with its previous solver, Ceres' DENSE_SCHUR over
-// autodiff blocks, JointFitOptions::ceres_solver, as the baseline). Also
+// joint=2 is the joint fit solved by Ceres' DENSE_SCHUR over the same analytic
+// Jacobians, JointFitOptions::ceres_solver, as the library baseline). Also
 // counts the peak heap the call uses, to show memory linear in postures (counters
 // peak_MB, bytes_per_posture).
 #include <benchmark/benchmark.h>

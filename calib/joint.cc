@@ -3,13 +3,14 @@
 // Layout of the Ceres problem. Parameter blocks: the four sensors' forward maps
 // k_n = (K_n row-major, i_n) (12 each), the gradient g (5), the gauge's field
 // vector f in L (3, with angles only), and one centre field b_k (3) per posture.
-// Residual blocks per posture: four JointSensorResidual (k_n, g, b_k), one
-// TmiResidual (b_k), one gauge prior (f, b_k or b_k alone). Every residual block
-// holds one b_k at the most, so with the b_k in elimination group 0 DENSE_SCHUR
-// reduces each LM step to a 56×56 system, whatever the number of postures.
-// That Ceres problem is now only built with JointFitOptions::ceres_solver: by
-// default calib/joint_solver.h solves the same cost with hand-written Jacobians
-// and the same Schur elimination, 4–10× faster and without the 5 kB per posture.
+// Residual blocks per posture (calib/joint_costs.h, analytic Jacobians): four
+// JointSensorCost (k_n, g, b_k) and one tie, TMI and gauge prior (f, b_k, or
+// b_k alone). Every residual block holds one b_k at the most, so with the b_k in
+// elimination group 0 DENSE_SCHUR reduces each LM step to a 56×56 system,
+// whatever the number of postures. That Ceres problem is only built with
+// JointFitOptions::ceres_solver: by default calib/joint_solver.h solves the same
+// cost from the same Jacobian code with the same Schur elimination, 2.5–5×
+// faster and without Ceres' 4 kB per posture (docs/performance.md says why).
 //
 // Noise levels. A sensor's σ_n² is its residual sum of squares over its degrees
 // of freedom. Because b_k is free, each posture's field absorbs three degrees of
@@ -27,9 +28,11 @@
 #include <Eigen/LU>
 #include <Eigen/QR>
 #include <cmath>
+#include <deque>
 #include <memory>
 
 #include "calib/ceres_util.h"
+#include "calib/joint_costs.h"
 #include "calib/joint_solver.h"
 #include "calib/residuals.h"
 #include "calib/sensor_fit.h"
@@ -96,46 +99,44 @@ struct JointProblem {
   std::vector<Mat3> rot;     // R_k of each used posture (I without angles)
   // The joint solver's view of the above (calib/joint_solver.h).
   detail::JointModel model;
-  // With JointFitOptions::ceres_solver only: the Ceres problem, and its cost
-  // functions, kept to evaluate Jacobians for the covariance.
+  // With JointFitOptions::ceres_solver only: the Ceres problem and its cost
+  // functions (per posture four sensors and the tie), owned here, in deques so
+  // that they neither move nor need a heap allocation each.
   std::unique_ptr<ceres::Problem> problem;
-  std::vector<std::array<std::unique_ptr<ceres::CostFunction>, kSensors + 2>> costs;
+  std::deque<detail::JointSensorCost> sensor_costs;     // posture-major
+  std::deque<detail::JointTieCost> tie_costs;           // with angles
+  std::deque<detail::JointTargetTieCost> target_costs;  // without
 };
-
-using SensorCost = ceres::AutoDiffCostFunction<JointSensorResidual, 3, kSensorParams,
-                                               kGradientParams, 3>;
 
 void Build(std::span<const Posture> ps, const JointFitOptions& opt, JointProblem* jp,
            std::span<const Vec3> prior_target) {
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   po.enable_fast_removal = false;
+  // The blocks are laid out by the loop below, so the checks AddResidualBlock
+  // makes of each (distinct blocks, sizes matching earlier uses) cannot fail;
+  // they cost a sort and a map lookup per block, 500 000 blocks at 100 000.
+  po.disable_all_safety_checks = true;
   jp->problem = std::make_unique<ceres::Problem>(po);
   ceres::Problem& pr = *jp->problem;
-  jp->costs.resize(jp->used.size());
   const double inv_t = 1.0 / opt.tmi_sigma_nT, inv_g = 1.0 / opt.gauge_sigma_nT;
+  std::array<Vec3, kSensors> pos;
+  for (int n = 0; n < kSensors; ++n) pos[n] = SensorPosition(n, opt.baseline_m);
   for (size_t j = 0; j < jp->used.size(); ++j) {
     const Posture& p = ps[jp->used[j]];
     double* b = jp->b[j].data();
-    auto& c = jp->costs[j];
     for (int n = 0; n < kSensors; ++n) {
-      c[n] = std::make_unique<SensorCost>(new JointSensorResidual(
-          p.raw[n], jp->rot[j], SensorPosition(n, opt.baseline_m), &jp->inv_sigma[n]));
-      pr.AddResidualBlock(c[n].get(), nullptr, jp->k[n].data(), jp->g.data(), b);
+      pr.AddResidualBlock(&jp->sensor_costs.emplace_back(&p.raw[n], &jp->rot[j], pos[n],
+                                                         &jp->inv_sigma[n]),
+                          nullptr, jp->k[n].data(), jp->g.data(), b);
     }
-    c[kSensors] = std::make_unique<ceres::AutoDiffCostFunction<TmiResidual, 1, 3>>(
-        new TmiResidual(p.tmi, inv_t));
-    pr.AddResidualBlock(c[kSensors].get(), nullptr, b);
     if (jp->angles) {
-      c[kSensors + 1] =
-          std::make_unique<ceres::AutoDiffCostFunction<AttitudePriorResidual, 3, 3, 3>>(
-              new AttitudePriorResidual(jp->rot[j], inv_g));
-      pr.AddResidualBlock(c[kSensors + 1].get(), nullptr, jp->f.data(), b);
+      pr.AddResidualBlock(&jp->tie_costs.emplace_back(p.tmi, &jp->rot[j], inv_t, inv_g),
+                          nullptr, jp->f.data(), b);
     } else {
-      c[kSensors + 1] =
-          std::make_unique<ceres::AutoDiffCostFunction<VectorPriorResidual, 3, 3>>(
-              new VectorPriorResidual(prior_target[jp->used[j]], inv_g));
-      pr.AddResidualBlock(c[kSensors + 1].get(), nullptr, b);
+      pr.AddResidualBlock(
+          &jp->target_costs.emplace_back(p.tmi, &prior_target[jp->used[j]], inv_t, inv_g),
+          nullptr, b);
     }
   }
   if (!(jp->angles && opt.estimate_gradient)) pr.SetParameterBlockConstant(jp->g.data());
@@ -147,6 +148,16 @@ ceres::Solver::Options SchurOptions(JointProblem& jp, int max_iterations) {
   o.function_tolerance = 1e-10;
   o.gradient_tolerance = 1e-12;
   o.parameter_tolerance = 1e-10;
+  // Spelled out, though they are Ceres' defaults, because each costs a pass over
+  // the problem per iteration when on: progress lines, the parameters written
+  // back every iteration, finite-difference checks of every cost function.
+  o.num_threads = 1;
+  o.minimizer_progress_to_stdout = false;
+  o.logging_type = ceres::SILENT;
+  o.update_state_every_iteration = false;
+  o.check_gradients = false;
+  o.use_inner_iterations = false;
+  o.dense_linear_algebra_library_type = ceres::EIGEN;
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (Vec3& b : jp.b) ordering->AddElementToGroup(b.data(), 0);
   for (SensorBlock& k : jp.k) ordering->AddElementToGroup(k.data(), 1);
@@ -226,9 +237,9 @@ Eigen::MatrixXd ReducedInformation(const JointProblem& jp, const GlobalLayout& l
   Eigen::Matrix<double, Eigen::Dynamic, 3> fb(lay.size, 3);
   RowMajor<3, kSensorParams> jk;
   RowMajor<3, kGradientParams> jg;
-  RowMajor<3, 3> jb, jf;
-  RowMajor<1, 3> jt;
-  double r[3];
+  RowMajor<3, 3> jb;
+  RowMajor<4, 3> tf, tb;
+  double r[4];
   for (size_t j = 0; j < jp.used.size(); ++j) {
     fb.setZero();
     Mat3 bb = Mat3::Zero();
@@ -236,7 +247,7 @@ Eigen::MatrixXd ReducedInformation(const JointProblem& jp, const GlobalLayout& l
     for (int n = 0; n < kSensors; ++n) {
       const double* pp[] = {jp.k[n].data(), jp.g.data(), b};
       double* jac[] = {jk.data(), jg.data(), jb.data()};
-      jp.costs[j][n]->Evaluate(pp, r, jac);
+      jp.sensor_costs[kSensors * j + n].Evaluate(pp, r, jac);
       const int o = n * kSensorParams;
       s.block<kSensorParams, kSensorParams>(o, o) += jk.transpose() * jk;
       fb.middleRows<kSensorParams>(o) += jk.transpose() * jb;
@@ -249,21 +260,18 @@ Eigen::MatrixXd ReducedInformation(const JointProblem& jp, const GlobalLayout& l
       }
       bb += jb.transpose() * jb;
     }
-    const double* pb[] = {b};
-    double* jtp[] = {jt.data()};
-    jp.costs[j][kSensors]->Evaluate(pb, r, jtp);
-    bb += jt.transpose() * jt;
     if (jp.angles) {
       const double* pf[] = {jp.f.data(), b};
-      double* jfp[] = {jf.data(), jb.data()};
-      jp.costs[j][kSensors + 1]->Evaluate(pf, r, jfp);
-      s.block<3, 3>(lay.f, lay.f) += jf.transpose() * jf;
-      fb.middleRows<3>(lay.f) += jf.transpose() * jb;
+      double* jfp[] = {tf.data(), tb.data()};
+      jp.tie_costs[j].Evaluate(pf, r, jfp);
+      s.block<3, 3>(lay.f, lay.f) += tf.transpose() * tf;
+      fb.middleRows<3>(lay.f) += tf.transpose() * tb;
     } else {
-      double* jbp[] = {jb.data()};
-      jp.costs[j][kSensors + 1]->Evaluate(pb, r, jbp);
+      const double* pb[] = {b};
+      double* jbp[] = {tb.data()};
+      jp.target_costs[j].Evaluate(pb, r, jbp);
     }
-    bb += jb.transpose() * jb;
+    bb += tb.transpose() * tb;
     s.noalias() -= fb * bb.inverse() * fb.transpose();
   }
   return s;

@@ -54,9 +54,11 @@ struct JointFitOptions {
   int max_iterations = 50;
   // Standard deviations of the parameters and the gradient's identifiability.
   bool covariance = true;
-  // Solve with Ceres (DENSE_SCHUR over autodiff residual blocks, six per
-  // posture) instead of the joint fit's own LM (calib/joint_solver.h): the same
-  // cost and stopping rules, 5–10× slower; kept as the benches' baseline.
+  // Solve with Ceres (DENSE_SCHUR over five residual blocks per posture with
+  // the analytic Jacobians of calib/joint_costs.h) instead of the joint fit's
+  // own LM (calib/joint_solver.h): the same cost and stopping rules, 2.5–5×
+  // slower and ≈ 4 kB per posture (docs/performance.md); kept as the test's
+  // oracle and the benches' baseline.
   bool ceres_solver = false;
 
   bool IsValid(std::string* error) const;

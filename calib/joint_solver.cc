@@ -10,17 +10,16 @@
 // Y = W_k·L⁻ᵀ; the Y of 32 postures go into one rank update (a SYRK of 96
 // columns), several times faster than 32 small outer products.
 //
-// The sensor residual r = w·(raw − K·(b + Rᵀ·G·R·x) − i) is linear in K, i and
-// b: ∂r_a/∂K_ac = −w·z_c with z = (field at the sensor, 1), ∂r/∂b = −w·K and
-// ∂r/∂g = −w·K·Rᵀ·E_p·R·x. So U's sensor blocks are Kronecker products of the
-// 4×4 moments Σ w²·z·zᵀ with I₃, accumulated as those moments.
+// The residuals and their Jacobians are those of calib/joint_costs.h, which the
+// Ceres solve uses too. The sensor residual is linear in K and i with
+// ∂r_a/∂K_ac = −w·z_c, z = (field at the sensor, 1), so U's sensor blocks are
+// Kronecker products of the 4×4 moments Σ w²·z·zᵀ with I₃, accumulated as those
+// moments.
 #include "calib/joint_solver.h"
 
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
-
-#include "calib/residuals.h"
 
 namespace tensorcal::calib::detail {
 namespace {
@@ -39,11 +38,6 @@ constexpr double kGradientTolerance = 1e-12;
 constexpr double kParameterTolerance = 1e-10;
 
 using GlobalBy3 = Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kMaxGlobal, 3>;
-using Mat35 = Eigen::Matrix<double, 3, kJointGradientParams>;
-using RowMajor3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
-
-// Index in a sensor block of K's row a, column c (c = 3: the bias i_a).
-constexpr int BlockIndex(int a, int c) { return c < 3 ? 3 * a + c : 9 + a; }
 
 struct Layout {
   int g = -1, f = -1, size = kSensors * kSensorParams;
@@ -59,52 +53,25 @@ struct Layout {
   }
 };
 
-Mat3 GradientMatrix(const std::array<double, kJointGradientParams>& g) {
-  Mat3 gl;
-  GradientFromParams(g.data(), gl.data());  // symmetric: row/column order alike
-  return gl;
-}
-
-// ∂(field at the sensor)/∂g: Rᵀ·E_p·(R·x) for the five basis tensors E_p.
-Mat35 GradientLever(const Mat3& rot, const Vec3& lever) {
-  Mat35 e;
-  e.col(0) << lever.x(), 0, -lever.z();
-  e.col(1) << lever.y(), lever.x(), 0;
-  e.col(2) << lever.z(), 0, lever.x();
-  e.col(3) << 0, lever.y(), -lever.z();
-  e.col(4) << 0, lever.z(), lever.y();
-  return rot.transpose() * e;
-}
-
-// One sensor's residual in fitted posture j; field_at_sensor gets b + Rᵀ·G·R·x.
-Vec3 SensorResidual(const JointModel& m, const JointUnknowns& x, const Mat3& gl, size_t j,
-                    int n, Vec3* field_at_sensor) {
-  const Mat3& rot = m.rot[j];
-  *field_at_sensor = x.b[j] + rot.transpose() * (gl * (rot * m.position[n]));
-  const JointSensorBlock& k = x.k[n];
-  const Vec3 i(k[9], k[10], k[11]);
-  return m.inv_sigma[n] * (m.postures[m.used[j]].raw[n] -
-                           Eigen::Map<const RowMajor3>(k.data()) * *field_at_sensor - i);
+// Sensor n's reading in fitted posture j.
+SensorSite SiteOf(const JointModel& m, size_t j, int n) {
+  return {m.postures[m.used[j]].raw[n], m.rot[j], m.rot[j] * m.position[n],
+          m.inv_sigma[n]};
 }
 
 // The gauge prior's residual: (b − Rᵀ·f)/σ with angles, else (b − target)/σ.
 Vec3 GaugeResidual(const JointModel& m, const JointUnknowns& x, size_t j) {
   const Vec3 to = m.angles ? Vec3(m.rot[j].transpose() * x.f) : m.target[m.used[j]];
-  return m.inv_gauge_sigma * (x.b[j] - to);
-}
-
-double TmiResidual(const JointModel& m, const Vec3& b, size_t j) {
-  return (b.norm() - m.postures[m.used[j]].tmi) * m.inv_tmi_sigma;
+  return GaugeTerm(x.b[j], to, m.inv_gauge_sigma);
 }
 
 // ½·Σ r² of fitted posture j.
 double PostureCost(const JointModel& m, const JointUnknowns& x, const Mat3& gl,
                    size_t j) {
   double c = 0;
-  Vec3 bs;
   for (int n = 0; n < kSensors; ++n)
-    c += SensorResidual(m, x, gl, j, n, &bs).squaredNorm();
-  const double t = TmiResidual(m, x.b[j], j);
+    c += SensorResidual(SiteOf(m, j, n), x.k[n].data(), gl, x.b[j]).squaredNorm();
+  const double t = TmiTerm(x.b[j], m.postures[m.used[j]].tmi, m.inv_tmi_sigma);
   return 0.5 * (c + t * t + GaugeResidual(m, x, j).squaredNorm());
 }
 
@@ -138,12 +105,13 @@ struct PostureTerms {
 // The sensors' part of posture j's terms, and (acc not null) of U and g_θ.
 void AddSensors(const JointModel& m, const JointUnknowns& x, const Mat3& gl,
                 const Layout& lay, size_t j, PostureTerms* t, Reduced* acc) {
+  SensorTerms st;
   for (int n = 0; n < kSensors; ++n) {
-    Vec3 bs;
-    const Vec3 r = SensorResidual(m, x, gl, j, n, &bs);
+    EvaluateSensor(SiteOf(m, j, n), x.k[n].data(), gl, x.b[j], lay.g >= 0, &st);
+    const Vec3& r = st.r;
+    const Mat3& jb = st.jb;
+    const Eigen::Vector4d& z = st.z;
     const double w = m.inv_sigma[n];
-    const Mat3 jb = -w * Eigen::Map<const RowMajor3>(x.k[n].data());
-    const Eigen::Vector4d z(bs.x(), bs.y(), bs.z(), 1.0);
     t->cost += 0.5 * r.squaredNorm();
     t->v.noalias() += jb.transpose() * jb;
     t->gb.noalias() += jb.transpose() * r;
@@ -151,11 +119,9 @@ void AddSensors(const JointModel& m, const JointUnknowns& x, const Mat3& gl,
     for (int a = 0; a < 3; ++a) {
       for (int c = 0; c < 4; ++c) t->w.row(o + BlockIndex(a, c)) = -w * z(c) * jb.row(a);
     }
-    Mat35 jg = Mat35::Zero();
-    if (lay.g >= 0) {
-      jg = jb * GradientLever(m.rot[j], m.rot[j] * m.position[n]);
+    const Mat35& jg = st.jg;
+    if (lay.g >= 0)
       t->w.middleRows<kJointGradientParams>(lay.g).noalias() += jg.transpose() * jb;
-    }
     if (!acc) continue;
     acc->z[n].noalias() += (w * w) * z * z.transpose();
     for (int a = 0; a < 3; ++a) {
@@ -183,9 +149,8 @@ void Linearize(const JointModel& m, const JointUnknowns& x, const Mat3& gl,
   t->w.setZero(lay.size, 3);
   t->cost = 0;
   AddSensors(m, x, gl, lay, j, t, acc);
-  const Vec3& b = x.b[j];
-  const double rt = TmiResidual(m, b, j);
-  const Vec3 jt = m.inv_tmi_sigma * b / b.norm();
+  Vec3 jt;
+  const double rt = TmiTerm(x.b[j], m.postures[m.used[j]].tmi, m.inv_tmi_sigma, &jt);
   const double ig = m.inv_gauge_sigma;
   const Vec3 rg = GaugeResidual(m, x, j);
   t->cost += 0.5 * (rt * rt + rg.squaredNorm());
@@ -234,7 +199,7 @@ void FinishGlobal(const Layout& lay, Reduced* r) {
 // One pass over the postures at x with damping λ (0: the plain reduced system).
 void Reduce(const JointModel& m, const JointUnknowns& x, double lambda, Reduced* r) {
   const Layout lay(m);
-  const Mat3 gl = GradientMatrix(x.g);
+  const Mat3 gl = GradientMatrix(x.g.data());
   r->Reset(lay.size);
   Eigen::MatrixXd batch(lay.size, 3 * kBatch);
   int filled = 0;
@@ -302,7 +267,7 @@ void EvaluateTrial(const JointModel& m, const JointUnknowns& x, const Reduced& r
   MoveGlobals(m, x, dtheta, t);
   t->b.resize(x.b.size());
   const JointUnknowns tx{t->k, t->g, t->f, t->b};
-  const Mat3 gl = GradientMatrix(x.g), tgl = GradientMatrix(t->g);
+  const Mat3 gl = GradientMatrix(x.g.data()), tgl = GradientMatrix(t->g.data());
   double decrease = -0.5 * r.g.dot(dtheta);
   for (int c = 0; c < lay.size; ++c)
     decrease += 0.5 * lambda * DampingOf(r.u(c, c)) * dtheta(c) * dtheta(c);

@@ -1,16 +1,18 @@
 // The joint fit's own Levenberg–Marquardt solver: analytic Jacobians and the
 // Schur complement of the posture fields, formed posture by posture (internal).
 //
-// The joint problem (calib/joint.h) has per posture six small residual blocks
+// The joint problem (calib/joint.h) has per posture five small residual blocks
 // over one field vector b_k and at most 56 global parameters. Ceres' DENSE_SCHUR
-// solves it, but with autodiff through 20-dimensional jets, mixed residual block
-// sizes (so none of its template-specialised Schur eliminators applies) and six
-// heap-allocated blocks per posture, it spends ≈ 5 kB and ≈ 0.16 ms of CPU per
-// posture. Here every posture's Jacobian is written out by hand from the bilinear
-// model, the reduced (Schur) system is accumulated with the posture terms
-// batched into one rank update of the 56×56 matrix, and nothing is stored per
-// posture but its field. The cost, steps and stopping rules are Ceres' LM ones
-// (Jacobi-scaled damping, the same tolerances), so the optimum is the same.
+// solves it from the same analytic Jacobians (calib/joint_costs.h), but with
+// mixed residual block sizes (so none of its template-specialised Schur
+// eliminators applies), a block-sparse Jacobian that stores the 3×12 sensor
+// blocks of which 12 entries are non-zero (≈ 4 kB per posture, zeroed at every
+// evaluation) and its problem rebuilt at every noise round, it spends ≈ 70 µs of
+// CPU per posture at 100 000 (docs/performance.md). Here the reduced (Schur)
+// system is accumulated with the posture terms batched into one rank update of
+// the 56×56 matrix, and nothing is stored per posture but its field. The cost,
+// steps and stopping rules are Ceres' LM ones (Jacobi-scaled damping, the same
+// tolerances), so the optimum is the same.
 //
 //   JointModel m{...};  JointUnknowns x{k, g, f, b};
 //   JointLmResult r = SolveJointLm(m, 50, x);
@@ -25,16 +27,14 @@
 #include <span>
 #include <vector>
 
+#include "calib/joint_costs.h"
 #include "calib/model.h"
 #include "calib/posture.h"
 
 namespace tensorcal::calib::detail {
 
-inline constexpr int kJointGradientParams = 5;
-using JointSensorBlock = std::array<double, kSensorParams>;
-
-// What the joint fit sees (JointSensorResidual, TmiResidual and the two gauge
-// priors of calib/residuals.h), one entry per fitted posture.
+// What the joint fit sees (the residuals of calib/joint_costs.h), one entry per
+// fitted posture.
 struct JointModel {
   std::span<const Posture> postures;      // the whole set
   std::span<const size_t> used;           // index into postures of each fitted one

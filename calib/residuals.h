@@ -6,7 +6,9 @@
 // component. Chunking keeps Ceres' per-block overhead small at 100 000 postures.
 // The joint fit's functors each touch one posture's field vector, because the
 // Schur elimination of those vectors needs every residual block to hold at most
-// one of them.
+// one of them. Both joint solvers use the analytic cost functions of
+// calib/joint_costs.h instead; these functors state the model once more, by
+// autodiff, as the oracle of those Jacobians (tests/residuals_test.cc).
 #pragma once
 
 #include <cmath>

@@ -304,9 +304,10 @@ TEST(JointFit, WithoutAnglesTheGradientIsHeldAtZeroAndTheResidualsTell) {
   }
 }
 
-// The joint fit's own solver (analytic Jacobians, calib/joint_solver.h) against
-// the Ceres solve it replaced (autodiff residual blocks, DENSE_SCHUR): the same
-// cost, so the same optimum, σ and gradient, with angles and without, over seeds.
+// The joint fit's own solver (calib/joint_solver.h) against the Ceres solve of
+// the same cost (DENSE_SCHUR over the residual blocks of calib/joint_costs.h,
+// whose Jacobians tests/residuals_test.cc checks against the autodiff functors):
+// the same optimum, σ and gradient, with angles and without, over seeds.
 TEST(JointFit, OwnSolverReachesTheCeresOptimum) {
   for (uint64_t seed = 1; seed <= 4; ++seed) {
     sim::Scenario s = GradientSite(seed % 2 ? 25.0 : 0.0, seed);

@@ -6,6 +6,7 @@
 
 #include <random>
 
+#include "calib/joint_costs.h"
 #include "calib/model.h"
 #include "sim/scenario.h"
 
@@ -238,6 +239,61 @@ TEST(Residuals, GaugePriorsValueAndJacobian) {
   const double* pb[] = {b.data()};
   ASSERT_TRUE(vec.Evaluate(pb, r, nullptr));
   for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[a], (b[a] - target[a]) / 30.0, 1e-9);
+  CheckJacobians(vec, {b}, 1e-6);
+}
+
+// The analytic cost functions both joint solvers use (calib/joint_costs.h): the
+// same residual as the autodiff functor, and Jacobians against central
+// differences, with the gradient block free and held (its Jacobian not asked).
+TEST(Residuals, JointSensorCostIsTheFunctorWithAnalyticJacobians) {
+  const SensorParams p = sim::PaperPresets()[2];
+  const Mat3 rot = AttitudeMatrix(-0.4, 0.9, -2.6);
+  const Vec3 pos(0, 0.25, 0);
+  const std::vector<double> g = {-15, 4, 22, 9, -31};
+  const std::vector<double> b = {-18000, 9000, 44000};
+  const Vec3 raw(-16500, 9800, 45000);
+  const double inv_sigma = 1 / 0.4;
+  const detail::JointSensorCost cost(&raw, &rot, pos, &inv_sigma);
+  ceres::AutoDiffCostFunction<JointSensorResidual, 3, 12, 5, 3> functor(
+      new JointSensorResidual(raw, rot, pos, &inv_sigma));
+  const std::vector<double> k = ForwardBlock(p);
+  const double* params[] = {k.data(), g.data(), b.data()};
+  double r[3], want[3];
+  ASSERT_TRUE(cost.Evaluate(params, r, nullptr));
+  ASSERT_TRUE(functor.Evaluate(params, want, nullptr));
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[a], want[a], 1e-9 * std::abs(want[a]) + 1e-9);
+  EXPECT_GT(std::abs(r[0]) + std::abs(r[1]) + std::abs(r[2]), 100);
+  CheckJacobians(cost, {k, g, b}, 1e-6);
+  std::vector<double> jk(36), jb(9), jk2(36), jb2(9);
+  double* held[] = {jk.data(), nullptr, jb.data()};
+  double* all[] = {jk2.data(), std::vector<double>(15).data(), jb2.data()};
+  ASSERT_TRUE(cost.Evaluate(params, r, held));
+  ASSERT_TRUE(functor.Evaluate(params, want, all));
+  for (int i = 0; i < 36; ++i) EXPECT_NEAR(jk[i], jk2[i], 1e-9 * (1 + std::abs(jk2[i])));
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(jb[i], jb2[i], 1e-12);
+}
+
+TEST(Residuals, JointTieCostsValueAndJacobian) {
+  const Mat3 rot = AttitudeMatrix(0.8, -0.2, 1.7);
+  const Vec3 fv = EarthField(54000, 65 * kDeg, 3 * kDeg);
+  const std::vector<double> f = {fv.x(), fv.y(), fv.z()};
+  const std::vector<double> b = {21000, -3000, 47000};
+  const Vec3 bv(b[0], b[1], b[2]);
+  const detail::JointTieCost tie(54000, &rot, 1 / 0.1, 1 / 30.0);
+  const double* params[] = {f.data(), b.data()};
+  double r[4];
+  ASSERT_TRUE(tie.Evaluate(params, r, nullptr));
+  EXPECT_NEAR(r[0], (bv.norm() - 54000) / 0.1, 1e-6);
+  const Vec3 gauge = (bv - rot.transpose() * fv) / 30.0;
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[1 + a], gauge[a], 1e-9);
+  CheckJacobians(tie, {f, b}, 1e-6);
+
+  const Vec3 target(20000, -2000, 46000);
+  const detail::JointTargetTieCost vec(53000, &target, 1 / 0.2, 1 / 20.0);
+  const double* pb[] = {b.data()};
+  ASSERT_TRUE(vec.Evaluate(pb, r, nullptr));
+  EXPECT_NEAR(r[0], (bv.norm() - 53000) / 0.2, 1e-6);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[1 + a], (b[a] - target[a]) / 20.0, 1e-9);
   CheckJacobians(vec, {b}, 1e-6);
 }
 
