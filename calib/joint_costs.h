@@ -100,8 +100,8 @@ inline double TmiTerm(const Vec3& b, double tmi, double w, Vec3* jacobian = null
 inline Vec3 GaugeTerm(const Vec3& b, const Vec3& to, double w) { return w * (b - to); }
 
 // One sensor in one posture for Ceres: blocks k (12), g (5), b (3).
-class JointSensorCost final : public ceres::SizedCostFunction<3, kSensorParams,
-                                                              kJointGradientParams, 3> {
+class JointSensorCost final
+    : public ceres::SizedCostFunction<3, kSensorParams, kJointGradientParams, 3> {
  public:
   JointSensorCost(const Vec3* raw, const Mat3* rot, const Vec3& position,
                   const double* inv_sigma)
@@ -121,7 +121,8 @@ class JointSensorCost final : public ceres::SizedCostFunction<3, kSensorParams,
     EvaluateSensor(s, p[0], gl, b, jacobians[1] != nullptr, &t);
     r = t.r;
     if (jacobians[0]) {
-      Eigen::Map<Eigen::Matrix<double, 3, kSensorParams, Eigen::RowMajor>> jk(jacobians[0]);
+      Eigen::Map<Eigen::Matrix<double, 3, kSensorParams, Eigen::RowMajor>> jk(
+          jacobians[0]);
       jk.setZero();
       for (int a = 0; a < 3; ++a) {
         for (int c = 0; c < 4; ++c) jk(a, BlockIndex(a, c)) = -s.w * t.z(c);
