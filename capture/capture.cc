@@ -81,6 +81,16 @@ void PayloadFrom5(const Record& r, std::string* p) {
       Put<double>(p, r.command.yaw_deg);
       p->append(r.command.error);
       break;
+    case RecordType::kGnssTpv: {
+      const drivers::gnss::Tpv& t = r.gnss;
+      Put<int64_t>(p, t.utc_ns);
+      Put<int8_t>(p, static_cast<int8_t>(t.mode));
+      for (double v :
+           {t.lat_deg, t.lon_deg, t.alt_m, t.eph_m, t.epv_m, t.speed_m_s, t.track_deg})
+        Put<double>(p, v);
+      Put<int32_t>(p, t.satellites);
+      break;
+    }
     default:
       break;
   }
@@ -112,6 +122,18 @@ bool DecodeFrom5(std::string_view p, Record* r) {
         return false;
       r->command.kind = static_cast<PlatformCommand::Kind>(kind);
       r->command.error = std::string(p);
+      return true;
+    }
+    case RecordType::kGnssTpv: {
+      drivers::gnss::Tpv& t = r->gnss;
+      int8_t mode = 0;
+      if (!Get(&p, &t.utc_ns) || !Get(&p, &mode)) return false;
+      t.mode = mode;
+      for (double* v : {&t.lat_deg, &t.lon_deg, &t.alt_m, &t.eph_m, &t.epv_m,
+                        &t.speed_m_s, &t.track_deg})
+        if (!Get(&p, v)) return false;
+      if (!Get(&p, &t.satellites) || (version == 1 && !p.empty())) return false;
+      t.at = r->at;
       return true;
     }
     default:
@@ -314,6 +336,12 @@ void CaptureWriter::AddTmiRejected(const drivers::Timestamp& at, std::string_vie
   Record r = Stamped(RecordType::kTmiRejected, at);
   r.text = std::string(what);
   r.why = std::string(why);
+  Add(r);
+}
+
+void CaptureWriter::AddGnss(const drivers::gnss::Tpv& t) {
+  Record r = Stamped(RecordType::kGnssTpv, t.at);
+  r.gnss = t;
   Add(r);
 }
 

@@ -22,6 +22,7 @@
 #include "common/result.h"
 #include "drivers/adc/adc.h"
 #include "drivers/clock.h"
+#include "drivers/gnss/gnss.h"
 #include "drivers/platform/registers.h"
 
 namespace tensorcal::capture {
@@ -42,8 +43,9 @@ enum class RecordType : uint8_t {
   kTmiReading = 5,       // a magnetometer reading that came as numbers (Modbus)
   kTmiRejected = 6,      // what the magnetometer said that was no reading, and why
   kPlatformCommand = 7,  // a command sent to the platform, and its outcome
+  kGnssTpv = 8,          // a GNSS receiver's TPV report (time, position, errors)
 };
-inline constexpr uint8_t kLastRecordType = 7;
+inline constexpr uint8_t kLastRecordType = 8;
 inline constexpr uint8_t kPayloadVersion = 1;  // written first by kinds 5 and on
 
 // A reading without a line (kTmiReading).
@@ -77,6 +79,7 @@ struct Record {
   TmiValue tmi;                // kTmiReading
   std::string why;             // kTmiRejected: why it is no reading
   PlatformCommand command;     // kPlatformCommand
+  drivers::gnss::Tpv gnss;     // kGnssTpv (its `at` is the record's)
   uint64_t offset = 0;         // where it starts in the file
 };
 
@@ -103,6 +106,7 @@ class CaptureWriter {
   void AddTmiRejected(const drivers::Timestamp& at, std::string_view what,
                       std::string_view why);
   void AddPlatformCommand(const drivers::Timestamp& at, const PlatformCommand& c);
+  void AddGnss(const drivers::gnss::Tpv& t);  // stamped with t.at
   // Writes and fdatasyncs when flush_s has passed since the last flush.
   Status MaybeFlush();
   Status Flush();

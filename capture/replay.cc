@@ -2,10 +2,12 @@
 #include "capture/replay.h"
 
 #include <chrono>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "formats/stream_json.h"
 #include "rig/lines.h"
+#include "rig/position_track.h"
 #include "rig/processor.h"
 
 namespace tensorcal::capture {
@@ -14,6 +16,7 @@ namespace {
 namespace adc = drivers::adc;
 namespace tmi = drivers::tmi;
 namespace platform = drivers::platform;
+namespace gnss = drivers::gnss;
 
 // Releases records as their time comes (real time) or all at once.
 class Pacer {
@@ -36,7 +39,7 @@ class Pacer {
 
 int64_t FirstMono(const Recording& r) {
   int64_t m = INT64_MAX;
-  for (const auto* v : {&r.adc, &r.tmi, &r.platform, &r.events, &r.commands}) {
+  for (const auto* v : {&r.adc, &r.tmi, &r.platform, &r.events, &r.commands, &r.gnss}) {
     if (!v->empty()) m = std::min(m, v->front().at.mono_ns);
   }
   return m == INT64_MAX ? 0 : m;
@@ -167,6 +170,40 @@ class ReplayPlatform final : public platform::Platform {
   size_t next_ = 0;
 };
 
+// The recorded reports, paced like the other devices.
+class ReplayGnss final : public gnss::GnssSource {
+ public:
+  ReplayGnss(std::shared_ptr<Recording> r, bool rt)
+      : r_(std::move(r)), pace_(rt), first_(FirstMono(*r_)) {}
+  Status Poll(int timeout_ms, std::vector<gnss::Tpv>* out) override {
+    bool any = false;
+    while (next_ < r_->gnss.size() && pace_.Due(r_->gnss[next_], first_)) {
+      const gnss::Tpv& t = r_->gnss[next_++].gnss;
+      ++counters_.reports;
+      if (t.mode < 2) ++counters_.no_fix;
+      fixed_ = t.mode >= 2;
+      out->push_back(t);
+      any = true;
+    }
+    if (!any)
+      std::this_thread::sleep_for(std::chrono::milliseconds(std::min(timeout_ms, 5)));
+    return Status::Ok();
+  }
+  gnss::GnssState state() const override {
+    return fixed_ ? gnss::GnssState::kOk : gnss::GnssState::kNoFix;
+  }
+  const gnss::GnssCounters& counters() const override { return counters_; }
+  std::string name() const override { return "gnss replay"; }
+
+ private:
+  std::shared_ptr<Recording> r_;
+  Pacer pace_;
+  int64_t first_;
+  size_t next_ = 0;
+  bool fixed_ = false;
+  gnss::GnssCounters counters_;
+};
+
 // A block whose first frame is past where the previous one ended, with no gap
 // of its own: the blocks between were in records the reader skipped as
 // corrupt. Every lost frame is a gap, so that one is marked too.
@@ -207,6 +244,9 @@ Result<std::shared_ptr<Recording>> Recording::Load(const std::string& path) {
       case RecordType::kPlatformCommand:
         rec->commands.push_back(std::move(*r));
         break;
+      case RecordType::kGnssTpv:
+        rec->gnss.push_back(std::move(*r));
+        break;
     }
   }
   rec->warnings_ = (*reader)->warnings();
@@ -230,6 +270,22 @@ std::unique_ptr<platform::Platform> MakeReplayPlatform(std::shared_ptr<Recording
   return std::make_unique<ReplayPlatform>(std::move(r));
 }
 
+std::unique_ptr<gnss::GnssSource> MakeReplayGnss(std::shared_ptr<Recording> r,
+                                                 bool real_time) {
+  return std::make_unique<ReplayGnss>(std::move(r), real_time);
+}
+
+std::optional<GnssHeader> ReadGnssHeader(const std::string& header_json) {
+  const nlohmann::json h = nlohmann::json::parse(header_json, nullptr, false);
+  if (!h.is_object() || !h.contains("gnss") || !h["gnss"].is_object())
+    return std::nullopt;
+  const nlohmann::json& g = h["gnss"];
+  GnssHeader out;
+  if (g.contains("device") && g["device"].is_string()) out.device = g["device"];
+  if (g.contains("stale_s") && g["stale_s"].is_number()) out.stale_s = g["stale_s"];
+  return out;
+}
+
 namespace {
 
 class FilePlayback final : public drivers::Playback {
@@ -247,6 +303,10 @@ class FilePlayback final : public drivers::Playback {
   Result<std::unique_ptr<platform::Platform>> ReplayPlatform() override {
     if (Status s = Load(); !s) return Error(s.error());
     return MakeReplayPlatform(recording_);
+  }
+  Result<std::unique_ptr<gnss::GnssSource>> ReplayGnss(bool real_time) override {
+    if (Status s = Load(); !s) return Error(s.error());
+    return MakeReplayGnss(recording_, real_time);
   }
 
  private:
@@ -275,12 +335,14 @@ class Replayer {
  public:
   Replayer(const rig::RigConfig& rig, const ReplayOptions& o,
            std::unique_ptr<tmi::LineParser> parser,
-           const std::function<void(const std::string&)>& sink, const FrameSink& frames)
+           const std::function<void(const std::string&)>& sink, const FrameSink& frames,
+           const std::optional<GnssHeader>& gnss)
       : proc_(rig, o.decimate),
         parser_(std::move(parser)),
         sink_(sink),
         frame_sink_(frames) {
     if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
+    if (gnss) track_.emplace(rig::PositionTrackOptions{.stale_s = gnss->stale_s});
   }
   void Play(Record& r);
   ReplaySummary sum;
@@ -300,7 +362,8 @@ class Replayer {
   const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to sink_
   std::optional<int64_t> t0_;    // the first frame's, as in the daemon (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;
-  std::optional<uint64_t> next_frame_;  // where the next block should start
+  std::optional<uint64_t> next_frame_;       // where the next block should start
+  std::optional<rig::PositionTrack> track_;  // when the capture had a receiver
 };
 
 void Replayer::Play(Record& r) {
@@ -332,6 +395,10 @@ void Replayer::Play(Record& r) {
       ++sum.events;
       sink_(rig::EventLine(r.at.utc_ns, r.text));
       return;
+    case RecordType::kGnssTpv:
+      ++sum.gnss;
+      if (track_) track_->Add(r.gnss);
+      return;
   }
 }
 
@@ -341,6 +408,7 @@ void Replayer::Adc(Record& r) {
   MarkHole(&r.adc, &next_frame_);
   frames_.clear();
   proc_.Process(r.adc, &frames_);
+  if (track_) rig::SetPositions(*track_, &frames_);
   for (const rig::TensorFrame& f : frames_) {
     if (!t0_) t0_ = f.mono_ns;
     if (f.gap_before) ++sum.gaps;
@@ -387,7 +455,8 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,
   if (!rig) return Error(rig.error());
   Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
   if (!parser) return Error(path + ": " + parser.error());
-  Replayer replayer(*rig, o, std::move(*parser), sink, frame_sink);
+  Replayer replayer(*rig, o, std::move(*parser), sink, frame_sink,
+                    ReadGnssHeader((*reader)->header_json()));
   std::optional<int64_t> first;
   const auto wall0 = std::chrono::steady_clock::now();
   while (std::optional<Record> r = (*reader)->Next()) {

@@ -30,7 +30,7 @@ class Recording {
   const std::vector<std::string>& warnings() const { return warnings_; }
   // tmi: lines, readings and what was rejected, in file order; platform:
   // readings; commands: what was sent to the platform.
-  std::vector<Record> adc, tmi, platform, events, commands;
+  std::vector<Record> adc, tmi, platform, events, commands, gnss;
 
  private:
   rig::RigConfig rig_;
@@ -46,6 +46,17 @@ std::unique_ptr<drivers::tmi::TmiSource> MakeReplayTmi(
     const drivers::tmi::ParserOptions& parser);
 std::unique_ptr<drivers::platform::Platform> MakeReplayPlatform(
     std::shared_ptr<Recording> r);
+std::unique_ptr<drivers::gnss::GnssSource> MakeReplayGnss(std::shared_ptr<Recording> r,
+                                                          bool real_time);
+
+// The capture header's "gnss" member, {"device":…,"stale_s":…}, which the
+// daemon writes when a receiver is configured: TENSOR frames then carry their
+// position, and the replay puts them there in the same way.
+struct GnssHeader {
+  std::string device;  // "gnss gpsd 127.0.0.1:2947"
+  double stale_s = 2;
+};
+std::optional<GnssHeader> ReadGnssHeader(const std::string& header_json);
 
 // The capture at `path` as the device registry's Playback (the "replay" rows),
 // read when a replay backend first opens, so a config that names a capture but
@@ -65,6 +76,7 @@ struct ReplaySummary {
   uint64_t tmi_lines = 0, tmi_readings = 0, platform = 0, events = 0;
   uint64_t tmi_rejected = 0;  // kTmiRejected records (the driver said why)
   uint64_t commands = 0;      // kPlatformCommand records
+  uint64_t gnss = 0;          // kGnssTpv records
   std::vector<std::string> warnings;
 };
 
@@ -74,7 +86,9 @@ struct ReplaySummary {
 // wrote from its start replays to the TMI lines it streamed, byte for byte
 // (a rotated capture's later files start their own clock). With `frames` set,
 // the TENSOR frames go there instead (a block's at a time, for a writer that
-// takes frames: NetCDF, CSV) and sink gets the other lines.
+// takes frames: NetCDF, CSV) and sink gets the other lines. A capture whose
+// header names a receiver (ReadGnssHeader) gives every frame its position from
+// the TPV records before it in the file, as the daemon did.
 using FrameSink = std::function<void(std::span<const rig::TensorFrame>)>;
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& options,
                              const std::function<void(const std::string&)>& sink,

@@ -12,7 +12,11 @@ namespace {
 #ifndef TENSORCAL_HAVE_LIBMODBUS
 #define TENSORCAL_HAVE_LIBMODBUS 0
 #endif
+#ifndef TENSORCAL_HAVE_LIBGPS
+#define TENSORCAL_HAVE_LIBGPS 0
+#endif
 constexpr bool kUsb = TENSORCAL_HAVE_LIBUSB;
+constexpr bool kGps = TENSORCAL_HAVE_LIBGPS;
 constexpr bool kModbus = TENSORCAL_HAVE_LIBMODBUS;
 
 // The open function when the backend is built, null when it is compiled out.
@@ -94,6 +98,29 @@ const std::array<Backend<Kind::kTmi>, 4> kTmi = {{
     {"replay", "a capture played back", "", OpenReplayTmi},
 }};
 
+// ---- gnss
+Result<std::unique_ptr<gnss::GnssSource>> OpenGpsd(const GnssSettings& s) {
+  return gnss::OpenGpsd(s.gpsd);
+}
+Result<std::unique_ptr<gnss::GnssSource>> OpenSimGnss(const GnssSettings& s) {
+  return gnss::MakeSimGnss(s.sim);
+}
+Result<std::unique_ptr<gnss::GnssSource>> OpenReplayGnss(const GnssSettings& s) {
+  if (!s.playback) return NoCapture<Kind::kGnss>();
+  return s.playback->ReplayGnss(s.real_time);
+}
+Result<std::unique_ptr<gnss::GnssSource>> OpenNoGnss(const GnssSettings&) {
+  return gnss::MakeNoGnss();
+}
+
+const std::array<Backend<Kind::kGnss>, 4> kGnss = {{
+    {"gpsd", "a receiver through gpsd (TPV reports over its socket)", "libgps",
+     If(kGps, OpenGpsd)},
+    {"sim", "a simulated receiver driving a survey pattern", "", OpenSimGnss},
+    {"replay", "a capture played back", "", OpenReplayGnss},
+    {"none", "no receiver: frames carry no position", "", OpenNoGnss},
+}};
+
 template <Kind K>
 void AddInfos(std::vector<BackendInfo>* out) {
   for (const Backend<K>& b : Backends<K>())
@@ -127,6 +154,11 @@ std::span<const Backend<Kind::kPlatform>> Backends<Kind::kPlatform>() {
 template <>
 std::span<const Backend<Kind::kTmi>> Backends<Kind::kTmi>() {
   return kTmi;
+}
+
+template <>
+std::span<const Backend<Kind::kGnss>> Backends<Kind::kGnss>() {
+  return kGnss;
 }
 
 std::string_view KindName(Kind k) { return NameOf(k, EveryKind{}); }

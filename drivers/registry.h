@@ -24,6 +24,7 @@
 #include "common/result.h"
 #include "drivers/adc/adc.h"
 #include "drivers/adc/sim_adc.h"
+#include "drivers/gnss/gnss.h"
 #include "drivers/platform/manual_platform.h"
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/modbus_tmi.h"
@@ -32,7 +33,7 @@
 
 namespace tensorcal::drivers {
 
-enum class Kind { kAdc, kPlatform, kTmi };
+enum class Kind { kAdc, kPlatform, kTmi, kGnss };
 
 // A capture played back, for the "replay" row of every kind. It lives above
 // drivers/ (capture::Recording implements it), so the table can hold the replay
@@ -44,6 +45,7 @@ class Playback {
   virtual Result<std::unique_ptr<tmi::TmiSource>> ReplayTmi(
       bool real_time, const tmi::ParserOptions& parser) = 0;
   virtual Result<std::unique_ptr<platform::Platform>> ReplayPlatform() = 0;
+  virtual Result<std::unique_ptr<gnss::GnssSource>> ReplayGnss(bool real_time) = 0;
 };
 
 // What the backends of the card are opened with; each reads its own members.
@@ -70,6 +72,13 @@ struct PlatformSettings {
   std::shared_ptr<Playback> playback;                // "replay"
 };
 
+struct GnssSettings {
+  gnss::GpsdOptions gpsd;              // "gpsd"
+  gnss::SimGnssOptions sim;            // "sim": the survey pattern
+  std::shared_ptr<Playback> playback;  // "replay"
+  bool real_time = true;
+};
+
 // The device and settings types of each kind, and its name in the config.
 template <Kind K>
 struct KindOf;
@@ -92,10 +101,17 @@ struct KindOf<Kind::kTmi> {
   static constexpr std::string_view kName = "tmi";
 };
 
+template <>
+struct KindOf<Kind::kGnss> {
+  using Device = gnss::GnssSource;
+  using Settings = GnssSettings;
+  static constexpr std::string_view kName = "gnss";
+};
+
 template <Kind... Ks>
 struct KindList {};
 // Every kind, for the listings and CheckBackend.
-using EveryKind = KindList<Kind::kAdc, Kind::kPlatform, Kind::kTmi>;
+using EveryKind = KindList<Kind::kAdc, Kind::kPlatform, Kind::kTmi, Kind::kGnss>;
 
 template <Kind K>
 using DeviceOf = typename KindOf<K>::Device;
@@ -122,6 +138,8 @@ template <>
 std::span<const Backend<Kind::kPlatform>> Backends<Kind::kPlatform>();
 template <>
 std::span<const Backend<Kind::kTmi>> Backends<Kind::kTmi>();
+template <>
+std::span<const Backend<Kind::kGnss>> Backends<Kind::kGnss>();
 
 // A row of any kind, for listings and messages.
 struct BackendInfo {

@@ -1,5 +1,6 @@
 // The entry points of backends that were compiled out: they say so, by name.
 #include "drivers/adc/adc.h"
+#include "drivers/gnss/gnss.h"
 #include "drivers/platform/platform.h"
 #include "drivers/platform/sim_platform.h"
 #include "drivers/registry.h"
@@ -24,6 +25,12 @@ Result<std::unique_ptr<platform::SimPlatform>> platform::SimPlatform::Create(
 }
 Result<std::unique_ptr<tmi::TmiSource>> tmi::OpenModbusTmi(const ModbusTmiOptions&) {
   return Error(CheckBackend(Kind::kTmi, "modbus").error());
+}
+#endif
+
+#if !TENSORCAL_HAVE_LIBGPS
+Result<std::unique_ptr<gnss::GnssSource>> gnss::OpenGpsd(const GpsdOptions&) {
+  return Error(CheckBackend(Kind::kGnss, "gpsd").error());
 }
 #endif
 

@@ -2,6 +2,7 @@
 #include "rig/lines.h"
 
 #include <algorithm>
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include "formats/stream_json.h"
@@ -42,11 +43,20 @@ void WriteCounters(JsonWriter& w, std::vector<std::pair<std::string, uint64_t>> 
 void WritePosition(JsonWriter& w, const FramePosition& p) {
   if (p.fix >= 2) {
     w.Key("lat").Fixed(p.lat_deg, 8).Key("lon").Fixed(p.lon_deg, 8);
-    w.Key("alt").Fixed(p.alt_m, 3);
+    if (std::isfinite(p.alt_m)) {
+      w.Key("alt").Fixed(p.alt_m, 3);
+    } else {  // a 2-D fix, or a 3-D one that gave no height
+      w.Key("alt").Raw("null");
+    }
   } else {
     w.Key("lat").Raw("null").Key("lon").Raw("null").Key("alt").Raw("null");
   }
-  w.Key("fix").Int(p.fix).Key("gnss_age_s").Fixed(p.age_s, 3);
+  w.Key("fix").Int(p.fix).Key("gnss_age_s");
+  if (std::isfinite(p.age_s)) {
+    w.Fixed(p.age_s, 3);
+  } else {  // no fix seen yet
+    w.Raw("null");
+  }
   if (p.stale) w.Key("gnss_stale").Bool(true);
 }
 
@@ -155,6 +165,43 @@ std::string CalibrationLine(std::string_view id, std::string_view method, bool p
   return w.EndArray().End().Take();
 }
 
+// A number, or null when it is not one (NaN: not known).
+void FiniteOrNull(JsonWriter& w, double v, int decimals) {
+  if (std::isfinite(v)) {
+    w.Fixed(v, decimals);
+  } else {
+    w.Raw("null");
+  }
+}
+
+// "gnss":{"driver":…,"state":…,"fix":…,"age_s":…,"latency_s":…,"satellites":…,
+// "reports":…,"reconnects":…}
+void WriteGnss(JsonWriter& w, const std::optional<GnssReport>& g) {
+  if (!g) return;
+  w.Key("gnss").Begin().Key("driver").Str(g->driver).Key("state").Str(g->state);
+  w.Key("fix").Int(g->fix).Key("age_s");
+  FiniteOrNull(w, g->age_s, 3);
+  w.Key("latency_s");
+  FiniteOrNull(w, g->latency_s, 3);
+  w.Key("satellites");
+  if (g->satellites >= 0) {
+    w.Int(g->satellites);
+  } else {
+    w.Raw("null");
+  }
+  w.Key("reports").Uint(g->reports).Key("reconnects").Uint(g->reconnects).End();
+}
+
+// "clock":{"synchronised":…,"offset_s":…,"est_error_s":…,"max_error_s":…[,"warning":…]}
+void WriteClock(JsonWriter& w, const std::optional<ClockReport>& c) {
+  if (!c) return;
+  w.Key("clock").Begin().Key("synchronised").Bool(c->synchronised);
+  w.Key("offset_s").Fixed(c->offset_s, 9).Key("est_error_s").Fixed(c->est_error_s, 6);
+  w.Key("max_error_s").Fixed(c->max_error_s, 6);
+  if (!c->warning.empty()) w.Key("warning").Str(c->warning);
+  w.End();
+}
+
 std::string StatusMembers(const StatusReport& s) {
   JsonWriter w;
   w.Begin().Key("session").Str(s.session).Key("calibration").Str(s.calibration);
@@ -162,14 +209,18 @@ std::string StatusMembers(const StatusReport& s) {
   WriteCounters(w, s.counters);
   WriteParts(w, "outputs", s.outputs, false);
   WriteTemperature(w, s.temperature);
+  WriteGnss(w, s.gnss);
+  WriteClock(w, s.clock);
   return w.End().Take();
 }
 
 std::string StatusLine(const StatusReport& s, const ClientReport& c) {
   JsonWriter w;
   w.Begin().Key("class").Str("STATUS").Key("calibration").Str(s.calibration);
+  WriteClock(w, s.clock);
   WriteCounters(w, s.counters);
   WriteParts(w, "devices", s.devices, true);
+  WriteGnss(w, s.gnss);
   WriteParts(w, "outputs", s.outputs, false);
   w.Key("session").Str(s.session);
   WriteTemperature(w, s.temperature);  // where the server's sorted members put it

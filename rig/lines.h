@@ -92,6 +92,26 @@ struct TemperatureReport {
   bool out_of_range = false;  // outside the calibration's range and margin
   std::string warning{};      // what is out of range, when it is
 };
+// STATUS's `gnss` (issue 13), when a receiver is configured.
+struct GnssReport {
+  std::string driver{};  // "gpsd"
+  // "ok", "no_fix" (none yet, or the receiver lost it), "stale" (the newest fix
+  // is older than [gnss] stale_s, or arrived that late), "disconnected: WHY".
+  std::string state{};
+  int fix = 0;              // of the newest report: 0/1 none, 2 2-D, 3 3-D
+  double age_s = 0;         // now minus the newest fix's time (NaN: none yet)
+  double latency_s = 0;     // the newest report's arrival minus its fix time
+  int satellites = -1;      // used in the fix (-1: not known; null)
+  uint64_t reports = 0;     // TPV reports read
+  uint64_t reconnects = 0;  // to the server, after the first connection
+};
+// STATUS's `clock` (issue 13): the system clock's synchronisation as the kernel
+// states it (ntp_adjtime), which the TENSOR lines' times rest on.
+struct ClockReport {
+  bool synchronised = false;
+  double offset_s = 0, est_error_s = 0, max_error_s = 0;
+  std::string warning{};  // when not synchronised
+};
 struct StatusReport {
   std::string session = "idle";
   std::string calibration{};
@@ -99,6 +119,8 @@ struct StatusReport {
   std::vector<PartState> outputs{};
   std::vector<std::pair<std::string, uint64_t>> counters{};  // in this order
   std::optional<TemperatureReport> temperature{};
+  std::optional<GnssReport> gnss{};
+  std::optional<ClockReport> clock{};
 };
 struct ClientReport {
   uint64_t sent = 0, dropped = 0, queued = 0, clients = 0;
@@ -106,11 +128,14 @@ struct ClientReport {
 // The daemon's members of a STATUS line as one JSON object:
 // {"session":…,"calibration":…,"devices":{…},"counters":{…},"outputs":{…}
 //  [,"temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…
-//  [,"warning":…]}]}.
+//  [,"warning":…]}][,"gnss":{"driver":…,"state":…,"fix":…,"age_s":…,
+//  "latency_s":…,"satellites":…,"reports":…,"reconnects":…}][,"clock":{
+//  "synchronised":…,"offset_s":…,"est_error_s":…,"max_error_s":…[,"warning":…]}]}.
 std::string StatusMembers(const StatusReport& s);
 // The whole line, as the stream sends it today (members sorted by name, as the
 // server's JSON round trip left them): {"class":"STATUS","calibration":…,
-// "counters":{…},"devices":{…},"outputs":{…},"session":…[,"temperature":{…}],
+// [,"clock":{…}],"counters":{…},"devices":{…}[,"gnss":{…}],"outputs":{…},
+// "session":…[,"temperature":{…}],
 // "client":{…},"clients":N}
 std::string StatusLine(const StatusReport& s, const ClientReport& c);
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstring>
 #include <functional>
 
@@ -83,8 +84,10 @@ void NetcdfWriter::Columns::Add(const TensorFrame& f, size_t cal_len) {
   const bool horizontal = HasFix(f);
   lat.push_back(horizontal ? p->lat_deg : NC_FILL_DOUBLE);
   lon.push_back(horizontal ? p->lon_deg : NC_FILL_DOUBLE);
-  alt.push_back(horizontal ? static_cast<float>(p->alt_m) : NC_FILL_FLOAT);
-  age.push_back(p ? static_cast<float>(p->age_s) : NC_FILL_FLOAT);
+  alt.push_back(horizontal && std::isfinite(p->alt_m) ? static_cast<float>(p->alt_m)
+                                                      : NC_FILL_FLOAT);
+  age.push_back(p && std::isfinite(p->age_s) ? static_cast<float>(p->age_s)
+                                             : NC_FILL_FLOAT);
   fix.push_back(static_cast<signed char>(p ? p->fix : 0));
   for (int a = 0; a < 3; ++a) b[a].push_back(f.tensor.centre[a]);
   tmi.push_back(f.tensor.tmi);

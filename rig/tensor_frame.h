@@ -15,11 +15,11 @@ namespace tensorcal::rig {
 // Where the rig was at a frame's time (issue 13): the GNSS fix interpolated to it.
 struct FramePosition {
   double lat_deg = 0, lon_deg = 0;  // WGS 84, degrees
-  double alt_m = 0;                 // height above mean sea level, m
+  double alt_m = 0;                 // above mean sea level, m; NaN: no height
   int fix = 0;                      // 0 none, 2 2-D, 3 3-D (gpsd's TPV mode)
-  double age_s = 0;                 // the frame's time minus the newest fix used, s
-  double eph_m = 0, epv_m = 0;      // horizontal and vertical error estimates, m
-  bool stale = false;               // the fix is older than the configured limit
+  double age_s = 0;  // the frame's time minus the fix at or before it, s (NaN: none)
+  double eph_m = 0, epv_m = 0;  // horizontal and vertical error estimates, m
+  bool stale = false;           // the fix is older than the configured limit
 };
 
 struct TensorFrame {

@@ -13,6 +13,8 @@ packages=(
   socat libumockdev-dev umockdev systemd
   # the NetCDF-CF survey output (its tests read the files back with python3-netcdf4)
   libnetcdf-dev
+  # the gpsd GNSS driver (libgps), and its tests: a real gpsd fed by gpsfake
+  libgps-dev gpsd gpsd-clients python3-gps
   # the MQTT output's tests: a real broker, and a CA made by openssl
   libmosquitto-dev mosquitto mosquitto-clients openssl
   # the fuzz targets (libFuzzer is in clang's runtime, a mere recommend of clang)

@@ -9,14 +9,14 @@ src=${1:?usage: check_backend_dispatch.sh SOURCE_DIR}
 cd "$src" || exit 1
 fail=0
 # The entry points the rows call: adc::OpenUsbAdc(, tmi::OpenSimTmi(, ...
-mapfile -t opens < <(grep -oE '\b(adc|tmi|platform)::(Open|Make)[A-Za-z]+\(' \
+mapfile -t opens < <(grep -oE '\b(adc|tmi|platform|gnss)::(Open|Make)[A-Za-z]+\(' \
   drivers/registry.cc | sed -E 's/.*::([A-Za-z]+)\(/\1/' | sort -u)
 if [ "${#opens[@]}" -lt 5 ]; then
   echo "found only ${#opens[@]} open functions in drivers/registry.cc: ${opens[*]}"
   exit 1
 fi
 # The replay backends open through drivers::Playback (capture/replay.cc).
-opens+=(MakeReplayAdc MakeReplayTmi MakeReplayPlatform)
+opens+=(MakeReplayAdc MakeReplayTmi MakeReplayPlatform MakeReplayGnss)
 pattern="\\b($(IFS='|'; echo "${opens[*]}"))\\("
 # record-sim builds a simulated rig on purpose: no driver name is involved.
 hits=$(grep -rnE "$pattern" daemon cli rig capture --include='*.cc' --include='*.h' |

@@ -288,9 +288,10 @@ TEST(Registry, NamesEveryBackendAndSaysWhatIsMissing) {
       EXPECT_FALSE(b.needs.empty()) << b.name;
     }
   }
-  EXPECT_EQ(built, 11);
+  EXPECT_EQ(built, 15);  // with libgps: gpsd, sim, replay, none for the gnss
   EXPECT_EQ(BackendNames(Kind::kTmi), "serial, modbus, sim, replay");
   EXPECT_EQ(BackendNames(Kind::kPlatform), "modbus, sim, manual, replay");
+  EXPECT_EQ(BackendNames(Kind::kGnss), "gpsd, sim, replay, none");
 }
 
 // A row whose library was missing at build time has no open function; asking
