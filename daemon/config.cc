@@ -77,6 +77,14 @@ std::string CheckEndpoint(const std::string& e) {
   return "";
 }
 
+// "" when s is HOST:PORT, as gpsd's clients take it.
+std::string CheckGpsdServer(const std::string& s) {
+  drivers::gnss::GpsdOptions o;
+  o.server = s;
+  std::string why;
+  return o.IsValid(&why) ? "" : why.substr(why.find(':') + 2);
+}
+
 std::string CheckPlan(const std::string& p) {
   if (p == "experiment" || p == "paper" || p == "sweeps") return "";
   if (p.rfind("random:", 0) == 0 && WholeNumber(p.substr(7), 10, kMaxPlan)) return "";
@@ -414,6 +422,54 @@ std::vector<Key<Config>> DeviceKeys() {
   };
 }
 
+// [gnss]: the receiver (drivers/gnss/gnss.h); every key reopens it.
+std::vector<Key<Config>> GnssKeys() {
+  const drivers::gnss::SimGnssOptions d;
+  const Reload kReopen = Reload::kReopen;
+  auto sim = [&](const char* name, auto field, double def, KeyRange range,
+                 const char* comment) {
+    return Number<Config>(name, field, def, range, comment, kReopen);
+  };
+  return {
+      DriverKey(
+          "gnss.driver", drivers::Kind::kGnss,
+          [](auto& c) -> auto& { return c.gnss_driver; }, "none",
+          "gpsd | sim | replay | none", kReopen),
+      Checked(Text<Config>(
+                  "gnss.server", [](auto& c) -> auto& { return c.gnss_gpsd.server; },
+                  "127.0.0.1:2947", {}, "gpsd's HOST:PORT", kReopen),
+              CheckGpsdServer),
+      Number<Config>(
+          "gnss.stale_s", [](auto& c) -> auto& { return c.gnss_stale_s; }, 2, kPositive,
+          "a frame further than this from its fix is marked stale", kReopen),
+      sim(
+          "gnss.sim_origin_lat",
+          [](auto& c) -> auto& { return c.gnss_sim.origin_lat_deg; }, d.origin_lat_deg,
+          {-89, 89}, "sim: where the first line starts, degrees"),
+      sim(
+          "gnss.sim_origin_lon",
+          [](auto& c) -> auto& { return c.gnss_sim.origin_lon_deg; }, d.origin_lon_deg,
+          {-180, 180}, ""),
+      sim(
+          "gnss.sim_heading_deg", [](auto& c) -> auto& { return c.gnss_sim.heading_deg; },
+          d.heading_deg, {-360, 360}, "sim: of the first line, from north"),
+      sim(
+          "gnss.sim_speed_m_s", [](auto& c) -> auto& { return c.gnss_sim.speed_m_s; },
+          d.speed_m_s, kPositive, "sim: along the lines"),
+      sim(
+          "gnss.sim_line_length_m",
+          [](auto& c) -> auto& { return c.gnss_sim.line_length_m; }, d.line_length_m,
+          kPositive, "sim: of each line"),
+      sim(
+          "gnss.sim_line_spacing_m",
+          [](auto& c) -> auto& { return c.gnss_sim.line_spacing_m; }, d.line_spacing_m,
+          kPositive, "sim: between neighbouring lines"),
+      sim(
+          "gnss.sim_rate_hz", [](auto& c) -> auto& { return c.gnss_sim.rate_hz; },
+          d.rate_hz, {0, 100, true}, "sim: fixes per second"),
+  };
+}
+
 // [mqtt]: the MQTT output (docs/daemon.md, "The MQTT output").
 std::vector<Key<Config>> MqttKeys() {
   const MqttOptions d;
@@ -566,7 +622,7 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
   std::string why;
   if (c.mqtt.enabled && !c.mqtt.IsValid(&why)) r->Problem("mqtt.broker", why);
   if ((c.adc_driver == "replay" || c.tmi_driver == "replay" ||
-       c.platform_driver == "replay") &&
+       c.platform_driver == "replay" || c.gnss_driver == "replay") &&
       c.replay_capture.empty())
     r->Problem("adc.capture", "driver replay needs the capture file to play");
   if (!c.adc.IsValid(&why)) r->Problem("adc.rate_hz", why);
@@ -599,6 +655,8 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
     if (!parser) r->Problem("tmi.regex", parser.error());
   }
   if (!c.calibration.gates.IsValid(&why)) r->Problem("calibration.quality", why);
+  if (c.gnss_driver == "sim" && !c.gnss_sim.IsValid(&why))
+    r->Problem("gnss.sim_speed_m_s", why);
 }
 
 // What the keys imply for other members.
@@ -702,7 +760,7 @@ Config::Config() {
 const formats::KeyTable<Config>& ConfigKeys() {
   static const formats::KeyTable<Config> table = [] {
     std::vector<Key<Config>> keys = DaemonAndAdcKeys();
-    for (auto* part : {&DeviceKeys, &TemperatureKeys, &SessionAndOutputKeys})
+    for (auto* part : {&DeviceKeys, &TemperatureKeys, &GnssKeys, &SessionAndOutputKeys})
       for (Key<Config>& k : (*part)()) keys.push_back(std::move(k));
     return formats::KeyTable<Config>(std::move(keys));
   }();
@@ -770,6 +828,13 @@ void TakeTmiSettings(const Config& from, Config* to) {
   to->tmi_serial = from.tmi_serial;
   to->tmi_modbus = from.tmi_modbus;
   to->sim_tmi_garbage = from.sim_tmi_garbage;
+}
+
+void TakeGnssSettings(const Config& from, Config* to) {
+  to->gnss_driver = from.gnss_driver;
+  to->gnss_gpsd = from.gnss_gpsd;
+  to->gnss_sim = from.gnss_sim;
+  to->gnss_stale_s = from.gnss_stale_s;
 }
 
 bool Reopens(const std::vector<KeyChange>& changes, const std::string& section) {

@@ -22,6 +22,7 @@
 #include "daemon/sinks/mqtt_sink.h"
 #include "daemon/sinks/netcdf_sink.h"
 #include "drivers/adc/adc.h"
+#include "drivers/gnss/gnss.h"
 #include "drivers/platform/platform.h"
 #include "drivers/tmi/modbus_tmi.h"
 #include "drivers/tmi/tmi.h"
@@ -80,6 +81,12 @@ struct Config {
   std::string temperature_source = "none";  // none | adc
   std::vector<int64_t> temperature_channels;
   std::vector<double> temperature_c_per_v, temperature_offset_C;
+  // [gnss] (issue 13; drivers/gnss/gnss.h): the receiver whose fixes give every
+  // TENSOR frame its position.
+  std::string gnss_driver = "none";  // gpsd | sim | replay | none
+  drivers::gnss::GpsdOptions gnss_gpsd;
+  drivers::gnss::SimGnssOptions gnss_sim;
+  double gnss_stale_s = 2;  // a frame further than this from its fix is stale
   // [adc] sim_scenario: a scenario TOML the simulated card follows ("" : the paper's).
   std::string sim_scenario;
   // [netcdf] (daemon/sinks/netcdf_sink.h); dir "" is STATE_DIR/survey.
@@ -122,6 +129,7 @@ std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next);
 // one list of them, for the device set and the daemon's running config alike).
 void TakeAdcSettings(const Config& from, Config* to);
 void TakeTmiSettings(const Config& from, Config* to);
+void TakeGnssSettings(const Config& from, Config* to);
 // True when one of the changes is in `section` ("adc", "tmi", …) and reopens it.
 bool Reopens(const std::vector<KeyChange>& changes, const std::string& section);
 

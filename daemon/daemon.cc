@@ -10,6 +10,7 @@
 
 #include "daemon/file_sink.h"
 #include "daemon/reload_plan.h"
+#include "daemon/time_status.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "rig/lines.h"
@@ -89,6 +90,7 @@ Status Daemon::Open() {
       static_cast<size_t>(std::max(10.0, cfg_.output_rate_hz * 0.5)), cfg_.still_sd_nT,
       cfg_.still_hold_s});
   proc_.emplace(cfg_.rig, Decimation(cfg_));
+  NewTrack();
   ApplyCalibration(cfg_, false);
   if (Status s = OpenOutputs(); !s) return s;
   if (cfg_.capture) OpenCapture();
@@ -96,6 +98,7 @@ Status Daemon::Open() {
       window_.get(), &board_, &records_,
       [this](const std::string& l) { mailbox_.Post(LineClass::kSession, l); });
   last_beat_ = std::chrono::steady_clock::now();
+  ShowClock();
   return devices_->Start();
 }
 
@@ -149,6 +152,10 @@ void Daemon::OpenCapture() {
   h["format"] = "tensorcal-capture/1";
   h["rig"] = nlohmann::json::parse(cfg_.rig.ToJson());
   h["devices"] = {{"adc", devices_->adc_name()}, {"tmi", devices_->tmi_name()}};
+  if (track_) {  // the replay then gives every frame its position, as here
+    h["devices"]["gnss"] = devices_->gnss_name();
+    h["gnss"] = {{"device", devices_->gnss_name()}, {"stale_s", cfg_.gnss_stale_s}};
+  }
   capture_ = std::make_unique<RotatingCapture>(
       RotatingCaptureOptions{(fs::path(cfg_.state_dir) / "captures").string(),
                              cfg_.capture_rotate_mb, cfg_.capture_rotate_h},
@@ -184,6 +191,7 @@ int Daemon::Run() {
 }
 
 bool Daemon::Step() {
+  const bool fixes = DrainGnss();  // first: the blocks after them see them
   const bool blocks = DrainBlocks();
   const bool readings = DrainReadings();
   const bool posted = DrainMailbox();
@@ -195,7 +203,7 @@ bool Daemon::Step() {
     Reload(by_signal);
   }
   Beat();
-  return blocks || readings || posted;
+  return fixes || blocks || readings || posted;
 }
 
 bool Daemon::DrainBlocks() {
@@ -214,6 +222,7 @@ void Daemon::ProcessBlock(const drivers::adc::AdcBlock& b) {
   if (capture_) capture_->AddAdc(b);
   frames_.clear();
   proc_->Process(b, &frames_);
+  if (track_) rig::SetPositions(*track_, &frames_);
   texts_.resize(frames_.size());
   lines_.clear();
   for (size_t k = 0; k < frames_.size(); ++k) {
@@ -277,6 +286,82 @@ bool Daemon::DrainReadings() {
   return any;
 }
 
+// The receiver's reports: into the capture and the track, in the order the
+// blocks see them, so a replay of the capture gives the same positions.
+bool Daemon::DrainGnss() {
+  bool any = false;
+  while (std::optional<drivers::gnss::Tpv> t = devices_->PopTpv()) {
+    any = true;
+    if (capture_) {
+      capture::Record rec;
+      rec.type = capture::RecordType::kGnssTpv;
+      rec.at = t->at;
+      rec.gnss = *t;
+      capture_->Add(rec);
+    }
+    if (!track_) continue;
+    track_->Add(*t);
+    last_tpv_ = *t;
+    if (t->mode >= 2) last_fix_ = *t;
+  }
+  return any;
+}
+
+// A position track when the receiver reports (not "none"), with its stale_s.
+void Daemon::NewTrack() {
+  track_.reset();
+  last_tpv_.reset();
+  last_fix_.reset();
+  if (devices_->gnss_link().reports)
+    track_.emplace(rig::PositionTrackOptions{.stale_s = cfg_.gnss_stale_s});
+}
+
+// STATUS's gnss member, and a log line when its state changes.
+void Daemon::ShowGnss() {
+  if (!track_) return;
+  const GnssLink link = devices_->gnss_link();
+  const int64_t now = drivers::Timestamp::Now().utc_ns;
+  rig::GnssReport g{.driver = cfg_.gnss_driver,
+                    .age_s = drivers::gnss::kNaN,
+                    .latency_s = drivers::gnss::kNaN,
+                    .reports = link.counters.reports,
+                    .reconnects = link.counters.reconnects};
+  if (last_tpv_) {
+    g.fix = last_tpv_->mode >= 2 ? last_tpv_->mode : 0;
+    g.latency_s = (last_tpv_->at.utc_ns - last_tpv_->utc_ns) / 1e9;
+    g.satellites = last_tpv_->satellites;
+  }
+  if (last_fix_) g.age_s = (now - last_fix_->utc_ns) / 1e9;
+  if (link.state == drivers::gnss::GnssState::kDisconnected) {
+    g.state = "disconnected: " + link.why;
+  } else if (!last_tpv_ || last_tpv_->mode < 2) {
+    g.state = "no_fix";
+  } else if (g.age_s > cfg_.gnss_stale_s || g.latency_s > cfg_.gnss_stale_s) {
+    g.state = "stale";
+  } else {
+    g.state = "ok";
+  }
+  if (g.state != gnss_state_) {
+    if (g.state == "ok") {
+      spdlog::info("gnss: ok ({}-D fix)", g.fix);
+    } else {
+      spdlog::warn("gnss: {}", g.state);
+    }
+    gnss_state_ = g.state;
+  }
+  board_.SetGnss(g);
+}
+
+// STATUS's clock member; an unsynchronised clock is logged once per episode.
+void Daemon::ShowClock() {
+  const rig::ClockReport c = ReadClockStatus();
+  if (!c.warning.empty() && !clock_warned_) spdlog::warn("{}", c.warning);
+  if (c.warning.empty() && clock_warned_)
+    spdlog::info("the system clock is synchronised");
+  clock_warned_ = !c.warning.empty();
+  board_.SetClock(c);
+}
+
 void Daemon::CaptureReading(const drivers::tmi::TmiReading& r) {
   if (!capture_) return;
   capture::Record rec;
@@ -333,6 +418,7 @@ void Daemon::Reopen(const Config& next) {
       spdlog::info("reload: the magnetometer was reopened ({})", devices_->tmi_name());
     }
   }
+  if (plan.reopen_gnss) ReopenGnss(next);
   bool new_processor = false;
   if (plan.reopen_adc) {
     if (Status s = devices_->ReopenAdc(next); !s) {
@@ -351,6 +437,18 @@ void Daemon::Reopen(const Config& next) {
     proc_.emplace(cfg_.rig, Decimation(cfg_));  // between two blocks
     ApplyCalibration(cfg_, false);
   }
+}
+
+// The receiver reopened with next's [gnss]; the track starts afresh (its
+// stale_s may have changed, and the old fixes were another receiver's).
+void Daemon::ReopenGnss(const Config& next) {
+  if (Status s = devices_->ReopenGnss(next); !s) {
+    spdlog::error("reload: the receiver keeps its settings: {}", s.error());
+    return;
+  }
+  TakeGnssSettings(devices_->config(), &cfg_);
+  NewTrack();
+  spdlog::info("reload: the receiver was reopened ({})", devices_->gnss_name());
 }
 
 void Daemon::ApplyCalibration(const Config& c, bool announce) {
@@ -379,6 +477,8 @@ void Daemon::Beat() {
   last_beat_ = now;
   board_.SetSession(sessions_->state());
   if (capture_) board_.SetOutput("capture", capture_->Health());
+  ShowGnss();
+  ShowClock();
   if (now - last_status_ >= kStatusEvery) {  // for outputs that retain it (MQTT)
     last_status_ = now;
     out_.Publish(LineClass::kStatus, drivers::Timestamp::Now().utc_ns,

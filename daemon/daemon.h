@@ -8,6 +8,7 @@
 //   DeviceSet      the devices, their acquisition threads and SPSC queues
 //   PostureWindow  what the session's sampler reads of the data
 //   rig::Processor codes -> nT -> calibration -> tensor
+//   rig::PositionTrack the receiver's recent fixes: each frame's position
 //   RotatingCapture the raw capture, rotated by size and age
 //   FanOut         the outputs (Sinks): the TCP stream, the file
 //   SessionManager the calibration session (SessionRunner)
@@ -36,6 +37,7 @@
 #include "daemon/session_manager.h"
 #include "daemon/status_board.h"
 #include "daemon/stream_sink.h"
+#include "rig/position_track.h"
 #include "rig/processor.h"
 
 namespace tensorcal::daemon {
@@ -80,6 +82,11 @@ class Daemon {
   void StartSession(const Config& c);
   bool DrainBlocks();
   bool DrainReadings();
+  bool DrainGnss();
+  void ShowGnss();
+  void ShowClock();
+  void ReopenGnss(const Config& next);
+  void NewTrack();
   bool DrainMailbox();
   void ProcessBlock(const drivers::adc::AdcBlock& b);
   void ShowTemperature(const rig::TensorFrame& f);
@@ -97,6 +104,10 @@ class Daemon {
   std::unique_ptr<DeviceSet> devices_;
   std::unique_ptr<PostureWindow> window_;
   std::optional<rig::Processor> proc_;
+  std::optional<rig::PositionTrack> track_;  // when a receiver is configured
+  std::optional<drivers::gnss::Tpv> last_tpv_, last_fix_;  // for STATUS
+  std::string gnss_state_;                                 // as last logged
+  bool clock_warned_ = false;
   std::unique_ptr<RotatingCapture> capture_;
   FanOut out_;
   const StreamSink* stream_ = nullptr;  // in out_

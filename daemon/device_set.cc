@@ -16,7 +16,12 @@ namespace tmi = drivers::tmi;
 namespace platform = drivers::platform;
 
 DeviceSet::DeviceSet(const Config& c, StatusBoard* board, size_t queue)
-    : cfg_(c), board_(board), blocks_(queue), readings_(queue), rejected_(queue) {}
+    : cfg_(c),
+      board_(board),
+      blocks_(queue),
+      readings_(queue),
+      rejected_(queue),
+      tpvs_(queue) {}
 
 Result<std::unique_ptr<DeviceSet>> DeviceSet::Open(const Config& c, StatusBoard* board,
                                                    size_t queue) {
@@ -31,8 +36,10 @@ Result<std::unique_ptr<DeviceSet>> DeviceSet::Open(const Config& c, StatusBoard*
   if (!a) return Error(a.error());
   d->adc_ = std::move(*a);
   if (Status s = d->OpenTmi(c); !s) return Error(s.error());
+  if (Status s = d->OpenGnss(c); !s) return Error(s.error());
   board->SetDevice("adc", d->adc_->name());
   board->SetDevice("tmi", d->tmi_->name());
+  if (d->gnss_->reports()) board->SetDevice("gnss", d->gnss_name_);
   board->SetDevice("platform", "platform " + c.platform_driver);
   return d;
 }
@@ -92,16 +99,40 @@ Status DeviceSet::OpenTmi(const Config& c) {
   return Status::Ok();
 }
 
+Status DeviceSet::OpenGnss(const Config& c) {
+  drivers::GnssSettings s;
+  s.gpsd = c.gnss_gpsd;
+  s.sim = c.gnss_sim;
+  s.playback = playback_;
+  auto g = drivers::Open<drivers::Kind::kGnss>(c.gnss_driver, s);
+  if (!g) return Error(g.error());
+  gnss_ = std::move(*g);
+  gnss_name_ = gnss_->name();
+  std::lock_guard<std::mutex> l(link_mu_);
+  link_ = GnssLink{.state = gnss_->state(),
+                   .why = gnss_->why(),
+                   .counters = gnss_->counters(),
+                   .reports = gnss_->reports()};
+  return Status::Ok();
+}
+
+GnssLink DeviceSet::gnss_link() const {
+  std::lock_guard<std::mutex> l(link_mu_);
+  return link_;
+}
+
 Status DeviceSet::Start() {
   if (Status s = adc_->Start(); !s) return s;
   StartAdcThread();
   StartTmiThread();
+  StartGnssThread();
   return Status::Ok();
 }
 
 void DeviceSet::Stop() {
   StopAdcThread();
   StopTmiThread();
+  StopGnssThread();
   if (adc_) {
     if (Status s = adc_->Stop(); !s) spdlog::warn("{}", s.error());
   }
@@ -115,6 +146,16 @@ void DeviceSet::StartAdcThread() {
 void DeviceSet::StartTmiThread() {
   tmi_running_ = true;
   tmi_thread_ = std::thread([this] { TmiLoop(); });
+}
+
+void DeviceSet::StartGnssThread() {
+  gnss_running_ = true;
+  gnss_thread_ = std::thread([this] { GnssLoop(); });
+}
+
+void DeviceSet::StopGnssThread() {
+  gnss_running_ = false;
+  if (gnss_thread_.joinable()) gnss_thread_.join();
 }
 
 void DeviceSet::StopAdcThread() {
@@ -203,6 +244,62 @@ void DeviceSet::TmiLoop() {
       if (!rejected_.Push(std::move(r))) board_->Add(Counter::kQueueDrops);
     }
   }
+}
+
+// The receiver's thread: its reports to the processing loop, its connection
+// to the board. A server that went away is retried by the source itself.
+void DeviceSet::GnssLoop() {
+  std::vector<drivers::gnss::Tpv> got;
+  while (gnss_running_) {
+    got.clear();
+    const Status s = gnss_->Poll(100, &got);
+    for (drivers::gnss::Tpv& t : got) {
+      if (!tpvs_.Push(std::move(t))) board_->Add(Counter::kQueueDrops);
+    }
+    ShowGnss(s);
+  }
+}
+
+void DeviceSet::ShowGnss(const Status& polled) {
+  if (!polled) {
+    board_->Add(Counter::kDeviceErrors);
+    spdlog::error("{}", polled.error());
+    board_->DeviceError("gnss", polled.error());
+  }
+  const drivers::gnss::GnssState state = gnss_->state();
+  {
+    std::lock_guard<std::mutex> l(link_mu_);
+    const bool was_down = link_.state == drivers::gnss::GnssState::kDisconnected;
+    link_.state = state;
+    link_.why = gnss_->why();
+    link_.counters = gnss_->counters();
+    if (polled && was_down && state != drivers::gnss::GnssState::kDisconnected)
+      spdlog::info("{}: connected", gnss_name_);
+  }
+  if (!gnss_->reports()) return;
+  if (state == drivers::gnss::GnssState::kDisconnected) {
+    board_->DeviceState("gnss", "disconnected: " + gnss_->why());
+  } else if (polled) {
+    board_->DeviceState("gnss", "ok");
+  }
+}
+
+Status DeviceSet::ReopenGnss(const Config& next) {
+  StopGnssThread();
+  std::unique_ptr<drivers::gnss::GnssSource> old = std::move(gnss_);
+  const std::string old_name = gnss_name_;
+  if (next.replay_capture != cfg_.replay_capture)
+    playback_ = capture::CapturePlayback(next.replay_capture);
+  Status st = OpenGnss(next);
+  if (!st) {
+    gnss_ = std::move(old);
+    gnss_name_ = old_name;
+  } else {
+    TakeGnssSettings(next, &cfg_);
+    if (gnss_->reports()) board_->SetDevice("gnss", gnss_name_);
+  }
+  StartGnssThread();
+  return st;
 }
 
 Status DeviceSet::ReopenTmi(const Config& next) {

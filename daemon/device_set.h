@@ -11,7 +11,8 @@
 // carries the gap (gap_before, with how many blocks and frames were lost), so
 // every lost frame is a gap downstream: in TENSOR, STATUS and the capture.
 //
-// Threading: one thread per device (the card, the magnetometer) owns its driver
+// Threading: one thread per device (the card, the magnetometer, the receiver)
+// owns its driver
 // between Start() and Stop(); PopBlock/PopReading on one consumer thread; the
 // rest on the thread that owns the DeviceSet. The simulators (a Modbus platform
 // server, a magnetometer on a pty) run threads of their own.
@@ -19,6 +20,7 @@
 
 #include <atomic>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -29,6 +31,7 @@
 #include "daemon/spsc_queue.h"
 #include "daemon/status_board.h"
 #include "drivers/adc/adc.h"
+#include "drivers/gnss/gnss.h"
 #include "drivers/platform/platform.h"
 #include "drivers/platform/sim_platform.h"
 #include "drivers/tmi/tmi.h"
@@ -36,6 +39,14 @@
 namespace tensorcal::daemon {
 
 class PostureWindow;
+
+// The receiver's connection as its thread last saw it (STATUS's gnss member).
+struct GnssLink {
+  drivers::gnss::GnssState state = drivers::gnss::GnssState::kNoFix;
+  std::string why;  // when disconnected
+  drivers::gnss::GnssCounters counters;
+  bool reports = false;  // false for "none": frames carry no position
+};
 
 class DeviceSet {
  public:
@@ -50,15 +61,20 @@ class DeviceSet {
   std::optional<drivers::tmi::TmiReading> PopReading() { return readings_.Pop(); }
   // What the magnetometer said that was no reading (for the capture and TMI).
   std::optional<drivers::tmi::TmiRejected> PopRejected() { return rejected_.Pop(); }
+  // The receiver's reports, in arrival order.
+  std::optional<drivers::gnss::Tpv> PopTpv() { return tpvs_.Pop(); }
+  GnssLink gnss_link() const;
   // Reopen one device with next's settings while the other keeps streaming. On
   // failure the device keeps its old settings and the error says why.
   Status ReopenAdc(const Config& next);
   Status ReopenTmi(const Config& next);
+  Status ReopenGnss(const Config& next);
   // The platform for a session (each session has its own connection).
   Result<std::unique_ptr<drivers::platform::Platform>> OpenPlatform(
       const Config& c, PostureWindow* window) const;
   std::string adc_name() const { return adc_->name(); }
   std::string tmi_name() const { return tmi_->name(); }
+  std::string gnss_name() const { return gnss_name_; }
   // The settings in force (the device sections of the config last opened).
   const Config& config() const { return cfg_; }
 
@@ -67,10 +83,15 @@ class DeviceSet {
   Status OpenSimPlatform();
   Result<std::unique_ptr<drivers::adc::AdcDevice>> MakeAdc(const Config& c);
   Status OpenTmi(const Config& c);
+  Status OpenGnss(const Config& c);
   void StartAdcThread();
   void StartTmiThread();
+  void StartGnssThread();
   void StopAdcThread();
   void StopTmiThread();
+  void StopGnssThread();
+  void GnssLoop();
+  void ShowGnss(const Status& polled);  // the gnss thread
   void AdcLoop();
   void AdcEvents(const std::vector<drivers::adc::AdcEvent>& events);
   void PushBlock(drivers::adc::AdcBlock&& b);  // the ADC thread
@@ -82,13 +103,18 @@ class DeviceSet {
   std::unique_ptr<drivers::platform::SimPlatform> sim_platform_;  // driver = "sim"
   std::unique_ptr<drivers::adc::AdcDevice> adc_;
   std::unique_ptr<drivers::tmi::TmiSource> tmi_;
+  std::unique_ptr<drivers::gnss::GnssSource> gnss_;  // its thread's while it runs
+  std::string gnss_name_;
   SpscQueue<drivers::adc::AdcBlock> blocks_;
   SpscQueue<drivers::tmi::TmiReading> readings_;
   SpscQueue<drivers::tmi::TmiRejected> rejected_;
-  std::atomic<bool> adc_running_{false}, tmi_running_{false};
+  SpscQueue<drivers::gnss::Tpv> tpvs_;
+  mutable std::mutex link_mu_;
+  GnssLink link_;  // under link_mu_: the gnss thread writes, STATUS reads
+  std::atomic<bool> adc_running_{false}, tmi_running_{false}, gnss_running_{false};
   std::atomic<bool> adc_reopened_{false};       // mark a gap on the first block after
   uint64_t lost_blocks_ = 0, lost_frames_ = 0;  // the ADC thread: not yet reported
-  std::thread adc_thread_, tmi_thread_;
+  std::thread adc_thread_, tmi_thread_, gnss_thread_;
 };
 
 }  // namespace tensorcal::daemon

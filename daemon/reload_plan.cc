@@ -10,6 +10,7 @@ ReloadPlan PlanReload(const Config& running, const Config& next) {
   p.changes = DiffConfigs(running, next);
   p.reopen_adc = Reopens(p.changes, "adc");
   p.reopen_tmi = Reopens(p.changes, "tmi");
+  p.reopen_gnss = Reopens(p.changes, "gnss");
   return p;
 }
 

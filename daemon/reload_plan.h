@@ -13,6 +13,7 @@ struct ReloadPlan {
   std::vector<KeyChange> changes;  // every key that differs, in table order
   bool reopen_adc = false;         // the card, the rig (channel map, rate), its simulator
   bool reopen_tmi = false;         // the magnetometer and its parser
+  bool reopen_gnss = false;        // the receiver and the position track
 };
 
 ReloadPlan PlanReload(const Config& running, const Config& next);

@@ -80,6 +80,16 @@ void StatusBoard::SetTemperature(const rig::TemperatureReport& t) {
   temperature_ = t;
 }
 
+void StatusBoard::SetGnss(const rig::GnssReport& g) {
+  std::lock_guard<std::mutex> l(mu_);
+  gnss_ = g;
+}
+
+void StatusBoard::SetClock(const rig::ClockReport& c) {
+  std::lock_guard<std::mutex> l(mu_);
+  clock_ = c;
+}
+
 void StatusBoard::Add(Counter c, uint64_t n) {
   std::lock_guard<std::mutex> l(mu_);
   counters_[static_cast<size_t>(c)] += n;
@@ -102,6 +112,8 @@ rig::StatusReport StatusBoard::Report() const {
   r.calibration = calibration_;
   r.devices = devices_;
   r.temperature = temperature_;
+  r.gnss = gnss_;
+  r.clock = clock_;
   uint64_t stream_dropped = 0;
   for (const Sink* s : sinks_) {
     const SinkHealth h = s->Health();

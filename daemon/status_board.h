@@ -58,6 +58,9 @@ class StatusBoard {
   void SetCalibration(const std::string& id);
   // The heads' temperatures (the processing loop, once per block).
   void SetTemperature(const rig::TemperatureReport& t);
+  // The receiver and the system clock (the processing loop, a few times a second).
+  void SetGnss(const rig::GnssReport& g);
+  void SetClock(const rig::ClockReport& c);
   void Add(Counter c, uint64_t n = 1);
   void Set(Counter c, uint64_t v);
   uint64_t Get(Counter c) const;
@@ -72,6 +75,8 @@ class StatusBoard {
   std::vector<rig::PartState> outputs_;  // SetOutput's
   std::string session_ = "idle", calibration_;
   std::optional<rig::TemperatureReport> temperature_;
+  std::optional<rig::GnssReport> gnss_;
+  std::optional<rig::ClockReport> clock_;
   std::array<uint64_t, static_cast<size_t>(Counter::kCount)> counters_{};
 };
 

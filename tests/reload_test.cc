@@ -77,6 +77,8 @@ KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::pa
       {"stream.listen", std::string("127.0.0.1:1")},
       {"stream.output_rate_hz", 40.0},
       {"temperature.offset_C", std::vector<double>{1.5}},  // 0 doubled is 0
+      {"gnss.driver", std::string("sim")},
+      {"gnss.server", std::string("127.0.0.1:2948")},
   };
   if (auto it = special.find(k.spec.name); it != special.end()) return it->second;
   if (k.spec.name == "daemon.state_dir") return (tmp / "state2").string();
