@@ -68,8 +68,8 @@ FramePosition PositionTrack::At(int64_t utc_ns) const {
   p.age_s = (utc_ns - a.utc_ns) / 1e9;
   if (lo < len_ && Get(lo).mode >= 2) {  // bracketed by two fixes
     const gnss::Tpv& b = Get(lo);
-    const double w = static_cast<double>(utc_ns - a.utc_ns) /
-                     static_cast<double>(b.utc_ns - a.utc_ns);
+    const double w =
+        static_cast<double>(utc_ns - a.utc_ns) / static_cast<double>(b.utc_ns - a.utc_ns);
     auto mix = [w](double x, double y) { return x + w * (y - x); };
     p.lat_deg = mix(a.lat_deg, b.lat_deg);
     p.lon_deg = mix(a.lon_deg, b.lon_deg);

@@ -1,6 +1,7 @@
 // The tensor CSV: a frame a row.
 #include "rig/tensor_csv.h"
 
+#include <cmath>
 #include <cstdio>
 
 #include "formats/stream_json.h"
@@ -10,7 +11,12 @@ namespace tensorcal::rig {
 
 namespace {
 
+// ",v", or an empty field when v is not a number (a fix without height, no age).
 void Fixed(std::string* out, double v, int decimals) {
+  if (!std::isfinite(v)) {
+    *out += ',';
+    return;
+  }
   char b[48];
   const int n = std::snprintf(b, sizeof b, ",%.*f", decimals, v);
   out->append(b, static_cast<size_t>(n));

@@ -53,6 +53,18 @@ add_dependencies(replay_test tensorcal)
 add_dependencies(parts_test tensorcal)  # replays the in-process daemon's capture
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 
+# The GNSS kind: the position track, the simulated survey, the TPV record, and
+# a real gpsd fed by gpsfake (skipped only when gpsfake is missing); then the
+# daemon with [gnss] gpsd and sim, forked and in-process.
+foreach(name gnss gnss_daemon)
+  add_executable(${name}_test ${name}_test.cc)
+  target_link_libraries(${name}_test PRIVATE tensorcal_testing tensorcal_daemon
+    tensorcal_capture tensorcal_rig)
+  gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS gnss)
+endforeach()
+add_dependencies(gnss_daemon_test tensorcald tensorcal)
+target_compile_definitions(gnss_daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
+
 # The MQTT sink against a real mosquitto broker; one test keeps it away for 30 s.
 add_executable(mqtt_test mqtt_test.cc)
 target_link_libraries(mqtt_test PRIVATE tensorcal_testing tensorcal_mqtt tensorcal_rig)

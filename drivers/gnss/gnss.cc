@@ -1,8 +1,8 @@
 // What every GNSS backend shares: option checks, the survey pattern, "none".
+#include "drivers/gnss/gnss.h"
+
 #include <chrono>
 #include <thread>
-
-#include "drivers/gnss/gnss.h"
 
 namespace tensorcal::drivers::gnss {
 namespace {
@@ -91,8 +91,8 @@ SurveyPoint SurveyAt(const SimGnssOptions& o, double t_s) {
   const double north = along * std::cos(h) - across * std::sin(h);
   SurveyPoint p;
   p.lat_deg = o.origin_lat_deg + north / kEarthRadiusM / kDeg;
-  p.lon_deg =
-      o.origin_lon_deg + east / (kEarthRadiusM * std::cos(o.origin_lat_deg * kDeg)) / kDeg;
+  p.lon_deg = o.origin_lon_deg +
+              east / (kEarthRadiusM * std::cos(o.origin_lat_deg * kDeg)) / kDeg;
   p.track_deg = std::fmod(track + 360, 360);
   return p;
 }

@@ -83,12 +83,12 @@ struct GpsdOptions {
 struct SimGnssOptions {
   double origin_lat_deg = 52.0;  // where the first line starts
   double origin_lon_deg = 5.0;
-  double alt_m = 10;           // height above mean sea level
-  double heading_deg = 0;      // of the first line, from true north
-  double speed_m_s = 2;        // along the lines and across
-  double line_length_m = 100;  // of each line
-  double line_spacing_m = 10;  // between neighbouring lines
-  double rate_hz = 5;          // reports per second
+  double alt_m = 10;                  // height above mean sea level
+  double heading_deg = 0;             // of the first line, from true north
+  double speed_m_s = 2;               // along the lines and across
+  double line_length_m = 100;         // of each line
+  double line_spacing_m = 10;         // between neighbouring lines
+  double rate_hz = 5;                 // reports per second
   double eph_m = 0.02, epv_m = 0.04;  // what it says of its error (RTK-like)
   bool IsValid(std::string* error) const;
 };

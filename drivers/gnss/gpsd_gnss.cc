@@ -78,6 +78,7 @@ class GpsdGnss final : public GnssSource {
     }
     why_.clear();
     backoff_s_ = o_.reconnect_min_s;
+    ever_connected_ = true;
   }
 
  private:
@@ -104,9 +105,10 @@ class GpsdGnss final : public GnssSource {
       return Status::Ok();
     }
     std::this_thread::sleep_until(retry_at_);
+    const bool before = ever_connected_;
     Connect();
     if (open_) {
-      ++counters_.reconnects;
+      if (before) ++counters_.reconnects;  // not the first connection, made late
       return Status::Ok();
     }
     retry_at_ = std::chrono::steady_clock::now() +
@@ -146,7 +148,7 @@ class GpsdGnss final : public GnssSource {
   GpsdOptions o_;
   std::string host_, port_;
   gps_data_t gd_{};
-  bool open_ = false, fixed_ = false;
+  bool open_ = false, fixed_ = false, ever_connected_ = false;
   std::string why_ = "not connected yet";
   int satellites_ = -1;
   double backoff_s_ = 0.25;

@@ -12,20 +12,23 @@ namespace {
 class SimGnss final : public GnssSource {
  public:
   explicit SimGnss(const SimGnssOptions& o)
-      : o_(o), start_(Timestamp::Now()), period_ns_(static_cast<int64_t>(1e9 / o.rate_hz)) {}
+      : o_(o),
+        start_(Timestamp::Now()),
+        period_ns_(static_cast<int64_t>(1e9 / o.rate_hz)) {}
 
   Status Poll(int timeout_ms, std::vector<Tpv>* out) override {
     const int64_t until = Timestamp::Now().mono_ns + int64_t{timeout_ms} * 1'000'000;
     const int64_t due = start_.mono_ns + next_ * period_ns_;
     if (due > until) {
-      std::this_thread::sleep_for(std::chrono::nanoseconds(until - Timestamp::Now().mono_ns));
+      std::this_thread::sleep_for(
+          std::chrono::nanoseconds(until - Timestamp::Now().mono_ns));
       return Status::Ok();
     }
     const int64_t wait = due - Timestamp::Now().mono_ns;
     if (wait > 0) std::this_thread::sleep_for(std::chrono::nanoseconds(wait));
     // Every report that is due, the fix's time on the report grid.
-    for (Timestamp now = Timestamp::Now(); start_.mono_ns + next_ * period_ns_ <= now.mono_ns;
-         ++next_) {
+    for (Timestamp now = Timestamp::Now();
+         start_.mono_ns + next_ * period_ns_ <= now.mono_ns; ++next_) {
       const int64_t dt = next_ * period_ns_;
       out->push_back(Report(dt, now));
     }
