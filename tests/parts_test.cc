@@ -401,6 +401,13 @@ TEST(Daemon, AModbusMagnetometersCaptureReplaysToTheTmiLinesItStreamed) {
   ASSERT_TRUE(d->Open());
   testing::StreamClient c(d->port(), 0.02);
   ASSERT_TRUE(c.ok());
+  // The server sends VERSION once it holds the client: from then on the client
+  // gets every line, the first reading included (the loop has not run yet).
+  std::string version;
+  for (auto until = Clock::now() + std::chrono::seconds(30);
+       version.empty() && Clock::now() < until;)
+    version = c.Line();
+  ASSERT_THAT(version, HasSubstr(R"("class":"VERSION")"));
   std::vector<std::string> streamed;
   int readings = 0, dropped = 0, phase = 0;
   const bool done = StepUntil(*d, c, [&](const std::string& l) {
