@@ -81,8 +81,8 @@ TEST(GnssDaemon, WithGpsdTheLinesCarryTheLogsPositionsAndALostGpsdIsReported) {
   if (!testing::GpsFake::Available()) GTEST_SKIP() << testing::GpsFake::kMissing;
   testing::TempDir dir("gnssd");
   const fs::path log = kData + "/gnss/line.nmea";
-  testing::GpsFake fake(testing::RetimeNmea(log, drivers::Timestamp::Now().utc_ns + kWarmup,
-                                            dir.path() / "now.nmea"));
+  testing::GpsFake fake(testing::RetimeNmea(
+      log, drivers::Timestamp::Now().utc_ns + kWarmup, dir.path() / "now.nmea"));
   ASSERT_TRUE(fake.WaitListening(60)) << "gpsfake did not start gpsd";
   WriteRig(dir.path(), "driver = \"gpsd\"\nserver = \"" + fake.server() + "\"\n");
   testing::Daemon d(dir.path() / "rig.toml", dir.path() / "log.txt");
@@ -115,8 +115,8 @@ TEST(GnssDaemon, WithGpsdTheLinesCarryTheLogsPositionsAndALostGpsdIsReported) {
   EXPECT_EQ(st["devices"]["gnss"]["name"], "gnss gpsd " + fake.server()) << st.dump();
   fake.Stop();
   st = StatusUntil(port, 30, [](const nlohmann::json& j) {
-    return j.contains("gnss") && j["gnss"]["state"].get<std::string>().rfind(
-                                     "disconnected", 0) == 0;
+    return j.contains("gnss") &&
+           j["gnss"]["state"].get<std::string>().rfind("disconnected", 0) == 0;
   });
   EXPECT_THAT(st["gnss"]["state"].get<std::string>(), StartsWith("disconnected: "))
       << st.dump();
@@ -130,9 +130,10 @@ TEST(GnssDaemon, WithGpsdTheLinesCarryTheLogsPositionsAndALostGpsdIsReported) {
   EXPECT_TRUE(j.contains("fix"));
   EXPECT_THAT(d.Log(), HasSubstr("gnss: disconnected"));
   // gpsd back on its port: the receiver reconnects by itself (backoff ≤ 5 s).
-  testing::GpsFake again(testing::RetimeNmea(log, drivers::Timestamp::Now().utc_ns + kWarmup,
-                                             dir.path() / "again.nmea"),
-                         0.1, fake.port());
+  testing::GpsFake again(
+      testing::RetimeNmea(log, drivers::Timestamp::Now().utc_ns + kWarmup,
+                          dir.path() / "again.nmea"),
+      0.1, fake.port());
   ASSERT_TRUE(again.WaitListening(60));
   st = StatusUntil(port, 60, [](const nlohmann::json& j) {
     return j.contains("gnss") && j["gnss"]["reconnects"].get<int>() >= 1 &&
@@ -235,9 +236,9 @@ TEST(GnssDaemon, ACaptureWithGnssReplaysToTheLinesTheDaemonStreamed) {
 TEST(GnssDaemon, CheckConfigNamesEveryBadGnssKey) {
   testing::TempDir dir("gnssd");
   WriteRig(dir.path(), "driver = \"gps\"\nserver = \"localhost\"\n");
-  testing::CommandResult r = testing::RunCommand(
-      std::string("'") + TENSORCALD + "' --check-config '" +
-      (dir.path() / "rig.toml").string() + "'");
+  testing::CommandResult r =
+      testing::RunCommand(std::string("'") + TENSORCALD + "' --check-config '" +
+                          (dir.path() / "rig.toml").string() + "'");
   EXPECT_NE(r.code, 0);
   EXPECT_THAT(r.all(), HasSubstr("gnss.driver: unknown driver 'gps' for the gnss (known: "
                                  "gpsd, sim, replay, none)"));

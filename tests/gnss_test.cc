@@ -221,8 +221,8 @@ TEST(Gpsd, TheBackendReadsTheLogsPositionsFromARealGpsd) {
   const std::filesystem::path log = kData + "/gnss/line.nmea";
   const std::vector<testing::NmeaFix> fixes = testing::GgaFixes(log);
   ASSERT_EQ(fixes.size(), 110u);
-  testing::GpsFake fake(
-      testing::RetimeNmea(log, drivers::Timestamp::Now().utc_ns, dir.path() / "now.nmea"));
+  testing::GpsFake fake(testing::RetimeNmea(log, drivers::Timestamp::Now().utc_ns,
+                                            dir.path() / "now.nmea"));
   ASSERT_TRUE(fake.WaitListening(60)) << "gpsfake did not start gpsd";
   drivers::GnssSettings s;
   s.gpsd.server = fake.server();

@@ -63,8 +63,8 @@ inline std::vector<NmeaFix> GgaFixes(const std::filesystem::path& log) {
     auto deg = [](const std::string& v, size_t d) {
       return std::stod(v.substr(0, d)) + std::stod(v.substr(d)) / 60;
     };
-    out.push_back({deg(f[2], 2) * (f[3] == "S" ? -1 : 1),
-                   deg(f[4], 3) * (f[5] == "W" ? -1 : 1)});
+    out.push_back(
+        {deg(f[2], 2) * (f[3] == "S" ? -1 : 1), deg(f[4], 3) * (f[5] == "W" ? -1 : 1)});
   }
   return out;
 }
