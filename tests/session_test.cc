@@ -100,11 +100,17 @@ void SessionTest::ExpectABlockedFileFails(const std::string& name,
     ASSERT_FALSE(end.is_null()) << d.Log();
     EXPECT_EQ(end["state"], "failed");
   }
-  const nlohmann::json js = SessionJson(name);
-  EXPECT_EQ(js["state"], "failed");
+  // The session thread writes session.json when it has failed, maybe after
+  // the daemon said so: wait for it (and read a missing key as "").
+  nlohmann::json js = SessionJson(name);
+  for (int k = 0; k < 300 && js.value("state", "") != "failed"; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    js = SessionJson(name);
+  }
+  EXPECT_EQ(js.value("state", ""), "failed");
   EXPECT_THAT(js.value("reason", ""), HasSubstr(file + ": cannot open: Is a directory"));
   if (!at_start) {
-    EXPECT_EQ(js["reason"], end["reason"]);
+    EXPECT_EQ(js.value("reason", ""), end.value("reason", ""));
   }
   EXPECT_THAT(SessionStatus(s), HasSubstr("failed: "));
   EXPECT_THAT(d.Log(), HasSubstr("session " + name + " failed: "));
