@@ -105,17 +105,23 @@ void SessionTest::ExpectABlockedFileFails(const std::string& name,
     ASSERT_FALSE(end.is_null()) << d.Log();
     EXPECT_EQ(end["state"], "failed");
   }
-  // The session thread may not have written session.json yet when the stream
-  // is up (a failure at the start): give it a few seconds.
+  // The session thread writes session.json when it has failed, maybe after
+  // the daemon said so: wait for it. A file caught mid-write parses as no
+  // object, and reads as "" here rather than throwing.
+  auto text_of = [](const nlohmann::json& j, const char* key) {
+    return j.is_object() && j.contains(key) && j[key].is_string()
+               ? j[key].get<std::string>()
+               : std::string();
+  };
   nlohmann::json js = SessionJson(name);
-  for (int k = 0; k < 100 && js.value("state", "") != "failed"; ++k) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int k = 0; k < 300 && text_of(js, "state") != "failed"; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
     js = SessionJson(name);
   }
-  EXPECT_EQ(js["state"], "failed") << d.Log();
-  EXPECT_THAT(js.value("reason", ""), HasSubstr(file + ": cannot open: Is a directory"));
+  EXPECT_EQ(text_of(js, "state"), "failed") << d.Log();
+  EXPECT_THAT(text_of(js, "reason"), HasSubstr(file + ": cannot open: Is a directory"));
   if (!at_start) {
-    EXPECT_EQ(js["reason"], end["reason"]);
+    EXPECT_EQ(text_of(js, "reason"), end.value("reason", ""));
   }
   EXPECT_THAT(SessionStatus(s), HasSubstr("failed: "));
   EXPECT_THAT(d.Log(), HasSubstr("session " + name + " failed: "));
