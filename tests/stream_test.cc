@@ -14,10 +14,12 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
@@ -224,34 +226,52 @@ TEST(Stream, TheServersOwnLinesKeepTheirBytes) {
 }
 
 TEST(Stream, AStalledClientLosesLinesWithoutSlowingPublishOrTheOthers) {
-  // A queue of 2048 lines (4 MB here) gives the reading client 0.1 s of slack:
-  // its thread may starve that long on a loaded machine or under ASan.
+  // The publisher stays at most kAhead lines ahead of what the reading client
+  // has received, so that client must get every line however long its thread
+  // starves (a loaded machine, ASan): its queue of 2048 never fills. The stalled
+  // client never reads, and nothing may wait for it: not Publish(), not the
+  // reading client (which gives up after 10 s without a line).
+  constexpr int kAhead = 512;
   auto s = Server(2048);
   StreamClient stalled(s->port(), kWait, 4096);  // never reads
-  StreamClient fast(s->port(), kWait);
+  StreamClient fast(s->port(), 10);
   WaitForClients(*s, 2);
   // 40 MB in all: far beyond what the kernel buffers for the stalled client.
   const std::string pad(2000, 'x');
   const int lines = 20000;
+  std::mutex mu;
+  std::condition_variable progressed;
   int got = 0, last = -1;  // TENSOR lines the reading client got, the last seq
-  bool in_order = true;
+  bool in_order = true, reader_done = false;
   std::thread reader([&] {
     fast.Line();  // VERSION
-    while (got < lines) {
+    for (bool more = true; more;) {
       const std::string l = fast.Line();
       if (l.empty()) break;
       const size_t at = l.find(R"("seq":)");  // cheaper than parsing 2 kB of JSON
       if (l.find(R"("class":"TENSOR")") == std::string::npos || at == std::string::npos)
         continue;
       const int seq = std::atoi(l.c_str() + at + 6);
-      in_order = in_order && seq > last;
-      last = seq;
-      ++got;
+      {
+        std::lock_guard lock(mu);
+        in_order = in_order && seq > last;
+        last = seq;
+        more = ++got < lines;
+      }
+      progressed.notify_one();
     }
+    std::lock_guard lock(mu);
+    reader_done = true;
+    progressed.notify_one();
   });
   const auto t0 = std::chrono::steady_clock::now();
   double worst_publish_ms = 0;
   for (int k = 0; k < lines; ++k) {
+    {
+      std::unique_lock lock(mu);
+      progressed.wait(lock, [&] { return reader_done || got >= k - kAhead; });
+      if (reader_done) break;  // it timed out: the failure shows below
+    }
     const auto p0 = std::chrono::steady_clock::now();
     s->Publish(R"({"class":"TENSOR","seq":)" + std::to_string(k) + R"(,"pad":")" + pad +
                "\"}");
@@ -259,19 +279,15 @@ TEST(Stream, AStalledClientLosesLinesWithoutSlowingPublishOrTheOthers) {
         worst_publish_ms,
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - p0)
             .count());
-    if (k % 20 == 19)
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));  // ≤ 20 000 lines/s
   }
   reader.join();
   const double took =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  // The reading client gets (nearly) everything, in order: on an idle machine all
-  // of it; on a loaded CI machine its own thread may starve for a moment. The
-  // stalled one loses most, and publishing never waits on it.
-  EXPECT_GE(got, lines * 95 / 100);
+  // The reading client gets everything, in order; the stalled one loses most
+  // (every drop is its), and publishing never waits on it.
+  EXPECT_EQ(got, lines);
   EXPECT_TRUE(in_order);
-  EXPECT_GT(s->dropped() - static_cast<uint64_t>(lines - got),
-            static_cast<uint64_t>(lines / 2));
+  EXPECT_GT(s->dropped(), static_cast<uint64_t>(lines / 2));
   EXPECT_LT(worst_publish_ms, 200);
   EXPECT_LT(took, 30);
 }
