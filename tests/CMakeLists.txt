@@ -31,6 +31,16 @@ target_link_libraries(config_test PRIVATE tensorcal_daemon)
 target_link_libraries(stream_test PRIVATE tensorcal_daemon)
 # The stream server in a child process with few file descriptors.
 add_executable(stream_fd_probe stream_fd_probe.cc)
+if(TENSORCAL_SANITIZE)
+  # UBSan's vptr check reads a vtable only after proving it readable by writing
+  # it into a pipe (sanitizer_common's IsAccessibleMemoryRange), so in a process
+  # with no free descriptor, the state this probe exists for, every virtual call
+  # is reported as "invalid vptr" (the server's EMFILE warning, through spdlog).
+  # The probe therefore gets its own stream server built without that one check;
+  # every other check stays, and the rest of the suite keeps vptr.
+  target_sources(stream_fd_probe PRIVATE ${PROJECT_SOURCE_DIR}/daemon/stream_server.cc)
+  target_compile_options(stream_fd_probe PRIVATE -fno-sanitize=vptr)
+endif()
 target_link_libraries(stream_fd_probe PRIVATE tensorcal_daemon)
 add_dependencies(stream_test stream_fd_probe)
 target_compile_definitions(stream_test PRIVATE STREAM_FD_PROBE="$<TARGET_FILE:stream_fd_probe>")

@@ -25,7 +25,9 @@
 #include <thread>
 
 #if defined(__SANITIZE_ADDRESS__)
-#include <sanitizer/allocator_interface.h>
+// GCC's sanitizer headers lack allocator_interface.h (clang's has it), but its
+// ASan runtime defines the function: declared here for both compilers.
+extern "C" size_t __sanitizer_get_current_allocated_bytes();
 #define TENSORCAL_ASAN 1
 #endif
 
