@@ -15,7 +15,7 @@ daemon=$!
 trap 'kill $daemon 2>/dev/null || true' EXIT
 for _ in $(seq 100); do "$tc" stream --seconds 0.2 >/dev/null 2>&1 && break; sleep 0.1; done
 echo "== the stream: raw tensors while the session turns the platform, then calibrated ones"
-"$tc" stream --connect 127.0.0.1:4850 --every 20 --after-calibration 20
+"$tc" stream --connect 127.0.0.1:4850 --every 20 --after-calibration 150
 kill -TERM $daemon && wait $daemon || true
 trap - EXIT
 echo "== the session's files"
