@@ -25,6 +25,11 @@ if(TENSORCAL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
     -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+  # GCC 12's flow analysis sees the sanitizers' shadow checks as paths where a
+  # moved-from std::vector inside an optional is "maybe uninitialized" (it is
+  # not: model_test's Scenario::temperature assignment). The normal build keeps
+  # the warning as an error, so a real one is still caught there.
+  add_compile_options(-Wno-maybe-uninitialized)
 endif()
 
 # Every dependency is a Debian 12 package (scripts/deps.sh installs them).
