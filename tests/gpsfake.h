@@ -8,11 +8,8 @@
 //   fake.Stop();                           // gpsd goes away
 #pragma once
 
-#include <arpa/inet.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -25,6 +22,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "tests/loopback_port.h"
 
 namespace tensorcal::testing {
 
@@ -101,21 +100,6 @@ inline std::filesystem::path RetimeNmea(const std::filesystem::path& log,
   return out;
 }
 
-// A loopback TCP port nobody listens on now.
-inline int FreeLoopbackPort() {
-  const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t n = sizeof a;
-  int port = 0;
-  if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
-      getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n) == 0)
-    port = ntohs(a.sin_port);
-  close(fd);
-  return port;
-}
-
 class GpsFake {
  public:
   static constexpr const char* kMissing =
@@ -146,20 +130,8 @@ class GpsFake {
   std::string server() const { return "127.0.0.1:" + std::to_string(port_); }
   // True once gpsd accepts connections (gpsfake takes a second or more).
   bool WaitListening(double seconds) const {
-    const auto end =
-        std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    while (std::chrono::steady_clock::now() < end) {
-      const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-      sockaddr_in a{};
-      a.sin_family = AF_INET;
-      a.sin_port = htons(static_cast<uint16_t>(port_));
-      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-      const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-      close(fd);
-      if (ok) return true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    }
-    return false;
+    return WaitFor([this] { return AcceptsOnLoopback(port_); }, seconds,
+                   std::chrono::milliseconds(100));
   }
   // gpsfake and its gpsd, gone (the whole process group).
   void Stop() {

@@ -3,11 +3,8 @@
 // again on the same port (an outage), and a subscriber that records what arrives.
 #pragma once
 
-#include <arpa/inet.h>
 #include <mosquitto.h>
-#include <netinet/in.h>
 #include <signal.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,31 +18,11 @@
 #include <thread>
 #include <vector>
 
+#include "tests/loopback_port.h"
+
 namespace tensorcal::testing {
 
 inline constexpr const char* kMosquitto = "/usr/sbin/mosquitto";
-
-inline int FreeLoopbackPort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  close(fd);
-  return ntohs(a.sin_port);
-}
-
-inline bool WaitFor(const std::function<bool()>& ok, double seconds) {
-  const auto end =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (ok()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return ok();
-}
 
 struct BrokerOptions {
   std::string cafile, certfile, keyfile;  // all three: a TLS listener
@@ -83,7 +60,7 @@ class Broker {
       execl(kMosquitto, kMosquitto, "-c", conf.c_str(), static_cast<char*>(nullptr));
       _exit(127);
     }
-    return WaitFor([&] { return Accepts(); }, 10);
+    return WaitFor([&] { return AcceptsOnLoopback(port_); }, 10);
   }
   void Stop() {
     if (pid_ <= 0) return;
@@ -93,16 +70,6 @@ class Broker {
   }
 
  private:
-  bool Accepts() const {
-    const int fd = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(port_));
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    const bool ok = connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    close(fd);
-    return ok;
-  }
   std::filesystem::path dir_;
   BrokerOptions o_;
   int port_;
@@ -145,9 +112,12 @@ class Subscriber {
     mosquitto_connect_async(m_, "127.0.0.1", port, 30);
     mosquitto_loop_start(m_);
   }
+  // The loop thread ends by itself once disconnect is set. It is not cancelled
+  // (loop_stop(…, true)): a cancel inside a slow on_message callback leaves the
+  // message libmosquitto allocated for it unfreed, which LeakSanitizer reports.
   ~Subscriber() {
     mosquitto_disconnect(m_);
-    mosquitto_loop_stop(m_, true);
+    mosquitto_loop_stop(m_, false);
     mosquitto_destroy(m_);
   }
   bool WaitSubscribed(double seconds = 10) {

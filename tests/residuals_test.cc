@@ -264,9 +264,10 @@ TEST(Residuals, JointSensorCostIsTheFunctorWithAnalyticJacobians) {
   for (int a = 0; a < 3; ++a) EXPECT_NEAR(r[a], want[a], 1e-9 * std::abs(want[a]) + 1e-9);
   EXPECT_GT(std::abs(r[0]) + std::abs(r[1]) + std::abs(r[2]), 100);
   CheckJacobians(cost, {k, g, b}, 1e-6);
-  std::vector<double> jk(36), jb(9), jk2(36), jb2(9);
+  std::vector<double> jk(36), jb(9), jk2(36), jg2(15), jb2(9);
   double* held[] = {jk.data(), nullptr, jb.data()};
-  double* all[] = {jk2.data(), std::vector<double>(15).data(), jb2.data()};
+  double* all[] = {jk2.data(), jg2.data(),
+                   jb2.data()};  // a named vector: it outlives the call
   ASSERT_TRUE(cost.Evaluate(params, r, held));
   ASSERT_TRUE(functor.Evaluate(params, want, all));
   for (int i = 0; i < 36; ++i) EXPECT_NEAR(jk[i], jk2[i], 1e-9 * (1 + std::abs(jk2[i])));
