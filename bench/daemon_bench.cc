@@ -2,7 +2,7 @@
 // rate (16 channels, 250 kS/s: 156 frames every 10 ms) through the processing
 // path and the stream server to a TCP client's socket, a TENSOR line per frame.
 // Reports p50/p99/max latency from the block's arrival to the client reading the
-// block's last line.
+// block's last line, and p50/p99 of the part spent before Publish returns.
 #include <arpa/inet.h>
 #include <benchmark/benchmark.h>
 #include <netinet/in.h>
@@ -64,9 +64,11 @@ void BM_BlockToClientLatency(benchmark::State& state) {
     b.codes[i] = static_cast<uint16_t>(30000 + (i * 7919) % 5000);
   std::vector<rig::TensorFrame> frames;
   frames.reserve(256);
-  std::vector<double> lat_us;
+  std::vector<double> lat_us, work_us;
   std::vector<std::string> lines;
   lines.reserve(256);
+  const rig::CalibrationId mark = rig::CalibrationId::Of("!"),
+                           plain = rig::CalibrationId::Of("bench");
   auto next = Clock::now();
   for (auto _ : state) {
     std::this_thread::sleep_until(next);  // blocks arrive every 10 ms, as from the card
@@ -78,10 +80,12 @@ void BM_BlockToClientLatency(benchmark::State& state) {
     const uint64_t want = marks + 1;
     lines.clear();
     for (size_t k = 0; k < frames.size(); ++k) {
-      frames[k].calibration = k + 1 == frames.size() ? "!" : "bench";
+      frames[k].calibration = k + 1 == frames.size() ? mark : plain;
       lines.push_back(rig::TensorLine(frames[k], frames[0].mono_ns));
     }
     (*server)->Publish(lines);  // as the daemon does: a block's lines at once
+    work_us.push_back(
+        std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
     while (marks < want) std::this_thread::sleep_for(std::chrono::microseconds(20));
     lat_us.push_back((last_seen_ns - t0.time_since_epoch().count()) / 1e3);
   }
@@ -93,6 +97,12 @@ void BM_BlockToClientLatency(benchmark::State& state) {
   state.counters["p50_us"] = lat_us[lat_us.size() / 2];
   state.counters["p99_us"] = lat_us[lat_us.size() * 99 / 100];
   state.counters["max_us"] = lat_us.back();
+  // Of that, the daemon's own work: processing, formatting and queueing the
+  // block's lines for the client (the rest is the server thread's wake-up, the
+  // kernel's loopback and the reader's).
+  std::sort(work_us.begin(), work_us.end());
+  state.counters["work_p50_us"] = work_us[work_us.size() / 2];
+  state.counters["work_p99_us"] = work_us[work_us.size() * 99 / 100];
   state.counters["lines_per_block"] = 156;
   state.counters["dropped"] = static_cast<double>((*server)->dropped());
 }

@@ -142,6 +142,17 @@ void BM_ProcessCodesToTensor(benchmark::State& state) {
 }
 BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
 
+// The same with an id as the daemon gives it (a calibration's creation time,
+// 20 characters: longer than std::string's 15 in-place ones).
+void BM_ProcessCodesToTensorTimestampId(benchmark::State& state) {
+  rig::RigConfig rig;
+  rig::Processor p(rig, static_cast<int>(state.range(0)));
+  calib::Calibration cal;
+  p.SetCalibration(cal, "2026-12-13T04:05:06Z");
+  RunProcessor(state, p);
+}
+BENCHMARK(BM_ProcessCodesToTensorTimestampId)->Arg(1)->Arg(10);
+
 // The same with the heads' temperatures (issue 12): channels 12..15 read and
 // smoothed over 10 s, and a calibration with a temperature model applied with
 // them (Corrector(raw, head_temp_C)); beside BM_ProcessCodesToTensor above.
@@ -196,7 +207,7 @@ std::string BaselineTensorLine(const rig::TensorFrame& f, int64_t first_mono_ns)
     s += "\":";
     num(&s, m[j]);
   }
-  s += ",\"calibration\":\"" + f.calibration + "\"}";
+  s += ",\"calibration\":\"" + f.calibration.str() + "\"}";
   return s;
 }
 

@@ -143,6 +143,7 @@ void BM_NetcdfSinkCpu(benchmark::State& state) {
   if (state.range(0)) sink = std::move(*daemon::NetcdfSink::Start(o));
   std::vector<rig::TensorFrame> frames(156);
   std::vector<daemon::Line> lines(156);
+  const rig::CalibrationId id = rig::CalibrationId::Of("2026-12-13T00:00:00Z");
   for (auto _ : state) {
     const double cpu0 = CpuSeconds(RUSAGE_SELF);
     const double sink0 = sink ? sink->ThreadCpuSeconds() : 0;
@@ -154,7 +155,7 @@ void BM_NetcdfSinkCpu(benchmark::State& state) {
         f.seq = seq;
         f.utc_ns = kUtc0 + static_cast<int64_t>(seq) * 64'000;
         f.tensor.tmi = 48000 + 1e-3 * static_cast<double>(seq % 1000);
-        f.calibration = "2026-12-13T00:00:00Z";
+        f.calibration = id;
         lines[k] = {daemon::LineClass::kTensor, f.utc_ns, "{}", &f};
       }
       if (sink) sink->Publish(lines);

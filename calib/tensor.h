@@ -24,6 +24,20 @@ struct Tensor {
 };
 
 // b: calibrated vectors of sensors 1..4 in the output frame, nT; baseline in m.
-Tensor ComputeTensor(const std::array<Vec3, kSensors>& b, double baseline_m);
+// Inline: it is the per-frame step of the processing path (rig/processor.cc),
+// where the compiler can then overlap its square root with the next frame's work.
+inline Tensor ComputeTensor(const std::array<Vec3, kSensors>& b, double baseline_m) {
+  Tensor t;
+  const double per_m = 1.0 / baseline_m;  // one division, not six
+  const Vec3 dx = (b[0] - b[1]) * per_m;  // sensor 2 → 1 along x
+  const Vec3 dy = (b[2] - b[3]) * per_m;  // sensor 4 → 3 along y
+  t.measured = {dx.x(), dy.x(), dx.z(), dx.y(), dy.y(), dy.z()};
+  t.bzz = -(dx.x() + dy.y());
+  const double bxy = (dy.x() + dx.y()) / 2.0;
+  t.g << dx.x(), bxy, dx.z(), bxy, dy.y(), dy.z(), dx.z(), dy.z(), t.bzz;
+  t.centre = (b[0] + b[1] + b[2] + b[3]) / 4.0;
+  t.tmi = t.centre.norm();
+  return t;
+}
 
 }  // namespace tensorcal::calib

@@ -1,6 +1,8 @@
 // JsonWriter: the one way stream lines are built.
 #include "rig/json_writer.h"
 
+#include <algorithm>
+#include <charconv>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -13,8 +15,18 @@ void AppendJsonNumber(std::string* s, double v) {
   *s += nlohmann::json(v).dump();
 }
 
+// True for the bytes a JSON string cannot hold as they are.
+bool NeedsEscape(char c) {
+  return c == '"' || c == '\\' || static_cast<unsigned char>(c) < 0x20;
+}
+
 void AppendJsonString(std::string* s, std::string_view v) {
   *s += '"';
+  if (std::none_of(v.begin(), v.end(), NeedsEscape)) {  // keys, ids, times: one append
+    s->append(v);
+    *s += '"';
+    return;
+  }
   for (char c : v) {
     switch (c) {
       case '"':
@@ -120,11 +132,24 @@ JsonWriter& JsonWriter::Number(double v) {
   return *this;
 }
 
+void AppendFixed(std::string* s, double v, int decimals) {
+  // std::to_chars is printf's "%.*f" digit for digit (the standard defines it so)
+  // and several times faster than glibc's snprintf, which was most of the cost
+  // of a TENSOR line (20 numbers a frame). 512 bytes hold any double (309
+  // digits before the point) with up to 190 decimals; the lines use at most 9.
+  char b[512];
+  const std::to_chars_result r =
+      std::to_chars(b, b + sizeof b, v, std::chars_format::fixed, decimals);
+  if (r.ec == std::errc()) {
+    s->append(b, r.ptr);
+  } else {
+    *s += "null";
+  }
+}
+
 JsonWriter& JsonWriter::Fixed(double v, int decimals) {
   Comma();
-  char b[48];
-  std::snprintf(b, sizeof b, "%.*f", decimals, v);
-  s_ += b;
+  AppendFixed(&s_, v, decimals);
   return *this;
 }
 

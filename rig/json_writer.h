@@ -35,6 +35,11 @@ class JsonWriter {
   JsonWriter& Fixed(double v, int decimals);
   // A value that is already JSON text (a nested object built elsewhere).
   JsonWriter& Raw(std::string_view json);
+  // Room for n bytes, so a line of known size is built without regrowing.
+  JsonWriter& Reserve(size_t n) {
+    s_.reserve(n);
+    return *this;
+  }
   const std::string& text() const { return s_; }
   std::string Take() { return std::move(s_); }
 
@@ -48,5 +53,7 @@ class JsonWriter {
 void AppendJsonNumber(std::string* s, double v);
 // A string with quotes, escaped as nlohmann::json::dump() does.
 void AppendJsonString(std::string* s, std::string_view v);
+// printf's "%.*f" (JsonWriter::Fixed; the tensor CSV's columns).
+void AppendFixed(std::string* s, double v, int decimals);
 
 }  // namespace tensorcal::rig

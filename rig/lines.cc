@@ -84,6 +84,7 @@ std::string VersionLine(std::string_view release) {
 
 void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* out) {
   JsonWriter w;
+  w.Reserve(640);  // a TENSOR line with temperature and position is about 520 bytes
   Open(w, "TENSOR", f.utc_ns).Key("t").Fixed((f.mono_ns - first_mono_ns) / 1e9, 6);
   w.Key("seq").Uint(f.seq).Key("b").BeginArray();
   for (int a = 0; a < 3; ++a) w.Fixed(f.tensor.centre[a], 4);
@@ -96,7 +97,7 @@ void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* 
   w.EndArray();
   const auto m = f.tensor.measured.ToArray();
   for (int j = 0; j < 6; ++j) w.Key(calib::kTensorNames[j]).Fixed(m[j], 4);
-  w.Key("calibration").Str(f.calibration);
+  w.Key("calibration").Str(f.calibration.str());
   if (f.gap_before) w.Key("gap").Bool(true).Key("gap_reason").Str(f.gap_reason);
   if (f.temp_C) w.Key("temp_C").Fixed(*f.temp_C, 3);
   if (f.temp_out_of_range) w.Key("temp_out_of_range").Bool(true);

@@ -98,8 +98,8 @@ void NetcdfWriter::Columns::Add(const TensorFrame& f, size_t cal_len) {
   flags.push_back(FrameFlags(f));
   const size_t at = cal.size();
   cal.resize(at + cal_len, '\0');
-  std::memcpy(cal.data() + at, f.calibration.data(),
-              std::min(cal_len, f.calibration.size()));
+  const std::string& id = f.calibration.str();
+  std::memcpy(cal.data() + at, id.data(), std::min(cal_len, id.size()));
 }
 
 void NetcdfWriter::Columns::DescribeVars() {

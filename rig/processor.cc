@@ -22,9 +22,9 @@ Processor::Processor(RigConfig rig, int decimate)
   ring_.assign(std::max<size_t>(1, window / bucket_), {});
 }
 
-void Processor::SetCalibration(const calib::Calibration& cal, std::string id) {
+void Processor::SetCalibration(const calib::Calibration& cal, std::string_view id) {
   correct_.emplace(cal);
-  cal_id_ = std::move(id);
+  cal_id_ = CalibrationId::Of(id);
   temp_range_.reset();
   if (cal.temperature && rig_.temperature.enabled()) {
     const double m = rig_.temperature.margin_C;
@@ -98,21 +98,26 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
       }
     }
     if (++summed_ < decimate_) continue;
-    calib::PostureVectors raw;
-    for (int n = 0; n < calib::kSensors; ++n) raw[n] = sum_[n] / summed_;
+    // Built where it stays: a frame is ~600 bytes, and a copy of it per frame
+    // was a third of the path's time.
+    TensorFrame& f = out->emplace_back();
+    if (summed_ == 1) {
+      f.raw = sum_;
+    } else {
+      const double inv = 1.0 / summed_;  // one division per output, not twelve
+      for (int n = 0; n < calib::kSensors; ++n) f.raw[n] = sum_[n] * inv;
+    }
     for (calib::Vec3& v : sum_) v.setZero();
     summed_ = 0;
-    TensorFrame f;
     f.seq = seq_++;
     const int64_t back = static_cast<int64_t>(frames - 1 - k) * period_ns;
     f.mono_ns = block.at.mono_ns - back;
     f.utc_ns = block.at.utc_ns - back;
-    f.raw = raw;
     if (temps) {
       SetTemperatures(&f);
-      f.b = correct_ ? (*correct_)(raw, *f.head_temp_C) : raw;
+      f.b = correct_ ? (*correct_)(f.raw, *f.head_temp_C) : f.raw;
     } else {
-      f.b = correct_ ? (*correct_)(raw) : raw;
+      f.b = correct_ ? (*correct_)(f.raw) : f.raw;
     }
     f.tensor = calib::ComputeTensor(f.b, rig_.baseline_m);
     f.calibration = cal_id_;
@@ -121,7 +126,6 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
       f.gap_reason = std::move(pending_reason_);
       pending_gap_ = false;
     }
-    out->push_back(std::move(f));
   }
 }
 

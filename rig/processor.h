@@ -26,6 +26,7 @@
 #include "calib/calibrate.h"
 #include "calib/tensor.h"
 #include "drivers/adc/adc.h"
+#include "rig/calibration_id.h"
 #include "rig/rig_config.h"
 #include "rig/tensor_frame.h"
 
@@ -35,9 +36,9 @@ class Processor {
  public:
   explicit Processor(RigConfig rig, int decimate = 1);
   // Between two frames; subsequent frames use it.
-  void SetCalibration(const calib::Calibration& cal, std::string id);
+  void SetCalibration(const calib::Calibration& cal, std::string_view id);
   void Process(const drivers::adc::AdcBlock& block, std::vector<TensorFrame>* out);
-  const std::string& calibration_id() const { return cal_id_; }
+  const std::string& calibration_id() const { return cal_id_.str(); }
   // The calibrated range widened by the margin, when the calibration has a
   // temperature model: the temperatures outside it set temp_out_of_range.
   const std::optional<std::pair<double, double>>& temperature_range() const {
@@ -52,7 +53,7 @@ class Processor {
   RigConfig rig_;
   int decimate_;
   std::optional<calib::Corrector> correct_;
-  std::string cal_id_;
+  CalibrationId cal_id_;
   std::array<double, 12> k_{};  // nT per code step, per sensor axis
   calib::PostureVectors sum_;   // zeroed in the constructor and after each output
   int summed_ = 0;

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "formats/stream_json.h"
+#include "rig/json_writer.h"
 #include "rig/netcdf_writer.h"
 
 namespace tensorcal::rig {
@@ -17,9 +18,8 @@ void Fixed(std::string* out, double v, int decimals) {
     *out += ',';
     return;
   }
-  char b[48];
-  const int n = std::snprintf(b, sizeof b, ",%.*f", decimals, v);
-  out->append(b, static_cast<size_t>(n));
+  *out += ',';
+  AppendFixed(out, v, decimals);
 }
 
 }  // namespace
@@ -56,12 +56,12 @@ void AppendTensorCsvRow(const TensorFrame& f, std::string* out) {
     *out += ',';
   *out += ',' + std::to_string(FrameFlags(f)) + ',';
   // An id is a timestamp or a path; quote it only when it needs it (RFC 4180).
-  if (f.calibration.find_first_of(",\"\n") == std::string::npos) {
-    *out += f.calibration;
+  const std::string& id = f.calibration.str();
+  if (id.find_first_of(",\"\n") == std::string::npos) {
+    *out += id;
   } else {
     *out += '"';
-    for (char c : f.calibration)
-      *out += c == '"' ? std::string("\"\"") : std::string(1, c);
+    for (char c : id) *out += c == '"' ? std::string("\"\"") : std::string(1, c);
     *out += '"';
   }
   *out += '\n';

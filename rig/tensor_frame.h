@@ -9,6 +9,7 @@
 
 #include "calib/metrics.h"
 #include "calib/tensor.h"
+#include "rig/calibration_id.h"
 
 namespace tensorcal::rig {
 
@@ -23,6 +24,10 @@ struct FramePosition {
 };
 
 struct TensorFrame {
+  // User-provided on purpose: `out.emplace_back()` would otherwise zero all
+  // ~550 bytes before the member initialisers run, on every frame of the
+  // processing path. raw and b are set by whoever makes a frame.
+  TensorFrame() {}
   uint64_t seq = 0;     // output frame number
   int64_t mono_ns = 0;  // time of the (last averaged) ADC frame
   int64_t utc_ns = 0;
@@ -31,7 +36,7 @@ struct TensorFrame {
   calib::Tensor tensor;
   bool gap_before = false;  // input frames were lost just before this one
   std::string gap_reason;
-  std::string calibration;  // id of the calibration in force ("" : none, raw)
+  CalibrationId calibration;  // the calibration in force ("" : none, raw)
   // The heads' temperatures, °C, smoothed (issue 12): set when a temperature
   // source is configured. temp_C is their mean, the TENSOR line's member.
   std::optional<std::array<double, calib::kSensors>> head_temp_C;

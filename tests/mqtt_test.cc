@@ -40,7 +40,7 @@ std::string TensorJson(uint64_t seq, int64_t utc_ns) {
   f.utc_ns = utc_ns;
   f.mono_ns = utc_ns - kUtc0;
   f.seq = seq;
-  f.calibration = "test";
+  f.calibration = rig::CalibrationId::Of("test");
   return rig::TensorLine(f, 0);
 }
 

@@ -42,7 +42,7 @@ rig::TensorFrame Frame(int k) {
   f.tensor.tmi = 48000.0 + 0.125 * k;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) f.tensor.g(i, j) = 10.0 * i + j + 0.5 * k;
-  f.calibration = "2026-12-13T00:00:00Z";
+  f.calibration = rig::CalibrationId::Of("2026-12-13T00:00:00Z");
   f.gap_before = k == 3;
   if (k % 2 == 0) f.temp_C = 20.0 + k;
   f.temp_out_of_range = k == 5;

@@ -2,6 +2,9 @@
 // they existed (nlohmann dumps, snprintf, the server's STATUS round trip).
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+#include <ctime>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -38,6 +41,65 @@ TEST(JsonWriter, StringsAreEscapedAsNlohmannEscapesThem) {
   std::string s;
   AppendJsonString(&s, nasty);
   EXPECT_EQ(s, nlohmann::json(nasty).dump());
+}
+
+TEST(JsonWriter, StringsWithoutEscapesAreWrittenAsTheyAre) {
+  for (std::string v : {"", "TENSOR", "2026-12-13T04:05:06Z", "é/ü"}) {
+    std::string s;
+    AppendJsonString(&s, v);
+    EXPECT_EQ(s, nlohmann::json(v).dump());
+  }
+}
+
+// Fixed() is std::to_chars now: the same bytes as the snprintf("%.*f") the stream
+// was built with, for the magnitudes and decimals it uses and the edges.
+TEST(JsonWriter, FixedIsPrintfsFixedFormat) {
+  auto printf_fixed = [](double v, int d) {
+    char b[512];
+    std::snprintf(b, sizeof b, "%.*f", d, v);
+    return std::string(b);
+  };
+  auto ours = [](double v, int d) {
+    std::string s;
+    AppendFixed(&s, v, d);
+    return s;
+  };
+  for (double v : {0.0, -0.0, -0.00001, 0.00005, 0.00015, 2.5, -2.5, 1e-300, 1e300,
+                   -1.7976931348623157e308, 48484.12345, 55000.0, 179.99999999})
+    for (int d : {0, 3, 4, 6, 8, 9}) EXPECT_EQ(ours(v, d), printf_fixed(v, d)) << v;
+  std::mt19937_64 g(11);
+  std::uniform_real_distribution<double> mant(-10, 10);
+  std::uniform_int_distribution<int> ex(-8, 6), dec(0, 9);
+  for (int k = 0; k < 50000; ++k) {
+    const double v = mant(g) * std::pow(10.0, ex(g));
+    const int d = dec(g);
+    ASSERT_EQ(ours(v, d), printf_fixed(v, d)) << v << " " << d;
+  }
+}
+
+// IsoTime writes its digits itself now: the bytes of gmtime_r + snprintf.
+TEST(JsonWriter, IsoTimeIsTheStreamsTimeFormat) {
+  auto reference = [](int64_t ns) {
+    const std::time_t secs = static_cast<std::time_t>(ns / 1'000'000'000);
+    const int ms = static_cast<int>((ns % 1'000'000'000) / 1'000'000);
+    std::tm tm{};
+    gmtime_r(&secs, &tm);
+    char b[96];
+    std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900,
+                  tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, ms);
+    return std::string(b);
+  };
+  EXPECT_EQ(formats::IsoTime(0), "1970-01-01T00:00:00.000Z");
+  EXPECT_EQ(formats::IsoTime(951'782'400'999'999'999), "2000-02-29T00:00:00.999Z");
+  EXPECT_EQ(formats::IsoTime(INT64_MAX), reference(INT64_MAX));            // 2262
+  EXPECT_EQ(formats::IsoTime(-1'500'000'000), reference(-1'500'000'000));  // before 1970
+  std::mt19937_64 g(5);
+  std::uniform_int_distribution<int64_t> t(-2'000'000'000'000'000'000,
+                                           9'000'000'000'000'000'000);
+  for (int k = 0; k < 20000; ++k) {
+    const int64_t ns = t(g);
+    ASSERT_EQ(formats::IsoTime(ns), reference(ns)) << ns;
+  }
 }
 
 TEST(Lines, CalibrationAndSessionKeepTheBytesOfTheirNlohmannDumps) {
@@ -112,7 +174,7 @@ TEST(Lines, ATensorLineHasEveryMemberOfSpec93AndTheGapWhenThereIsOne) {
   f.tensor.centre = calib::Vec3(1, 2, 3);
   f.tensor.tmi = 4;
   f.tensor.g.setZero();
-  f.calibration = "c";
+  f.calibration = rig::CalibrationId::Of("c");
   f.gap_before = true;
   f.gap_reason = "3 blocks dropped";
   const nlohmann::json j = nlohmann::json::parse(TensorLine(f, 500'000'000));

@@ -127,9 +127,10 @@ void NetcdfSink::Write(const std::vector<rig::TensorFrame>& frames) {
   size_t from = 0;
   while (from < frames.size()) {
     // The run of frames with the open file's calibration; another one opens a file.
-    const std::string& id = frames[from].calibration;
+    const rig::CalibrationId cal = frames[from].calibration;
+    const std::string& id = cal.str();
     size_t to = from;
-    while (to < frames.size() && frames[to].calibration == id) ++to;
+    while (to < frames.size() && frames[to].calibration == cal) ++to;
     const bool full = w_ && w_->bytes() > o_.rotate_mb * 1e6;
     if (!w_ || id != w_calibration_ || full) {
       if (Status s = Open(id); !s) {
