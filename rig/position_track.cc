@@ -72,7 +72,13 @@ FramePosition PositionTrack::At(int64_t utc_ns) const {
         static_cast<double>(utc_ns - a.utc_ns) / static_cast<double>(b.utc_ns - a.utc_ns);
     auto mix = [w](double x, double y) { return x + w * (y - x); };
     p.lat_deg = mix(a.lat_deg, b.lat_deg);
-    p.lon_deg = mix(a.lon_deg, b.lon_deg);
+    // Across the antimeridian (179.9 → -179.9) the short way, back in [-180, 180).
+    double dlon = b.lon_deg - a.lon_deg;
+    if (dlon > 180) dlon -= 360;
+    if (dlon < -180) dlon += 360;
+    p.lon_deg = a.lon_deg + w * dlon;
+    if (p.lon_deg >= 180) p.lon_deg -= 360;
+    if (p.lon_deg < -180) p.lon_deg += 360;
     p.alt_m = mix(a.alt_m, b.alt_m);  // NaN when either has none
     p.eph_m = std::max(a.eph_m, b.eph_m);
     p.epv_m = std::max(a.epv_m, b.epv_m);

@@ -8,7 +8,8 @@
 //
 // At(t) takes the last report at or before t (by the fix's own time) and the
 // first after it: between two fixes, lat, lon and alt are linear in time (alt
-// NaN when either has none) and fix is the lower of the two modes; after the
+// NaN when either has none; lon the short way across ±180°, kept in [-180, 180))
+// and fix is the lower of the two modes; after the
 // newest fix it is held. age_s is t minus the fix at or before t; stale is
 // age_s > stale_s. When the report at or before t has no fix (mode < 2), or
 // there is none, the frame has fix 0 (age from the last fix, NaN if none).

@@ -48,6 +48,24 @@ TEST(PositionTrack, BetweenTwoFixesThePositionIsLinearInTime) {
   EXPECT_EQ(track.At(101 * kS).lat_deg, 52.001);
 }
 
+// A line across the antimeridian: the position goes the short way (0.2°, not
+// 359.8° back across Greenwich) and stays in [-180, 180).
+TEST(PositionTrack, AcrossTheAntimeridianTheLongitudeGoesTheShortWay) {
+  rig::PositionTrack track;
+  ASSERT_TRUE(track.Add(Fix(100 * kS, -17.0, 179.9)));
+  ASSERT_TRUE(track.Add(Fix(101 * kS, -17.0, -179.9)));
+  ASSERT_TRUE(track.Add(Fix(102 * kS, -17.0, 179.95)));  // and back west
+  EXPECT_NEAR(track.At(100 * kS + kS / 4).lon_deg, 179.95, 1e-9);
+  EXPECT_NEAR(track.At(100 * kS + kS / 2).lon_deg, -180.0, 1e-9);
+  EXPECT_NEAR(track.At(100 * kS + 3 * kS / 4).lon_deg, -179.95, 1e-9);
+  EXPECT_NEAR(track.At(101 * kS + kS / 2).lon_deg, -179.975, 1e-9);
+  for (int q = 0; q <= 8; ++q) {
+    const double lon = track.At(100 * kS + q * kS / 4).lon_deg;
+    EXPECT_GE(lon, -180.0);
+    EXPECT_LT(lon, 180.0);
+  }
+}
+
 TEST(PositionTrack, AfterTheNewestFixItIsHeldAndAgesIntoStale) {
   rig::PositionTrack track({.stale_s = 2});
   track.Add(Fix(100 * kS, 52.0, 5.0));
