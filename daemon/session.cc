@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -429,6 +430,7 @@ Result<SessionRunner::Fitted> SessionRunner::Inputs(const Progress& p) {
   if (cfg_.combine.empty()) {
     in.postures = p.postures;
     in.digest = formats::Digest(*text);
+    SetTemperaturesAside(&in);
     return in;
   }
   if (Status s = formats::JoinPostures(p.postures, 0, cfg_.session, &in.postures); !s)
@@ -439,7 +441,36 @@ Result<SessionRunner::Fitted> SessionRunner::Inputs(const Progress& p) {
       " postures: " + std::to_string(p.postures.size()) + " of this session, " +
       std::to_string(p.combined.size()) + " of " + std::to_string(cfg_.combine.size()) +
       " earlier");
+  SetTemperaturesAside(&in);
   return in;
+}
+
+// Some postures with temperatures and some without (a session resumed after
+// [temperature] was switched on or off, or combined with one recorded without
+// them): the temperature model needs them all, so the calibration is made
+// without one rather than failing as `tensorcal calibrate` does; session.json
+// and the log say why.
+void SessionRunner::SetTemperaturesAside(Fitted* in) {
+  const auto has = [](const calib::Posture& q) {
+    return calib::HeadTemp(q, 0).has_value();
+  };
+  const size_t with = std::count_if(in->postures.begin(), in->postures.end(), has);
+  if (with == 0 || with == in->postures.size()) return;
+  const calib::Posture& first =
+      *std::find_if_not(in->postures.begin(), in->postures.end(), has);
+  in->no_temperature =
+      std::to_string(in->postures.size() - with) + " of " +
+      std::to_string(in->postures.size()) +
+      " postures have no temperature (the first: posture " + std::to_string(first.id) +
+      "), so this calibration has no temperature model and postures.csv, "
+      "one set of columns for all, keeps none (the capture keeps the "
+      "temperature channels); start a new session with [temperature] on "
+      "to fit one";
+  for (calib::Posture& q : in->postures) {
+    q.temp_c.reset();
+    q.head_temp_c.reset();
+  }
+  Log("temperatures set aside: " + in->no_temperature);
 }
 
 // What the session.json says of the temperature model: fitted, or why not.
@@ -480,6 +511,8 @@ Status SessionRunner::Finish(Progress* pp) {
   p.js["outliers"] = cal->outliers;
   p.js["tmi_rmse_nT"] = cal->fit.tmi_rmse_nT;
   NoteTemperature(*cal, &p);
+  if (!in->no_temperature.empty())
+    p.js["temperature"] = {{"model", "none"}, {"why", in->no_temperature}};
   if (Status s = WriteReport(file, in->postures, p); !s) return s;
   if (cal->quality.pass) {
     if (Status s = Activate(file, &p); !s) return s;

@@ -89,10 +89,12 @@ class SessionRunner {
   struct Fitted {
     calib::PostureSet postures;
     std::string digest;
+    std::string no_temperature;  // why the postures' temperatures were set aside
   };
   void Run();
   Status Begin(Progress* p);
   Status ReadCombined(Progress* p);
+  void SetTemperaturesAside(Fitted* in);
   Status Step(size_t k, Progress* p);
   void Interrupted(Progress* p);
   // One posture, tried up to 1 + max_retries times: kept, or why not.

@@ -11,6 +11,7 @@
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
 #include "tests/daemon_runner.h"
+#include "tests/sim_helpers.h"
 #include "tests/temp_dir.h"
 #include "tests/tmpfs.h"
 
@@ -218,14 +219,7 @@ TEST_F(SessionTest, ASessionOverATemperatureRampFitsTheTemperatureModel) {
   std::ofstream(scen) << "presets = \"paper\"\n"
                          "[temperature]\nreference_C = 20\nstart_C = 5\n"
                          "ramp_C_per_h = 3600\nhead_offset_C = [0, 0.5, -0.5, 1]\n"
-                         "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
-                         "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
-                         "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
-                         "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
-                         "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
-                         "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
-                         "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
-                         "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
+                      << testing::kHeadDriftToml;
   std::ofstream(tmp_.path() / "rig.toml")
       << "[daemon]\nstate_dir = \"" << state_.string() << "\"\n"
       << "[adc]\ndriver = \"sim\"\nrate_hz = 200\nlast_channel = 15\nsim_scenario = \""
@@ -390,6 +384,63 @@ TEST_F(SessionTest, ASessionAtOneTemperatureSaysWhyItFitsNoTemperatureModel) {
   EXPECT_NEAR(js["temperature"]["min_C"].get<double>(), 22, 0.5);
   EXPECT_THAT(js["temperature"].value("why", ""), HasSubstr("min_temperature_span_C"));
   EXPECT_THAT(d_->Log(), HasSubstr("temperature model not fitted"));
+  StreamsOnAndStops();
+}
+
+// A session interrupted (SIGKILL) while [temperature] was off, then resumed with
+// it on: its first postures have no temperatures and the later ones have. The
+// calibration cannot fit a temperature model over that, so it is made without
+// one, passes, and session.json and the log say why. postures.csv has one set of
+// columns for every posture, so it has no temperature columns.
+TEST_F(SessionTest,
+       ASessionResumedWithTemperaturesOnCalibratesWithoutTheModelAndSaysWhy) {
+  const fs::path scen = tmp_.path() / "warm.toml";
+  std::ofstream(scen) << "presets = \"paper\"\n[temperature]\nreference_C = 20\n"
+                         "start_C = 22\nramp_C_per_h = 0\n";
+  plan_ = "random:14";
+  WriteConfig("mixed");
+  ASSERT_NO_FATAL_FAILURE(Start());
+  int kept = 0;  // wait for a few postures, then kill the daemon mid-session
+  for (int k = 0; k < 200 && kept < 4; ++k) {
+    const nlohmann::json j = s_->Next("SESSION");
+    ASSERT_FALSE(j.is_null()) << d_->Log();
+    if (j["state"] == "posture") kept = j["posture"].get<int>();
+  }
+  ASSERT_GE(kept, 4) << d_->Log();
+  d_->Signal(SIGKILL);
+  d_->Wait(5.0);
+  s_.reset();
+  WriteConfig("mixed");
+  std::string text = *formats::ReadFile((tmp_.path() / "rig.toml").string());
+  text.replace(text.find("[adc]\n"), 6,
+               "[adc]\nlast_channel = 15\nsim_scenario = \"" + scen.string() + "\"\n");
+  std::ofstream(tmp_.path() / "rig.toml")
+      << text << "[temperature]\nsource = \"adc\"\nchannels = [12, 13, 14, 15]\n";
+  // The first daemon's log says "ready" with its port: gone before the second
+  // one starts, so that Start() reads the second one's.
+  fs::remove(tmp_.path() / "log.txt");
+  ASSERT_NO_FATAL_FAILURE(Start());
+  const nlohmann::json end = End(*s_);
+  ASSERT_FALSE(end.is_null()) << d_->Log();
+  EXPECT_EQ(end["state"], "done") << d_->Log();
+  const nlohmann::json js = SessionJson("mixed");
+  EXPECT_EQ(js["verdict"], "pass") << js.dump(1);
+  ASSERT_TRUE(js.contains("temperature")) << js.dump(1);
+  EXPECT_EQ(js["temperature"]["model"], "none");
+  EXPECT_THAT(js["temperature"].value("why", ""),
+              HasSubstr("postures have no temperature (the first: posture "));
+  auto cal = formats::ReadCalibrationJson(
+      (state_ / "sessions" / "mixed" / "calibration.json").string());
+  ASSERT_TRUE(cal) << cal.error();
+  EXPECT_FALSE(cal->cal.temperature.has_value());
+  auto set =
+      formats::ReadPostureCsv((state_ / "sessions" / "mixed" / "postures.csv").string());
+  ASSERT_TRUE(set) << set.error();
+  ASSERT_EQ(set->postures.size() + js["dropped"].size(), 14u);
+  EXPECT_FALSE(set->postures.front().head_temp_c.has_value());
+  EXPECT_FALSE(set->postures.back().head_temp_c.has_value());
+  EXPECT_THAT(*formats::ReadFile((state_ / "sessions" / "mixed" / "log.txt").string()),
+              HasSubstr("resuming at posture"));
   StreamsOnAndStops();
 }
 

@@ -1,4 +1,5 @@
-// Shared helpers for the accuracy tests: random presets and fresh-data scoring.
+// Shared helpers for the accuracy tests: random presets, fresh-data scoring, and
+// the temperature tests' head drift.
 #pragma once
 
 #include <array>
@@ -31,6 +32,19 @@ inline std::array<SensorParams, calib::kSensors> RandomPresets(uint64_t seed) {
   }
   return s;
 }
+
+// The heads' temperature drift that the temperature tests give the simulated
+// sensors (issue 12), as a scenario TOML's [[sensor]] tables: the scale's drift
+// in ppm/°C and the bias's in nT/°C, per axis. Append it after [temperature].
+inline constexpr const char* kHeadDriftToml =
+    "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
+    "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
+    "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
+    "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
+    "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
+    "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
+    "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
+    "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
 
 // RMS over sensors of the TMI RMSE and RMS over components of the tensor RMSE,
 // both against the true field of a simulated set.
