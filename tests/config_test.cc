@@ -13,6 +13,7 @@
 #include "formats/posture_csv.h"
 #include "formats/quality_gates_toml.h"
 #include "tests/cli_runner.h"
+#include "tests/key_values.h"
 #include "tests/temp_dir.h"
 
 namespace tensorcal::daemon {
@@ -275,23 +276,7 @@ TEST(Config, DiffConfigsNamesEveryKeyThatChanged) {
   for (const formats::Key<Config>& k : ConfigKeys().keys()) {
     if (k.spec.name == "geometry.layout") continue;  // one value only
     Config next = base;
-    formats::KeyValue v = k.get(base);
-    if (auto* b = std::get_if<bool>(&v)) {
-      *b = !*b;
-    } else if (auto* i = std::get_if<int64_t>(&v)) {
-      *i = *i + 1 <= k.spec.range.max ? *i + 1 : *i - 1;
-    } else if (auto* d = std::get_if<double>(&v)) {
-      *d = *d + 0.25 <= k.spec.range.max ? *d + 0.25 : *d - 0.25;
-    } else if (auto* s = std::get_if<std::string>(&v)) {
-      *s = k.spec.choices.size() > 1 ? k.spec.choices[k.spec.choices[0] == *s ? 1 : 0]
-                                     : *s + "0";
-    } else if (auto* l = std::get_if<std::vector<int64_t>>(&v)) {
-      std::swap((*l)[0], (*l)[1]);
-    } else if (auto* n = std::get_if<std::vector<double>>(&v)) {
-      (*n)[0] = (*n)[0] * 2 + 1;  // a default of 0 changes too
-    } else if (auto* t = std::get_if<std::vector<std::string>>(&v)) {
-      t->push_back("earlier");
-    }
+    formats::KeyValue v = testing::Nudged(k.spec, k.get(base));
     if (k.spec.name == "adc.vid" || k.spec.name == "adc.pid") v = std::string("abcd");
     if (k.spec.name == "adc.driver" || k.spec.name == "platform.driver" ||
         k.spec.name == "tmi.driver")

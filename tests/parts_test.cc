@@ -32,6 +32,7 @@
 #include "stream_client.h"
 #include "temp_dir.h"
 #include "tests/modbus_magnetometer.h"
+#include "tests/sim_helpers.h"
 #include "tmpfs.h"
 
 namespace tensorcal::daemon {
@@ -517,14 +518,7 @@ TEST(Daemon, TheHeadsTemperatureIsReadSmoothedAppliedFlaggedAndReplayed) {
   std::ofstream(scen) << "presets = \"paper\"\n[noise]\nsensor_nT = 2\n"
                          "[temperature]\nreference_C = 20\nstart_C = 15\n"
                          "ramp_C_per_h = 36000\nhead_offset_C = [0, 1, -1, 2]\n"
-                         "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
-                         "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
-                         "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
-                         "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
-                         "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
-                         "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
-                         "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
-                         "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
+                      << testing::kHeadDriftToml;
   auto scenario = formats::ReadScenarioToml(scen);
   ASSERT_TRUE(scenario) << scenario.error();
   const sim::TemperatureProfile& tp = *scenario->scenario.temperature;

@@ -12,6 +12,7 @@
 #include "daemon/config.h"
 #include "formats/posture_csv.h"
 #include "tests/daemon_runner.h"
+#include "tests/key_values.h"
 #include "tests/temp_dir.h"
 
 namespace tensorcal {
@@ -105,22 +106,7 @@ KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::pa
     std::ofstream(tmp / "scenario.toml") << "presets = \"paper\"\n";
     return (tmp / "scenario.toml").string();
   }
-  KeyValue v = now;
-  if (auto* b = std::get_if<bool>(&v)) {
-    *b = !*b;
-  } else if (auto* i = std::get_if<int64_t>(&v)) {
-    *i = *i + 1 <= k.spec.range.max ? *i + 1 : *i - 1;
-  } else if (auto* d = std::get_if<double>(&v)) {
-    *d = *d * 2 <= k.spec.range.max && *d != 0 ? *d * 2 : *d / 2 + 0.1;
-  } else if (auto* s = std::get_if<std::string>(&v)) {
-    *s = k.spec.choices.size() > 1 ? k.spec.choices[k.spec.choices[0] == *s ? 1 : 0]
-                                   : *s + "x";
-  } else if (auto* l = std::get_if<std::vector<int64_t>>(&v)) {
-    std::swap((*l)[0], (*l)[1]);
-  } else if (auto* n = std::get_if<std::vector<double>>(&v)) {
-    (*n)[0] *= 2;
-  }
-  return v;
+  return testing::Nudged(k.spec, now);
 }
 
 TEST_F(ReloadTest, EveryKeyChangedAloneIsAppliedOrReportedAsNeedingARestart) {

@@ -18,6 +18,7 @@
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
 #include "tests/cli_runner.h"
+#include "tests/sim_helpers.h"
 
 namespace tensorcal {
 namespace {
@@ -149,14 +150,7 @@ class Report : public ::testing::Test {
     std::ofstream(dir_ / "temp.toml")
         << "seed = 4\n[temperature]\nreference_C = 20\nstart_C = 10\n"
            "ramp_C_per_h = 50\nhead_offset_C = [0, 0.3, -0.2, 1.5]\n"
-           "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"
-           "bias_nT_per_C = [0.8, -0.5, 0.3]\n"
-           "[[sensor]]\nid = 2\nscale_ppm_per_C = [-15, 35, 10]\n"
-           "bias_nT_per_C = [-0.6, 0.9, 0.2]\n"
-           "[[sensor]]\nid = 3\nscale_ppm_per_C = [20, 5, -30]\n"
-           "bias_nT_per_C = [0.4, 0.1, -0.9]\n"
-           "[[sensor]]\nid = 4\nscale_ppm_per_C = [8, 28, 18]\n"
-           "bias_nT_per_C = [1.0, -0.2, 0.5]\n";
+        << testing::kHeadDriftToml;
     const std::string tc = "'" TENSORCAL_CLI "'";
     for (const char* c :
          {"simulate --config outliers.toml --out pass.csv",
