@@ -15,10 +15,14 @@ void AppendJsonNumber(std::string* s, double v) {
   *s += nlohmann::json(v).dump();
 }
 
+namespace {
+
 // True for the bytes a JSON string cannot hold as they are.
 bool NeedsEscape(char c) {
   return c == '"' || c == '\\' || static_cast<unsigned char>(c) < 0x20;
 }
+
+}  // namespace
 
 void AppendJsonString(std::string* s, std::string_view v) {
   *s += '"';
