@@ -133,23 +133,21 @@ std::vector<rig::TensorFrame> RunProcessor(benchmark::State& state, rig::Process
   return out;
 }
 
-void BM_ProcessCodesToTensor(benchmark::State& state) {
-  rig::RigConfig rig;
-  rig::Processor p(rig, static_cast<int>(state.range(0)));
-  calib::Calibration cal;
-  p.SetCalibration(cal, "bench");
+// Codes -> tensor with no calibration terms to speak of, averaging
+// state.range(0) frames per output, frames stamped with calibration `id`.
+void ProcessWithId(benchmark::State& state, const char* id) {
+  rig::Processor p(rig::RigConfig(), static_cast<int>(state.range(0)));
+  p.SetCalibration(calib::Calibration(), id);
   RunProcessor(state, p);
 }
+
+void BM_ProcessCodesToTensor(benchmark::State& state) { ProcessWithId(state, "bench"); }
 BENCHMARK(BM_ProcessCodesToTensor)->Arg(1)->Arg(10);
 
 // The same with an id as the daemon gives it (a calibration's creation time,
 // 20 characters: longer than std::string's 15 in-place ones).
 void BM_ProcessCodesToTensorTimestampId(benchmark::State& state) {
-  rig::RigConfig rig;
-  rig::Processor p(rig, static_cast<int>(state.range(0)));
-  calib::Calibration cal;
-  p.SetCalibration(cal, "2026-12-13T04:05:06Z");
-  RunProcessor(state, p);
+  ProcessWithId(state, "2026-12-13T04:05:06Z");
 }
 BENCHMARK(BM_ProcessCodesToTensorTimestampId)->Arg(1)->Arg(10);
 
