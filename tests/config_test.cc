@@ -10,10 +10,10 @@
 #include <fstream>
 #include <map>
 
-#include "formats/posture_csv.h"
 #include "formats/quality_gates_toml.h"
 #include "tests/cli_runner.h"
 #include "tests/key_values.h"
+#include "tests/session_files.h"
 #include "tests/temp_dir.h"
 
 namespace tensorcal::daemon {
@@ -23,15 +23,6 @@ using ::testing::HasSubstr;
 using ::testing::UnorderedElementsAre;
 
 const std::string kConfig = TENSORCAL_SOURCE_DIR "/config";
-
-// A posture set that reads: one posture.
-calib::PostureSet OnePosture() {
-  calib::Posture p;
-  p.id = 1;
-  p.tmi = 50000;
-  for (calib::Vec3& r : p.raw) r = calib::Vec3(50000, 0, 0);
-  return {p};
-}
 
 TEST(Config, TheExamplesAreValid) {
   for (const char* f : {"/tensorcal.toml", "/sim-rig.toml", "/sim-rig-demo.toml"}) {
@@ -332,8 +323,7 @@ TEST_F(CheckConfigTest, CombineNamesEarlierSessionsThatCanBeRead) {
   };
   for (const Case& c : cases) ExpectRefused(c);
   // A session whose postures read is accepted.
-  std::ofstream(sessions / "morning" / "postures.csv")
-      << formats::FormatPostureCsv(OnePosture(), "test");
+  testing::WriteEarlierSession(tmp_.path() / "state", "morning");
   Write("calibration.combine", "[\"morning\"]");
   const testing::CommandResult r = Check();
   EXPECT_EQ(r.code, 0) << r.err;

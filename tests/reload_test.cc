@@ -10,9 +10,9 @@
 #include <map>
 
 #include "daemon/config.h"
-#include "formats/posture_csv.h"
 #include "tests/daemon_runner.h"
 #include "tests/key_values.h"
+#include "tests/session_files.h"
 #include "tests/temp_dir.h"
 
 namespace tensorcal {
@@ -55,15 +55,6 @@ class ReloadTest : public ::testing::Test {
   testing::TempDir tmp_{"reload"};
 };
 
-// A posture set that reads: one posture.
-calib::PostureSet OnePosture() {
-  calib::Posture p;
-  p.id = 1;
-  p.tmi = 50000;
-  for (calib::Vec3& r : p.raw) r = calib::Vec3(50000, 0, 0);
-  return {p};
-}
-
 // Another valid value of the key for the simulated rig.
 KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::path& tmp) {
   static const std::map<std::string, KeyValue> special = {
@@ -96,10 +87,7 @@ KeyValue Another(const Key<daemon::Config>& k, const KeyValue& now, const fs::pa
   if (k.spec.name == "stream.file") return (tmp / "lines.ndjson").string();
   if (k.spec.name == "adc.capture") return (tmp / "none.tcap").string();
   if (k.spec.name == "calibration.combine") {  // must be a session that reads
-    const fs::path d = tmp / "state" / "sessions" / "earlier";
-    fs::create_directories(d);
-    std::ofstream(d / "postures.csv")
-        << formats::FormatPostureCsv(OnePosture(), "reload test");
+    testing::WriteEarlierSession(tmp / "state", "earlier");
     return std::vector<std::string>{"earlier"};
   }
   if (k.spec.name == "adc.sim_scenario") {  // must be a scenario that reads

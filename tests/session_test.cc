@@ -11,6 +11,7 @@
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
 #include "tests/daemon_runner.h"
+#include "tests/session_files.h"
 #include "tests/sim_helpers.h"
 #include "tests/temp_dir.h"
 #include "tests/tmpfs.h"
@@ -341,13 +342,7 @@ TEST_F(SessionTest, ASessionCombinesItsPosturesWithThoseOfAnEarlierOne) {
 // combined set) fails the session at its start, with the reason, and the daemon
 // streams on.
 TEST_F(SessionTest, ACombinedSessionThatCannotBeUsedFailsTheSession) {
-  calib::Posture p;
-  p.id = 1000001;
-  p.tmi = 50000;
-  for (calib::Vec3& r : p.raw) r = calib::Vec3(50000, 0, 0);
-  fs::create_directories(state_ / "sessions" / "old");
-  std::ofstream(state_ / "sessions" / "old" / "postures.csv")
-      << formats::FormatPostureCsv({p}, "test");
+  testing::WriteEarlierSession(state_, "old", 1000001);
   WriteConfig("new", "", "", "combine = [\"old\"]\n");
   ASSERT_NO_FATAL_FAILURE(Start());
   const std::string why =
