@@ -29,6 +29,14 @@ inline std::optional<double> HeadTemp(const Posture& p, int n) {
   return p.temp_c;
 }
 
+// The heads' mean temperature, °C: a posture's temp_c when it has the four
+// heads' (and a TENSOR frame's temp_C).
+inline double MeanHeadTemp(const std::array<double, kSensors>& head_C) {
+  double sum = 0;
+  for (double t : head_C) sum += t;
+  return sum / kSensors;
+}
+
 using PostureSet = std::vector<Posture>;
 
 // Centre reading ro_k = mean of the four raw vectors (SPEC §3 step 1).

@@ -328,9 +328,7 @@ Result<calib::Posture> SessionRunner::Sample(size_t k, Progress* p) {
       q.attitude = st->attitude_deg * calib::kDeg;
       if (w.head_temp_C) {  // the calibration fits the temperature model from these
         q.head_temp_c = w.head_temp_C;
-        double sum = 0;
-        for (double c : *w.head_temp_C) sum += c;
-        q.temp_c = sum / calib::kSensors;
+        q.temp_c = calib::MeanHeadTemp(*w.head_temp_C);
       }
       return q;
     }

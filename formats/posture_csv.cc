@@ -201,14 +201,13 @@ Result<calib::Posture> ReadRow(const CsvReader& csv, const Columns& c) {
   }
   if (c.head_temp[0] != kNoColumn) {
     std::array<double, calib::kSensors> head;
-    double sum = 0;
     for (int n = 0; n < calib::kSensors; ++n) {
       Result<double> t = Number(csv, c.head_temp[n], kHeadTemp[n]);
       if (!t) return Error(t.error());
-      sum += head[n] = *t;
+      head[n] = *t;
     }
     p.head_temp_c = head;
-    if (!p.temp_c) p.temp_c = sum / calib::kSensors;  // Posture: temp_c is their mean
+    if (!p.temp_c) p.temp_c = calib::MeanHeadTemp(head);  // unless temp_C was given
   }
   return p;
 }

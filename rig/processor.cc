@@ -68,7 +68,7 @@ std::array<double, calib::kSensors> Processor::HeadTemperatures() const {
 void Processor::SetTemperatures(TensorFrame* f) const {
   const std::array<double, calib::kSensors> temp = HeadTemperatures();
   f->head_temp_C = temp;
-  f->temp_C = (temp[0] + temp[1] + temp[2] + temp[3]) / calib::kSensors;
+  f->temp_C = calib::MeanHeadTemp(temp);
   if (!temp_range_) return;
   for (double c : temp)
     f->temp_out_of_range |= c < temp_range_->first || c > temp_range_->second;

@@ -171,9 +171,8 @@ namespace {
 // The posture's temp_C, and s1..s4_temp_C when the heads differ.
 void SetTemperatures(const TemperatureProfile& tp, calib::Posture* p) {
   std::array<double, calib::kSensors> head;
-  double sum = 0;
-  for (int n = 0; n < calib::kSensors; ++n) sum += head[n] = tp.At(n, p->time_s);
-  p->temp_c = sum / calib::kSensors;
+  for (int n = 0; n < calib::kSensors; ++n) head[n] = tp.At(n, p->time_s);
+  p->temp_c = calib::MeanHeadTemp(head);
   const bool same =
       std::all_of(head.begin(), head.end(), [&](double t) { return t == head[0]; });
   if (!same) p->head_temp_c = head;
