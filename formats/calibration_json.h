@@ -42,10 +42,10 @@ Result<LabTemperature> ParseTemperatureModelJson(const std::string& text,
                                                  const std::string& name);
 Result<LabTemperature> ReadTemperatureModelJson(const std::string& path);
 
-// The current time as ISO 8601 UTC with seconds ("2026-12-13T04:05:06Z").
 // sensors[].temperature.source: "fitted", "lab" or "held-zero".
 const char* TemperatureSourceName(calib::TemperatureModel::Source s);
 
+// The current time as ISO 8601 UTC with seconds ("2026-12-13T04:05:06Z").
 std::string NowIso8601();
 // FNV-1a 64 of a byte string, as 16 hex digits (a cheap input fingerprint).
 std::string Digest(std::string_view bytes);

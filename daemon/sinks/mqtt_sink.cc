@@ -400,14 +400,18 @@ bool MqttSink::Conn::Pump() {
       sink->queued_ = queue->records();
       return true;
     }
-    const auto cls = static_cast<LineClass>(record.payload[0]);
-    const std::string& topic = topics[static_cast<size_t>(cls)];
+    // The class byte comes from a file: an empty record, or a class outside the
+    // table, has no topic and is refused like a class without one.
+    const size_t k = record.payload.empty()
+                         ? std::size(topics)
+                         : static_cast<unsigned char>(record.payload[0]);
+    const bool known = k < std::size(topics) && !topics[k].empty();
     int mid = 0;
-    const int rc = topic.empty()
-                       ? MOSQ_ERR_INVAL
-                       : mosquitto_publish(mosq, &mid, topic.c_str(),
-                                           static_cast<int>(record.payload.size() - 1),
-                                           record.payload.data() + 1, 1, Retained(cls));
+    const int rc = known ? mosquitto_publish(mosq, &mid, topics[k].c_str(),
+                                             static_cast<int>(record.payload.size() - 1),
+                                             record.payload.data() + 1, 1,
+                                             Retained(static_cast<LineClass>(k)))
+                         : MOSQ_ERR_INVAL;
     if (rc != MOSQ_ERR_SUCCESS) {
       Lost(rc == MOSQ_ERR_ERRNO ? std::strerror(errno) : mosquitto_strerror(rc));
       return false;
