@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <regex>
 #include <set>
 
 #include "calib/linalg.h"
@@ -150,7 +151,8 @@ Result<std::vector<double>> FindOutliers(const Columns& c, const ReferenceBuilde
 }
 
 ReferenceCalibration ToReference(const ScalarFit& f) {
-  return {f.params, f.stddev, f.condition};
+  // Finite, as Quality::condition (Judge), for calibration.json.
+  return {f.params, f.stddev, std::min(f.condition, std::numeric_limits<double>::max())};
 }
 
 // Fits the 12 parameters of every sensor against bref.
@@ -161,6 +163,8 @@ Status FitAllSensors(const Columns& c, const std::vector<Vec3>& bref,
   VectorFitOptions vo;
   vo.covariance = opt.covariance;
   vo.max_iterations = opt.max_iterations;
+  // An undetermined reference can itself turn a sensor's fit left-handed.
+  if (*rank_deficient) vo.wiring_max_condition = 0;
   for (int n = first_sensor; n < kSensors; ++n) {
     Result<VectorFit> fit = FitSensor(c.raw[n], bref, w, vo);
     if (!fit) return Error("sensor " + std::to_string(n + 1) + ": " + fit.error());
@@ -201,7 +205,9 @@ Status FitScalarThenRotate(const Columns& c, const std::vector<Vec3>& bref,
 void Judge(const Calibration& cal, const QualityGates& g, double coverage,
            const Vec3& least_axis, double condition, bool rank_deficient, Quality* q) {
   q->coverage = coverage;
-  q->condition = condition;
+  // An exactly singular system (a dead head) has an infinite condition number; the
+  // largest finite one stands for it, so that calibration.json can hold it.
+  q->condition = std::min(condition, std::numeric_limits<double>::max());
   auto fail = [q](std::string why) {
     q->pass = false;
     q->reasons.push_back(std::move(why));
@@ -302,40 +308,83 @@ Result<std::vector<Vec3>> VectorReference(const PostureSet& ps,
   return ref;
 }
 
-// The joint fit from the artificial solution in cal; bref becomes its centre field.
-Status RefineJoint(const PostureSet& ps, const std::vector<double>& w,
-                   const CalibrationOptions& opt, Calibration* cal,
-                   std::vector<Vec3>* bref) {
+// The joint fit's sensors and site gradient into cal.
+void ApplyJoint(const JointFit& fit, Calibration* cal) {
+  for (int n = 0; n < kSensors; ++n) {
+    SensorCalibration& s = cal->sensors[n];
+    s.params = fit.sensors[n];
+    s.stddev.reset();
+    if (fit.stddev) s.stddev = (*fit.stddev)[n];
+    s.noise_nT = fit.noise_nT[n];
+  }
+  SiteGradient site;
+  site.estimated = fit.gradient_estimated;
+  site.g_L = fit.gradient_L;
+  site.stddev = fit.gradient_sd;
+  site.max_correlation = fit.gradient_correlation;
+  site.confounded = fit.gradient_confounded;
+  site.unmodelled_nT_per_m = fit.unmodelled_gradient_nT_per_m;
+  site.unmodelled_z = fit.unmodelled_z;
+  site.frame_to_platform_deg = fit.frame_to_platform_deg;
+  site.platform_to_output = fit.platform_to_output;
+  cal->site = site;
+  cal->fit.converged = cal->fit.converged && fit.converged;
+}
+
+// What a method's fit leaves for the temperature rounds and the verdict.
+struct CoreFit {
+  std::vector<double> w;   // 0/1 per posture: outliers have 0
+  std::vector<Vec3> bref;  // the reference (centre) field per posture
+  double condition = 0;    // the largest of the linear systems'
+  bool rank_deficient = false;
+  std::vector<std::string> reasons;  // the fit's own failures, for the verdict
+  // joint: the artificial solution it started from, with its reference, so that
+  // the verdict on poor postures keeps that solution's reasons too; and whether
+  // the joint fit held undetermined parameters or fell back to that solution.
+  std::optional<Calibration> artificial;
+  std::vector<Vec3> artificial_bref;
+  bool joint_degenerate = false;
+};
+
+std::string JoinedWith(const std::vector<std::string>& parts, const char* sep) {
+  std::string s;
+  for (const std::string& p : parts) s += (s.empty() ? "" : sep) + p;
+  return s;
+}
+
+// The joint fit from the artificial solution in cal; core->bref becomes its
+// centre field. Where the postures leave parameters undetermined the joint fit
+// holds them; where it cannot fit at all the calibration stays the artificial
+// solution. Either way the verdict fails and says which.
+void RefineJoint(const PostureSet& ps, const CalibrationOptions& opt, Calibration* cal,
+                 CoreFit* core) {
+  core->artificial = *cal;
+  core->artificial_bref = core->bref;
   JointStart start;
   for (int n = 0; n < kSensors; ++n) start.sensors[n] = cal->sensors[n].params;
-  start.field = *bref;
+  start.field = core->bref;
   JointFitOptions jo = opt.joint;
   jo.baseline_m = opt.baseline_m;
   jo.covariance = opt.covariance;
   jo.max_iterations = opt.max_iterations;
-  Result<JointFit> fit = FitJoint(ps, w, start, jo);
-  if (!fit) return Error("joint fit: " + fit.error());
-  for (int n = 0; n < kSensors; ++n) {
-    SensorCalibration& s = cal->sensors[n];
-    s.params = fit->sensors[n];
-    s.stddev.reset();
-    if (fit->stddev) s.stddev = (*fit->stddev)[n];
-    s.noise_nT = fit->noise_nT[n];
+  Result<JointFit> fit = FitJoint(ps, core->w, start, jo);
+  if (!fit) {
+    core->joint_degenerate = true;
+    core->reasons.push_back("the joint fit failed (" + fit.error() +
+                            "): the calibration is the artificial method's solution "
+                            "it started from");
+    return;
   }
-  SiteGradient site;
-  site.estimated = fit->gradient_estimated;
-  site.g_L = fit->gradient_L;
-  site.stddev = fit->gradient_sd;
-  site.max_correlation = fit->gradient_correlation;
-  site.confounded = fit->gradient_confounded;
-  site.unmodelled_nT_per_m = fit->unmodelled_gradient_nT_per_m;
-  site.unmodelled_z = fit->unmodelled_z;
-  site.frame_to_platform_deg = fit->frame_to_platform_deg;
-  site.platform_to_output = fit->platform_to_output;
-  cal->site = site;
-  cal->fit.converged = cal->fit.converged && fit->converged;
-  *bref = std::move(fit->field);
-  return Status::Ok();
+  if (!fit->undetermined.empty()) {
+    core->joint_degenerate = true;
+    core->reasons.push_back(
+        "the joint problem is singular: the postures do not determine " +
+        JoinedWith(fit->undetermined, "; ") +
+        "; the joint fit held them at the artificial method's values, so they mean "
+        "little");
+  }
+  ApplyJoint(*fit, cal);
+  core->bref = std::move(fit->field);
 }
 
 // The gradient gates of the joint method: identifiability fails, size warns.
@@ -384,13 +433,29 @@ void JudgeSite(const Calibration& cal, const CalibrationOptions& opt, Quality* q
   }
 }
 
-// What a method's fit leaves for the temperature rounds and the verdict.
-struct CoreFit {
-  std::vector<double> w;   // 0/1 per posture: outliers have 0
-  std::vector<Vec3> bref;  // the reference (centre) field per posture
-  double condition = 0;    // the largest of the linear systems'
-  bool rank_deficient = false;
-};
+// The outlier search's weights, unless it cannot work on these postures: on a set
+// that does not determine the fit, its misfit looks like outliers, and the search
+// may leave fewer postures than the method needs. Then nothing is excluded and
+// the verdict says why.
+void SearchOutliers(const Columns& c, const ReferenceBuilder& build,
+                    const CalibrationOptions& opt, CoreFit* out) {
+  Result<std::vector<double>> found = FindOutliers(c, build, opt.outlier_sigma);
+  const int need = MinPostures(opt.method);
+  const double left =
+      found ? std::count_if(found->begin(), found->end(), [](double x) { return x > 0; })
+            : 0;
+  if (found && left >= need) {
+    out->w = std::move(*found);
+    return;
+  }
+  out->reasons.push_back(
+      (found ? Format("the outlier search would leave %.0f of %.0f postures, fewer than "
+                      "the %.0f the method needs",
+                      left, double(c.size()), need)
+             : "the outlier search failed (" + found.error() + ")") +
+      ": no posture was excluded; the postures do not determine the fit well enough "
+      "to tell an outlier from its misfit");
+}
 
 // The method's fit of cal's sensors (cal: method, baseline and ids set).
 Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
@@ -417,11 +482,7 @@ Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
         fixed = std::move(*r);
       }
       const ReferenceBuilder build{c, opt.method == Method::kVector ? &fixed : nullptr};
-      if (opt.robust) {
-        Result<std::vector<double>> found = FindOutliers(c, build, opt.outlier_sigma);
-        if (!found) return Error(found.error());
-        w = std::move(*found);
-      }
+      if (opt.robust) SearchOutliers(c, build, opt, &out);
       if (opt.method == Method::kVector) {
         bref = std::move(fixed);
       } else {
@@ -440,9 +501,7 @@ Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
           !s) {
         return Error(s.error());
       }
-      if (opt.method == Method::kJoint) {
-        if (Status s = RefineJoint(ps, w, opt, cal, &bref); !s) return Error(s.error());
-      }
+      if (opt.method == Method::kJoint) RefineJoint(ps, opt, cal, &out);
       break;
     }
     case Method::kTwoStep: {
@@ -502,11 +561,11 @@ Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
   return out;
 }
 
-// Outliers, the RMSEs on the postures used, coverage and the verdict.
-void Finish(const PostureSet& ps, const CalibrationOptions& opt, const CoreFit& core,
-            Calibration* out) {
+// Outliers, the RMSEs on the postures used, coverage and the verdict of cal, whose
+// reference field is bref.
+void JudgeFit(const PostureSet& ps, const CalibrationOptions& opt, const CoreFit& core,
+              const std::vector<Vec3>& bref, Calibration* out) {
   const std::vector<double>& w = core.w;
-  const std::vector<Vec3>& bref = core.bref;
   Calibration& cal = *out;
   for (size_t k = 0; k < ps.size(); ++k) {
     if (w[k] <= 0) cal.outliers.push_back(ps[k].id);
@@ -535,9 +594,55 @@ void Finish(const PostureSet& ps, const CalibrationOptions& opt, const CoreFit& 
   const double coverage = Coverage(field, &least_axis);
   Judge(cal, opt.gates, coverage, least_axis, core.condition, core.rank_deficient,
         &cal.quality);
+  const std::array<double, kSensors> spread = OutputSpreadRatio(ps, w);
+  for (int n = 0; n < kSensors; ++n) {
+    if (!(spread[n] < kDeadOutputRatio)) continue;
+    cal.quality.pass = false;
+    cal.quality.reasons.push_back(
+        Format("sensor %.0f: its output hardly changes over the postures (along its "
+               "least-varying axis %.2g of the liveliest sensor's spread): a dead or "
+               "stuck head or axis, whose parameters no posture set can determine",
+               n + 1, spread[n]));
+  }
   if (cal.site) JudgeSite(cal, opt, &cal.quality);
-  if (cal.temperature && cal.temperature->source != TemperatureModel::Source::kFitted) {
-    cal.quality.warnings.push_back(cal.temperature->why);
+}
+
+// A reason with its measured values (numbers with a decimal point or an exponent)
+// taken out: two solutions failing the same gate of the same sensor give the
+// same key.
+std::string GateKey(const std::string& reason) {
+  static const std::regex kValue(
+      R"([-+]?[0-9]+\.[0-9]+(e[-+]?[0-9]+)?|[-+]?[0-9]+e[-+]?[0-9]+)");
+  return std::regex_replace(reason, kValue, "#");
+}
+
+// The verdict: JudgeFit's, the fit's own reasons, and, for the joint method on
+// postures that do not determine the fit, the reasons of the artificial solution
+// it started from, so that falling back or holding parameters hides none of them.
+void Finish(const PostureSet& ps, const CalibrationOptions& opt, const CoreFit& core,
+            Calibration* out) {
+  JudgeFit(ps, opt, core, core.bref, out);
+  Quality& q = out->quality;
+  auto fail = [&q](std::string why) {
+    q.pass = false;
+    q.reasons.push_back(std::move(why));
+  };
+  for (const std::string& r : core.reasons) fail(r);
+  if (out->temperature && out->temperature->source != TemperatureModel::Source::kFitted) {
+    q.warnings.push_back(out->temperature->why);
+  }
+  const bool poor = core.joint_degenerate || core.rank_deficient ||
+                    !(core.condition <= opt.gates.max_condition) ||
+                    q.coverage < opt.gates.min_coverage;
+  if (!core.artificial || !poor) return;
+  Calibration start = *core.artificial;
+  JudgeFit(ps, opt, core, core.artificial_bref, &start);
+  std::set<std::string> given;
+  for (const std::string& r : q.reasons) given.insert(GateKey(r));
+  for (const std::string& r : start.quality.reasons) {
+    if (!given.count(GateKey(r))) {
+      fail("the artificial method's solution (the joint fit's start): " + r);
+    }
   }
 }
 

@@ -5,12 +5,16 @@
 //   CalibrationOptions opt;                  // DefaultMethod(), robust, gates
 //   opt.baseline_m = 0.5;
 //   Result<Calibration> cal = Calibrate(postures, opt);
-//   if (!cal) fail(cal.error());             // input cannot determine the fit
+//   if (!cal) fail(cal.error());             // unusable input: too few postures,
+//                                            // a wiring fault, no vector reference
 //   if (!cal->quality.pass) ...              // reasons in cal->quality.reasons
 //   PostureVectors b = Apply(*cal, postures[k]);
 //
 // A Calibration that fails its gates is still returned (so it can be inspected
-// and reported); it is the caller's job never to make it the active one.
+// and reported); it is the caller's job never to make it the active one. Postures
+// that cannot determine the parameters (rotations about one or two axes, a small
+// cone, a dead head) give such a calibration, never an error: its reasons say
+// what is undetermined (docs/method.md, "What a degenerate posture set gives").
 #pragma once
 
 #include <array>

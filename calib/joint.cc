@@ -463,6 +463,111 @@ Status Finish(std::span<const Posture> ps, const JointStart& start,
   return Status::Ok();
 }
 
+// A direction of the global parameters whose eigenvalue in the equilibrated
+// information (physical parameters, unit diagonal) is below this share of the
+// largest is undetermined. Measured on simulated sets: a well-spread plan's least
+// share is ≈ 1e-4 (the frame's rotation, fixed by the gauge prior alone), a plan
+// mostly about yaw that confounds the gradient 2e-6 to 6e-6, a cone of ±1° tilts
+// ≈ 1e-9, rotations about one axis ≈ 1e-12 (what noise leaves of an exact
+// ambiguity).
+constexpr double kUndeterminedShare = 1e-7;
+// An undetermined direction names the parameters with at least this share of it.
+constexpr double kNamedShare = 0.3;
+constexpr std::array<const char*, kGradientParams> kGradientNames = {"Gxx", "Gxy", "Gxz",
+                                                                     "Gyy", "Gyz"};
+
+// The undetermined parameters of `und` (indices as GlobalLayout's), in words:
+// one entry per sensor, then the gradient, then the gauge field.
+std::vector<std::string> Describe(const std::vector<bool>& und,
+                                  const std::array<bool, kSensors>& dead,
+                                  const GlobalLayout& lay) {
+  std::vector<std::string> out;
+  auto list = [&und](int from, int count, auto name) {
+    std::string s;
+    for (int j = 0; j < count; ++j) {
+      if (und[from + j]) s += (s.empty() ? "" : ", ") + std::string(name(j));
+    }
+    return s;
+  };
+  for (int n = 0; n < kSensors; ++n) {
+    const std::string s = dead[n] ? "(every parameter: its output is constant)"
+                                  : list(n * kSensorParams, kSensorParams,
+                                         [](int j) { return kParamNames[j]; });
+    if (!s.empty()) out.push_back("sensor " + std::to_string(n + 1) + " " + s);
+  }
+  if (lay.g >= 0) {
+    const std::string s =
+        list(lay.g, kGradientParams, [](int j) { return kGradientNames[j]; });
+    if (!s.empty()) out.push_back("the site gradient's " + s);
+  }
+  if (lay.f >= 0) {
+    const std::string s = list(lay.f, 3, [](int j) { return std::string(1, "xyz"[j]); });
+    if (!s.empty()) out.push_back("the gauge field's " + s + " in L");
+  }
+  return out;
+}
+
+// d(global parameters)/d(physical ones): the sensors' 12 parameters in the fit's
+// frame for their forward-map blocks; gradient, field and the dead heads' blocks
+// as they are. False when a live sensor's forward map is singular.
+bool FromPhysical(const JointProblem& jp, int size,
+                  const std::array<bool, kSensors>& dead, Eigen::MatrixXd* t_inv) {
+  *t_inv = Eigen::MatrixXd::Identity(size, size);
+  for (int n = 0; n < kSensors; ++n) {
+    if (dead[n]) continue;
+    const Eigen::FullPivLU<Eigen::Matrix<double, kSensorParams, kSensorParams>> lu(
+        PhysicalJacobian(jp.k[n], Mat3::Identity()));
+    if (!lu.isInvertible()) return false;
+    const int o = n * kSensorParams;
+    t_inv->block(o, o, kSensorParams, kSensorParams) = lu.inverse();
+  }
+  return true;
+}
+
+// Finds what the postures leave undetermined at the start: a dead head's forward
+// map (OutputSpreadRatio), and the directions of the equilibrated information in
+// physical parameters below kUndeterminedShare. Sets the model's free directions
+// (in block coordinates) and names the rest in fit->undetermined; with nothing
+// undetermined the model stays unconstrained.
+void Identify(std::span<const Posture> ps, bool gradient, JointProblem* jp,
+              JointFit* fit) {
+  const GlobalLayout lay(*jp, gradient);
+  std::vector<double> w(ps.size(), 0.0);
+  for (size_t k : jp->used) w[k] = 1;
+  const std::array<double, kSensors> ratio = OutputSpreadRatio(ps, w);
+  std::array<bool, kSensors> dead{};
+  for (int n = 0; n < kSensors; ++n) dead[n] = ratio[n] < kDeadOutputRatio;
+  Eigen::MatrixXd t_inv;
+  if (!FromPhysical(*jp, lay.size, dead, &t_inv)) return;
+  std::vector<int> keep;  // the parameters not held with a dead head
+  for (int c = 0; c < lay.size; ++c) {
+    if (c >= kSensors * kSensorParams || !dead[c / kSensorParams]) keep.push_back(c);
+  }
+  const Eigen::MatrixXd info = t_inv.transpose() * ReducedInformationOf(*jp) * t_inv;
+  const int m = static_cast<int>(keep.size());
+  Eigen::VectorXd d(m);  // the equilibration of the kept parameters
+  for (int a = 0; a < m; ++a) {
+    const double diag = info(keep[a], keep[a]);
+    d(a) = diag > 0 ? 1 / std::sqrt(diag) : 1;
+  }
+  const Eigen::MatrixXd sub = d.asDiagonal() * info(keep, keep) * d.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(sub);
+  const Eigen::VectorXd& l = es.eigenvalues();  // ascending
+  int null = 0;
+  while (null < m && !(l(null) > kUndeterminedShare * l(m - 1))) ++null;
+  if (null == 0 && keep.size() == size_t(lay.size)) return;
+  std::vector<bool> und(lay.size, false);
+  for (int j = 0; j < null; ++j) {
+    const Eigen::VectorXd u = es.eigenvectors().col(j).cwiseAbs();
+    for (int a = 0; a < m; ++a) und[keep[a]] = und[keep[a]] || u(a) >= kNamedShare;
+  }
+  fit->undetermined = Describe(und, dead, lay);
+  // The free directions, physical (equilibrated) back to block coordinates.
+  Eigen::MatrixXd phys = Eigen::MatrixXd::Zero(lay.size, m - null);
+  phys(keep, Eigen::all) = d.asDiagonal() * es.eigenvectors().rightCols(m - null);
+  jp->model.free = t_inv * phys;
+}
+
 // The LM solves, with the noise levels re-estimated in between.
 void Solve(std::span<const Posture> ps, const JointFitOptions& opt,
            std::span<const Vec3> targets, bool gradient, JointProblem* jp,
@@ -483,6 +588,8 @@ void Solve(std::span<const Posture> ps, const JointFitOptions& opt,
     so = SchurOptions(*jp, opt.max_iterations);
   }
   EstimateNoise(ps, opt, jp);
+  // The Ceres oracle fits the full problem as it is.
+  if (!opt.ceres_solver) Identify(ps, gradient, jp, fit);
   for (int round = 0; round < opt.noise_rounds; ++round) {
     if (opt.ceres_solver) {
       ceres::Solver::Summary summary;

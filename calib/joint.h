@@ -86,12 +86,21 @@ struct JointFit {
   double frame_to_platform_deg = 0;            // rotation of the output frame from P
   Mat3 platform_to_output = Mat3::Identity();  // b_out = this·b_P (with angles)
   std::vector<Vec3> field;                     // centre field per posture, output frame
+  // The parameters the postures do not determine, in words, one entry per sensor
+  // (e.g. "sensor 1 cz, iz"), the gradient or the gauge field: the fit left them
+  // where the start had them. Empty when the postures determine every parameter.
+  std::vector<std::string> undetermined;
   bool converged = true;
   int iterations = 0;  // LM iterations over all solves
 };
 
-// Fits the postures with weights > 0 (weights empty: all). Errors when a sensor's
-// forward map turns singular.
+// Fits the postures with weights > 0 (weights empty: all). Where the postures do
+// not determine every parameter (rotations about one axis, a small cone, a head
+// whose output is constant) it runs the reduced fit: the undetermined directions,
+// found from the information at the start, and a dead head's whole forward map
+// stay at the start's values, and JointFit::undetermined names them. Errors when
+// a sensor's forward map turns singular all the same (and, with ceres_solver, the
+// oracle fits the full problem as it is).
 Result<JointFit> FitJoint(std::span<const Posture> postures,
                           std::span<const double> weights, const JointStart& start,
                           const JointFitOptions& options);

@@ -233,11 +233,22 @@ struct Trial {
   double step_norm2 = 0, x_norm2 = 0;
 };
 
-// Solves the damped reduced system; false when it is not positive definite.
-bool GlobalStep(const Reduced& r, double lambda, Eigen::VectorXd* dtheta) {
+// Solves the damped reduced system, within the span of `free` when it has
+// columns; false when it is not positive definite. Confined to a subspace the
+// step is that subspace's own LM step, so the predicted decrease keeps its form.
+bool GlobalStep(const Reduced& r, const Eigen::MatrixXd& free, double lambda,
+                Eigen::VectorXd* dtheta) {
   Eigen::MatrixXd s = r.u;
   s.triangularView<Eigen::Lower>() -= r.s;
   for (int c = 0; c < s.rows(); ++c) s(c, c) += lambda * DampingOf(r.u(c, c));
+  if (free.cols() > 0) {
+    const Eigen::MatrixXd sf =
+        free.transpose() * s.selfadjointView<Eigen::Lower>() * free;
+    const Eigen::LLT<Eigen::MatrixXd> llt(sf);
+    if (llt.info() != Eigen::Success) return false;
+    *dtheta = free * llt.solve(free.transpose() * (r.e - r.g));
+    return dtheta->allFinite();
+  }
   const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> llt(s);
   if (llt.info() != Eigen::Success) return false;
   *dtheta = llt.solve(r.e - r.g);
@@ -314,7 +325,7 @@ JointLmResult SolveJointLm(const JointModel& m, int max_iterations, JointUnknown
       return res;
     }
     ++res.iterations;
-    const bool solved = GlobalStep(r, lambda, &dtheta);
+    const bool solved = GlobalStep(r, m.free, lambda, &dtheta);
     if (solved) EvaluateTrial(m, x, r, lambda, dtheta, &t);
     const double actual = solved ? res.cost - t.cost : 0;
     const double rho = solved && t.model_decrease > 0 ? actual / t.model_decrease : -1;

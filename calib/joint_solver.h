@@ -46,6 +46,10 @@ struct JointModel {
   double inv_tmi_sigma = 10;  // 1/σ of the TMI tie, 1/nT
   double inv_gauge_sigma = 0.1;              // 1/σ of the gauge prior, 1/nT
   std::array<double, kSensors> inv_sigma{};  // each sensor's weight, 1/nT
+  // The reduced fit of postures that do not determine every global parameter:
+  // the steps are confined to these columns' span (global × r), and the other
+  // directions stay where they start. Empty: every direction is free.
+  Eigen::MatrixXd free;
 };
 
 // The unknowns, held by the caller and updated in place.

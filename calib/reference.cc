@@ -103,6 +103,39 @@ Result<ScalarFit> Extract(const Eigen::Matrix<double, 10, 1>& v, double scale,
   return fit;
 }
 
+// The linear 10-unknown solution (normalised units) as a start. With F nearly
+// constant, v and the family (λQ, λb, F̄² − λ(F̄² − c)) fit the data equally well:
+// the scale of Q is not determined by the linear system (it is what the rescaling
+// of step 4 restores). That direction is dropped, so the solution is the
+// minimum-norm member of the family, whose λ lies in (0, 1).
+//
+// Postures that do not span the sphere can leave a poorly determined direction
+// far enough astray that the quadric is no ellipsoid: such directions are then
+// held at the unit sphere's by ever tighter truncation (the last holds them all,
+// which is the unit sphere itself), and the fit is rank-deficient.
+Result<ScalarFit> SolveLinear(const Eigen::Matrix<double, 10, 10>& n,
+                              const Eigen::Matrix<double, 10, 1>& rhs,
+                              double max_condition, double scale, double mean_f2) {
+  Eigen::VectorXd ideal = Eigen::VectorXd::Zero(10);
+  ideal.head<3>().setOnes();  // Q = I, b = 0, c = 0: the unit sphere
+  double condition = 0;
+  bool truncated = false;
+  Result<ScalarFit> fit = Error("no solve");
+  for (double mc : {max_condition, 30.0, 10.0, 3.0, 1.0}) {
+    double c = 0;
+    bool t = false;
+    const Eigen::VectorXd v = detail::SolveNormal(n, rhs, mc, &c, &t, /*drop=*/1, ideal);
+    if (mc == max_condition) condition = c;
+    truncated = truncated || t || mc != max_condition;
+    fit = Extract(v, scale, mean_f2);
+    if (fit) break;
+  }
+  if (!fit) return fit;
+  fit->condition = condition;
+  fit->rank_deficient = truncated;
+  return fit;
+}
+
 }  // namespace
 
 bool ScalarFitOptions::IsValid(std::string* error) const {
@@ -145,21 +178,11 @@ Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> t
     sum_f2 += w * f * f;
   }
   n = n.selfadjointView<Eigen::Lower>();
-  double condition = 0;
-  bool truncated = false;
-  // With F nearly constant, v and the family (λQ, λb, F̄² − λ(F̄² − c)) fit the
-  // data equally well: the scale of Q is not determined by the linear system (it
-  // is what the rescaling of step 4 restores). That direction is dropped, so the
-  // solution is the minimum-norm member of the family, whose λ lies in (0, 1).
-  Eigen::VectorXd ideal = Eigen::VectorXd::Zero(10);
-  ideal.head<3>().setOnes();  // Q = I, b = 0, c = 0: the unit sphere
-  const Eigen::VectorXd v = detail::SolveNormal(n, rhs, options.max_condition, &condition,
-                                                &truncated, /*drop=*/1, ideal);
-  Result<ScalarFit> extracted = Extract(v, scale, sum_f2 / sum_w);
-  if (!extracted) return extracted;
-  ScalarFit fit = *extracted;
-  fit.condition = condition;
-  fit.rank_deficient = truncated;
+  Result<ScalarFit> linear =
+      SolveLinear(n, rhs, options.max_condition, scale, sum_f2 / sum_w);
+  if (!linear) return linear;
+  ScalarFit fit = *linear;
+  const bool truncated = fit.rank_deficient;
 
   // A rank-deficient start is left as it is: LM would wander along the directions
   // the data do not determine, and their covariance is unbounded.
@@ -232,9 +255,20 @@ Result<ScalarFit> FitScalarFirstOrder(std::span<const Vec3> raw,
   }
   double condition = 0;
   bool truncated = false;
-  const Eigen::VectorXd v = detail::SolveNormal(n, rhs, 1e12, &condition, &truncated);
   ScalarFit fit;
-  fit.mo << 1 + v(0), v(3), v(4), 0, 1 + v(1), v(5), 0, 0, 1 + v(2);
+  Eigen::VectorXd v;
+  // Postures that do not span the sphere can drive a poorly determined scale
+  // correction through zero: such directions are then held at the ideal sensor's
+  // (E = 0, i = 0) by ever tighter truncation, and the fit is rank-deficient.
+  for (double max_condition : {1e12, 100.0, 30.0, 10.0, 3.0, 1.0}) {
+    double c = 0;
+    bool t = false;
+    v = detail::SolveNormal(n, rhs, max_condition, &c, &t);
+    if (max_condition == 1e12) condition = c;
+    truncated = truncated || t || max_condition < 1e12;
+    fit.mo << 1 + v(0), v(3), v(4), 0, 1 + v(1), v(5), 0, 0, 1 + v(2);
+    if (fit.mo(0, 0) > 0 && fit.mo(1, 1) > 0 && fit.mo(2, 2) > 0) break;
+  }
   if (!(fit.mo(0, 0) > 0 && fit.mo(1, 1) > 0 && fit.mo(2, 2) > 0)) {
     return Error("first-order scalar fit: a scale correction came out non-positive");
   }

@@ -9,6 +9,7 @@
 #include "calib/sensor_fit.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <cmath>
@@ -45,12 +46,17 @@ AffineMoments Moments(std::span<const Vec3> raw, std::span<const Vec3> ref,
     const double w = weights.empty() ? 1.0 : weights[k];
     if (w > 0) spread += w * (raw[k] - m.mean).squaredNorm();
   }
-  m.scale = std::sqrt(spread / m.count) + 1e-300;
+  // A constant output (a dead head) has no spread but rounding's: its z is the
+  // constant alone, lest the equilibration of FitAffine blow that rounding up into
+  // directions, and its G is then the ideal sensor's.
+  m.scale = std::sqrt(spread / m.count);
+  const bool constant = !(m.scale > 1e-9 * (1 + m.mean.norm()));
+  if (constant) m.scale = 1;
   for (size_t k = 0; k < raw.size(); ++k) {
     const double w = weights.empty() ? 1.0 : weights[k];
     if (w <= 0) continue;
     Eigen::Vector4d z;
-    z << (raw[k] - m.mean) / m.scale, 1.0;
+    z << (constant ? Vec3::Zero() : Vec3((raw[k] - m.mean) / m.scale)), 1.0;
     m.zz.selfadjointView<Eigen::Lower>().rankUpdate(z, w);
     m.zb.noalias() += w * z * ref[k].transpose();
   }
@@ -82,6 +88,106 @@ AffineFit FitAffine(std::span<const Vec3> raw, std::span<const Vec3> ref,
   return FitAffine(Moments(raw, ref, weights));
 }
 
+namespace {
+
+// The affine fit as a decomposable start. A left-handed (or undecomposable) G from
+// postures that determine it well is a wiring fault; from postures that do not,
+// it is their poorly determined directions gone astray, so they are held at the
+// ideal sensor's by ever tighter truncation (the fit is then rank-deficient).
+Result<AffineFit> DecomposableAffine(const AffineMoments& mom, double wiring_condition,
+                                     SensorParams* start) {
+  AffineFit affine = FitAffine(mom);
+  const double condition = affine.condition;
+  // Ever tighter truncation; the last, 1, holds every direction: G = I.
+  constexpr std::array<double, 4> kTighter = {30, 10, 3, 1};
+  for (size_t step = 0;; ++step) {
+    const double det = affine.g.determinant();
+    const std::optional<SensorParams> p =
+        det > 0 ? Decompose(affine.g, affine.h) : std::nullopt;
+    if (p) {
+      *start = *p;
+      return affine;
+    }
+    const bool determined = !affine.rank_deficient && condition <= wiring_condition;
+    if (determined || step == kTighter.size()) {
+      return Error(det < 0 ? "det G < 0: the sensor's axes form a left-handed frame (an "
+                             "axis is wired with the wrong sign); not fitted"
+                           : "the affine fit cannot be decomposed into T·M");
+    }
+    affine = FitAffine(mom, kTighter[step]);
+    affine.condition = condition;
+    affine.rank_deficient = true;
+  }
+}
+
+// The virtual postures of the file comment: column j of L in raw units is
+// (u_j, s_j) with u_j = s·a_j + s_j·r̄ (undoing the centring and scaling of z).
+// False when Σ w z zᵀ is singular.
+bool VirtualPostures(const AffineMoments& mom, std::array<Vec3, 4>* u,
+                     std::array<double, 4>* s, std::array<Vec3, 4>* c) {
+  const Eigen::LLT<Eigen::Matrix4d> llt(mom.zz);
+  if (llt.info() != Eigen::Success) return false;
+  const Eigen::Matrix4d l = llt.matrixL();
+  const Eigen::Matrix<double, 3, 4> cmat =
+      l.triangularView<Eigen::Lower>().solve(mom.zb).transpose();
+  for (int j = 0; j < 4; ++j) {
+    (*s)[j] = l(3, j);
+    (*u)[j] = mom.scale * l.col(j).head<3>() + (*s)[j] * mom.mean;
+    (*c)[j] = cmat.col(j);
+  }
+  return true;
+}
+
+// The exact weighted cost Σ w‖G·(r − i) − b‖² of p, from the data (the compressed
+// cost omits a constant).
+double DataCost(const SensorParams& p, std::span<const Vec3> raw,
+                std::span<const Vec3> ref, std::span<const double> weights) {
+  const Mat3 g = CalibrationMatrix(p);
+  double cost = 0;
+  for (size_t k = 0; k < raw.size(); ++k) {
+    const double w = weights.empty() ? 1.0 : weights[k];
+    if (w > 0) cost += w * (g * (raw[k] - p.i) - ref[k]).squaredNorm();
+  }
+  return cost;
+}
+
+// LM from the closed-form start on the virtual postures, and the covariance at
+// the optimum (whose cost is the data's).
+void Refine(const AffineMoments& mom, std::span<const Vec3> raw,
+            std::span<const Vec3> ref, std::span<const double> weights,
+            const VectorFitOptions& options, VectorFit* fit) {
+  std::array<Vec3, 4> u, c;
+  std::array<double, 4> s;
+  if (!VirtualPostures(mom, &u, &s, &c)) return;
+  std::array<double, kSensorParams> p = fit->params.ToArray();
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  problem.AddResidualBlock(
+      new ceres::AutoDiffCostFunction<VectorResidual, 12, kSensorParams>(
+          new VectorResidual(u, s, c)),
+      nullptr, p.data());
+  if (options.refine) {
+    ceres::Solver::Summary summary;
+    ceres::Solve(detail::LmOptions(options.max_iterations), &problem, &summary);
+    fit->converged = summary.termination_type == ceres::CONVERGENCE;
+    fit->iterations = static_cast<int>(summary.iterations.size()) - 1;
+    fit->params = SensorParams::FromArray(p.data());
+  }
+  if (!options.covariance) return;
+  const double cost = DataCost(fit->params, raw, ref, weights);
+  const auto cov = detail::BlockCovariance(&problem, p.data(), kSensorParams, cost / 2,
+                                           static_cast<int>(3 * mom.used));
+  if (!cov) return;
+  std::array<double, kSensorParams> sd;
+  for (int j = 0; j < kSensorParams; ++j) {
+    sd[j] = std::sqrt(std::max(0.0, (*cov)[j * kSensorParams + j]));
+  }
+  fit->stddev = sd;
+}
+
+}  // namespace
+
 Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref,
                             std::span<const double> weights,
                             const VectorFitOptions& options) {
@@ -97,76 +203,46 @@ Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref
         "each), got " +
         std::to_string(mom.used));
   }
-  const AffineFit affine = FitAffine(mom);
-  const double det = affine.g.determinant();
-  if (!(det > 0)) {
-    return Error(det < 0 ? "det G < 0: the sensor's axes form a left-handed frame (an "
-                           "axis is wired with the wrong sign); not fitted"
-                         : "the affine fit is singular: the postures do not determine "
-                           "the sensor's parameters");
-  }
-  const std::optional<SensorParams> start = Decompose(affine.g, affine.h);
-  if (!start) return Error("the affine fit cannot be decomposed into T·M");
-
   VectorFit fit;
-  fit.params = *start;
-  fit.condition = affine.condition;
-  fit.rank_deficient = affine.rank_deficient;
-  std::array<double, kSensorParams> p = start->ToArray();
-  const Eigen::LLT<Eigen::Matrix4d> llt(mom.zz);
-  if (llt.info() != Eigen::Success) {
-    return Error(
-        "the affine fit is singular: the postures do not determine the "
-        "sensor's parameters");
-  }
-  // Virtual postures: column j of L in raw units is (u_j, s_j) with
-  // u_j = s·a_j + s_j·r̄ (undoing the centring and scaling of z).
-  const Eigen::Matrix4d l = llt.matrixL();
-  const Eigen::Matrix<double, 3, 4> cmat =
-      l.triangularView<Eigen::Lower>().solve(mom.zb).transpose();
-  std::array<Vec3, 4> u, c;
-  std::array<double, 4> s;
-  for (int j = 0; j < 4; ++j) {
-    s[j] = l(3, j);
-    u[j] = mom.scale * l.col(j).head<3>() + s[j] * mom.mean;
-    c[j] = cmat.col(j);
-  }
-  ceres::Problem::Options po;
-  po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(po);
-  problem.AddResidualBlock(
-      new ceres::AutoDiffCostFunction<VectorResidual, 12, kSensorParams>(
-          new VectorResidual(u, s, c)),
-      nullptr, p.data());
+  const Result<AffineFit> affine =
+      DecomposableAffine(mom, options.wiring_max_condition, &fit.params);
+  if (!affine) return Error(affine.error());
+  fit.condition = affine->condition;
+  fit.rank_deficient = affine->rank_deficient;
   // A rank-deficient start is left as it is (see FitScalar).
-  const bool determined = !affine.rank_deficient;
-  if (options.refine && determined) {
-    ceres::Solver::Summary summary;
-    ceres::Solve(detail::LmOptions(options.max_iterations), &problem, &summary);
-    fit.converged = summary.termination_type == ceres::CONVERGENCE;
-    fit.iterations = static_cast<int>(summary.iterations.size()) - 1;
-    fit.params = SensorParams::FromArray(p.data());
+  if (!fit.rank_deficient) Refine(mom, raw, ref, weights, options, &fit);
+  fit.rms = std::sqrt(DataCost(fit.params, raw, ref, weights) / (3.0 * mom.count));
+  return fit;
+}
+
+std::array<double, kSensors> OutputSpreadRatio(std::span<const Posture> ps,
+                                               std::span<const double> weights) {
+  std::array<Vec3, kSensors> spread;  // √eigenvalues of each sensor's covariance
+  for (int n = 0; n < kSensors; ++n) {
+    Vec3 mean = Vec3::Zero();
+    Mat3 s = Mat3::Zero();
+    double count = 0;
+    for (size_t k = 0; k < ps.size(); ++k) {
+      if (!weights.empty() && !(weights[k] > 0)) continue;
+      mean += ps[k].raw[n];
+      s += ps[k].raw[n] * ps[k].raw[n].transpose();
+      ++count;
+    }
+    mean /= std::max(count, 1.0);
+    s = s / std::max(count, 1.0) - mean * mean.transpose();
+    const Eigen::SelfAdjointEigenSolver<Mat3> es(s);
+    spread[n] = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
   }
-  // The exact weighted cost, from the data (the compressed cost omits a constant).
-  const Mat3 g = CalibrationMatrix(fit.params);
-  double cost = 0;
-  for (size_t k = 0; k < raw.size(); ++k) {
-    const double w = weights.empty() ? 1.0 : weights[k];
-    if (w > 0) cost += w * (g * (raw[k] - fit.params.i) - ref[k]).squaredNorm();
-  }
-  fit.rms = std::sqrt(cost / (3.0 * mom.count));
-  if (options.covariance && determined) {
-    const auto cov = detail::BlockCovariance(&problem, p.data(), kSensorParams, cost / 2,
-                                             static_cast<int>(3 * mom.used));
-    if (cov) {
-      std::array<double, kSensorParams> sd;
-      for (int j = 0; j < kSensorParams; ++j) {
-        sd[j] = std::sqrt(std::max(0.0, (*cov)[j * kSensorParams + j]));
-      }
-      fit.stddev = sd;
+  std::array<double, kSensors> ratio;
+  for (int n = 0; n < kSensors; ++n) {
+    ratio[n] = 1;
+    for (int a = 0; a < 3; ++a) {
+      double most = 0;
+      for (const Vec3& s : spread) most = std::max(most, s(a));
+      if (most > 0) ratio[n] = std::min(ratio[n], spread[n](a) / most);
     }
   }
-  return fit;
+  return ratio;
 }
 
 Mat3 FitRotation(std::span<const Vec3> a, std::span<const Vec3> b,

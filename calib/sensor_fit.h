@@ -17,9 +17,15 @@
 #include <span>
 
 #include "calib/model.h"
+#include "calib/posture.h"
 #include "common/result.h"
 
 namespace tensorcal::calib {
+
+// A left-handed affine fit (det G < 0) is reported as a wiring fault only when the
+// postures determine it at least this well; beyond, FitSensor holds the poorly
+// determined directions at the ideal sensor's until G is right-handed.
+inline constexpr double kWiringMaxCondition = 30;
 
 struct VectorFitOptions {
   // Run Levenberg–Marquardt from the closed-form start.
@@ -28,6 +34,10 @@ struct VectorFitOptions {
   bool covariance = true;
   // LM iteration cap.
   int max_iterations = 50;
+  // A left-handed fit at most this well conditioned is an error (a wiring fault);
+  // 0 when the reference itself is undetermined, whose own distortion can turn a
+  // fit left-handed: every left-handed fit is then held (see FitSensor).
+  double wiring_max_condition = kWiringMaxCondition;
 
   bool IsValid(std::string* error) const;
 };
@@ -70,10 +80,25 @@ AffineFit FitAffine(std::span<const Vec3> raw, std::span<const Vec3> ref,
                     std::span<const double> weights);
 
 // Fits the 12 parameters. weights (empty = all 1) multiply each posture's squared
-// residual; postures with weight 0 are left out.
+// residual; postures with weight 0 are left out. Postures that do not determine
+// them (rotations about one axis, a head whose output is constant) give a
+// rank-deficient fit, not an error; a left-handed fit from postures that do
+// determine it (VectorFitOptions::wiring_max_condition) is one: a wiring fault.
 Result<VectorFit> FitSensor(std::span<const Vec3> raw, std::span<const Vec3> ref,
                             std::span<const double> weights,
                             const VectorFitOptions& options);
+
+// How much each sensor's readings vary over the postures with weight > 0 (empty:
+// all) against the liveliest sensor's: per principal axis of the readings (least
+// to most varying), the ratio of the spreads, and the least of the three. A dead
+// head or axis (constant output) is near 0 while the others see the field turn;
+// rotations about one axis give every sensor the same small least spread, so no
+// sensor looks dead for them.
+std::array<double, kSensors> OutputSpreadRatio(std::span<const Posture> postures,
+                                               std::span<const double> weights);
+// Below this ratio a sensor's output counts as constant: its parameters are not
+// determined by the postures, whatever the plan.
+inline constexpr double kDeadOutputRatio = 0.01;
 
 // Rotation R minimising Σ‖R·a_k − b_k‖² (orthogonal Procrustes, det R = +1).
 Mat3 FitRotation(std::span<const Vec3> a, std::span<const Vec3> b,

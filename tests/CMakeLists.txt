@@ -9,12 +9,14 @@ target_compile_definitions(tensorcal_testing INTERFACE
   TENSORCAL_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 foreach(name model residuals reference calibration paper generalization joint formats cli report
-    temperature tmi device_tools platform capture replay config stream daemon csv rig parts)
+    temperature tmi device_tools platform capture replay config stream daemon csv rig parts
+    degenerate)
   add_executable(${name}_test ${name}_test.cc)
   target_link_libraries(${name}_test PRIVATE tensorcal_testing)
   gtest_discover_tests(${name}_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
 add_dependencies(cli_test tensorcal)
+add_dependencies(degenerate_test tensorcal)
 add_dependencies(csv_test tensorcal)
 add_dependencies(report_test tensorcal)
 add_dependencies(device_tools_test tensorcal tensorcald)
