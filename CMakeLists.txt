@@ -42,6 +42,7 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 
 add_subdirectory(calib)
+add_subdirectory(locate)
 add_subdirectory(sim)
 add_subdirectory(formats)
 add_subdirectory(report)

@@ -1,0 +1,488 @@
+// Tests of locate/: the dipole's field and gradient, μ and its noise, STAR, the
+// background, detection, and the dipole fit against its Cramér–Rao bound, on
+// synthetic lawnmower surveys (locate/synthetic.h).
+#include "locate/locate.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "calib/tensor.h"
+#include "locate/synthetic.h"
+
+namespace tensorcal::locate {
+namespace {
+
+using synthetic::Plan;
+using synthetic::Source;
+
+Vec3 RandomUnit(std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0, 1);
+  return Vec3(n(rng), n(rng), n(rng)).normalized();
+}
+
+Options OptionsFor(const Plan& p) {
+  Options o;
+  o.baseline_m = p.baseline_m;
+  o.noise_nT = p.noise_nT;
+  return o;
+}
+
+// μ at the detection threshold in one bin of the plan's survey, nT/m.
+double ThresholdMu(const Plan& p, const Options& o) {
+  const double per_bin = o.bin_m / (p.speed_mps / p.rate_hz);
+  return (kMuNoiseMean + o.threshold_sigma * kMuNoiseSd) *
+         TensorNoise(p.noise_nT, p.baseline_m) / std::sqrt(per_bin);
+}
+
+// Horizontal distance from p to the nearest line of the plan (lines run north).
+double ToNearestLine(const Plan& p, const Vec3& at) {
+  double best = 1e9;
+  for (int k = 0; k < p.lines; ++k) {
+    best = std::min(best, std::abs(at.x() - (p.start_enu.x() + k * p.spacing_m)));
+  }
+  return best;
+}
+
+// `count` sources 25 m apart along the lines (beyond one another's fit window),
+// from 20 m in, anywhere across the lines, 0.3–2 m deep,
+// 0.1–5 A·m² in any direction; redrawn until μ on the nearest line (3·k·|m|/r⁴)
+// is at least 3× the detection threshold, so that each must be found.
+std::vector<Source> RandomSources(const Plan& p, const Options& o, int count,
+                                  std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> across(0, (p.lines - 1) * p.spacing_m),
+      depth(0.3, 2.0), log_m(std::log(0.1), std::log(5.0)), jitter(-1, 1);
+  std::vector<Source> s;
+  while (static_cast<int>(s.size()) < count) {
+    const Vec3 at(p.start_enu.x() + across(rng), 20 + 25.0 * s.size() + jitter(rng),
+                  -depth(rng));
+    const double m = std::exp(log_m(rng));
+    const double r = std::hypot(ToNearestLine(p, at), p.start_enu.z() - at.z());
+    if (3 * kDipoleNt * m / std::pow(r, 4) < 3 * ThresholdMu(p, o)) continue;
+    s.push_back({at, m * RandomUnit(rng)});
+  }
+  return s;
+}
+
+Plan SurveyPlan(std::mt19937_64& rng) {
+  Plan p;
+  p.lines = 6;
+  p.spacing_m = 2;
+  p.length_m = 90;
+  std::uniform_real_distribution<double> sigma(0.5, 2.0), offset(-3, 3);
+  for (double& s : p.noise_nT) s = sigma(rng);
+  for (Vec3& v : p.offset_p) v = Vec3(offset(rng), offset(rng), offset(rng));
+  return p;
+}
+
+const Target* Nearest(const Survey& s, const Vec3& p) {
+  const Target* best = nullptr;
+  for (const Target& t : s.targets) {
+    const double d = std::hypot(t.position_enu.x() - p.x(), t.position_enu.y() - p.y());
+    if (!best ||
+        d < std::hypot(best->position_enu.x() - p.x(), best->position_enu.y() - p.y())) {
+      best = &t;
+    }
+  }
+  return best;
+}
+
+double AngleDeg(const Vec3& a, const Vec3& b) {
+  return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) /
+         calib::kDeg;
+}
+
+std::vector<AnomalyFrame> Within(const Background& bg, const Vec3& p, double r) {
+  std::vector<AnomalyFrame> in;
+  for (const AnomalyFrame& f : bg.frames) {
+    if (std::hypot(f.centre_enu.x() - p.x(), f.centre_enu.y() - p.y()) <= r)
+      in.push_back(f);
+  }
+  return in;
+}
+
+TEST(Dipole, GradientIsTheFiniteDifferenceOfTheField) {
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-3, 3);
+  for (int t = 0; t < 100; ++t) {
+    const Vec3 p(u(rng), u(rng), -1 - std::abs(u(rng)));
+    const Vec3 m = 2 * RandomUnit(rng), r(u(rng), u(rng), 0.4);
+    const Mat3 g = DipoleGradient(r, p, m);
+    const double h = 1e-5;
+    for (int j = 0; j < 3; ++j) {
+      const Vec3 e = h * Vec3::Unit(j);
+      const Vec3 col = (DipoleField(r + e, p, m) - DipoleField(r - e, p, m)) / (2 * h);
+      EXPECT_LT((g.col(j) - col).norm(), 1e-6 * g.norm()) << t << " " << j;
+    }
+    EXPECT_LT(std::abs(g.trace()), 1e-12 * g.norm());
+    EXPECT_LT((g - g.transpose()).norm(), 1e-12 * g.norm());
+  }
+}
+
+TEST(Dipole, SourceStrengthIsThreeKMOverRToTheFourthInAnyDirection) {
+  std::mt19937_64 rng(2);
+  for (int t = 0; t < 100; ++t) {
+    const Vec3 d = (0.5 + t * 0.05) * RandomUnit(rng),
+               m = (0.1 + t * 0.05) * RandomUnit(rng);
+    const double mu = SourceStrength(DipoleGradient(d, Vec3::Zero(), m));
+    EXPECT_NEAR(mu, 3 * kDipoleNt * m.norm() / std::pow(d.norm(), 4), 1e-9 * mu) << t;
+  }
+}
+
+// The floor's constants are μ of the rig's tensor of pure white noise, in σ_G.
+TEST(Detect, NoiseConstantsMatchAMonteCarloOfTheRigsTensor) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n(0, 1);
+  const std::array<double, 4> sigma = {1.3, 1.3, 1.3, 1.3};
+  const double sg = TensorNoise(sigma, 0.5);
+  EXPECT_NEAR(sg, std::sqrt(2.0) * 1.3 / 0.5, 1e-12);
+  std::vector<double> mu(200000);
+  for (double& v : mu) {
+    std::array<Vec3, 4> b;
+    for (int s = 0; s < 4; ++s) b[s] = sigma[s] * Vec3(n(rng), n(rng), n(rng));
+    v = SourceStrength(calib::ComputeTensor(b, 0.5).g) / sg;
+  }
+  double sum = 0, sum2 = 0;
+  for (double v : mu) sum += v, sum2 += v * v;
+  const double mean = sum / mu.size(), sd = std::sqrt(sum2 / mu.size() - mean * mean);
+  std::nth_element(mu.begin(), mu.begin() + mu.size() / 2, mu.end());
+  EXPECT_NEAR(mean, kMuNoiseMean, 0.01 * kMuNoiseMean);
+  EXPECT_NEAR(sd, kMuNoiseSd, 0.01 * kMuNoiseSd);
+  EXPECT_NEAR(mu[mu.size() / 2], kMuNoiseMedian, 0.01 * kMuNoiseMedian);
+}
+
+// One noise-free frame with the exact field and gradient: p = r + 3·G⁻¹·ΔB.
+TEST(Star, RecoversThePositionAndMomentExactlyFromOneNoiseFreeFrame) {
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-3, 3), depth(0.3, 2), heading(0, 360);
+  Options o;
+  for (int t = 0; t < 200; ++t) {
+    const Vec3 p(u(rng), u(rng), -depth(rng)), m = 3 * RandomUnit(rng);
+    Background bg;
+    AnomalyFrame f;
+    f.centre_enu = Vec3(u(rng), u(rng), 0.4);
+    f.platform_to_enu = PlatformToEnu(heading(rng));
+    for (int n = 0; n < 4; ++n) {
+      f.db[n] =
+          DipoleField(f.centre_enu + f.platform_to_enu * SensorOffset(n, 0.5), p, m);
+    }
+    f.dB = DipoleField(f.centre_enu, p, m);
+    f.dG = DipoleGradient(f.centre_enu, p, m);
+    bg.frames = {f};
+    const FirstGuess g = FirstEstimate(bg, {0, SourceStrength(f.dG), 0, {0}}, o);
+    ASSERT_TRUE(g.ok) << t;
+    EXPECT_LT((g.position_enu - p).norm(), 1e-9 * (f.centre_enu - p).norm()) << t;
+    EXPECT_LT((g.moment_enu - m).norm(), 1e-7 * m.norm()) << t;
+  }
+}
+
+// A survey of nothing but the earth field, a 20 nT/m regional gradient, each
+// sensor's own offset in P and noise, on a lawnmower with turns.
+TEST(Background, RemovesTheEarthFieldAndRegionalGradientWithoutATrend) {
+  std::mt19937_64 rng(5);
+  Plan p = SurveyPlan(rng);
+  p.lines = 4;
+  p.noise_nT = {1, 1, 1, 1};
+  p.no_fix_every = 97;
+  p.no_heading_every = 101;
+  const std::vector<Frame> frames = synthetic::Simulate(p, 5);
+  const Options o = OptionsFor(p);
+  const Background bg = RemoveBackground(frames, o);
+  size_t no_fix = 0, no_heading = 0, kept = 0;
+  for (const Frame& f : frames) {
+    if (!f.centre_enu.allFinite()) {
+      ++no_fix;
+    } else if (!std::isfinite(f.heading_deg)) {
+      ++no_heading;
+    }
+  }
+  for (const AnomalyFrame& f : bg.frames) kept += f.count;
+  EXPECT_EQ(bg.skipped_no_fix, no_fix);
+  EXPECT_EQ(bg.skipped_no_heading, no_heading);
+  EXPECT_GT(bg.skipped_turning, 0u);  // the turns
+  EXPECT_EQ(kept + no_fix + no_heading + bg.skipped_turning, frames.size());
+  EXPECT_EQ(bg.segments, p.lines);  // one pass per line: the turns cut them
+  for (int seg = 0; seg < bg.segments; ++seg) {
+    std::vector<const AnomalyFrame*> f;
+    for (const AnomalyFrame& a : bg.frames) {
+      if (a.segment == seg) f.push_back(&a);
+    }
+    ASSERT_GT(f.size(), 1000u);
+    // Least-squares line of each component along the pass, and the ends' mean.
+    const double s0 = f.front()->along_m, len = f.back()->along_m - s0;
+    for (int j = 0; j < 3; ++j) {
+      double sx = 0, sy = 0, sxx = 0, sxy = 0, ends = 0;
+      int n_ends = 0;
+      for (const AnomalyFrame* a : f) {
+        const double x = a->along_m - s0, y = a->dB(j);
+        sx += x, sy += y, sxx += x * x, sxy += x * y;
+        if (x < 5 || x > len - 5) ends += y, ++n_ends;
+      }
+      const double n = f.size();
+      const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+      EXPECT_LT(std::abs(slope), 2e-3) << seg << " " << j;  // of 20 nT/m and more
+      EXPECT_LT(std::abs(sy / n), 0.05) << seg << " " << j;
+      EXPECT_LT(std::abs(ends / n_ends), 0.1) << seg << " " << j;
+    }
+    // The mean tensor over the pass: within twice what white noise alone leaves
+    // (‖·‖ of nine components of σ_G·noise_scale/√n), of ‖G‖ ≈ 40 nT/m removed.
+    Mat3 mean_g = Mat3::Zero();
+    for (const AnomalyFrame* a : f) mean_g += a->dG / static_cast<double>(f.size());
+    const double noise_only = 3 * TensorNoise(p.noise_nT, p.baseline_m) *
+                              f[f.size() / 2]->noise_scale / std::sqrt(f.size());
+    EXPECT_LT(mean_g.norm(), 2 * noise_only) << seg;
+  }
+}
+
+// The anomaly of a dipole a metre down is left whole: the background does not
+// follow it.
+TEST(Background, KeepsTheAnomalyOfANearbyDipole) {
+  std::mt19937_64 rng(6);
+  Plan p = SurveyPlan(rng);
+  p.noise_nT = {0.5, 0.5, 0.5, 0.5};
+  p.lines = 3;
+  const Vec3 at(p.start_enu.x() + p.spacing_m, 30, -1.0);
+  p.sources = {{at, Vec3(0.3, 0.5, -0.8)}};
+  const Options o = OptionsFor(p);
+  const Background bg = RemoveBackground(synthetic::Simulate(p, 6), o);
+  double peak = 0, peak_true = 0, err2 = 0;
+  int n = 0;
+  for (const AnomalyFrame& f : Within(bg, at, 3)) {
+    for (int s = 0; s < 4; ++s) {
+      const Vec3 truth =
+          DipoleField(f.centre_enu + f.platform_to_enu * SensorOffset(s, 0.5), at,
+                      p.sources[0].moment_enu);
+      peak = std::max(peak, f.db[s].norm());
+      peak_true = std::max(peak_true, truth.norm());
+      err2 += (f.db[s] - truth).squaredNorm();
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 100);
+  EXPECT_GT(peak_true, 50);
+  EXPECT_NEAR(peak, peak_true, 0.02 * peak_true);
+  EXPECT_LT(std::sqrt(err2 / n), 0.02 * peak_true);
+}
+
+// Every target once, however many passes saw it; one of them from two passes.
+TEST(Detect, FindsEveryTargetOnceAcrossPasses) {
+  int multi = 0;
+  for (uint64_t seed = 10; seed < 13; ++seed) {
+    std::mt19937_64 rng(seed);
+    Plan p = SurveyPlan(rng);
+    const Options o = OptionsFor(p);
+    p.sources = RandomSources(p, o, 3, rng);
+    const Background bg = RemoveBackground(synthetic::Simulate(p, seed), o);
+    const Detection d = Detect(bg, o);
+    EXPECT_EQ(d.candidates.size(), p.sources.size()) << seed;
+    EXPECT_GT(d.floor, 0);
+    for (const Source& s : p.sources) {
+      int found = 0;
+      for (const Candidate& c : d.candidates) {
+        const FirstGuess g = FirstEstimate(bg, c, o);
+        if (g.ok && (g.position_enu - s.position_enu).head<2>().norm() < 1.5) {
+          ++found;
+          std::vector<int> segs;
+          for (size_t k : c.peaks) segs.push_back(bg.frames[k].segment);
+          std::sort(segs.begin(), segs.end());
+          multi += std::unique(segs.begin(), segs.end()) - segs.begin() > 1;
+          EXPECT_GT(c.mu, (kMuNoiseMean + o.threshold_sigma * kMuNoiseSd) / kMuNoiseSd *
+                              c.floor);
+        }
+      }
+      EXPECT_EQ(found, 1) << seed << " at " << s.position_enu.transpose();
+    }
+  }
+  EXPECT_GT(multi, 0);
+}
+
+struct Errors {
+  std::vector<double> z;      // position error / bound σ, per coordinate
+  std::vector<double> ratio;  // fitted σ / bound σ, per coordinate
+  double worst_angle = 0;
+  int missed = 0, extra = 0;
+};
+
+void Accumulate(const Plan& p, const Options& o, uint64_t seed, Errors* e) {
+  const std::vector<Frame> frames = synthetic::Simulate(p, seed);
+  const Survey s = FindTargets(frames, o);
+  const Background bg = RemoveBackground(frames, o);
+  e->extra += static_cast<int>(s.targets.size()) - static_cast<int>(p.sources.size());
+  for (const Source& src : p.sources) {
+    const Target* t = Nearest(s, src.position_enu);
+    if (!t || (t->position_enu - src.position_enu).head<2>().norm() > 1) {
+      ++e->missed;
+      continue;
+    }
+    const Mat3 bound =
+        PositionBound(Within(bg, src.position_enu, o.window_m / 2), src.position_enu,
+                      src.moment_enu, p.noise_nT, p.baseline_m);
+    for (int i = 0; i < 3; ++i) {
+      const double sd = std::sqrt(bound(i, i));
+      e->z.push_back((t->position_enu(i) - src.position_enu(i)) / sd);
+      e->ratio.push_back(t->sigma_enu(i) / sd);
+    }
+    e->worst_angle = std::max(e->worst_angle, AngleDeg(t->moment_enu, src.moment_enu));
+    EXPECT_GT(t->dipolarity, 0.9) << seed;
+    // snr and the time: those of the true dipole at the bin of closest approach.
+    const AnomalyFrame& near = *std::min_element(
+        bg.frames.begin(), bg.frames.end(), [&](const auto& a, const auto& b) {
+          return (a.centre_enu - t->position_enu).template head<2>().norm() <
+                 (b.centre_enu - t->position_enu).template head<2>().norm();
+        });
+    std::array<Vec3, 4> b_p;
+    for (int n = 0; n < 4; ++n) {
+      const Vec3 at = near.centre_enu + near.platform_to_enu * SensorOffset(n, 0.5);
+      b_p[n] = near.platform_to_enu.transpose() *
+               DipoleField(at, src.position_enu, src.moment_enu);
+    }
+    const double snr = calib::ComputeTensor(b_p, 0.5).g.norm() /
+                       (3 * TensorNoise(p.noise_nT, p.baseline_m));
+    EXPECT_NEAR(t->snr, snr, 0.05 * snr) << seed;
+    EXPECT_EQ(t->utc_ns, near.utc_ns) << seed;
+  }
+  for (size_t i = 0; i < s.targets.size(); ++i) {
+    EXPECT_EQ(s.targets[i].id, static_cast<int>(i + 1));
+    if (i > 0) {
+      EXPECT_GT(s.targets[i].utc_ns, s.targets[i - 1].utc_ns);
+    }
+  }
+}
+
+void ExpectEfficient(const Errors& e, double ratio_lo, double ratio_hi) {
+  ASSERT_FALSE(e.z.empty());
+  double z2 = 0, worst = 0;
+  for (double z : e.z) z2 += z * z, worst = std::max(worst, std::abs(z));
+  const double rms = std::sqrt(z2 / e.z.size());
+  const auto [lo, hi] = std::minmax_element(e.ratio.begin(), e.ratio.end());
+  std::printf(
+      "error/bound over %zu coordinates: RMS %.2f, worst %.2f; fitted σ/bound "
+      "%.3f..%.3f; moment direction within %.2f°\n",
+      e.z.size(), rms, worst, *lo, *hi, e.worst_angle);
+  EXPECT_EQ(e.missed, 0);
+  EXPECT_EQ(e.extra, 0);
+  EXPECT_LT(rms, 2.0) << "RMS of error/bound over " << e.z.size();
+  EXPECT_LT(worst, 5.0);
+  for (double r : e.ratio) {
+    EXPECT_GT(r, ratio_lo);
+    EXPECT_LT(r, ratio_hi);
+  }
+  EXPECT_LT(e.worst_angle, 10.0);
+}
+
+// Position errors over seeds against the Cramér–Rao bound at the true dipole:
+// their RMS within 2 σ, the fit's own σ close to the bound.
+TEST(Locate, FittedPositionsAreWithinTheBoundOverSeeds) {
+  Errors e;
+  for (uint64_t seed = 20; seed < 24; ++seed) {
+    std::mt19937_64 rng(seed);
+    Plan p = SurveyPlan(rng);
+    const Options o = OptionsFor(p);
+    p.sources = RandomSources(p, o, 3, rng);
+    Accumulate(p, o, seed, &e);
+  }
+  ExpectEfficient(e, 0.9, 1.1);
+}
+
+// Without the sensors' noise the floor comes from μ itself and σ from the fit's
+// residuals: the same targets, σ still close to the bound of the true noise.
+TEST(Locate, EstimatesTheNoiseWhenItIsNotGiven) {
+  Errors e;
+  for (uint64_t seed = 30; seed < 33; ++seed) {
+    std::mt19937_64 rng(seed);
+    Plan p = SurveyPlan(rng);
+    Options o = OptionsFor(p);
+    p.sources = RandomSources(p, o, 3, rng);
+    o.noise_nT.reset();
+    Accumulate(p, o, seed, &e);
+  }
+  ExpectEfficient(e, 0.8, 1.25);
+}
+
+// Nothing buried: no candidate, with or without the sensors' noise.
+TEST(Locate, AQuietSurveyHasNoTargets) {
+  for (uint64_t seed = 40; seed < 44; ++seed) {
+    std::mt19937_64 rng(seed);
+    Plan p = SurveyPlan(rng);
+    p.lines = 8;
+    Options o = OptionsFor(p);
+    const std::vector<Frame> frames = synthetic::Simulate(p, seed);
+    Survey s = FindTargets(frames, o);
+    EXPECT_EQ(s.candidates, 0u) << seed;
+    EXPECT_TRUE(s.targets.empty()) << seed;
+    o.noise_nT.reset();
+    s = FindTargets(frames, o);
+    EXPECT_EQ(s.candidates, 0u) << seed;
+    EXPECT_TRUE(s.targets.empty()) << seed;
+  }
+}
+
+// A rig carried with a constant roll and pitch: the attitude goes through the
+// whole chain (bins, tensor, sensor positions) and the target is still found
+// within its bound.
+TEST(Locate, ATiltedRigFindsTheTargetWithinItsBound) {
+  std::mt19937_64 rng(55);
+  Plan p = SurveyPlan(rng);
+  p.lines = 3;
+  p.roll_deg = 4;
+  p.pitch_deg = -3;
+  const Vec3 at(p.start_enu.x() + 1.3, 30, -0.9), m(1, -0.5, -1.2);
+  p.sources = {{at, m}};
+  const Options o = OptionsFor(p);
+  const std::vector<Frame> frames = synthetic::Simulate(p, 55);
+  const Survey s = FindTargets(frames, o);
+  ASSERT_EQ(s.targets.size(), 1u);
+  const Background bg = RemoveBackground(frames, o);
+  const Mat3 bound =
+      PositionBound(Within(bg, at, o.window_m / 2), at, m, p.noise_nT, p.baseline_m);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_LT(std::abs(s.targets[0].position_enu(i) - at(i)), 5 * std::sqrt(bound(i, i)));
+  }
+  EXPECT_LT(AngleDeg(s.targets[0].moment_enu, m), 10.0);
+}
+
+TEST(Locate, RejectsATargetDeeperThanTheLimit) {
+  std::mt19937_64 rng(50);
+  Plan p = SurveyPlan(rng);
+  p.lines = 3;
+  p.sources = {{Vec3(p.start_enu.x() + p.spacing_m, 30, -1.8), Vec3(0, 4, -3)}};
+  Options o = OptionsFor(p);
+  const std::vector<Frame> frames = synthetic::Simulate(p, 50);
+  ASSERT_EQ(FindTargets(frames, o).targets.size(), 1u);
+  o.max_depth_m = 1.0;
+  const Survey s = FindTargets(frames, o);
+  EXPECT_TRUE(s.targets.empty());
+  ASSERT_EQ(s.rejected, 1u);
+  ASSERT_EQ(s.reasons.size(), 1u);
+  EXPECT_NE(s.reasons[0].find("deeper than max_depth_m"), std::string::npos)
+      << s.reasons[0];
+}
+
+// A 4 m string of small dipoles is not one dipole: its dipolarity is well below
+// a single dipole's of the same total moment.
+TEST(Locate, AnExtendedSourceIsLessDipolar) {
+  std::mt19937_64 rng(60);
+  Plan p = SurveyPlan(rng);
+  p.lines = 4;
+  const Options o = OptionsFor(p);
+  const Vec3 at(p.start_enu.x() + 3, 30, -0.8), m(0.5, 1.5, -2);
+  Plan single = p, string = p;
+  single.sources = {{at, m}};
+  for (int k = 0; k < 9; ++k) {
+    string.sources.push_back({at + Vec3(-2 + 0.5 * k, 0, 0), m / 9});
+  }
+  const Survey a = FindTargets(synthetic::Simulate(single, 60), o);
+  const Survey b = FindTargets(synthetic::Simulate(string, 60), o);
+  ASSERT_EQ(a.targets.size(), 1u);
+  ASSERT_GE(b.targets.size() + b.rejected, 1u);
+  EXPECT_GT(a.targets[0].dipolarity, 0.95);
+  for (const Target& t : b.targets)
+    EXPECT_LT(t.dipolarity, a.targets[0].dipolarity - 0.1);
+}
+
+}  // namespace
+}  // namespace tensorcal::locate
