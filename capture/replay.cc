@@ -289,6 +289,8 @@ std::optional<GnssHeader> ReadGnssHeader(const std::string& header_json) {
   GnssHeader out;
   if (g.contains("device") && g["device"].is_string()) out.device = g["device"];
   if (g.contains("stale_s") && g["stale_s"].is_number()) out.stale_s = g["stale_s"];
+  if (g.contains("heading_offset_deg") && g["heading_offset_deg"].is_number())
+    out.heading_offset_deg = g["heading_offset_deg"];
   return out;
 }
 
@@ -348,7 +350,9 @@ class Replayer {
         sink_(sink),
         frame_sink_(frames) {
     if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
-    if (gnss) track_.emplace(rig::PositionTrackOptions{.stale_s = gnss->stale_s});
+    if (gnss)
+      track_.emplace(rig::PositionTrackOptions{
+          .stale_s = gnss->stale_s, .heading_offset_deg = gnss->heading_offset_deg});
   }
   void Play(Record& r);
   ReplaySummary sum;

@@ -55,6 +55,7 @@ std::unique_ptr<drivers::gnss::GnssSource> MakeReplayGnss(std::shared_ptr<Record
 struct GnssHeader {
   std::string device;  // "gnss gpsd 127.0.0.1:2947"
   double stale_s = 2;
+  double heading_offset_deg = 0;  // [gnss]: the rig's x axis from the course
 };
 std::optional<GnssHeader> ReadGnssHeader(const std::string& header_json);
 

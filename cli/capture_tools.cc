@@ -20,6 +20,7 @@
 
 #include "capture/capture.h"
 #include "capture/replay.h"
+#include "cli/record_survey.h"
 #include "daemon/sinks/mqtt_sink.h"
 #include "drivers/adc/sim_adc.h"
 #include "drivers/tmi/sim_tmi.h"
@@ -34,13 +35,14 @@ namespace tensorcal::cli {
 namespace {
 
 struct RecordArgs {
-  std::string out, scenario;
+  std::string out, scenario, config;
   double seconds = 1, tmi_rate = 2, platform_rate = 10;
   unsigned rate = 200;
   uint64_t seed = 7;
   int64_t gap_at = -1, gap_frames = 25;
 } g_rec;
 CLI::App* g_rec_cmd = nullptr;
+CLI::Option* g_rec_rate = nullptr;  // given: overrides the config's [adc] rate_hz
 
 struct StreamArgs {
   std::string connect = "127.0.0.1:4850";
@@ -75,6 +77,12 @@ calib::Vec3 AttitudeDeg(double t) {  // a platform turning about all three axes
 }
 
 int RunRecordSim() {
+  if (!g_rec.config.empty()) {  // a survey of the rig a tensorcald config describes
+    RecordSurveyArgs a{g_rec.config, g_rec.out, g_rec.seconds, g_rec.seed, {}, {}};
+    if (g_rec_rate->count()) a.rate = g_rec.rate;
+    if (!g_rec.scenario.empty()) a.scenario = g_rec.scenario;
+    return RecordSurvey(a);
+  }
   sim::Scenario scenario;
   if (!g_rec.scenario.empty()) {
     auto f = formats::ReadScenarioToml(g_rec.scenario);
@@ -479,8 +487,11 @@ void AddCaptureTools(CLI::App& app) {
                                  "record a capture of the simulated rig (deterministic)");
   g_rec_cmd->add_option("--out", g_rec.out, "capture file to create")->required();
   g_rec_cmd->add_option("--seconds", g_rec.seconds, "length")->capture_default_str();
-  g_rec_cmd->add_option("--rate", g_rec.rate, "ADC frames per second")
-      ->capture_default_str();
+  g_rec_rate = g_rec_cmd->add_option("--rate", g_rec.rate, "ADC frames per second")
+                   ->capture_default_str();
+  g_rec_cmd->add_option("--config", g_rec.config,
+                        "a tensorcald config: record its simulated survey ([adc], [gnss] "
+                        "sim, [geometry], [[sim.target]]; --rate, --scenario override)");
   g_rec_cmd->add_option("--seed", g_rec.seed, "noise seed")->capture_default_str();
   g_rec_cmd->add_option("--scenario", g_rec.scenario,
                         "scenario TOML (field, presets, noise)");

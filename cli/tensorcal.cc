@@ -19,6 +19,7 @@
 #include "cli/capture_tools.h"
 #include "cli/device_tools.h"
 #include "cli/survey_tools.h"
+#include "cli/targets_tool.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/corrected_csv.h"
@@ -566,6 +567,7 @@ int main(int argc, char** argv) {
   tensorcal::cli::AddDeviceTools(app);
   tensorcal::cli::AddCaptureTools(app);
   tensorcal::cli::AddSurveyTools(app);
+  tensorcal::cli::AddTargetsTool(app);
 
   try {
     app.parse(argc, argv);
@@ -576,6 +578,7 @@ int main(int argc, char** argv) {
     if (const int code = tensorcal::cli::RunDeviceTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunCaptureTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunSurveyTools(); code >= 0) return code;
+    if (const int code = tensorcal::cli::RunTargetsTool(); code >= 0) return code;
     if (*rep_cmd) return Report(rp_cal, rp_post, rp_prev, rp_out);
     if (*cmp_cmd) return Compare(cmp_post, cmp_presets, cmp_baseline, !cmp_no_robust);
   } catch (const CLI::ParseError& e) {

@@ -361,6 +361,10 @@ std::vector<Key<Config>> DeviceKeys() {
       Number<Config>(
           "geometry.baseline_m", [](auto& c) -> auto& { return c.rig.baseline_m; }, 0.5,
           kPositive, "between opposite sensors", Reload::kReopen),
+      Number<Config>(
+          "geometry.height_m", [](auto& c) -> auto& { return c.height_m; }, 0.4, {0, 100},
+          "the sensors above the ground surface (target depths are below it)",
+          Reload::kReopen),
       DriverKey(
           "platform.driver", drivers::Kind::kPlatform,
           [](auto& c) -> auto& { return c.platform_driver; }, "modbus",
@@ -461,6 +465,10 @@ std::vector<Key<Config>> GnssKeys() {
       Number<Config>(
           "gnss.stale_s", [](auto& c) -> auto& { return c.gnss_stale_s; }, 2, kPositive,
           "a frame further than this from its fix is marked stale", kReopen),
+      Number<Config>(
+          "gnss.heading_offset_deg",
+          [](auto& c) -> auto& { return c.gnss_heading_offset_deg; }, 0, {-180, 180},
+          "the rig's x axis from the course over ground (a rig mounted askew)", kReopen),
       sim(
           "gnss.sim_origin_lat",
           [](auto& c) -> auto& { return c.gnss_sim.origin_lat_deg; }, d.origin_lat_deg,
@@ -690,6 +698,7 @@ void Derive(Config* c) {
   c->rig.range_v = c->adc.range_v;
   c->rig.rate_hz = c->adc.rate_hz;
   c->calibration.baseline_m = c->rig.baseline_m;
+  c->rig.height_m = c->height_m;
   c->tmi_modbus.min_quality = c->tmi_serial.parser.min_quality;
   rig::TemperatureInputs& t = c->rig.temperature;
   t.channel.fill(-1);
@@ -760,6 +769,66 @@ void CheckHost(const Config& c, formats::KeyReport* r) {
   }
 }
 
+// One [[sim.target]] entry's number, checked; false (and a problem) otherwise.
+bool TargetNumber(const toml::table& t, const char* key, const std::string& at, double lo,
+                  double hi, formats::KeyReport* r, double* out) {
+  const toml::node* n = t.get(key);
+  const int line = static_cast<int>(t.source().begin.line);
+  if (!n) {
+    r->ProblemAt(line, at + "." + key, "missing");
+    return false;
+  }
+  auto v = n->value<double>();
+  if (!v || !(*v >= lo && *v <= hi)) {
+    r->ProblemAt(
+        static_cast<int>(n->source().begin.line), at + "." + key,
+        "expected a number from " + std::to_string(lo) + " to " + std::to_string(hi));
+    return false;
+  }
+  *out = *v;
+  return true;
+}
+
+// [[sim.target]]: lat, lon, depth_m and moment_Am2 = [east, north, up] each.
+void ReadSimTargets(const toml::table& root, formats::KeyReport* r,
+                    std::vector<sim::BuriedTarget>* out) {
+  const toml::node* node = root.at_path("sim.target").node();
+  if (!node) return;
+  const toml::array* list = node->as_array();
+  if (!list) {
+    r->ProblemAt(static_cast<int>(node->source().begin.line), "sim.target",
+                 "expected [[sim.target]] tables");
+    return;
+  }
+  for (size_t i = 0; i < list->size(); ++i) {
+    const std::string at = "sim.target[" + std::to_string(i + 1) + "]";
+    const toml::table* t = (*list)[i].as_table();
+    if (!t) {
+      r->ProblemAt(static_cast<int>((*list)[i].source().begin.line), at,
+                   "expected a table");
+      continue;
+    }
+    for (const auto& [k, v] : *t)
+      if (k != "lat" && k != "lon" && k != "depth_m" && k != "moment_Am2")
+        r->ProblemAt(static_cast<int>(v.source().begin.line), at + "." + std::string(k),
+                     "unknown key (lat, lon, depth_m, moment_Am2)");
+    sim::BuriedTarget b;
+    bool ok = TargetNumber(*t, "lat", at, -89, 89, r, &b.lat_deg);
+    ok = TargetNumber(*t, "lon", at, -180, 180, r, &b.lon_deg) && ok;
+    ok = TargetNumber(*t, "depth_m", at, 0, 1000, r, &b.depth_m) && ok;
+    const toml::array* m = t->get_as<toml::array>("moment_Am2");
+    if (!m || m->size() != 3 ||
+        (!m->is_homogeneous<double>() && !m->is_homogeneous<int64_t>())) {
+      r->ProblemAt(static_cast<int>(t->source().begin.line), at + ".moment_Am2",
+                   "expected [east, north, up] in A·m²");
+      ok = false;
+    } else {
+      for (int a = 0; a < 3; ++a) b.moment_Am2[a] = (*m)[a].value<double>().value_or(0);
+    }
+    if (ok) out->push_back(b);
+  }
+}
+
 ConfigCheck Check(const std::string& text, const std::string& name, bool host) {
   ConfigCheck c;
   Result<toml::table> parsed = formats::ParseToml(text, name);
@@ -770,6 +839,7 @@ ConfigCheck Check(const std::string& text, const std::string& name, bool host) {
   const toml::table& root = *parsed;
   formats::KeyReport report(name);
   ConfigKeys().Read(root, &c.config, &report);
+  ReadSimTargets(root, &report, &c.config.sim_targets);
   Derive(&c.config);
   if (report.problems().empty()) CheckTogether(c.config, &report);
   if (report.problems().empty() && host) CheckHost(c.config, &report);
@@ -789,7 +859,7 @@ const formats::KeyTable<Config>& ConfigKeys() {
     std::vector<Key<Config>> keys = DaemonAndAdcKeys();
     for (auto* part : {&DeviceKeys, &TemperatureKeys, &GnssKeys, &SessionAndOutputKeys})
       for (Key<Config>& k : (*part)()) keys.push_back(std::move(k));
-    return formats::KeyTable<Config>(std::move(keys));
+    return formats::KeyTable<Config>(std::move(keys), {"sim.target"});
   }();
   return table;
 }
@@ -879,6 +949,7 @@ void TakeGnssSettings(const Config& from, Config* to) {
   to->gnss_gpsd = from.gnss_gpsd;
   to->gnss_sim = from.gnss_sim;
   to->gnss_stale_s = from.gnss_stale_s;
+  to->gnss_heading_offset_deg = from.gnss_heading_offset_deg;
 }
 
 bool Reopens(const std::vector<KeyChange>& changes, const std::string& section) {

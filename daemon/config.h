@@ -27,6 +27,7 @@
 #include "drivers/tmi/modbus_tmi.h"
 #include "drivers/tmi/tmi.h"
 #include "formats/key_table.h"
+#include "sim/survey_world.h"
 
 namespace tensorcal::daemon {
 
@@ -43,6 +44,7 @@ struct Config {
   std::string replay_capture;           // [adc] capture, for driver = "replay"
   RigConfig rig;                        // channel map, scales, range, rate, baseline
   std::string layout = "planar-cross";  // [geometry]
+  double height_m = 0.4;                // [geometry]: rig.height_m, the sensors' height
   // [platform]
   std::string platform_driver = "sim";  // modbus | sim | manual | replay
   drivers::platform::PlatformOptions platform;
@@ -89,7 +91,12 @@ struct Config {
   std::string gnss_driver = "none";  // gpsd | sim | replay | none
   drivers::gnss::GpsdOptions gnss_gpsd;
   drivers::gnss::SimGnssOptions gnss_sim;
-  double gnss_stale_s = 2;  // a frame further than this from its fix is stale
+  double gnss_stale_s = 2;             // a frame further than this from its fix is stale
+  double gnss_heading_offset_deg = 0;  // the rig's x axis from the course over ground
+  // [[sim.target]]: the buried dipoles of the simulated survey (sim/survey_world.h),
+  // which the simulated card sees when [gnss] driver = "sim". Read beside the key
+  // table (an array of tables), each entry's keys checked with its line.
+  std::vector<sim::BuriedTarget> sim_targets;
   // [adc] sim_scenario: a scenario TOML the simulated card follows ("" : the paper's).
   std::string sim_scenario;
   // [netcdf] (daemon/sinks/netcdf_sink.h); dir "" is STATE_DIR/survey.

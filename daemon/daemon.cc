@@ -154,7 +154,9 @@ void Daemon::OpenCapture() {
   h["devices"] = {{"adc", devices_->adc_name()}, {"tmi", devices_->tmi_name()}};
   if (track_) {  // the replay then gives every frame its position, as here
     h["devices"]["gnss"] = devices_->gnss_name();
-    h["gnss"] = {{"device", devices_->gnss_name()}, {"stale_s", cfg_.gnss_stale_s}};
+    h["gnss"] = {{"device", devices_->gnss_name()},
+                 {"stale_s", cfg_.gnss_stale_s},
+                 {"heading_offset_deg", cfg_.gnss_heading_offset_deg}};
   }
   capture_ = std::make_unique<RotatingCapture>(
       RotatingCaptureOptions{(fs::path(cfg_.state_dir) / "captures").string(),
@@ -300,7 +302,9 @@ void Daemon::NewTrack() {
   last_tpv_.reset();
   last_fix_.reset();
   if (devices_->gnss_link().reports)
-    track_.emplace(rig::PositionTrackOptions{.stale_s = cfg_.gnss_stale_s});
+    track_.emplace(
+        rig::PositionTrackOptions{.stale_s = cfg_.gnss_stale_s,
+                                  .heading_offset_deg = cfg_.gnss_heading_offset_deg});
 }
 
 // STATUS's gnss member, and a log line when its state changes.

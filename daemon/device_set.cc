@@ -32,11 +32,12 @@ Result<std::unique_ptr<DeviceSet>> DeviceSet::Open(const Config& c, StatusBoard*
   if (c.platform_driver == "sim") {
     if (Status s = d->OpenSimPlatform(); !s) return Error(s.error());
   }
+  // The receiver first: a simulated one is the path the simulated card follows.
+  if (Status s = d->OpenGnss(c); !s) return Error(s.error());
   auto a = d->MakeAdc(c);
   if (!a) return Error(a.error());
   d->adc_ = std::move(*a);
   if (Status s = d->OpenTmi(c); !s) return Error(s.error());
-  if (Status s = d->OpenGnss(c); !s) return Error(s.error());
   board->SetDevice("adc", d->adc_->name());
   board->SetDevice("tmi", d->tmi_->name());
   if (d->gnss_->reports()) board->SetDevice("gnss", d->gnss_name_);
@@ -79,6 +80,13 @@ Result<std::unique_ptr<adc::AdcDevice>> DeviceSet::MakeAdc(const Config& c) {
     s.sim.attitude = [p](double) {
       const calib::Vec3 a = p->attitude() * calib::kDeg;
       return calib::AttitudeMatrix(a.x(), a.y(), a.z());
+    };
+  }
+  if (gnss_ && gnss_->survey()) {  // the card and the receiver drive one survey
+    const sim::SurveyWorld world{*gnss_->survey(), c.height_m, c.sim_targets};
+    s.sim.fields = [world, scenario = s.sim.scenario,
+                    attitude = s.sim.attitude](double t) {
+      return sim::FieldsInPlatform(scenario, world, t, attitude(t));
     };
   }
   s.playback = playback_;

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -62,35 +63,62 @@ bool MapOptions::IsValid(std::string* error) const {
   return true;
 }
 
-Status PlotMap(const std::vector<double>& lon, const std::vector<double>& lat,
+namespace {
+
+// The targets, as gnuplot data blocks: found (x y σ) with labels, and truth.
+void MarkerBlocks(const MapOptions& opt, std::ostringstream* s) {
+  char row[160];
+  *s << "$found << EOD\n";
+  for (const MapMarker& m : opt.found) {
+    std::snprintf(row, sizeof row, "%.3f %.3f %.4f \"%s\"\n", m.east_m, m.north_m,
+                  std::max(m.sigma_m, 0.05), m.label.c_str());
+    *s << row;
+  }
+  *s << "EOD\n$truth << EOD\n";
+  for (const MapMarker& m : opt.truth) {
+    std::snprintf(row, sizeof row, "%.3f %.3f\n", m.east_m, m.north_m);
+    *s << row;
+  }
+  *s << "EOD\n";
+}
+
+}  // namespace
+
+Status PlotMap(const std::vector<double>& east_m, const std::vector<double>& north_m,
                const std::vector<double>& value, const std::string& out_png,
                const MapOptions& opt) {
   std::string why;
   if (!opt.IsValid(&why)) return Error(why);
-  if (lon.empty() || lon.size() != lat.size() || lat.size() != value.size())
+  if (east_m.empty() || east_m.size() != north_m.size() || north_m.size() != value.size())
     return Error(out_png + ": nothing to map (no frame with a position)");
   std::ostringstream s;
-  // Degrees of longitude shrink with latitude: equal metres on both axes
-  // (the y unit 1/cos(lat) times the x unit).
-  double mean_lat = 0;
-  for (double v : lat) mean_lat += v / static_cast<double>(lat.size());
   s << "set terminal pngcairo size " << opt.width << "," << opt.height
     << " enhanced font 'DejaVu Sans,11' background rgb 'white'\n"
     << "set output '" << out_png << "'\n"
-    << "set title '" << opt.title << "'\nset xlabel 'longitude, °E'\n"
-    << "set ylabel 'latitude, °N'\nset cblabel '" << opt.value_label << "'\n"
-    << "set size ratio " << -1 / std::cos(mean_lat * M_PI / 180) << "\n"
-    << "set grid lc rgb '#dddddd'\n"
+    << "set title '" << opt.title << "' noenhanced\nset xlabel 'east, m'\n"
+    << "set ylabel 'north, m'\nset cblabel '" << opt.value_label << "'\n"
+    << "set size ratio -1\nset grid lc rgb '#dddddd'\n"
     << "set palette defined (0 '#440154', 1 '#3b528b', 2 '#21918c', 3 '#5ec962', "
        "4 '#fde725')\n"
-    << "set format x '%.5f'\nset format y '%.5f'\nset xtics rotate by -40\nunset key\n"
-    << "$track << EOD\n";
+    << "set logscale cb\nset format cb '%g'\n"  // a strong target would hide the rest
+    << "set key outside below horizontal\n$track << EOD\n";
   char row[96];
-  for (size_t k = 0; k < lon.size(); ++k) {
-    std::snprintf(row, sizeof row, "%.8f %.8f %.6g\n", lon[k], lat[k], value[k]);
+  for (size_t k = 0; k < east_m.size(); ++k) {
+    std::snprintf(row, sizeof row, "%.3f %.3f %.6g\n", east_m[k], north_m[k],
+                  std::max(value[k], 1e-3));  // the log scale has no 0
     s << row;
   }
-  s << "EOD\nplot $track using 1:2:3 with points pt 7 ps 0.6 lc palette\n";
+  s << "EOD\n";
+  MarkerBlocks(opt, &s);
+  s << "plot $track using 1:2:3 with points pt 7 ps 0.6 lc palette notitle";
+  if (!opt.truth.empty())
+    s << ", $truth using 1:2 with points pt 2 ps 3 lw 2 lc rgb '#e41a1c' title 'truth'";
+  if (!opt.found.empty())
+    s << ", $found using 1:2 with points pt 6 ps 2.5 lw 2 lc rgb '#000000' "
+         "title 'found', $found using 1:2:3 with circles lw 1 lc rgb '#000000' "
+         "fs empty title '1σ', $found using 1:2:4 with labels left offset 1.5,0 "
+         "font ',12' notitle";
+  s << "\n";
   Result<std::string> r = RunGnuplot(s.str(), opt.gnuplot);
   if (!r) return Error(out_png + ": " + r.error());
   return Status::Ok();

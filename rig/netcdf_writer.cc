@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <nlohmann/json.hpp>
 
 namespace tensorcal::rig {
 
@@ -45,7 +46,8 @@ uint8_t FrameFlags(const TensorFrame& f) {
 struct NetcdfWriter::Columns {
   std::vector<double> time, lat, lon, tmi;
   std::array<std::vector<double>, 3> b;
-  std::vector<float> alt, temp, age;
+  std::array<std::vector<double>, 12> sensor;  // b1_x … b4_z
+  std::vector<float> alt, temp, age, heading, roll, pitch;
   std::array<std::vector<float>, 9> g;
   std::vector<unsigned long long> seq;
   std::vector<signed char> fix;
@@ -56,8 +58,9 @@ struct NetcdfWriter::Columns {
 
   void Reserve(size_t n, size_t cal_len) {
     for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->reserve(n);
-    for (auto* v : {&alt, &temp, &age}) v->reserve(n);
+    for (auto* v : {&alt, &temp, &age, &heading, &roll, &pitch}) v->reserve(n);
     for (auto& v : g) v.reserve(n);
+    for (auto& v : sensor) v.reserve(n);
     seq.reserve(n);
     fix.reserve(n);
     flags.reserve(n);
@@ -65,8 +68,9 @@ struct NetcdfWriter::Columns {
   }
   void Clear() {
     for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->clear();
-    for (auto* v : {&alt, &temp, &age}) v->clear();
+    for (auto* v : {&alt, &temp, &age, &heading, &roll, &pitch}) v->clear();
     for (auto& v : g) v.clear();
+    for (auto& v : sensor) v.clear();
     seq.clear();
     fix.clear();
     flags.clear();
@@ -89,7 +93,13 @@ void NetcdfWriter::Columns::Add(const TensorFrame& f, size_t cal_len) {
   age.push_back(p && std::isfinite(p->age_s) ? static_cast<float>(p->age_s)
                                              : NC_FILL_FLOAT);
   fix.push_back(static_cast<signed char>(p ? p->fix : 0));
+  const bool headed = horizontal && std::isfinite(p->heading_deg);
+  heading.push_back(headed ? static_cast<float>(p->heading_deg) : NC_FILL_FLOAT);
+  roll.push_back(headed ? static_cast<float>(p->roll_deg) : NC_FILL_FLOAT);
+  pitch.push_back(headed ? static_cast<float>(p->pitch_deg) : NC_FILL_FLOAT);
   for (int a = 0; a < 3; ++a) b[a].push_back(f.tensor.centre[a]);
+  for (int n = 0; n < 4; ++n)
+    for (int a = 0; a < 3; ++a) sensor[3 * n + a].push_back(f.b[n][a]);
   tmi.push_back(f.tensor.tmi);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
@@ -133,6 +143,22 @@ void NetcdfWriter::Columns::DescribeVars() {
       "frame time minus the time of the GNSS fix used", &age);
   add("fix", NC_BYTE, nullptr, nullptr, "GNSS fix mode (0 none, 2 2-D, 3 3-D)", &fix);
   add("flags", NC_UBYTE, nullptr, nullptr, "frame quality flags", &flags);
+  // Added for target location (docs/targets.md): the attitude and each sensor's
+  // calibrated vector, at its own position on the cross.
+  add("heading_deg", NC_FLOAT, "degree", "platform_yaw",
+      "azimuth of the platform x axis from true north, clockwise (source: GNSS course "
+      "over ground plus [gnss] heading_offset_deg)",
+      &heading);
+  add("roll_deg", NC_FLOAT, "degree", "platform_roll",
+      "roll of the platform (level rig: 0)", &roll);
+  add("pitch_deg", NC_FLOAT, "degree", "platform_pitch",
+      "pitch of the platform (level rig: 0)", &pitch);
+  for (int n = 0; n < 4; ++n)
+    for (int a = 0; a < 3; ++a)
+      add("b" + std::to_string(n + 1) + "_" + kAxes[a], NC_DOUBLE, "nT", nullptr,
+          "magnetic field at sensor " + std::to_string(n + 1) + ", " + kAxes[a] +
+              " (platform frame; calibrated when a calibration is in force)",
+          &sensor[3 * n + a]);
 }
 
 bool NetcdfOptions::IsValid(std::string* error) const {
@@ -151,6 +177,11 @@ NetcdfWriter::NetcdfWriter(std::string path, NetcdfOptions o, int ncid)
     : path_(std::move(path)), o_(std::move(o)), ncid_(ncid), cols_(new Columns) {
   cal_len_ = std::max<size_t>(1, o_.calibration_id.size());
   cols_->Reserve(o_.chunk_frames, cal_len_);
+  if (!o_.height_m) {  // the rig's own, so every writer of a rig's file has it
+    const nlohmann::json rig = nlohmann::json::parse(o_.rig_json, nullptr, false);
+    if (rig.is_object() && rig.contains("height_m") && rig["height_m"].is_number())
+      o_.height_m = rig["height_m"].get<double>();
+  }
 }
 
 NetcdfWriter::~NetcdfWriter() {
@@ -314,7 +345,23 @@ Status NetcdfWriter::DefineStrings(int obs, int cal_dim, int traj_dim) {
   if (s) s = PutText(ncid_, NC_GLOBAL, "rig", o_.rig_json);
   if (s && !o_.config.empty()) s = PutText(ncid_, NC_GLOBAL, "config", o_.config);
   if (!s) return Error(path_ + ": " + s.error());
+  int height = -1;
+  if (o_.height_m) {  // a scalar: the sensors' height above the ground surface
+    if (Status e = Check(nc_def_var(ncid_, "height_m", NC_DOUBLE, 0, nullptr, &height),
+                         "var height_m");
+        !e)
+      return e;
+    s = PutText(ncid_, height, "units", "m");
+    if (s)
+      s = PutText(ncid_, height, "long_name",
+                  "height of the sensors above the ground surface ([geometry] height_m)");
+    if (!s) return Error(path_ + ": height_m: " + s.error());
+  }
   if (Status e = Check(nc_enddef(ncid_), "enddef"); !e) return e;
+  if (o_.height_m) {
+    if (Status e = Check(nc_put_var_double(ncid_, height, &*o_.height_m), "height_m"); !e)
+      return e;
+  }
   return Check(nc_put_var_text(ncid_, traj, o_.trajectory.c_str()), "trajectory");
 }
 

@@ -22,6 +22,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -51,6 +52,9 @@ struct NetcdfOptions {
   std::string config;                    // the global attribute "config" ("" : none)
   std::string trajectory = "tensorcal";  // the trajectory's id (cf_role)
   std::string source = "tensorcal";      // the global attribute "source"
+  // The scalar variable "height_m": the sensors above the ground; unset, it is
+  // rig_json's height_m, and a rig without one gives the file none.
+  std::optional<double> height_m;
   // Frames buffered per write and per HDF5 chunk along obs: larger is faster,
   // smaller loses less memory to the buffer.
   size_t chunk_frames = 16384;

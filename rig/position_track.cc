@@ -35,7 +35,7 @@ bool PositionTrack::Add(const gnss::Tpv& r) {
 FramePosition PositionTrack::NoFix(size_t upto, int64_t utc_ns) const {
   FramePosition p;
   p.lat_deg = p.lon_deg = p.alt_m = p.eph_m = p.epv_m = gnss::kNaN;
-  p.age_s = gnss::kNaN;
+  p.age_s = p.heading_deg = gnss::kNaN;
   for (size_t k = upto; k-- > 0;) {
     if (Get(k).mode < 2) continue;
     p.age_s = (utc_ns - Get(k).utc_ns) / 1e9;
@@ -85,8 +85,32 @@ FramePosition PositionTrack::At(int64_t utc_ns) const {
     p.fix = std::min(a.mode, b.mode);
   }
   if (p.fix < 3) p.alt_m = gnss::kNaN;  // a 2-D fix has no height
+  p.heading_deg = Heading(a, lo < len_ && Get(lo).mode >= 2 ? &Get(lo) : nullptr, utc_ns);
   p.stale = p.age_s > o_.stale_s;
   return p;
+}
+
+// The course over ground between two fixes (the short way round), plus the
+// mounting offset, in [0, 360); NaN when a fix has none or the rig is slower than
+// min_speed_m_s, where the course is noise.
+double PositionTrack::Heading(const gnss::Tpv& a, const gnss::Tpv* b,
+                              int64_t utc_ns) const {
+  auto usable = [this](const gnss::Tpv& r) {
+    return std::isfinite(r.track_deg) &&
+           !(std::isfinite(r.speed_m_s) && r.speed_m_s < o_.min_speed_m_s);
+  };
+  if (!usable(a)) return gnss::kNaN;
+  double h = a.track_deg;
+  if (b && usable(*b)) {
+    const double w = static_cast<double>(utc_ns - a.utc_ns) /
+                     static_cast<double>(b->utc_ns - a.utc_ns);
+    double dh = std::fmod(b->track_deg - a.track_deg, 360.0);
+    if (dh > 180) dh -= 360;
+    if (dh < -180) dh += 360;
+    h += w * dh;
+  }
+  h = std::fmod(h + o_.heading_offset_deg, 360.0);
+  return h < 0 ? h + 360 : h;
 }
 
 void SetPositions(const PositionTrack& track, std::vector<TensorFrame>* frames) {

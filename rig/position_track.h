@@ -31,6 +31,11 @@ namespace tensorcal::rig {
 struct PositionTrackOptions {
   double stale_s = 2;     // a frame further than this from its fix is stale
   size_t capacity = 256;  // reports held (at 10 Hz: 25 s)
+  // The attitude's source today is the course over ground with the rig level:
+  // heading = course + heading_offset_deg ([gnss], for a rig mounted askew),
+  // none below min_speed_m_s. An IMU would set the frame's attitude instead.
+  double heading_offset_deg = 0;
+  double min_speed_m_s = 0.3;
 };
 
 class PositionTrack {
@@ -47,6 +52,8 @@ class PositionTrack {
  private:
   const drivers::gnss::Tpv& Get(size_t k) const;  // k-th oldest
   FramePosition NoFix(size_t upto, int64_t utc_ns) const;
+  double Heading(const drivers::gnss::Tpv& a, const drivers::gnss::Tpv* b,
+                 int64_t utc_ns) const;
 
   PositionTrackOptions o_;
   std::vector<drivers::gnss::Tpv> ring_;

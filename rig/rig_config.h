@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 
 #include "common/result.h"
@@ -40,6 +41,9 @@ struct RigConfig {
     return a;
   }();
   double baseline_m = 0.5;
+  // The sensors above the ground surface, m ([geometry] height_m): what a
+  // target's depth is measured from. Unset in captures made before it existed.
+  std::optional<double> height_m;
   TemperatureInputs temperature;  // none by default
 
   bool IsValid(std::string* error) const;  // the temperature inputs too

@@ -77,4 +77,69 @@ Result<SurveyTrack> ReadSurveyTrack(const std::string& path) {
   return t;
 }
 
+namespace {
+
+std::string TextAttribute(int nc, const char* name) {
+  size_t len = 0;
+  if (nc_inq_attlen(nc, NC_GLOBAL, name, &len) != NC_NOERR) return "";
+  std::string v(len, '\0');
+  if (nc_get_att_text(nc, NC_GLOBAL, name, v.data()) != NC_NOERR) return "";
+  return v;
+}
+
+Status ReadFrameColumns(int nc, const std::string& path, size_t n, SurveyFrames* f) {
+  Status s = ReadColumn(nc, path, "time", n, &f->time_s);
+  if (s) s = ReadColumn(nc, path, "lat", n, &f->lat);
+  if (s) s = ReadColumn(nc, path, "lon", n, &f->lon);
+  if (s) s = ReadColumn(nc, path, "heading_deg", n, &f->heading_deg);
+  if (s) s = ReadColumn(nc, path, "roll_deg", n, &f->roll_deg);
+  if (s) s = ReadColumn(nc, path, "pitch_deg", n, &f->pitch_deg);
+  for (int k = 0; k < 12 && s; ++k) {
+    const std::string name =
+        "b" + std::to_string(k / 3 + 1) + "_" + std::string(1, "xyz"[k % 3]);
+    s = ReadColumn(nc, path, name.c_str(), n, &f->b[k]);
+  }
+  return s;
+}
+
+}  // namespace
+
+Result<SurveyFrames> ReadSurveyFrames(const std::string& path) {
+  int nc = -1;
+  if (int rc = nc_open(path.c_str(), NC_NOWRITE, &nc); rc != NC_NOERR)
+    return Error(path + ": cannot open as NetCDF: " + nc_strerror(rc));
+  SurveyFrames f;
+  size_t n = 0;
+  int obs = -1, height = -1;
+  Status s = Status::Ok();
+  if (nc_inq_dimid(nc, "obs", &obs) != NC_NOERR ||
+      nc_inq_dimlen(nc, obs, &n) != NC_NOERR) {
+    s = Error(path + ": no 'obs' dimension: not a tensorcal survey file");
+  } else if (nc_inq_varid(nc, "height_m", &height) != NC_NOERR ||
+             nc_get_var_double(nc, height, &f.height_m) != NC_NOERR) {
+    s = Error(path +
+              ": no variable 'height_m' (the sensors' height above the ground): "
+              "written before target location, or from a capture without it");
+  } else {
+    s = ReadFrameColumns(nc, path, n, &f);
+  }
+  f.calibration_json = TextAttribute(nc, "calibration");
+  f.calibration_id = TextAttribute(nc, "calibration_id");
+  f.rig_json = TextAttribute(nc, "rig");
+  nc_close(nc);
+  if (!s) {
+    if (s.error().find("no variable 'heading_deg'") != std::string::npos ||
+        s.error().find("no variable 'b1_x'") != std::string::npos)
+      return Error(s.error() +
+                   " (written before target location: replay its capture "
+                   "again to make one with the attitude and sensor vectors)");
+    return Error(s.error());
+  }
+  if (f.calibration_json.empty())
+    return Error(path +
+                 ": attribute 'calibration' is empty: the vectors are raw; "
+                 "replay the capture with --calibration");
+  return f;
+}
+
 }  // namespace tensorcal::rig

@@ -8,6 +8,7 @@
 //   t->invariant[k]);
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,23 @@ struct SurveyTrack {
 };
 
 Result<SurveyTrack> ReadSurveyTrack(const std::string& path);
+
+// What the target chain (locate/) needs of a survey file: every frame's time,
+// position, attitude and the four sensors' vectors, with the rig's height and
+// the calibration in force. NaN where a frame has no fix or no heading.
+struct SurveyFrames {
+  std::vector<double> time_s;  // seconds since 1970 (UTC)
+  std::vector<double> lat, lon, heading_deg, roll_deg, pitch_deg;
+  std::array<std::vector<double>, 12> b;  // b1_x … b4_z, nT, platform frame
+  double height_m = 0;
+  std::string calibration_json;  // "" : the vectors are raw
+  std::string calibration_id;
+  std::string rig_json;
+};
+// An error names the file and what is missing: a file written before the
+// attitude and sensor vectors were added, one with no height_m, or no
+// calibration (targets from raw vectors would be the sensors' errors).
+Result<SurveyFrames> ReadSurveyFrames(const std::string& path);
 
 // √(−I1) of a tensor given row first (g[3*i+j] = dBi/dj).
 double TensorInvariant(const double* g);

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -13,7 +14,7 @@
 
 namespace tensorcal::rig {
 
-// Where the rig was at a frame's time (issue 13): the GNSS fix interpolated to it.
+// Where the rig was at a frame's time: the GNSS fix interpolated to it.
 struct FramePosition {
   double lat_deg = 0, lon_deg = 0;  // WGS 84, degrees
   double alt_m = 0;                 // above mean sea level, m; NaN: no height
@@ -21,6 +22,10 @@ struct FramePosition {
   double age_s = 0;  // the frame's time minus the fix at or before it, s (NaN: none)
   double eph_m = 0, epv_m = 0;  // horizontal and vertical error estimates, m
   bool stale = false;           // the fix is older than the configured limit
+  // The rig's attitude (docs/targets.md): heading_deg is the platform x axis'
+  // azimuth from north, clockwise (NaN: none); a level rig has roll = pitch = 0.
+  double heading_deg = std::numeric_limits<double>::quiet_NaN();
+  double roll_deg = 0, pitch_deg = 0;
 };
 
 struct TensorFrame {

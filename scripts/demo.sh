@@ -25,8 +25,8 @@ survey=$(ls -t /tmp/tensorcal-demo/survey/*.nc 2>/dev/null | head -n 1 || true)
 if [ -n "$survey" ] && grep -Eq '^\[gnss\]' config/sim-rig-demo.toml &&
    sed -n '/^\[gnss\]/,/^\[/p' config/sim-rig-demo.toml | grep -Eq '^driver *= *"sim"'; then
   mkdir -p out/demo
-  "$tc" survey-map --netcdf "$survey" --out out/demo/survey-map.png
-  echo "the map of the tensor invariant along the lines: out/demo/survey-map.png"
+  "$tc" survey-map --netcdf "$survey" --out out/demo/survey-live-map.png
+  echo "the map of the tensor invariant along the lines: out/demo/survey-live-map.png"
 else
   echo "${survey:-no survey file}: no simulated GNSS configured ([gnss] driver = \"sim\"), no map"
 fi
@@ -37,3 +37,12 @@ mkdir -p "$out"
 "$tc" calibrate --postures "$out/postures.csv" --out "$out/calibration.json"
 "$tc" report --calibration "$out/calibration.json" --postures "$out/postures.csv" --out "$out/report.html"
 "$tc" compare --postures "$out/postures.csv" --presets paper
+echo "== a survey over three buried targets (docs/targets.md): recorded, replayed with"
+echo "   the calibration above, then located; the truth beside what was found"
+"$tc" record-sim --config config/sim-rig-demo.toml --seconds 83 --seed 1 --out "$out/survey.tcap"
+"$tc" replay --capture "$out/survey.tcap" --calibration "$out/calibration.json" \
+  --format netcdf --out "$out/survey.nc"
+"$tc" targets --netcdf "$out/survey.nc" --out "$out/targets.geojson" --truth config/sim-rig-demo.toml
+"$tc" survey-map --netcdf "$out/survey.nc" --targets "$out/targets.geojson" \
+  --truth config/sim-rig-demo.toml --out "$out/survey-map.png"
+echo "the targets (GeoJSON, opens in QGIS): $out/targets.geojson; their map: $out/survey-map.png"

@@ -19,6 +19,8 @@ packages=(
   libmosquitto-dev mosquitto mosquitto-clients openssl
   # the fuzz targets (libFuzzer is in clang's runtime, a mere recommend of clang)
   clang libclang-rt-14-dev
+  # the targets file's test reads it back as QGIS would, with GDAL's ogrinfo
+  gdal-bin
   # the report, and its screenshot test
   gnuplot-nox fonts-dejavu-core chromium
   # the Python client and its tests

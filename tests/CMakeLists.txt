@@ -65,6 +65,11 @@ add_dependencies(replay_test tensorcal)
 add_dependencies(parts_test tensorcal)  # replays the in-process daemon's capture
 target_link_libraries(platform_test PRIVATE tensorcal_drivers PkgConfig::MODBUS)
 
+# locate/: target detection and dipole fits on synthetic lawnmower surveys.
+add_executable(locate_test locate_test.cc)
+target_link_libraries(locate_test PRIVATE tensorcal_testing tensorcal_locate)
+gtest_discover_tests(locate_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
 # The GNSS kind: the position track, the simulated survey, the TPV record, and
 # a real gpsd fed by gpsfake (skipped only when gpsfake is missing); then the
 # daemon with [gnss] gpsd and sim, forked and in-process.
@@ -160,3 +165,16 @@ set_tests_properties(Unit.HardeningExposureIsAtMost2_5 PROPERTIES
 # drivers/template/: a new backend touches its file, its registry row and its test.
 add_test(NAME Drivers.EveryBackendOpensThroughTheRegistry
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_backend_dispatch.sh ${PROJECT_SOURCE_DIR})
+
+# Buried targets through the CLI: record-sim --config, replay to NetCDF, targets.
+add_executable(targets_test targets_test.cc)
+target_link_libraries(targets_test PRIVATE tensorcal_testing tensorcal_rig tensorcal_locate
+  PkgConfig::NETCDF)
+target_compile_definitions(targets_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(targets_test tensorcal)
+gtest_discover_tests(targets_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS targets)
+# The chain's accuracy over random rigs and surveys, the bound beside (docs/accuracy.md).
+add_executable(locate_accuracy_test locate_accuracy_test.cc)
+target_link_libraries(locate_accuracy_test PRIVATE tensorcal_testing tensorcal_locate)
+gtest_discover_tests(locate_accuracy_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
+  LABELS targets)

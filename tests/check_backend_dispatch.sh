@@ -18,10 +18,11 @@ fi
 # The replay backends open through drivers::Playback (capture/replay.cc).
 opens+=(MakeReplayAdc MakeReplayTmi MakeReplayPlatform MakeReplayGnss)
 pattern="\\b($(IFS='|'; echo "${opens[*]}"))\\("
-# record-sim builds a simulated rig on purpose: no driver name is involved.
+# record-sim (and its survey of a config) builds a simulated rig on purpose: no
+# driver name is involved.
 hits=$(grep -rnE "$pattern" daemon cli rig capture --include='*.cc' --include='*.h' |
   grep -vE '^capture/replay\.(cc|h):' |
-  grep -vE '^cli/capture_tools\.cc:[0-9]+:.*drivers::adc::MakeSimAdc\(so\)')
+  grep -vE '^cli/(capture_tools|record_survey)\.cc:[0-9]+:.*drivers::adc::MakeSimAdc\(so\)')
 if [ -n "$hits" ]; then
   echo "backends opened outside drivers/registry.cc:"
   echo "$hits"

@@ -48,6 +48,31 @@ TEST(PositionTrack, BetweenTwoFixesThePositionIsLinearInTime) {
   EXPECT_EQ(track.At(101 * kS).lat_deg, 52.001);
 }
 
+// The attitude on every frame: the course over ground, interpolated the short
+// way round (350° → 10° passes north, not south), plus the mounting offset;
+// none without a course or below the minimum speed, where the course is noise.
+TEST(PositionTrack, TheHeadingIsTheCourseTheShortWayPlusTheOffset) {
+  rig::PositionTrack track({.heading_offset_deg = -5});
+  Tpv a = Fix(100 * kS, 52.0, 5.0), b = Fix(101 * kS, 52.00001, 5.0);
+  a.track_deg = 350;
+  b.track_deg = 10;
+  a.speed_m_s = b.speed_m_s = 2;
+  ASSERT_TRUE(track.Add(a) && track.Add(b));
+  EXPECT_NEAR(track.At(100 * kS + kS / 4).heading_deg, 355 - 5, 1e-9);
+  EXPECT_NEAR(track.At(100 * kS + 3 * kS / 4).heading_deg, 0, 1e-9);  // 5° − 5°
+  EXPECT_NEAR(track.At(102 * kS).heading_deg, 5, 1e-9);  // held after the newest
+  EXPECT_EQ(track.At(100 * kS).roll_deg, 0);             // a level rig
+  Tpv slow = Fix(103 * kS, 52.00002, 5.0);
+  slow.track_deg = 90;
+  slow.speed_m_s = 0.1;
+  ASSERT_TRUE(track.Add(slow));
+  EXPECT_TRUE(std::isnan(track.At(103 * kS).heading_deg));
+  Tpv none = Fix(104 * kS, 52.00002, 5.0);  // no course at all
+  ASSERT_TRUE(track.Add(none));
+  EXPECT_TRUE(std::isnan(track.At(104 * kS).heading_deg));
+  EXPECT_TRUE(std::isnan(track.At(50 * kS).heading_deg));  // before the first fix
+}
+
 // A line across the antimeridian: the position goes the short way (0.2°, not
 // 359.8° back across Greenwich) and stays in [-180, 180).
 TEST(PositionTrack, AcrossTheAntimeridianTheLongitudeGoesTheShortWay) {

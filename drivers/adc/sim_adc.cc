@@ -95,8 +95,13 @@ class SimAdc final : public AdcDevice {
     std::array<double, 16> volts{};
     for (; frame_ < due; ++frame_) {
       const double t = frame_ / static_cast<double>(o_.adc.rate_hz);
-      const calib::Vec3 field =
-          o_.attitude(t).transpose() * (sim::TotalFieldAt(o_.scenario, t) * dir);
+      std::array<calib::Vec3, calib::kSensors> field;
+      if (o_.fields) {
+        field = o_.fields(t);
+      } else {
+        field.fill(o_.attitude(t).transpose() *
+                   (sim::TotalFieldAt(o_.scenario, t) * dir));
+      }
       volts.fill(0);
       const std::optional<sim::TemperatureProfile>& tp = o_.scenario.temperature;
       for (int n = 0; n < calib::kSensors; ++n) {
@@ -104,7 +109,7 @@ class SimAdc final : public AdcDevice {
             calib::Forward(tp ? calib::AtTemperature(o_.scenario.sensors[n],
                                                      tp->At(n, t) - tp->reference_C)
                               : o_.scenario.sensors[n],
-                           field);
+                           field[n]);
         for (int a = 0; a < 3; ++a) {
           volts[3 * n + a] =
               (r[a] + o_.scenario.sensor_noise_nT * g(rng_)) / o_.nt_per_v[3 * n + a];

@@ -33,6 +33,10 @@ struct SimAdcOptions {
   std::function<calib::Mat3(double t_s)> attitude = [](double) {
     return calib::Mat3::Identity();
   };
+  // The true field at each sensor in P at time t, nT (sim/survey_world.h: the
+  // survey with its gradient and buried targets). Set, it replaces the
+  // uniform field of the scenario turned by `attitude`.
+  std::function<std::array<calib::Vec3, calib::kSensors>(double t_s)> fields;
   // Pace frames to the wall clock (true), or produce rate·timeout worth per Poll.
   bool real_time = true;
   double temperature_c = 25;  // on channel 12 without scenario.temperature

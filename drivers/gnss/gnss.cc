@@ -7,9 +7,6 @@
 namespace tensorcal::drivers::gnss {
 namespace {
 
-constexpr double kEarthRadiusM = 6371008.8;  // mean radius: metres to degrees
-constexpr double kDeg = M_PI / 180;
-
 // "none": never a report, never an error.
 class NoGnss final : public GnssSource {
  public:
@@ -68,33 +65,6 @@ bool SimGnssOptions::IsValid(std::string* error) const {
     return true;
   }
   return false;
-}
-
-SurveyPoint SurveyAt(const SimGnssOptions& o, double t_s) {
-  const double L = o.line_length_m, S = o.line_spacing_m;
-  const double d = std::max(0.0, t_s) * o.speed_m_s;
-  const double i = std::floor(d / (L + S));
-  const double r = d - i * (L + S);
-  const bool back = std::fmod(i, 2.0) == 1.0;
-  double along, across, track;
-  if (r < L) {  // on line i
-    along = back ? L - r : r;
-    across = i * S;
-    track = o.heading_deg + (back ? 180 : 0);
-  } else {  // stepping over to line i + 1
-    along = back ? 0 : L;
-    across = i * S + (r - L);
-    track = o.heading_deg + 90;
-  }
-  const double h = o.heading_deg * kDeg;
-  const double east = along * std::sin(h) + across * std::cos(h);
-  const double north = along * std::cos(h) - across * std::sin(h);
-  SurveyPoint p;
-  p.lat_deg = o.origin_lat_deg + north / kEarthRadiusM / kDeg;
-  p.lon_deg = o.origin_lon_deg +
-              east / (kEarthRadiusM * std::cos(o.origin_lat_deg * kDeg)) / kDeg;
-  p.track_deg = std::fmod(track + 360, 360);
-  return p;
 }
 
 std::unique_ptr<GnssSource> MakeNoGnss() { return std::make_unique<NoGnss>(); }

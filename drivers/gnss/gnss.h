@@ -23,6 +23,7 @@
 
 #include "common/result.h"
 #include "drivers/clock.h"
+#include "sim/survey_world.h"
 
 namespace tensorcal::drivers::gnss {
 
@@ -67,6 +68,9 @@ class GnssSource {
   virtual bool reports() const { return true; }
   // "gnss gpsd 127.0.0.1:2947": every error starts with it.
   virtual std::string name() const = 0;
+  // The survey pattern a simulated receiver follows (nullptr for a real one),
+  // so that a simulated card can see the ground along the same path.
+  virtual const sim::SurveyPattern* survey() const { return nullptr; }
 };
 
 struct GpsdOptions {
@@ -77,27 +81,17 @@ struct GpsdOptions {
   bool IsValid(std::string* error) const;
 };
 
-// A survey pattern: parallel lines of line_length_m, line_spacing_m apart,
-// driven at speed_m_s, the first along heading_deg from the origin, each next
-// one back the other way (a lawnmower), stepping to the right of the first.
-struct SimGnssOptions {
-  double origin_lat_deg = 52.0;  // where the first line starts
-  double origin_lon_deg = 5.0;
-  double alt_m = 10;                  // height above mean sea level
-  double heading_deg = 0;             // of the first line, from true north
-  double speed_m_s = 2;               // along the lines and across
-  double line_length_m = 100;         // of each line
-  double line_spacing_m = 10;         // between neighbouring lines
+// The simulated receiver follows the survey world's pattern (sim/survey_world.h),
+// the same one the simulated card sees the ground from, reporting it at rate_hz.
+struct SimGnssOptions : sim::SurveyPattern {
   double rate_hz = 5;                 // reports per second
   double eph_m = 0.02, epv_m = 0.04;  // what it says of its error (RTK-like)
   bool IsValid(std::string* error) const;
 };
 
 // Where the pattern is t_s seconds after it started (pure, for tests and maps).
-struct SurveyPoint {
-  double lat_deg = 0, lon_deg = 0, track_deg = 0;
-};
-SurveyPoint SurveyAt(const SimGnssOptions& o, double t_s);
+using sim::SurveyAt;
+using sim::SurveyPoint;
 
 // The backends (drivers/registry.cc opens them by name).
 // gpsd: connects at once if it can; if gpsd is not there yet, the source is

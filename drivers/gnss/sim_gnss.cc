@@ -37,6 +37,7 @@ class SimGnss final : public GnssSource {
   GnssState state() const override { return GnssState::kOk; }
   const GnssCounters& counters() const override { return counters_; }
   std::string name() const override { return "gnss sim"; }
+  const sim::SurveyPattern* survey() const override { return &o_; }
 
  private:
   Tpv Report(int64_t dt_ns, const Timestamp& now) {
