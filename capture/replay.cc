@@ -348,7 +348,8 @@ class Replayer {
       : proc_(rig, o.decimate),
         parser_(std::move(parser)),
         sink_(sink),
-        frame_sink_(frames) {
+        frame_sink_(frames),
+        observe_(o.observe) {
     if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
     if (gnss)
       track_.emplace(rig::PositionTrackOptions{
@@ -370,6 +371,7 @@ class Replayer {
   std::unique_ptr<tmi::LineParser> parser_;
   const std::function<void(const std::string&)>& sink_;
   const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to sink_
+  const FrameSink& observe_;     // set: TENSOR frames go there too
   std::optional<int64_t> t0_;    // the first frame's, as in the daemon (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;
   std::optional<uint64_t> next_frame_;       // where the next block should start
@@ -426,6 +428,7 @@ void Replayer::Adc(Record& r) {
     ++sum.tensors;
   }
   if (frame_sink_ && !frames_.empty()) frame_sink_(frames_);
+  if (observe_ && !frames_.empty()) observe_(frames_);
 }
 
 void Replayer::TmiLine(const Record& r) {

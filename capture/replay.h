@@ -70,6 +70,9 @@ struct ReplayOptions {
   int decimate = 1;        // average this many ADC frames per TENSOR
   bool real_time = false;  // pace the records by their timestamps
   drivers::tmi::ParserOptions tmi;
+  // Every block's TENSOR frames also go here, whatever the output (the replay's
+  // target chain; see cli/capture_tools.cc).
+  std::function<void(std::span<const rig::TensorFrame>)> observe;
 };
 
 struct ReplaySummary {

@@ -27,8 +27,10 @@
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/scenario_toml.h"
+#include "formats/targets_file.h"
 #include "rig/netcdf_writer.h"
 #include "rig/rig_config.h"
+#include "rig/target_chain.h"
 #include "rig/tensor_csv.h"
 
 namespace tensorcal::cli {
@@ -58,10 +60,12 @@ CLI::App* g_str_cmd = nullptr;
 struct ReplayArgs {
   std::vector<std::string> captures;  // in order: a rotated capture's files as one
   std::string calibration, out = "-", tmi_format = "gsm19", format = "ndjson";
+  std::string targets;  // --targets FILE: the target chain's GeoJSON
   int decimate = 1;
   bool real_time = false;
 } g_rep;
 CLI::App* g_rep_cmd = nullptr;
+CLI::Option* g_rep_decimate = nullptr;  // given: overrides the capture's own
 
 // A fixed clock, so that the same command always writes the same capture.
 constexpr int64_t kMono0 = 1'000'000'000'000;
@@ -459,11 +463,67 @@ int ReplayToText(const capture::ReplayOptions& o) {
   return 0;
 }
 
+// --targets: the daemon's live chain (rig::TargetChain) over the replayed frames,
+// with the options the capture's header recorded ([targets], and the daemon's
+// decimation, which --decimate overrides) and the calibration's noise.
+Result<std::unique_ptr<rig::TargetChain>> ReplayChain(capture::ReplayOptions* o) {
+  if (!o->calibration)
+    return Error(
+        "--targets needs --calibration: raw vectors would locate the sensors' "
+        "own errors");
+  auto reader = capture::CaptureReader::Open(g_rep.captures.front());
+  if (!reader) return Error(reader.error());
+  auto rig = rig::RigConfig::FromJson((*reader)->header_json(), g_rep.captures.front());
+  if (!rig) return Error(rig.error());
+  locate::Options chain;
+  const nlohmann::json h =
+      nlohmann::json::parse((*reader)->header_json(), nullptr, false);
+  if (h.is_object() && h.contains("targets") && h["targets"].is_object()) {
+    const nlohmann::json& t = h["targets"];
+    chain.threshold_sigma = t.value("threshold_sigma", chain.threshold_sigma);
+    chain.window_m = t.value("window_m", chain.window_m);
+    chain.min_separation_m = t.value("min_separation_m", chain.min_separation_m);
+    chain.max_depth_m = t.value("max_depth_m", chain.max_depth_m);
+    if (!g_rep_decimate->count()) o->decimate = t.value("decimate", o->decimate);
+  }
+  chain.baseline_m = rig->baseline_m;
+  std::array<double, 4> noise{};
+  bool all = true;
+  for (int n = 0; n < 4; ++n) {
+    all = all && o->calibration->sensors[n].noise_nT.has_value();
+    noise[n] = o->calibration->sensors[n].noise_nT.value_or(0);
+  }
+  if (all) chain.noise_nT = noise;
+  return std::make_unique<rig::TargetChain>(chain, rig->height_m.value_or(0.4));
+}
+
 int RunReplay() {
   capture::ReplayOptions o;
   std::string cal_json;
   if (!ReplayOptionsFromArgs(&o, &cal_json)) return 1;
-  return g_rep.format == "netcdf" ? ReplayToNetcdf(o, cal_json) : ReplayToText(o);
+  std::unique_ptr<rig::TargetChain> chain;
+  if (!g_rep.targets.empty()) {
+    auto c = ReplayChain(&o);
+    if (!c) {
+      std::cerr << "tensorcal replay: " << c.error() << "\n";
+      return 1;
+    }
+    chain = std::move(*c);
+    o.observe = [&chain](std::span<const rig::TensorFrame> f) { (void)chain->Add(f); };
+  }
+  const int code =
+      g_rep.format == "netcdf" ? ReplayToNetcdf(o, cal_json) : ReplayToText(o);
+  if (code != 0 || !chain) return code;
+  (void)chain->Finish();
+  if (Status s = formats::WriteTargetsFile(g_rep.targets, chain->targets(),
+                                           formats::TargetsFormat::kGeoJson);
+      !s) {
+    std::cerr << "tensorcal replay: " << s.error() << "\n";
+    return 1;
+  }
+  std::cerr << "wrote " << g_rep.targets << " (" << chain->targets().size()
+            << " targets)\n";
+  return 0;
 }
 
 }  // namespace
@@ -506,8 +566,13 @@ void AddCaptureTools(CLI::App& app) {
       ->required();
   g_rep_cmd->add_option("--calibration", g_rep.calibration,
                         "calibration JSON (none: raw vectors)");
-  g_rep_cmd->add_option("--decimate", g_rep.decimate, "ADC frames averaged per TENSOR")
-      ->capture_default_str();
+  g_rep_decimate =
+      g_rep_cmd
+          ->add_option("--decimate", g_rep.decimate, "ADC frames averaged per TENSOR")
+          ->capture_default_str();
+  g_rep_cmd->add_option("--targets", g_rep.targets,
+                        "also run the target chain (as tensorcald's [targets]) and "
+                        "write its GeoJSON here");
   g_rep_cmd->add_option("--tmi-format", g_rep.tmi_format, "gsm19 | g882")
       ->capture_default_str();
   g_rep_cmd->add_option("--out", g_rep.out, "output file, or - for stdout (not netcdf)")

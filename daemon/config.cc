@@ -557,6 +557,36 @@ std::vector<Key<Config>> NetcdfKeys() {
   };
 }
 
+// [targets]: the live target chain (locate/, docs/targets.md); a change restarts it.
+std::vector<Key<Config>> TargetKeys() {
+  const locate::Options d;
+  const formats::KeyRange positive{0, std::numeric_limits<double>::infinity(), true};
+  auto number = [&](const char* name, auto field, double def, formats::KeyRange range,
+                    const char* comment) {
+    return Number<Config>(name, field, def, range, comment, Reload::kReopen);
+  };
+  return {
+      Boolean<Config>(
+          "targets.enabled", [](auto& c) -> auto& { return c.targets_enabled; }, false,
+          "find buried targets live: TARGET lines, MQTT, GeoJSON beside the NetCDF",
+          Reload::kReopen),
+      number(
+          "targets.threshold_sigma",
+          [](auto& c) -> auto& { return c.targets.threshold_sigma; }, d.threshold_sigma,
+          positive, "detection threshold, in σ of the noise floor of μ"),
+      number(
+          "targets.window_m", [](auto& c) -> auto& { return c.targets.window_m; },
+          d.window_m, {1, 1000}, "background and fit window along the track, m"),
+      number(
+          "targets.min_separation_m",
+          [](auto& c) -> auto& { return c.targets.min_separation_m; }, d.min_separation_m,
+          positive, "two peaks closer than this are one target, m"),
+      number(
+          "targets.max_depth_m", [](auto& c) -> auto& { return c.targets.max_depth_m; },
+          d.max_depth_m, positive, "deeper fits are rejected, m below the ground"),
+  };
+}
+
 std::vector<Key<Config>> SessionAndOutputKeys() {
   const Reload kSession = Reload::kNextSession;
   std::vector<std::pair<std::string, calib::Method>> methods;
@@ -642,6 +672,7 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
   for (Key<Config>& o : out) k.push_back(std::move(o));
   for (Key<Config>& o : MqttKeys()) k.push_back(std::move(o));
   for (Key<Config>& o : NetcdfKeys()) k.push_back(std::move(o));
+  for (Key<Config>& o : TargetKeys()) k.push_back(std::move(o));
   return k;
 }
 

@@ -27,6 +27,7 @@
 #include "drivers/tmi/modbus_tmi.h"
 #include "drivers/tmi/tmi.h"
 #include "formats/key_table.h"
+#include "locate/locate.h"
 #include "sim/survey_world.h"
 
 namespace tensorcal::daemon {
@@ -101,6 +102,10 @@ struct Config {
   std::string sim_scenario;
   // [netcdf] (daemon/sinks/netcdf_sink.h); dir "" is STATE_DIR/survey.
   NetcdfSinkOptions netcdf;
+  // [targets] (locate/, docs/targets.md); baseline_m and noise_nT are the rig's
+  // and the calibration's, set when the chain starts.
+  bool targets_enabled = false;
+  locate::Options targets;
   // [capture]
   bool capture = true;
   double capture_rotate_mb = 512;

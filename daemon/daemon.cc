@@ -152,6 +152,14 @@ void Daemon::OpenCapture() {
   h["format"] = "tensorcal-capture/1";
   h["rig"] = nlohmann::json::parse(cfg_.rig.ToJson());
   h["devices"] = {{"adc", devices_->adc_name()}, {"tmi", devices_->tmi_name()}};
+  if (cfg_.targets_enabled) {  // what `replay --targets` needs to find the same
+    const locate::Options& t = cfg_.targets;
+    h["targets"] = {{"threshold_sigma", t.threshold_sigma},
+                    {"window_m", t.window_m},
+                    {"min_separation_m", t.min_separation_m},
+                    {"max_depth_m", t.max_depth_m},
+                    {"decimate", Decimation(cfg_)}};
+  }
   if (track_) {  // the replay then gives every frame its position, as here
     h["devices"]["gnss"] = devices_->gnss_name();
     h["gnss"] = {{"device", devices_->gnss_name()},
@@ -225,6 +233,7 @@ void Daemon::ProcessBlock(const drivers::adc::AdcBlock& b) {
   frames_.clear();
   proc_->Process(b, &frames_);
   if (track_) rig::SetPositions(*track_, &frames_);
+  if (targets_) targets_->Offer(frames_);  // copied; the chain runs in its thread
   texts_.resize(frames_.size());
   lines_.clear();
   for (size_t k = 0; k < frames_.size(); ++k) {
@@ -422,6 +431,18 @@ void Daemon::Reopen(const Config& next) {
     proc_.emplace(cfg_.rig, Decimation(cfg_));  // between two blocks
     ApplyCalibration(cfg_, false);
   }
+  if (plan.restart_targets) {  // a new chain with the new options, from here on
+    targets_.reset();
+    for (const KeyChange& c : plan.changes) {
+      if (c.key.rfind("targets.", 0) != 0) continue;
+      const formats::Key<Config>* k = ConfigKeys().Find(c.key);
+      k->set(&cfg_, k->get(next));
+    }
+    if (cfg_.targets_enabled) {
+      std::string id;
+      if (auto cal = ActiveCalibration(cfg_, &id)) StartTargets(cal->cal);
+    }
+  }
 }
 
 // The receiver reopened with next's [gnss]; the track starts afresh (its
@@ -444,6 +465,7 @@ void Daemon::ApplyCalibration(const Config& c, bool announce) {
   board_.SetCalibration(id);
   calibration_json_ = formats::FormatCalibrationJson(*cal);
   if (netcdf_) netcdf_->SetCalibration(id, calibration_json_);  // before its frames
+  if (cfg_.targets_enabled && !targets_) StartTargets(cal->cal);
   if (!announce) return;
   out_.Publish(LineClass::kCalibration, drivers::Timestamp::Now().utc_ns,
                rig::CalibrationLine(id, calib::MethodName(cal->cal.method),
@@ -454,6 +476,28 @@ void Daemon::ApplyCalibration(const Config& c, bool announce) {
 void Daemon::UseCalibration(const calib::Calibration& cal, std::string id) {
   board_.SetCalibration(id);
   proc_->SetCalibration(cal, std::move(id));
+  if (cfg_.targets_enabled && !targets_) StartTargets(cal);
+}
+
+// The chain's floor is the calibration's noise per sensor (where it has one for
+// every sensor; else a running median of μ), its geometry the rig's.
+void Daemon::StartTargets(const calib::Calibration& cal) {
+  TargetFinder::Options o;
+  o.chain = cfg_.targets;
+  o.chain.baseline_m = cfg_.rig.baseline_m;
+  o.chain.noise_nT.reset();
+  std::array<double, 4> noise{};
+  bool all = true;
+  for (int n = 0; n < 4; ++n) {
+    all = all && cal.sensors[n].noise_nT.has_value();
+    noise[n] = cal.sensors[n].noise_nT.value_or(0);
+  }
+  if (all) o.chain.noise_nT = noise;
+  o.height_m = cfg_.height_m;
+  targets_ = std::make_unique<TargetFinder>(
+      o, &board_, [this](std::string line) { mailbox_.Post(LineClass::kTarget, line); });
+  spdlog::info("targets: the live chain runs (threshold {} σ, window {} m)",
+               o.chain.threshold_sigma, o.chain.window_m);
 }
 
 void Daemon::Beat() {
@@ -479,6 +523,10 @@ void Daemon::Shutdown() {
   sd_notify(0, "STOPPING=1");
   sessions_->Stop();  // its postures so far stay on disk; it resumes on restart
   devices_->Stop();
+  if (targets_) {  // the candidates the rig had not yet left behind, fitted now
+    targets_->Finish();
+    DrainMailbox();  // their TARGET lines reach every output before it closes
+  }
   capture_.reset();  // flushes
   spdlog::info("stopped: {} frames, {} tensors", board_.Get(Counter::kFrames),
                board_.Get(Counter::kTensors));

@@ -12,6 +12,7 @@
 //   RotatingCapture the raw capture, rotated by size and age
 //   FanOut         the outputs (Sinks): the TCP stream, the file
 //   SessionManager the calibration session (SessionRunner)
+//   TargetFinder   the live target chain, in its own thread ([targets] enabled)
 // Threads and queues: docs/daemon.md. Signals only set flags that Step() reads.
 //
 //   Daemon d("/etc/tensorcal/tensorcal.toml");
@@ -37,6 +38,7 @@
 #include "daemon/session_manager.h"
 #include "daemon/status_board.h"
 #include "daemon/stream_sink.h"
+#include "daemon/target_finder.h"
 #include "rig/position_track.h"
 #include "rig/processor.h"
 
@@ -94,6 +96,7 @@ class Daemon {
   void Reload(bool by_signal);
   void Reopen(const Config& next);
   void ApplyCalibration(const Config& c, bool announce);
+  void StartTargets(const calib::Calibration& cal);
   void Beat();
   void Shutdown();
 
@@ -116,6 +119,9 @@ class Daemon {
   Mailbox mailbox_;
   RecordBox records_;  // the platform's, from the session thread
   std::unique_ptr<SessionManager> sessions_;
+  // [targets] enabled: the live chain, from the first calibration in force (its
+  // noise sets the detection floor); fed each block's frames.
+  std::unique_ptr<TargetFinder> targets_;
   // The processing loop's scratch and clock.
   std::optional<int64_t> t0_;  // the stream's first frame (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;

@@ -88,6 +88,7 @@ Result<std::unique_ptr<adc::AdcDevice>> DeviceSet::MakeAdc(const Config& c) {
                     attitude = s.sim.attitude](double t) {
       return sim::FieldsInPlatform(scenario, world, t, attitude(t));
     };
+    s.sim.fields_origin_mono_ns = gnss_->survey_start_mono_ns();
   }
   s.playback = playback_;
   return drivers::Open<drivers::Kind::kAdc>(c.adc_driver, s);

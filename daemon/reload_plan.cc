@@ -11,6 +11,7 @@ ReloadPlan PlanReload(const Config& running, const Config& next) {
   p.reopen_adc = Reopens(p.changes, "adc");
   p.reopen_tmi = Reopens(p.changes, "tmi");
   p.reopen_gnss = Reopens(p.changes, "gnss");
+  p.restart_targets = Reopens(p.changes, "targets");
   return p;
 }
 

@@ -14,6 +14,7 @@ struct ReloadPlan {
   bool reopen_adc = false;         // the card, the rig (channel map, rate), its simulator
   bool reopen_tmi = false;         // the magnetometer and its parser
   bool reopen_gnss = false;        // the receiver and the position track
+  bool restart_targets = false;    // the live target chain, with its new options
 };
 
 ReloadPlan PlanReload(const Config& running, const Config& next);

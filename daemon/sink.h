@@ -42,7 +42,9 @@ enum class LineClass {
   kStatus,
   kDropped,
   kError,
+  kTarget,  // added last: a queued line's class byte keeps its meaning
 };
+inline constexpr size_t kLineClasses = static_cast<size_t>(LineClass::kTarget) + 1;
 
 // One stream line. The text is exactly what the TCP stream sends, without the
 // newline; it lives for the duration of the Publish() call only (copy what you

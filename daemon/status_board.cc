@@ -80,6 +80,11 @@ void StatusBoard::SetTemperature(const rig::TemperatureReport& t) {
   temperature_ = t;
 }
 
+void StatusBoard::SetTargets(const rig::TargetsReport& t) {
+  std::lock_guard<std::mutex> l(mu_);
+  targets_ = t;
+}
+
 void StatusBoard::SetGnss(const rig::GnssReport& g) {
   std::lock_guard<std::mutex> l(mu_);
   gnss_ = g;
@@ -113,6 +118,7 @@ rig::StatusReport StatusBoard::Report() const {
   r.devices = devices_;
   r.temperature = temperature_;
   r.gnss = gnss_;
+  r.targets = targets_;
   r.clock = clock_;
   uint64_t stream_dropped = 0;
   for (const Sink* s : sinks_) {

@@ -61,6 +61,8 @@ class StatusBoard {
   // The receiver and the system clock (the processing loop, a few times a second).
   void SetGnss(const rig::GnssReport& g);
   void SetClock(const rig::ClockReport& c);
+  // The live target chain (its own thread, after each block it takes).
+  void SetTargets(const rig::TargetsReport& t);
   void Add(Counter c, uint64_t n = 1);
   void Set(Counter c, uint64_t v);
   uint64_t Get(Counter c) const;
@@ -77,6 +79,7 @@ class StatusBoard {
   std::optional<rig::TemperatureReport> temperature_;
   std::optional<rig::GnssReport> gnss_;
   std::optional<rig::ClockReport> clock_;
+  std::optional<rig::TargetsReport> targets_;
   std::array<uint64_t, static_cast<size_t>(Counter::kCount)> counters_{};
 };
 

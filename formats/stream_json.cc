@@ -1,6 +1,7 @@
 // The time stamps of the daemon's stream lines.
 #include "formats/stream_json.h"
 
+#include <cctype>
 #include <cstdio>
 #include <ctime>
 
@@ -32,6 +33,27 @@ std::string IsoTime(int64_t utc_ns) {
   put(17, tm.tm_sec, 2);
   put(20, ms, 3);
   return s;
+}
+
+std::optional<int64_t> ParseIsoTime(std::string_view text) {
+  std::tm tm{};
+  int ms = 0, used = 0;
+  const std::string t(text);
+  if (std::sscanf(t.c_str(), "%4d-%2d-%2dT%2d:%2d:%2d%n", &tm.tm_year, &tm.tm_mon,
+                  &tm.tm_mday, &tm.tm_hour, &tm.tm_min, &tm.tm_sec, &used) != 6)
+    return std::nullopt;
+  size_t at = static_cast<size_t>(used);
+  if (at < t.size() && t[at] == '.') {
+    int digits = 0;
+    for (++at; at < t.size() && std::isdigit(static_cast<unsigned char>(t[at])); ++at)
+      if (digits++ < 3) ms = ms * 10 + (t[at] - '0');
+    for (; digits < 3; ++digits) ms *= 10;
+  }
+  if (at + 1 != t.size() || t[at] != 'Z') return std::nullopt;
+  tm.tm_year -= 1900;
+  tm.tm_mon -= 1;
+  const std::time_t secs = timegm(&tm);
+  return int64_t{secs} * 1'000'000'000 + int64_t{ms} * 1'000'000;
 }
 
 }  // namespace tensorcal::formats

@@ -3,11 +3,15 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <string_view>
 
 namespace tensorcal::formats {
 
 // ISO 8601 UTC with milliseconds, from nanoseconds since the epoch.
 std::string IsoTime(int64_t utc_ns);
+// Back: "YYYY-MM-DDTHH:MM:SS[.fff]Z" to nanoseconds; nullopt when it is not that.
+std::optional<int64_t> ParseIsoTime(std::string_view text);
 
 }  // namespace tensorcal::formats

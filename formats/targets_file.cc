@@ -27,8 +27,11 @@ nlohmann::ordered_json Properties(const TargetRecord& r) {
   p["id"] = t.id;
   p["time"] = IsoTime(t.utc_ns);
   p["depth_m"] = Round(t.depth_m(), 1e-3);
-  p["moment_Am2"] = {Round(t.moment_enu.x(), 1e-4), Round(t.moment_enu.y(), 1e-4),
-                     Round(t.moment_enu.z(), 1e-4)};
+  // The magnitude is that of the published components, so a file written from
+  // TARGET lines (the daemon's) and one from the chain (the replay's) agree.
+  const calib::Vec3 m(Round(t.moment_enu.x(), 1e-4), Round(t.moment_enu.y(), 1e-4),
+                      Round(t.moment_enu.z(), 1e-4));
+  p["moment_Am2"] = {m.x(), m.y(), m.z()};
   p["sigma_east_m"] = Round(t.sigma_enu.x(), 1e-4);
   p["sigma_north_m"] = Round(t.sigma_enu.y(), 1e-4);
   p["sigma_depth_m"] = Round(t.sigma_enu.z(), 1e-4);
@@ -36,7 +39,7 @@ nlohmann::ordered_json Properties(const TargetRecord& r) {
   p["dipolarity"] = Round(t.dipolarity, 1e-3);
   p["calibration"] = r.calibration;
   // Added members beyond the required ones (readers ignore what they do not know).
-  p["moment_magnitude_Am2"] = Round(t.moment_enu.norm(), 1e-4);
+  p["moment_magnitude_Am2"] = Round(m.norm(), 1e-4);
   p["sigma_moment_Am2"] = {Round(t.sigma_moment.x(), 1e-4),
                            Round(t.sigma_moment.y(), 1e-4),
                            Round(t.sigma_moment.z(), 1e-4)};
@@ -45,7 +48,59 @@ nlohmann::ordered_json Properties(const TargetRecord& r) {
   return p;
 }
 
+// A feature's or a TARGET line's properties back; throws nlohmann's exceptions.
+TargetRecord FromProperties(const nlohmann::json& p) {
+  TargetRecord r;
+  r.target.id = p.at("id").get<int>();
+  r.target.utc_ns = ParseIsoTime(p.at("time").get<std::string>()).value_or(0);
+  r.target.position_enu.z() = -p.at("depth_m").get<double>();
+  for (int a = 0; a < 3; ++a)
+    r.target.moment_enu[a] = p.at("moment_Am2").at(a).get<double>();
+  r.target.sigma_enu =
+      calib::Vec3(p.at("sigma_east_m").get<double>(), p.at("sigma_north_m").get<double>(),
+                  p.at("sigma_depth_m").get<double>());
+  r.target.snr = p.at("snr").get<double>();
+  r.target.dipolarity = p.at("dipolarity").get<double>();
+  r.calibration = p.value("calibration", "");
+  if (p.contains("sigma_moment_Am2"))
+    for (int a = 0; a < 3; ++a)
+      r.target.sigma_moment[a] = p["sigma_moment_Am2"].at(a).get<double>();
+  r.target.frames_used = p.value("frames", size_t{0});
+  r.target.passes = p.value("passes", 1);
+  return r;
+}
+
 }  // namespace
+
+std::string TargetPropertiesJson(const TargetRecord& r) { return Properties(r).dump(); }
+
+Result<TargetRecord> TargetFromJson(const std::string& properties_json, double lat_deg,
+                                    double lon_deg) {
+  const nlohmann::json j = nlohmann::json::parse(properties_json, nullptr, false);
+  if (!j.is_object()) return Error("a target: not a JSON object");
+  try {
+    TargetRecord r = FromProperties(j);
+    r.lat_deg = lat_deg;
+    r.lon_deg = lon_deg;
+    return r;
+  } catch (const nlohmann::json::exception& e) {
+    return Error(std::string("a target: ") + e.what());
+  }
+}
+
+Result<TargetRecord> TargetFromLine(std::string_view line_json) {
+  const nlohmann::json j = nlohmann::json::parse(line_json, nullptr, false);
+  if (!j.is_object() || j.value("class", "") != "TARGET")
+    return Error("not a TARGET line: " + std::string(line_json.substr(0, 60)));
+  try {
+    TargetRecord r = FromProperties(j);
+    r.lat_deg = j.at("lat").get<double>();
+    r.lon_deg = j.at("lon").get<double>();
+    return r;
+  } catch (const nlohmann::json::exception& e) {
+    return Error(std::string("a TARGET line: ") + e.what());
+  }
+}
 
 std::string TargetsGeoJson(const std::vector<TargetRecord>& targets) {
   nlohmann::ordered_json fc;
@@ -100,20 +155,9 @@ Result<std::vector<TargetRecord>> ReadTargetsGeoJson(const std::string& path) {
   for (size_t k = 0; k < j["features"].size(); ++k) {
     try {
       const nlohmann::json& f = j["features"][k];
-      const nlohmann::json& p = f.at("properties");
-      TargetRecord r;
+      TargetRecord r = FromProperties(f.at("properties"));
       r.lon_deg = f.at("geometry").at("coordinates").at(0).get<double>();
       r.lat_deg = f.at("geometry").at("coordinates").at(1).get<double>();
-      r.target.id = p.at("id").get<int>();
-      r.target.position_enu.z() = -p.at("depth_m").get<double>();
-      for (int a = 0; a < 3; ++a)
-        r.target.moment_enu[a] = p.at("moment_Am2").at(a).get<double>();
-      r.target.sigma_enu = calib::Vec3(p.at("sigma_east_m").get<double>(),
-                                       p.at("sigma_north_m").get<double>(),
-                                       p.at("sigma_depth_m").get<double>());
-      r.target.snr = p.at("snr").get<double>();
-      r.target.dipolarity = p.at("dipolarity").get<double>();
-      r.calibration = p.value("calibration", "");
       out.push_back(std::move(r));
     } catch (const nlohmann::json::exception& e) {
       return Error(path + ": feature " + std::to_string(k + 1) + ": " + e.what());

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "common/result.h"
@@ -23,6 +24,18 @@ struct TargetRecord {
 };
 
 enum class TargetsFormat { kGeoJson, kCsv };
+
+// A target's properties, in order: id, time, depth_m, moment_Am2, sigma_east_m,
+// sigma_north_m, sigma_depth_m, snr, dipolarity, calibration, then the added
+// members. The one definition the file's features and the stream's TARGET line
+// share. Returned as JSON text of one object.
+std::string TargetPropertiesJson(const TargetRecord& r);
+// Back from such an object (a feature's properties or a TARGET line) with its
+// lon and lat; the error names what is missing.
+Result<TargetRecord> TargetFromJson(const std::string& properties_json, double lat_deg,
+                                    double lon_deg);
+// A stream TARGET line (rig::TargetLine) back: its properties, lat and lon.
+Result<TargetRecord> TargetFromLine(std::string_view line_json);
 
 // The properties every feature carries, in order (the CSV's columns after lat, lon).
 std::string TargetsGeoJson(const std::vector<TargetRecord>& targets);

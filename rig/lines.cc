@@ -157,6 +157,18 @@ std::string SessionLine(std::string_view name, std::string_view state, uint64_t 
   return w.End().Take();
 }
 
+std::string TargetLine(const formats::TargetRecord& r, uint64_t seq) {
+  nlohmann::ordered_json j;
+  j["class"] = "TARGET";
+  const nlohmann::ordered_json props =
+      nlohmann::ordered_json::parse(formats::TargetPropertiesJson(r));
+  for (const auto& [k, v] : props.items()) j[k] = v;
+  j["lat"] = std::round(r.lat_deg * 1e8) / 1e8;  // 1 mm, as in the targets file
+  j["lon"] = std::round(r.lon_deg * 1e8) / 1e8;
+  j["seq"] = seq;
+  return j.dump();
+}
+
 std::string CalibrationLine(std::string_view id, std::string_view method, bool pass,
                             std::span<const double> tmi_rmse_nT) {
   JsonWriter w;
@@ -203,6 +215,16 @@ void WriteClock(JsonWriter& w, const std::optional<ClockReport>& c) {
   w.End();
 }
 
+void WriteTargets(JsonWriter& w, const std::optional<TargetsReport>& t) {
+  if (!t) return;
+  w.Key("targets").Begin().Key("state").Str(t->state).Key("found").Uint(t->found);
+  w.Key("updates").Uint(t->updates).Key("candidates").Uint(t->candidates);
+  w.Key("rejected").Uint(t->rejected).Key("frames").Uint(t->frames);
+  w.Key("skipped").Uint(t->skipped).Key("dropped").Uint(t->dropped);
+  if (!t->last_rejected.empty()) w.Key("last_rejected").Str(t->last_rejected);
+  w.End();
+}
+
 std::string StatusMembers(const StatusReport& s) {
   JsonWriter w;
   w.Begin().Key("session").Str(s.session).Key("calibration").Str(s.calibration);
@@ -212,6 +234,7 @@ std::string StatusMembers(const StatusReport& s) {
   WriteTemperature(w, s.temperature);
   WriteGnss(w, s.gnss);
   WriteClock(w, s.clock);
+  WriteTargets(w, s.targets);
   return w.End().Take();
 }
 
@@ -224,6 +247,7 @@ std::string StatusLine(const StatusReport& s, const ClientReport& c) {
   WriteGnss(w, s.gnss);
   WriteParts(w, "outputs", s.outputs, false);
   w.Key("session").Str(s.session);
+  WriteTargets(w, s.targets);
   WriteTemperature(w, s.temperature);  // where the server's sorted members put it
   w.Key("client").Begin().Key("sent").Uint(c.sent);
   w.Key("dropped").Uint(c.dropped).Key("queued").Uint(c.queued).End();

@@ -17,6 +17,7 @@
 #include <string_view>
 #include <vector>
 
+#include "formats/targets_file.h"
 #include "rig/tensor_frame.h"
 
 namespace tensorcal::rig {
@@ -76,6 +77,13 @@ std::string SessionLine(std::string_view name, std::string_view state, uint64_t 
 std::string CalibrationLine(std::string_view id, std::string_view method, bool pass,
                             std::span<const double> tmi_rmse_nT);
 
+// A buried target found (docs/targets.md): {"class":"TARGET", then the targets
+// file's properties (id, time, depth_m, moment_Am2, sigma_east_m, sigma_north_m,
+// sigma_depth_m, snr, dipolarity, calibration, …), "lat":…,"lon":…,"seq":…}.
+// seq counts TARGET lines; a target seen again by a later pass comes again with
+// its id and more passes.
+std::string TargetLine(const formats::TargetRecord& r, uint64_t seq);
+
 // What STATUS says of one device or output: "ok", or what went wrong.
 struct PartState {
   std::string key{};         // "adc", "tmi", "platform"; "stream", "file", "capture"
@@ -112,6 +120,20 @@ struct ClockReport {
   double offset_s = 0, est_error_s = 0, max_error_s = 0;
   std::string warning{};  // when not synchronised
 };
+// STATUS's `targets`, when [targets] enabled: the live chain (docs/targets.md).
+struct TargetsReport {
+  // "ok"; "waiting: no calibration" / "no fix" / "no heading" while the frames
+  // can give no target, with the reason in words.
+  std::string state{};
+  uint64_t found = 0;           // targets reported (an update is not a new one)
+  uint64_t updates = 0;         // targets seen again by a later pass
+  uint64_t candidates = 0;      // peaks that reached a fit
+  uint64_t rejected = 0;        // fits refused (too deep, above ground, …)
+  uint64_t frames = 0;          // frames the chain took
+  uint64_t skipped = 0;         // frames it could not use (no calibration, fix, heading)
+  uint64_t dropped = 0;         // frames lost because the chain fell behind
+  std::string last_rejected{};  // why the last candidate was refused ("" : none)
+};
 struct StatusReport {
   std::string session = "idle";
   std::string calibration{};
@@ -121,6 +143,7 @@ struct StatusReport {
   std::optional<TemperatureReport> temperature{};
   std::optional<GnssReport> gnss{};
   std::optional<ClockReport> clock{};
+  std::optional<TargetsReport> targets{};
 };
 struct ClientReport {
   uint64_t sent = 0, dropped = 0, queued = 0, clients = 0;
@@ -130,12 +153,14 @@ struct ClientReport {
 //  [,"temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…
 //  [,"warning":…]}][,"gnss":{"driver":…,"state":…,"fix":…,"age_s":…,
 //  "latency_s":…,"satellites":…,"reports":…,"reconnects":…}][,"clock":{
-//  "synchronised":…,"offset_s":…,"est_error_s":…,"max_error_s":…[,"warning":…]}]}.
+//  "synchronised":…,"offset_s":…,"est_error_s":…,"max_error_s":…[,"warning":…]}]
+//  [,"targets":{"state":…,"found":…,"updates":…,"candidates":…,"rejected":…,
+//  "frames":…,"skipped":…,"dropped":…[,"last_rejected":…]}]}.
 std::string StatusMembers(const StatusReport& s);
 // The whole line, as the stream sends it today (members sorted by name, as the
 // server's JSON round trip left them): {"class":"STATUS","calibration":…,
 // [,"clock":{…}],"counters":{…},"devices":{…}[,"gnss":{…}],"outputs":{…},
-// "session":…[,"temperature":{…}],
+// "session":…[,"targets":{…}][,"temperature":{…}],
 // "client":{…},"clients":N}
 std::string StatusLine(const StatusReport& s, const ClientReport& c);
 

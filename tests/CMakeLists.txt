@@ -178,3 +178,11 @@ add_executable(locate_accuracy_test locate_accuracy_test.cc)
 target_link_libraries(locate_accuracy_test PRIVATE tensorcal_testing tensorcal_locate)
 gtest_discover_tests(locate_accuracy_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
   LABELS targets)
+# Targets live: a forked tensorcald, a real broker, and the replay of its capture.
+add_executable(targets_daemon_test targets_daemon_test.cc)
+target_link_libraries(targets_daemon_test PRIVATE tensorcal_testing tensorcal_mqtt
+  tensorcal_locate)
+add_dependencies(targets_daemon_test tensorcald tensorcal)
+target_compile_definitions(targets_daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
+gtest_discover_tests(targets_daemon_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300
+  LABELS targets)

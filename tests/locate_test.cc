@@ -345,11 +345,10 @@ void Accumulate(const Plan& p, const Options& o, uint64_t seed, Errors* e) {
     EXPECT_NEAR(t->snr, snr, 0.05 * snr) << seed;
     EXPECT_EQ(t->utc_ns, near.utc_ns) << seed;
   }
+  // Ids 1, 2, … in the order the targets were first reported; utc_ns is the
+  // closest approach of every pass, which a later pass can make later.
   for (size_t i = 0; i < s.targets.size(); ++i) {
     EXPECT_EQ(s.targets[i].id, static_cast<int>(i + 1));
-    if (i > 0) {
-      EXPECT_GT(s.targets[i].utc_ns, s.targets[i - 1].utc_ns);
-    }
   }
 }
 

@@ -39,6 +39,8 @@ const char* TopicOf(LineClass c) {
       return "session";
     case LineClass::kCalibration:
       return "calibration";
+    case LineClass::kTarget:  // QoS 1 like the rest, not retained: each is news
+      return "target";
     default:
       return nullptr;
   }
@@ -221,8 +223,8 @@ struct MqttSink::Conn {
   };
   MqttSink* sink = nullptr;
   BrokerAddress addr;
-  std::string prefix;                                              // tensorcal/<rig_id>/
-  std::string topics[static_cast<size_t>(LineClass::kError) + 1];  // by class
+  std::string prefix;                // tensorcal/<rig_id>/
+  std::string topics[kLineClasses];  // by class
   std::unique_ptr<DiskQueue> queue;
   mosquitto* mosq = nullptr;
   enum class State { kIdle, kConnecting, kConnected } state = State::kIdle;

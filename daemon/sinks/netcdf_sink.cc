@@ -4,6 +4,7 @@
 #include <pthread.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <ctime>
 #include <filesystem>
 
@@ -54,6 +55,7 @@ void NetcdfSink::Publish(std::span<const Line> lines) {
   {
     std::lock_guard<std::mutex> l(mu_);
     for (const Line& line : lines) {
+      if (line.cls == LineClass::kTarget) target_lines_.emplace_back(line.json);
       if (line.cls != LineClass::kTensor || !line.frame) continue;
       if (queue_.size() >= o_.queue_frames) {
         ++lost;
@@ -109,9 +111,12 @@ void NetcdfSink::Run() {
                      [&] { return stop_ || queue_.size() >= 4096; });
       stopping = stop_;
       taken_.swap(queue_);
+      targets_taken_.swap(target_lines_);
     }
     Write(taken_);
     taken_.clear();
+    WriteTargets(targets_taken_);  // after their frames: the file they go beside exists
+    targets_taken_.clear();
     const auto now = std::chrono::steady_clock::now();
     if (w_ && (stopping || now - last_flush_ >= every)) {
       last_flush_ = now;
@@ -149,6 +154,37 @@ void NetcdfSink::Write(const std::vector<rig::TensorFrame>& frames) {
       written_ += run.size();
     }
     from = to;
+  }
+}
+
+// Each target into the list of the file open when it was first reported; every
+// list that changed is written again, whole, beside its file.
+void NetcdfSink::WriteTargets(const std::vector<std::string>& lines) {
+  std::vector<std::string> changed;
+  for (const std::string& line : lines) {
+    auto r = formats::TargetFromLine(line);
+    if (!r || (!w_ && !file_of_target_.count(r->target.id))) {
+      Fail(r ? "a target arrived before any survey file" : r.error());
+      continue;
+    }
+    const auto at = file_of_target_.emplace(r->target.id, w_ ? w_->path() : "").first;
+    std::vector<formats::TargetRecord>& list = targets_by_file_[at->second];
+    auto same = std::find_if(list.begin(), list.end(),
+                             [&](const auto& t) { return t.target.id == r->target.id; });
+    if (same == list.end()) {
+      list.push_back(*r);
+    } else {
+      *same = *r;
+    }
+    if (std::find(changed.begin(), changed.end(), at->second) == changed.end())
+      changed.push_back(at->second);
+  }
+  for (const std::string& nc : changed) {
+    const std::string path = fs::path(nc).replace_extension(".targets.geojson").string();
+    if (Status s = formats::WriteTargetsFile(path, targets_by_file_[nc],
+                                             formats::TargetsFormat::kGeoJson);
+        !s)
+      Fail(s.error());
   }
 }
 

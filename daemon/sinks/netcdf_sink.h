@@ -9,6 +9,11 @@
 //   (*sink)->SetCalibration(id, json);   // before frames carrying id arrive
 //   fan_out.Add(std::move(*sink));
 //
+// The TARGET lines (the live target chain, docs/targets.md) go beside the file
+// open when a target is first reported, as NAME.targets.geojson, rewritten
+// whole and renamed over the old one after each new or updated target, so the
+// file is readable at every instant, also after a power cut.
+//
 // Durability: the file is written and nc_sync'ed every flush_s, so a power cut
 // or a SIGKILL loses at most the frames of the last flush_s seconds, and the
 // file opens with the frames up to the last flush.
@@ -29,6 +34,7 @@
 
 #include "common/result.h"
 #include "daemon/sink.h"
+#include "formats/targets_file.h"
 #include "rig/netcdf_writer.h"
 
 namespace tensorcal::daemon {
@@ -66,6 +72,7 @@ class NetcdfSink final : public Sink {
   explicit NetcdfSink(NetcdfSinkOptions o);
   void Run();
   void Write(const std::vector<rig::TensorFrame>& frames);
+  void WriteTargets(const std::vector<std::string>& lines);
   Status Open(const std::string& calibration_id);
   void Fail(const std::string& why);
 
@@ -79,6 +86,10 @@ class NetcdfSink final : public Sink {
   mutable std::mutex mu_;
   std::condition_variable wake_;
   std::vector<rig::TensorFrame> queue_;
+  std::vector<std::string> target_lines_, targets_taken_;  // TARGET lines, in order
+  // The sink thread's: each file's targets, and which file holds a target's id.
+  std::map<std::string, std::vector<formats::TargetRecord>> targets_by_file_;
+  std::map<int, std::string> file_of_target_;
   std::map<std::string, std::string> calibrations_;  // id -> JSON
   std::vector<std::string> files_;
   SinkHealth health_;

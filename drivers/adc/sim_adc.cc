@@ -21,6 +21,9 @@ class SimAdc final : public AdcDevice {
   Status Start() override {
     running_ = true;
     start_ = std::chrono::steady_clock::now();
+    fields_offset_s_ = o_.real_time && o_.fields_origin_mono_ns
+                           ? (Timestamp::Now().mono_ns - o_.fields_origin_mono_ns) / 1e9
+                           : 0;
     frame_ = 0;
     return Status::Ok();
   }
@@ -97,7 +100,7 @@ class SimAdc final : public AdcDevice {
       const double t = frame_ / static_cast<double>(o_.adc.rate_hz);
       std::array<calib::Vec3, calib::kSensors> field;
       if (o_.fields) {
-        field = o_.fields(t);
+        field = o_.fields(t + fields_offset_s_);
       } else {
         field.fill(o_.attitude(t).transpose() *
                    (sim::TotalFieldAt(o_.scenario, t) * dir));
@@ -143,6 +146,7 @@ class SimAdc final : public AdcDevice {
   bool running_ = false;
   std::chrono::steady_clock::time_point start_;
   uint64_t frame_ = 0, lost_ = 0;
+  double fields_offset_s_ = 0;  // Start on the fields' clock
   bool unplugged_ = false, replugged_ = false, gap_ = false;
   AdcCounters counters_;
 };

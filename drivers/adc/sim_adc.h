@@ -37,6 +37,10 @@ struct SimAdcOptions {
   // survey with its gradient and buried targets). Set, it replaces the
   // uniform field of the scenario turned by `attitude`.
   std::function<std::array<calib::Vec3, calib::kSensors>(double t_s)> fields;
+  // Real time: `fields` is asked at seconds since this monotonic instant (the
+  // simulated receiver's start, so both see the rig at one place), not since
+  // Start. 0: since Start.
+  int64_t fields_origin_mono_ns = 0;
   // Pace frames to the wall clock (true), or produce rate·timeout worth per Poll.
   bool real_time = true;
   double temperature_c = 25;  // on channel 12 without scenario.temperature

@@ -71,6 +71,8 @@ class GnssSource {
   // The survey pattern a simulated receiver follows (nullptr for a real one),
   // so that a simulated card can see the ground along the same path.
   virtual const sim::SurveyPattern* survey() const { return nullptr; }
+  // Its t = 0 on the monotonic clock (0 for a real one).
+  virtual int64_t survey_start_mono_ns() const { return 0; }
 };
 
 struct GpsdOptions {

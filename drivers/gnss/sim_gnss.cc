@@ -38,6 +38,7 @@ class SimGnss final : public GnssSource {
   const GnssCounters& counters() const override { return counters_; }
   std::string name() const override { return "gnss sim"; }
   const sim::SurveyPattern* survey() const override { return &o_; }
+  int64_t survey_start_mono_ns() const override { return start_.mono_ns; }
 
  private:
   Tpv Report(int64_t dt_ns, const Timestamp& now) {

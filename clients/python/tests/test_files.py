@@ -147,3 +147,31 @@ def test_read_netcdf_refuses_a_file_without_time(tmp_path):
         ds.createVariable("v", "f8", ("n",))[:] = [1, 2]
     with pytest.raises(ValueError, match="x.nc: no 'time' variable"):
         tensorcal.read_netcdf(tmp_path / "x.nc")
+
+
+def test_read_targets_gives_a_row_per_feature_with_its_properties(run, tmp_path):
+    # A small survey over two buried targets, replayed with a calibration, located.
+    (tmp_path / "s.toml").write_text(
+        '[adc]\ndriver = "sim"\nrate_hz = 500\n'
+        '[gnss]\ndriver = "sim"\nsim_line_length_m = 30\nsim_line_spacing_m = 2\n'
+        '[[sim.target]]\nlat = 52.0000899\nlon = 5.0000146\ndepth_m = 0.7\n'
+        'moment_Am2 = [0.3, 0.5, -0.8]\n'
+        '[[sim.target]]\nlat = 52.0001979\nlon = 5.0000146\ndepth_m = 0.9\n'
+        'moment_Am2 = [-0.5, 0.2, 0.9]\n')
+    run("simulate --paper --seed 3 --out p.csv")
+    run("calibrate --postures p.csv --out c.json")
+    run("record-sim --config s.toml --seconds 31 --out s.tcap")
+    run("replay --capture s.tcap --calibration c.json --format netcdf --out s.nc")
+    run("targets --netcdf s.nc --out t.geojson")
+    doc = json.loads((tmp_path / "t.geojson").read_text())
+    t = tensorcal.read_targets(tmp_path / "t.geojson")
+    assert len(t) == len(doc["features"]) == 2
+    first = doc["features"][0]
+    assert t["lon"][0] == first["geometry"]["coordinates"][0]
+    assert t["depth_m"][0] == first["properties"]["depth_m"]
+    assert t["moment_up_Am2"][0] == first["properties"]["moment_Am2"][2]
+    assert str(t["time"].dtype) == "datetime64[ns, UTC]"
+    assert abs(t["lat"][0] - 52.0000899) < 2e-6 and abs(t["depth_m"][0] - 0.7) < 0.1
+    with pytest.raises(ValueError, match="not a GeoJSON FeatureCollection"):
+        (tmp_path / "bad.geojson").write_text('{"type": "Feature"}')
+        tensorcal.read_targets(tmp_path / "bad.geojson")

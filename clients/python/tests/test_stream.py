@@ -32,6 +32,9 @@ def test_every_class_parses_to_its_type_and_keeps_unknown_members():
         '{"class":"DROPPED","lines":12}': (stream.Dropped, "lines", 12),
         '{"class":"ERROR","message":"unknown command"}': (stream.Error, "message",
                                                           "unknown command"),
+        '{"class":"TARGET","id":3,"time":"2026-12-13T00:00:05.000Z","depth_m":0.8,'
+        '"moment_Am2":[0.3,0.5,-0.8],"passes":2,"lat":52.1,"lon":5.2,"seq":4}': (
+            stream.Target, "moment_Am2", [0.3, 0.5, -0.8]),
     }
     for text, (cls, member, value) in cases.items():
         line = tensorcal.parse_line(text)

@@ -7,13 +7,15 @@
     cal = Calibration.load("calibration.json")
     out = cal.apply(raw)                  # raw: (N, 4, 3) in nT
     out["tensor"], out.tmi                # (N, 3, 3) nT/m, (N,) nT
+    targets = read_targets("day.targets.geojson")   # a row per buried target
 
 Only the standard library is needed to import the package and read the stream;
 `Calibration.apply` needs numpy, the readers pandas (and netCDF4 or xarray).
 """
 
 from tensorcal.calibration import Applied, Calibration, SensorParams
-from tensorcal.files import raw_vectors, read_ndjson, read_netcdf, read_postures
+from tensorcal.files import (raw_vectors, read_ndjson, read_netcdf, read_postures,
+                             read_targets)
 from tensorcal.stream import Stream, parse_line
 
 __all__ = [
@@ -26,5 +28,6 @@ __all__ = [
     "read_ndjson",
     "read_netcdf",
     "read_postures",
+    "read_targets",
 ]
 __version__ = "0.1.0"

@@ -187,3 +187,32 @@ def _times(tvar, netCDF4, pd, np):
                              only_use_cftime_datetimes=False,
                              only_use_python_datetimes=True)
     return pd.to_datetime(list(dates), utc=True)
+
+
+def read_targets(path):
+    """A targets GeoJSON (``tensorcal targets``, ``replay --targets``, or the
+    daemon's ``NAME.targets.geojson``) as a DataFrame: a row per target with lat,
+    lon, its properties, and moment_east/north/up_Am2; ``time`` as UTC datetimes.
+
+        t = tensorcal.read_targets("day.targets.geojson")
+        t[["id", "lat", "lon", "depth_m", "sigma_depth_m", "dipolarity"]]
+    """
+    pd = _pandas()
+    with open(path, encoding="utf-8") as f:
+        doc = json.load(f)
+    if doc.get("type") != "FeatureCollection":
+        raise ValueError(f"{path}: not a GeoJSON FeatureCollection")
+    rows = []
+    for k, feature in enumerate(doc.get("features", [])):
+        try:
+            lon, lat = feature["geometry"]["coordinates"][:2]
+            props = dict(feature["properties"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"{path}: feature {k + 1}: {e}") from None
+        east, north, up = props.pop("moment_Am2", [None, None, None])
+        rows.append({"lat": lat, "lon": lon, **props, "moment_east_Am2": east,
+                     "moment_north_Am2": north, "moment_up_Am2": up})
+    df = pd.DataFrame(rows)
+    if "time" in df:
+        df["time"] = pd.to_datetime(df["time"], utc=True)
+    return df

@@ -107,6 +107,26 @@ class Error(Line):
     message: Optional[str] = None
 
 
+@dataclasses.dataclass
+class Target(Line):
+    """A buried target found (docs/targets.md); a later pass sends it again with
+    its id and more passes."""
+
+    id: Optional[int] = None
+    time: Optional[str] = None  # ISO 8601 UTC of the closest approach
+    depth_m: Optional[float] = None  # below the ground surface
+    moment_Am2: Optional[List[float]] = None  # east, north, up
+    sigma_east_m: Optional[float] = None
+    sigma_north_m: Optional[float] = None
+    sigma_depth_m: Optional[float] = None
+    snr: Optional[float] = None
+    dipolarity: Optional[float] = None  # 0..1: 1 a compact object
+    calibration: Optional[str] = None
+    lat: Optional[float] = None
+    lon: Optional[float] = None
+    seq: Optional[int] = None
+
+
 CLASSES = {
     "VERSION": Version,
     "TENSOR": Tensor,
@@ -116,6 +136,7 @@ CLASSES = {
     "CALIBRATION": Calibration,
     "DROPPED": Dropped,
     "ERROR": Error,
+    "TARGET": Target,
 }
 
 Parsed = Union[Line, Dict[str, Any]]

@@ -1,0 +1,55 @@
+// TargetChain: the processing path's frames through the target chain
+// (locate/, docs/targets.md), block by block. Frames that can give a target (a
+// calibration in force, a fix, a heading) go in the local east-north-up frame
+// of the survey's first usable fix; targets come back onto the earth, kept by
+// id. The daemon's live finder runs it in its own thread and `tensorcal replay
+// --targets` runs it inline: one piece of code, so the two cannot disagree.
+//
+//   TargetChain chain(options, cfg.height_m);
+//   for (block of frames) for (const auto& r : chain.Add(block)) publish(r);
+//   for (const auto& r : chain.Finish()) publish(r);   // the survey's end
+//   chain.targets();                                    // all of them, by id
+#pragma once
+
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "formats/targets_file.h"
+#include "locate/live.h"
+#include "locate/local_frame.h"
+#include "rig/tensor_frame.h"
+
+namespace tensorcal::rig {
+
+class TargetChain {
+ public:
+  TargetChain(const locate::Options& o, double height_m);
+  // Returns the targets these frames completed or changed (an update keeps its id).
+  std::vector<formats::TargetRecord> Add(std::span<const TensorFrame> frames);
+  // Every open candidate fitted now. No Add after it.
+  std::vector<formats::TargetRecord> Finish();
+  const std::vector<formats::TargetRecord>& targets() const { return found_; }
+  const locate::LiveCounters& counters() const { return live_.counters(); }
+  uint64_t skipped() const { return skipped_; }  // frames that could give no target
+  // Why the last block's frames gave the chain nothing ("" : they did not).
+  const std::string& idle_because() const { return idle_; }
+  bool started() const { return origin_.has_value(); }
+
+ private:
+  // False when the frame can give no target, with why: raw vectors would locate
+  // the sensors' own errors; without a fix or heading no place.
+  bool Take(const TensorFrame& f, locate::Frame* out, const char** why);
+  std::vector<formats::TargetRecord> Keep(const std::vector<locate::Target>& out);
+
+  double height_m_;
+  locate::LiveLocator live_;
+  std::optional<locate::LocalFrame> origin_;
+  std::vector<locate::Frame> taken_;  // reused
+  std::vector<formats::TargetRecord> found_;
+  std::string calibration_, idle_ = "no frames yet";
+  uint64_t skipped_ = 0;
+};
+
+}  // namespace tensorcal::rig
