@@ -67,23 +67,6 @@ std::string Header(const Survey& s, const RecordSurveyArgs& a) {
   return h.dump();
 }
 
-drivers::gnss::Tpv Fix(const drivers::gnss::SimGnssOptions& o, double t) {
-  const sim::SurveyPoint p = sim::SurveyAt(o, t);
-  drivers::gnss::Tpv r;
-  r.at = At(t);
-  r.utc_ns = r.at.utc_ns;
-  r.mode = 3;
-  r.lat_deg = p.lat_deg;
-  r.lon_deg = p.lon_deg;
-  r.alt_m = o.alt_m;
-  r.eph_m = o.eph_m;
-  r.epv_m = o.epv_m;
-  r.speed_m_s = o.speed_m_s;
-  r.track_deg = p.track_deg;
-  r.satellites = 12;
-  return r;
-}
-
 }  // namespace
 
 Result<daemon::Config> ReadRigConfig(const std::string& path) {
@@ -137,7 +120,9 @@ int RecordSurvey(const RecordSurveyArgs& a) {
       b.at = At(t_end);
       // The fixes up to one past the block, so that every frame lies between two.
       for (; next_fix / fix_rate <= t_end + 1 / fix_rate; ++next_fix)
-        (*w)->Add(capture::GnssRecord(Fix(s.config.gnss_sim, next_fix / fix_rate)));
+        (*w)->Add(capture::GnssRecord(drivers::gnss::SimFix(
+            s.config.gnss_sim, next_fix / fix_rate, At(next_fix / fix_rate).utc_ns,
+            At(next_fix / fix_rate))));
       for (; next_tmi / 2.0 <= t_end; ++next_tmi) {  // the magnetometer at 2 Hz
         const double t = next_tmi / 2.0;
         (*w)->Add(capture::TmiLineRecord(

@@ -91,6 +91,10 @@ struct SimGnssOptions : sim::SurveyPattern {
   bool IsValid(std::string* error) const;
 };
 
+// The simulated receiver's report of the pattern at t_s seconds, a 3-D fix
+// stamped utc_ns and arriving at `at` (the receiver, and record-sim --config).
+Tpv SimFix(const SimGnssOptions& o, double t_s, int64_t utc_ns, const Timestamp& at);
+
 // Where the pattern is t_s seconds after it started (pure, for tests and maps).
 using sim::SurveyAt;
 using sim::SurveyPoint;

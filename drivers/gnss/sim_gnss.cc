@@ -42,21 +42,8 @@ class SimGnss final : public GnssSource {
 
  private:
   Tpv Report(int64_t dt_ns, const Timestamp& now) {
-    const SurveyPoint p = SurveyAt(o_, dt_ns / 1e9);
-    Tpv t;
-    t.utc_ns = start_.utc_ns + dt_ns;
-    t.mode = 3;
-    t.lat_deg = p.lat_deg;
-    t.lon_deg = p.lon_deg;
-    t.alt_m = o_.alt_m;
-    t.eph_m = o_.eph_m;
-    t.epv_m = o_.epv_m;
-    t.speed_m_s = o_.speed_m_s;
-    t.track_deg = p.track_deg;
-    t.satellites = 12;
-    t.at = now;
     ++counters_.reports;
-    return t;
+    return SimFix(o_, dt_ns / 1e9, start_.utc_ns + dt_ns, now);
   }
 
   SimGnssOptions o_;
@@ -67,6 +54,23 @@ class SimGnss final : public GnssSource {
 };
 
 }  // namespace
+
+Tpv SimFix(const SimGnssOptions& o, double t_s, int64_t utc_ns, const Timestamp& at) {
+  const SurveyPoint p = SurveyAt(o, t_s);
+  Tpv t;
+  t.utc_ns = utc_ns;
+  t.mode = 3;
+  t.lat_deg = p.lat_deg;
+  t.lon_deg = p.lon_deg;
+  t.alt_m = o.alt_m;
+  t.eph_m = o.eph_m;
+  t.epv_m = o.epv_m;
+  t.speed_m_s = o.speed_m_s;
+  t.track_deg = p.track_deg;
+  t.satellites = 12;
+  t.at = at;
+  return t;
+}
 
 Result<std::unique_ptr<GnssSource>> MakeSimGnss(const SimGnssOptions& options) {
   std::string why;
