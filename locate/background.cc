@@ -8,13 +8,18 @@
 // trimmed while the track still turns (1° within a metre): there the sensors'
 // offsets swing through the regional gradient and through the rig's own
 // residual field in P, which no background along the track can follow.
+//
+// All of it is a stream (stream.h): a bin is given out as soon as the bins after
+// it can no longer change whether it is kept, which at the start of a pass is a
+// metre of track, within a pass at once, and at its end the rest of the turn.
 #include <algorithm>
 #include <cmath>
 
-#include "locate/internal.h"
 #include "locate/locate.h"
+#include "locate/stream.h"
 
 namespace tensorcal::locate {
+namespace detail {
 namespace {
 
 // A bin closes once the platform has turned this much since its first frame: its
@@ -34,55 +39,35 @@ double WrapDeg(double d) {
   return d;
 }
 
-struct Accumulator {
-  size_t first = 0, count = 0;
-  int64_t t0 = 0, dt_sum = 0;
-  double along0 = 0, along_sum = 0;
-  double h0 = 0, dh_sum = 0, roll0 = 0, pitch0 = 0, roll_sum = 0, pitch_sum = 0;
-  Vec3 c_sum, c_first, c_last;
-  std::array<Vec3, 4> b_sum;
-  bool gap_before = false;
+using Accumulator = Binner::Accumulator;
 
-  void Start(const Frame& f, size_t i, double along, bool gap) {
-    first = i;
-    count = 0;
-    t0 = f.utc_ns;
-    dt_sum = 0;
-    along0 = along;
-    along_sum = 0;
-    h0 = f.heading_deg;
-    dh_sum = 0;
-    roll0 = f.roll_deg;
-    pitch0 = f.pitch_deg;
-    roll_sum = pitch_sum = 0;
-    c_sum.setZero();
-    c_first = f.centre_enu;
-    for (Vec3& b : b_sum) b.setZero();
-    gap_before = gap;
-    Add(f, along);
-  }
-  void Add(const Frame& f, double along) {
-    ++count;
-    dt_sum += f.utc_ns - t0;
-    along_sum += along;
-    dh_sum += WrapDeg(f.heading_deg - h0);
-    roll_sum += f.roll_deg;
-    pitch_sum += f.pitch_deg;
-    c_sum += f.centre_enu;
-    c_last = f.centre_enu;
-    for (int n = 0; n < 4; ++n) b_sum[n] += f.b[n];
-  }
-};
+void Accumulate(Accumulator& a, const Frame& f, double along) {
+  ++a.count;
+  a.dt_sum += f.utc_ns - a.t0;
+  a.along_sum += along;
+  a.dh_sum += WrapDeg(f.heading_deg - a.h0);
+  a.roll_sum += f.roll_deg;
+  a.pitch_sum += f.pitch_deg;
+  a.c_sum += f.centre_enu;
+  a.c_last = f.centre_enu;
+  for (int n = 0; n < 4; ++n) a.b_sum[n] += f.b[n];
+}
 
-// One bin before its background is removed: db holds the raw ENU vectors.
-struct Bin {
-  AnomalyFrame f;
-  double heading_deg = 0;
-  bool gap_before = false;
-};
+void Start(Accumulator& a, const Frame& f, size_t i, double along, bool gap) {
+  a = Accumulator{};
+  a.first = i;
+  a.t0 = f.utc_ns;
+  a.along0 = along;
+  a.h0 = f.heading_deg;
+  a.roll0 = f.roll_deg;
+  a.pitch0 = f.pitch_deg;
+  a.c_first = f.centre_enu;
+  a.gap_before = gap;
+  Accumulate(a, f, along);
+}
 
-Bin Close(const Accumulator& a) {
-  Bin bin;
+RawBin Close(const Accumulator& a) {
+  RawBin bin;
   const double inv = 1.0 / static_cast<double>(a.count);
   AnomalyFrame& f = bin.f;
   f.first = a.first;
@@ -111,100 +96,177 @@ bool Closes(const Accumulator& a, const Frame& f, double along, double step,
          std::abs(f.pitch_deg - a.pitch0) > kBinTurnDeg;
 }
 
-// The per-input-frame loop: only validity checks, one distance and sums.
-std::vector<Bin> BinFrames(const std::vector<Frame>& in, const Options& o,
-                           Background* bg) {
-  std::vector<Bin> bins;
-  bins.reserve(static_cast<size_t>(in.size() / 8) + 1);
-  const double gap_m = o.window_m / 4;
-  Accumulator acc;
-  bool open = false;
-  double along = 0;
-  for (size_t i = 0; i < in.size(); ++i) {
-    const Frame& f = in[i];
-    const Vec3& c = f.centre_enu;
-    if (!(std::isfinite(c.x()) && std::isfinite(c.y()) && std::isfinite(c.z()))) {
-      ++bg->skipped_no_fix;
-      continue;
-    }
-    if (!std::isfinite(f.heading_deg)) {
-      ++bg->skipped_no_heading;
-      continue;
-    }
-    if (!open) {
-      acc.Start(f, i, along, true);
-      open = true;
-      continue;
-    }
-    const double step = (c - acc.c_last).norm();
-    along += step;
-    if (Closes(acc, f, along, step, o)) {
-      bins.push_back(Close(acc));
-      acc.Start(f, i, along, step > gap_m);
-    } else {
-      acc.Add(f, along);
-    }
-  }
-  if (open) bins.push_back(Close(acc));
-  return bins;
-}
-
-// [begin, end) of each pass: a new one after a gap or once the heading has
-// turned kPassTurnDeg from the pass's first bin.
-std::vector<std::pair<size_t, size_t>> Passes(const std::vector<Bin>& bins) {
-  std::vector<std::pair<size_t, size_t>> passes;
-  size_t start = 0;
-  for (size_t k = 1; k <= bins.size(); ++k) {
-    if (k == bins.size() || bins[k].gap_before ||
-        std::abs(WrapDeg(bins[k].heading_deg - bins[start].heading_deg)) > kPassTurnDeg) {
-      passes.emplace_back(start, k);
-      start = k;
-    }
-  }
-  if (bins.empty()) passes.clear();
-  return passes;
-}
-
-// Whether the track still turns within a metre after (dir +1) or before (−1) bin
-// k of [begin, end): such ends of a pass are the rest of a turn, where the
-// sensors' offsets rotate through the regional gradient and no per-sensor
-// background along the track can hold.
-bool Turning(const std::vector<Bin>& bins, size_t k, size_t begin, size_t end, int dir) {
-  size_t j = k;
-  while (true) {
-    if (dir > 0 ? j + 1 >= end : j <= begin) break;
-    j = dir > 0 ? j + 1 : j - 1;
-    if (std::abs(bins[j].f.along_m - bins[k].f.along_m) >= kCalmTrackM) break;
-  }
-  return std::abs(WrapDeg(bins[j].heading_deg - bins[k].heading_deg)) > kCalmTurnDeg;
-}
-
 }  // namespace
 
-Background RemoveBackground(const std::vector<Frame>& frames, const Options& o) {
-  Background bg;
-  const std::vector<Bin> bins = BinFrames(frames, o, &bg);
-  bg.frames.reserve(bins.size());
-  std::vector<AnomalyFrame> pass;
-  for (auto [begin, end] : Passes(bins)) {
-    const size_t first = begin, last = end;
-    while (begin < end && Turning(bins, begin, first, last, +1)) ++begin;
-    while (end > begin && Turning(bins, end - 1, first, last, -1)) --end;
-    const double length =
-        end > begin ? bins[end - 1].f.along_m - bins[begin].f.along_m : 0;
-    if (length < o.window_m / 4) begin = end;
-    for (size_t k = first; k < begin; ++k) bg.skipped_turning += bins[k].f.count;
-    for (size_t k = end; k < last; ++k) bg.skipped_turning += bins[k].f.count;
-    if (begin == end) continue;
-    pass.clear();
-    for (size_t k = begin; k < end; ++k) {
-      pass.push_back(bins[k].f);
-      pass.back().segment = bg.segments;
-    }
-    detail::RemovePassBackground(pass, o);
-    bg.frames.insert(bg.frames.end(), pass.begin(), pass.end());
-    ++bg.segments;
+// The per-input-frame step: only validity checks, one distance and sums.
+std::optional<RawBin> Binner::Add(const Frame& f, size_t index) {
+  const Vec3& c = f.centre_enu;
+  if (!(std::isfinite(c.x()) && std::isfinite(c.y()) && std::isfinite(c.z()))) {
+    ++skipped_no_fix;
+    return std::nullopt;
   }
+  if (!std::isfinite(f.heading_deg)) {
+    ++skipped_no_heading;
+    return std::nullopt;
+  }
+  if (!open_) {
+    Start(acc_, f, index, along_, true);
+    open_ = true;
+    return std::nullopt;
+  }
+  const double step = (c - acc_.c_last).norm();
+  along_ += step;
+  if (!Closes(acc_, f, along_, step, o_)) {
+    Accumulate(acc_, f, along_);
+    return std::nullopt;
+  }
+  RawBin b = Close(acc_);
+  Start(acc_, f, index, along_, step > o_.window_m / 4);
+  return b;
+}
+
+std::optional<RawBin> Binner::Flush() {
+  if (!open_) return std::nullopt;
+  open_ = false;
+  return Close(acc_);
+}
+
+void PassCutter::Add(const RawBin& b, PassSink* sink) {
+  if (open_ &&
+      (b.gap_before || std::abs(WrapDeg(b.heading_deg - heading0_)) > kPassTurnDeg)) {
+    EndPass(sink);
+  }
+  if (!open_) {
+    open_ = true;
+    kept_ = false;
+    heading0_ = b.heading_deg;
+    q_.clear();
+    base_ = next_ = given_ = 0;
+    begin_.reset();
+    calm_.reset();
+  }
+  q_.push_back(b);
+  Classify(false, sink);
+}
+
+void PassCutter::Flush(PassSink* sink) {
+  if (open_) EndPass(sink);
+}
+
+// Whether the heading changes by more than kCalmTurnDeg between bin k and the
+// first bin kCalmTrackM after it (the last bin of the pass if none): the start
+// of a pass is the rest of a turn until it does not. *known: whether the bins
+// that decide it are in.
+bool PassCutter::TurningAhead(size_t k, bool at_end, bool* known) const {
+  const size_t total = base_ + q_.size();
+  const RawBin& at = q_[k - base_];
+  size_t j = k;
+  *known = false;
+  while (j + 1 < total) {
+    ++j;
+    if (q_[j - base_].f.along_m - at.f.along_m >= kCalmTrackM) {
+      *known = true;
+      break;
+    }
+  }
+  *known = *known || at_end;
+  return std::abs(WrapDeg(q_[j - base_].heading_deg - at.heading_deg)) > kCalmTurnDeg;
+}
+
+// The same looking back from bin k (to the pass's first bin if it is nearer):
+// the end of a pass is the start of a turn from its last calm bin on.
+bool PassCutter::TurningBehind(size_t k) const {
+  const RawBin& at = q_[k - base_];
+  size_t j = k;
+  while (j > base_) {
+    --j;
+    if (at.f.along_m - q_[j - base_].f.along_m >= kCalmTrackM) break;
+  }
+  return std::abs(WrapDeg(q_[j - base_].heading_deg - at.heading_deg)) > kCalmTurnDeg;
+}
+
+void PassCutter::Classify(bool at_end, PassSink* sink) {
+  const size_t total = base_ + q_.size();
+  while (next_ < total) {
+    if (!begin_) {
+      bool known = false;
+      const bool turning = TurningAhead(next_, at_end, &known);
+      if (!known) break;
+      if (turning) {
+        Drop(++next_);
+        continue;
+      }
+      begin_ = next_;
+      Drop(next_);
+    }
+    if (!TurningBehind(next_)) calm_ = next_;
+    ++next_;
+  }
+  Release(sink);
+  // A bin can go once it is given out and the one after it lies a metre behind
+  // every bin still to be classified: no look-back reaches past that one.
+  const double ref = q_[std::min(next_, total - 1) - base_].f.along_m;
+  while (q_.size() >= 2 && base_ < given_ && base_ < next_ &&
+         ref - q_[1].f.along_m >= kCalmTrackM) {
+    q_.pop_front();
+    ++base_;
+  }
+}
+
+void PassCutter::Drop(size_t upto) {
+  for (; given_ < upto; ++given_) skipped_turning += q_[given_ - base_].f.count;
+}
+
+// The calm bins once the pass is long enough to keep, in order.
+void PassCutter::Release(PassSink* sink) {
+  if (!begin_ || !calm_) return;
+  if (!kept_ &&
+      q_[*calm_ - base_].f.along_m - q_[*begin_ - base_].f.along_m >= o_.window_m / 4) {
+    kept_ = true;
+    segment_ = segments++;
+  }
+  if (!kept_) return;
+  for (; given_ <= *calm_; ++given_) {
+    AnomalyFrame f = q_[given_ - base_].f;
+    f.segment = segment_;
+    sink->Kept(f);
+  }
+}
+
+void PassCutter::EndPass(PassSink* sink) {
+  Classify(true, sink);
+  // What is left is the start of the turn, or a pass too short to keep.
+  Drop(base_ + q_.size());
+  open_ = false;
+  q_.clear();
+  if (kept_) sink->PassEnd(segment_);
+  kept_ = false;
+}
+
+}  // namespace detail
+
+Background RemoveBackground(const std::vector<Frame>& frames, const Options& o) {
+  struct Sink final : detail::PassSink {
+    explicit Sink(const Options& o) : pb(o) {}
+    void Kept(const AnomalyFrame& raw) override { pb.Add(raw, &out); }
+    void PassEnd(int) override { pb.EndPass(&out); }
+    detail::PassBackground pb;
+    std::vector<AnomalyFrame> out;
+  } sink(o);
+  sink.out.reserve(frames.size() / 8 + 1);
+  detail::Binner binner(o);
+  detail::PassCutter cutter(o);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (auto b = binner.Add(frames[i], i)) cutter.Add(*b, &sink);
+  }
+  if (auto b = binner.Flush()) cutter.Add(*b, &sink);
+  cutter.Flush(&sink);
+  Background bg;
+  bg.frames = std::move(sink.out);
+  bg.skipped_no_fix = binner.skipped_no_fix;
+  bg.skipped_no_heading = binner.skipped_no_heading;
+  bg.skipped_turning = cutter.skipped_turning;
+  bg.segments = cutter.segments;
   return bg;
 }
 

@@ -16,6 +16,11 @@ namespace tensorcal::locate {
 using calib::Mat3;
 using calib::Vec3;
 
+// Four zero vectors (an Eigen vector is not zeroed by value-initialisation).
+inline std::array<Vec3, 4> Zeros4() {
+  return {Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+}
+
 // μ0/(4π) in T·m/A, times 1e9 for nT.
 inline constexpr double kDipoleNt = 1e-7 * 1e9;
 

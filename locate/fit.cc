@@ -1,148 +1,106 @@
-// Stage 4: one dipole plus a constant ENU background fitted (Ceres, analytic
-// Jacobians) to the four sensors' anomaly vectors of every bin within window_m/2
-// of the first estimate, from every pass there.
+// Stage 4: the dipoles of a window fitted jointly (joint.h) to the four sensors'
+// measured vectors of every bin within window_m/2 of the target's estimate, from
+// every pass there; each pass's background is a line per sensor axis along the
+// track, estimated with every dipole of the window taken off. Stage 1's running
+// background, blind to the targets, follows a little of their slow 1/r³ tails
+// and reads a neighbour's skirt as background; a line fitted together with all
+// of them does neither, and a window that reaches a line's end needs nothing
+// from beyond it.
 //
 // Weights 1/(σ_n·noise_scale) make the cost the negative log-likelihood of white
 // noise, so the covariance is the inverse Fisher information at the solution.
 // Without the sensors' σ, a first fit with unit weights gives residuals whose
-// per-sensor 1.4826·median|r| (robust: bins far from the target, most of the
-// window, are pure noise even if the source is not a dipole) weights the next.
+// per-sensor 1.4826·median|r| (robust: most of the window is pure noise even if
+// a source is not a dipole) weights the next.
 //
-// Stage 1's background, blind to the target, follows a little of its slow 1/r³
-// tails (more the deeper the target), which a fit with a constant background
-// reads as a shallower source. So after each fit the background of the passes
-// around the window is estimated again from the measured vectors less the
-// fitted dipole, and the fit repeated, until the position moves by less than a
-// quarter of its σ.
+// Bins far from every dipole carry the background, and little else: runs of them
+// are averaged into one (as long as a tenth of their distance from the nearest
+// dipole), which the two-point rule of the model still integrates exactly to the
+// third derivative, so a fit costs what the bins near the dipoles cost.
 //
-// Dipolarity: with E0 the weighted residual energy of the background alone (its
-// best constant) and E1 that of the fit, and their noise expectations ν0 = N − 3,
-// ν1 = N − 9 (N values), the signal energy is E0 − ν0 and the part a dipole
-// leaves unexplained E1 − ν1: dipolarity = 1 − (E1 − ν1)/(E0 − ν0), clamped 0..1.
-#include <ceres/ceres.h>
-
+// Dipolarity: with E0 the weighted residual energy of the backgrounds alone and
+// E1 that with the target's dipole too, the fields of the neighbours resolved
+// from it taken off both, and their noise expectations ν0 = N − nb and
+// ν1 = N − nb − 6K (N values, nb background unknowns, K dipoles taken off), the
+// target's signal energy is E0 − ν0 and the part its dipole leaves unexplained
+// E1 − ν1: dipolarity = 1 − (E1 − ν1)/(E0 − ν0), clamped 0..1.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <set>
 
-#include "calib/ceres_util.h"
-#include "locate/internal.h"
-#include "locate/locate.h"
+#include "locate/fit_window.h"
+#include "locate/joint.h"
 
 namespace tensorcal::locate {
+namespace detail {
 namespace {
 
-class FrameCost final : public ceres::SizedCostFunction<12, 3, 3, 3> {
- public:
-  FrameCost(const AnomalyFrame* f, double baseline_m, const std::array<double, 4>& noise)
-      : f_(f), baseline_m_(baseline_m) {
-    for (int n = 0; n < 4; ++n) w_[n] = 1.0 / (noise[n] * f->noise_scale);
-  }
-  bool Evaluate(double const* const* x, double* res, double** jac) const override {
-    const Vec3 p(x[0]), m(x[1]), c(x[2]);
-    detail::Vec12 b;
-    detail::Mat12x6 j;
-    detail::DipoleFrame(*f_, baseline_m_, p, m, &b, jac ? &j : nullptr);
-    for (int n = 0; n < 4; ++n) {
-      for (int i = 0; i < 3; ++i) {
-        const int row = 3 * n + i;
-        res[row] = w_[n] * (b(row) + c(i) - f_->db[n](i));
-        if (!jac) continue;
-        for (int k = 0; k < 3; ++k) {
-          if (jac[0]) jac[0][3 * row + k] = w_[n] * j(row, k);
-          if (jac[1]) jac[1][3 * row + k] = w_[n] * j(row, 3 + k);
-          if (jac[2]) jac[2][3 * row + k] = k == i ? w_[n] : 0.0;
-        }
-      }
-    }
-    return b.allFinite();
-  }
+// A run of bins is averaged into one while it is at most this fraction of its
+// distance from the nearest dipole long.
+constexpr double kCondense = 0.1;
+constexpr int kCondenseRounds = 3;
 
- private:
-  const AnomalyFrame* f_;
-  double baseline_m_;
-  std::array<double, 4> w_;
-};
-
-struct Solution {
-  Vec3 p, m, c = Vec3::Zero();
-  ceres::Solver::Summary summary;
-};
-
-constexpr int kMaxRebaseRounds = 10;
-
-Solution Solve(const std::vector<const AnomalyFrame*>& frames, Solution seed,
-               const std::array<double, 4>& noise, const Options& o) {
-  ceres::Problem problem;
-  // The dipole stays below the lowest sensor, off the field's pole.
-  double top = std::numeric_limits<double>::infinity();
-  for (const AnomalyFrame* f : frames) {
-    problem.AddResidualBlock(new FrameCost(f, o.baseline_m, noise), nullptr,
-                             seed.p.data(), seed.m.data(), seed.c.data());
-    top = std::min(top, f->centre_enu.z());
-  }
-  problem.SetParameterUpperBound(seed.p.data(), 2, top - 0.05);
-  seed.p.z() = std::min(seed.p.z(), top - 0.1);
-  ceres::Solver::Options so = calib::detail::LmOptions(200);
-  so.function_tolerance = 1e-10;
-  so.parameter_tolerance = 1e-10;
-  so.gradient_tolerance = 1e-12;
-  ceres::Solve(so, &problem, &seed.summary);
-  return seed;
+double Nearest(const FitBin& b, const std::vector<Source>& src) {
+  double d = std::numeric_limits<double>::infinity();
+  for (const Source& s : src) d = std::min(d, (b.centre_enu - s.p).norm());
+  return d;
 }
 
-std::vector<const AnomalyFrame*> InWindow(const Background& bg, const Vec3& centre,
-                                          const Options& o) {
-  std::vector<const AnomalyFrame*> in;
-  for (const AnomalyFrame& f : bg.frames) {
-    if (detail::HorizontalDistance(f.centre_enu, centre) <= o.window_m / 2)
-      in.push_back(&f);
+FitBin Average(const std::vector<FitBin>& bins, size_t i, size_t j) {
+  if (j == i + 1) return bins[i];
+  FitBin a = bins[i];
+  double n = 0, along = 0, dt = 0;
+  Vec3 c = Vec3::Zero();
+  std::array<Vec3, 4> b = Zeros4();
+  for (size_t k = i; k < j; ++k) {
+    const double w = static_cast<double>(bins[k].count);
+    n += w;
+    along += w * bins[k].along_m;
+    dt += w * static_cast<double>(bins[k].utc_ns - bins[i].utc_ns);
+    c += w * bins[k].centre_enu;
+    for (int s = 0; s < 4; ++s) b[s] += w * bins[k].b[s];
   }
-  return in;
+  a.count = static_cast<size_t>(n);
+  a.along_m = along / n;
+  a.utc_ns = bins[i].utc_ns + static_cast<int64_t>(std::llround(dt / n));
+  a.centre_enu = c / n;
+  for (int s = 0; s < 4; ++s) a.b[s] = b[s] / n;
+  // The frames' RMS offset from the new centre, along the track.
+  double var = 0;
+  for (size_t k = i; k < j; ++k) {
+    var += static_cast<double>(bins[k].count) *
+           (bins[k].spread_enu.squaredNorm() +
+            (bins[k].centre_enu - a.centre_enu).squaredNorm());
+  }
+  const Vec3 dir = (bins[j - 1].centre_enu - bins[i].centre_enu).normalized();
+  a.spread_enu = dir * std::sqrt(var / n);
+  return a;
 }
 
-// Per-sensor robust σ of the residuals, relative to noise_scale.
-std::array<double, 4> NoiseFromResiduals(const std::vector<const AnomalyFrame*>& frames,
-                                         const Solution& s, const Options& o) {
-  std::array<std::vector<double>, 4> r;
-  detail::Vec12 b;
-  for (const AnomalyFrame* f : frames) {
-    detail::DipoleFrame(*f, o.baseline_m, s.p, s.m, &b, nullptr);
-    for (int n = 0; n < 4; ++n) {
-      for (int i = 0; i < 3; ++i) {
-        r[n].push_back(std::abs(b(3 * n + i) + s.c(i) - f->db[n](i)) / f->noise_scale);
-      }
+// The window's bins with runs far from every dipole averaged; *ends: where each
+// run ended (to tell whether another set of positions condenses alike).
+std::vector<FitBin> Condense(const std::vector<FitBin>& bins,
+                             const std::vector<Source>& src, const Options& o,
+                             std::vector<size_t>* ends) {
+  std::vector<FitBin> out;
+  ends->clear();
+  for (size_t i = 0; i < bins.size();) {
+    double reach = kCondense * Nearest(bins[i], src);
+    size_t j = i + 1;
+    for (; j < bins.size(); ++j) {
+      const FitBin& b = bins[j];
+      if (b.segment != bins[i].segment || b.seq != bins[j - 1].seq + 1 ||
+          (b.platform_to_enu - bins[i].platform_to_enu).norm() > 0.01)
+        break;
+      reach = std::min(reach, kCondense * Nearest(b, src));
+      if (std::abs(b.along_m - bins[i].along_m) + o.bin_m > reach) break;
     }
+    out.push_back(Average(bins, i, j));
+    ends->push_back(j);
+    i = j;
   }
-  std::array<double, 4> sigma;
-  for (int n = 0; n < 4; ++n) sigma[n] = 1.4826 * detail::Median(r[n]);
-  return sigma;
-}
-
-double Dipolarity(const std::vector<const AnomalyFrame*>& frames, double fit_cost,
-                  const std::array<double, 4>& noise) {
-  Vec3 sum = Vec3::Zero();
-  double wsum = 0;
-  for (const AnomalyFrame* f : frames) {
-    for (int n = 0; n < 4; ++n) {
-      const double w2 = 1.0 / std::pow(noise[n] * f->noise_scale, 2);
-      sum += w2 * f->db[n];
-      wsum += w2;
-    }
-  }
-  const Vec3 c0 = sum / wsum;
-  double e0 = 0;
-  for (const AnomalyFrame* f : frames) {
-    for (int n = 0; n < 4; ++n) {
-      e0 += (f->db[n] - c0).squaredNorm() / std::pow(noise[n] * f->noise_scale, 2);
-    }
-  }
-  const double values = 12.0 * static_cast<double>(frames.size());
-  const double signal = e0 - (values - 3), unexplained = 2 * fit_cost - (values - 9);
-  if (!(signal > 0)) return 0;
-  return std::clamp(1 - unexplained / signal, 0.0, 1.0);
+  return out;
 }
 
 std::string Fmt(const char* format, double v) {
@@ -151,17 +109,14 @@ std::string Fmt(const char* format, double v) {
   return buf;
 }
 
-// Why the fit is not a target, or "" when it is.
-std::string Rejection(const Solution& s, const FirstGuess& g, const Options& o) {
-  if (s.summary.termination_type != ceres::CONVERGENCE) {
-    return "the fit did not converge: " + s.summary.message;
-  }
+// Why the target's fit is not a target, or "" when it is.
+std::string Rejection(const Source& s, const Vec3& centre, const Options& o) {
   const double depth = -s.p.z();
   if (depth < 0) return Fmt("the fitted dipole is above the ground (%.2f m up)", -depth);
   if (depth > o.max_depth_m) {
     return Fmt("the fitted dipole is deeper than max_depth_m (%.2f m)", depth);
   }
-  const double off = detail::HorizontalDistance(s.p, g.position_enu);
+  const double off = HorizontalDistance(s.p, centre);
   if (off > o.window_m / 2) {
     return Fmt(
         "the fitted dipole is outside the fit window (%.2f m from the first "
@@ -171,162 +126,144 @@ std::string Rejection(const Solution& s, const FirstGuess& g, const Options& o) 
   return "";
 }
 
-// The frame of closest horizontal approach to p.
-const AnomalyFrame* Closest(const std::vector<const AnomalyFrame*>& frames,
-                            const Vec3& p) {
-  return *std::min_element(frames.begin(), frames.end(), [&](auto* a, auto* b) {
-    return detail::HorizontalDistance(a->centre_enu, p) <
-           detail::HorizontalDistance(b->centre_enu, p);
-  });
-}
-
 // ‖ΔG‖_F of the fitted dipole as the rig would measure it at the closest
 // approach, over 3·σ_G of one frame (‖ΔG‖_F of pure noise is about 3·σ_G): a
 // property of the target and the rig, not of the binning.
-double Snr(const AnomalyFrame& f, const Solution& s, const std::array<double, 4>& noise,
+double Snr(const FitBin& f, const Source& s, const std::array<double, 4>& noise,
            const Options& o) {
-  const std::array<Vec3, 4> r = detail::SensorPositions(f, o.baseline_m);
+  const std::array<Vec3, 4> r =
+      SensorPositions(f.centre_enu, f.platform_to_enu, o.baseline_m);
   std::array<Vec3, 4> b;
   for (int n = 0; n < 4; ++n) b[n] = DipoleField(r[n], s.p, s.m);
-  const Mat3 g = detail::TensorEnu(b, f.platform_to_enu, o.baseline_m);
+  const Mat3 g = TensorEnu(b, f.platform_to_enu, o.baseline_m);
   return g.norm() / (3 * TensorNoise(noise, o.baseline_m));
 }
 
-// The passes with bins in the fit window, each copied with its background
-// re-estimated from the measured vectors less the dipole: stage 1's running
-// background follows a little of a target's slow 1/r³ tails, which a fit with a
-// constant background would read as a shallower source; without the dipole in
-// them, the background has nothing of the target to follow.
-struct Rebased {
-  std::vector<std::vector<AnomalyFrame>> passes;
-  std::vector<const AnomalyFrame*> frames;  // those in the window, into passes
+// Whether two dipoles' anomalies are apart: farther apart horizontally than the
+// sum of their ranges below the sensors (an anomaly's half-width).
+bool Resolved(const Source& a, const Source& b, double top_m) {
+  return HorizontalDistance(a.p, b.p) > (top_m - a.p.z()) + (top_m - b.p.z());
+}
+
+// The share of the target's anomaly that its dipole explains, the fields of the
+// neighbours resolved from it taken off; a neighbour too close to tell apart is
+// part of the anomaly one dipole has to explain (a pipe fitted as a chain of
+// dipoles is not dipolar).
+double Dipolarity(const FitData& d, const JointSolution& sol,
+                  const std::array<double, 4>& noise) {
+  std::vector<Source> others;
+  for (size_t k = 1; k < sol.src.size(); ++k) {
+    if (Resolved(sol.src[0], sol.src[k], d.top_m)) others.push_back(sol.src[k]);
+  }
+  const double values = 12.0 * static_cast<double>(d.bins.size());
+  const double nb = 24.0 * d.passes, k = static_cast<double>(others.size() + 1);
+  const double e0 = BackgroundOnlyChi2(d, others, noise);
+  others.push_back(sol.src[0]);
+  const double e1 =
+      others.size() == sol.src.size() ? sol.chi2 : BackgroundOnlyChi2(d, others, noise);
+  const double signal = e0 - (values - nb), unexplained = e1 - (values - nb - 6 * k);
+  if (!(signal > 0)) return 0;
+  return std::clamp(1 - unexplained / signal, 0.0, 1.0);
+}
+
+struct Solved {
+  FitData data;
+  JointSolution sol;
+  JointSetup setup;
 };
 
-// Copies the part of each pass that the fit window's background depends on: the
-// bins within window_m/2 of the window, which is where the running background of
-// the window's bins draws its blocks from.
-void CopyNearPasses(const Background& bg, const Vec3& centre, const Options& o,
-                    Rebased* r) {
-  r->passes.clear();
-  for (size_t a = 0; a < bg.frames.size();) {
-    size_t e = a, lo = bg.frames.size(), hi = 0;
-    bool near = false;
-    while (e < bg.frames.size() && bg.frames[e].segment == bg.frames[a].segment) {
-      const double d = detail::HorizontalDistance(bg.frames[e].centre_enu, centre);
-      near |= d <= o.window_m / 2;
-      if (d <= o.window_m + 1) lo = std::min(lo, e), hi = std::max(hi, e + 1);
-      ++e;
-    }
-    if (near) {
-      r->passes.emplace_back(bg.frames.begin() + static_cast<std::ptrdiff_t>(lo),
-                             bg.frames.begin() + static_cast<std::ptrdiff_t>(hi));
-    }
-    a = e;
+// The joint solution, condensed about the seeds and again about the solution
+// until the condensing no longer changes; the noise from the residuals first
+// when it is not given.
+std::string Solve(const std::vector<FitBin>& bins, const std::vector<Source>& seeds,
+                  const Options& o, Solved* out) {
+  JointSetup& setup = out->setup;
+  setup.noise = o.noise_nT.value_or(std::array<double, 4>{1, 1, 1, 1});
+  for (size_t k = 0; k < seeds.size(); ++k) {
+    setup.anchor.push_back(seeds[k].p);
+    setup.leash_m.push_back(k == 0 ? std::numeric_limits<double>::infinity()
+                                   : o.window_m / 4);
   }
-}
-
-void Rebase(const Background& bg, const Vec3& centre, const Solution& s, const Options& o,
-            Rebased* r) {
-  CopyNearPasses(bg, centre, o, r);
-  r->frames.clear();
-  detail::Vec12 b;
-  for (std::vector<AnomalyFrame>& pass : r->passes) {
-    for (AnomalyFrame& f : pass) {
-      detail::DipoleFrame(f, o.baseline_m, s.p, s.m, &b, nullptr);
-      for (int n = 0; n < 4; ++n) f.db[n] += f.background[n] - b.segment<3>(3 * n);
-    }
-    detail::RemovePassBackground(pass, o);
-    for (AnomalyFrame& f : pass) {
-      detail::DipoleFrame(f, o.baseline_m, s.p, s.m, &b, nullptr);
-      for (int n = 0; n < 4; ++n) f.db[n] += b.segment<3>(3 * n);
-      if (detail::HorizontalDistance(f.centre_enu, centre) <= o.window_m / 2) {
-        r->frames.push_back(&f);
-      }
-    }
-  }
-}
-
-struct Fitted {
-  Solution s;
-  std::array<double, 4> noise;
-  Rebased rebased;
-  std::vector<const AnomalyFrame*> frames;
-};
-
-// Whether a rebased fit moved the dipole by less than a quarter of its σ: the
-// rebasing converges geometrically (each round leaves a fifth or so of the
-// last step), slowest for deep targets' broad anomalies.
-bool Settled(const Fitted& fit, const Vec3& before, const Options& o) {
-  const std::optional<detail::Mat9> cov = detail::InverseFisher(
-      detail::Fisher(fit.frames, fit.s.p, fit.s.m, fit.noise, o.baseline_m));
-  if (!cov) return true;
-  const double sigma = cov->diagonal().head<3>().cwiseSqrt().minCoeff();
-  return (fit.s.p - before).norm() < 0.25 * sigma;
-}
-
-// Fit, then background re-estimated without the dipole and fit again until the
-// position settles; without the sensors' noise, its estimate from the residuals
-// weights each next fit.
-std::string Fit(const Background& bg, const FirstGuess& g, const Options& o,
-                Fitted* fit) {
-  fit->frames = InWindow(bg, g.position_enu, o);
-  if (fit->frames.size() < 10) return "too few frames in the fit window";
-  Solution& s = fit->s;
-  s.p = g.position_enu;
-  s.m = g.moment_enu;
-  if (!s.m.allFinite() || s.m.isZero(0)) s.m = Vec3(0, 0, -1);
-  fit->noise = o.noise_nT.value_or(std::array<double, 4>{1, 1, 1, 1});
-  for (int round = 0; round <= kMaxRebaseRounds; ++round) {
-    const Vec3 before = s.p;
-    if (round > 0) {
-      Rebase(bg, g.position_enu, s, o, &fit->rebased);
-      fit->frames = fit->rebased.frames;
-    }
-    s = Solve(fit->frames, s, fit->noise, o);
-    if (s.summary.termination_type != ceres::CONVERGENCE) return "";
-    if (!o.noise_nT) {
-      fit->noise = NoiseFromResiduals(fit->frames, s, o);
-      if (!(*std::min_element(fit->noise.begin(), fit->noise.end()) > 0)) {
+  std::vector<Source> src = seeds;
+  std::vector<size_t> ends, again;
+  for (int round = 0; round < kCondenseRounds; ++round) {
+    out->data = MakeFitData(Condense(bins, src, o, &ends), o.baseline_m);
+    out->sol = SolveJoint(out->data, src, setup);
+    if (!out->sol.converged) return "the fit did not converge";
+    if (!o.noise_nT && round == 0) {
+      // From every bin: the averaged ones have fewer residuals than unknowns.
+      setup.noise = NoiseFromResiduals(MakeFitData(bins, o.baseline_m), out->sol.src);
+      if (!(*std::min_element(setup.noise.begin(), setup.noise.end()) > 0))
         return "the residuals give no noise estimate";
-      }
+      out->sol = SolveJoint(out->data, out->sol.src, setup);
+      if (!out->sol.converged) return "the fit did not converge";
     }
-    if (round > 0 && Settled(*fit, before, o)) break;
+    src = out->sol.src;
+    Condense(bins, src, o, &again);
+    if (again == ends) break;
   }
   return "";
 }
 
 }  // namespace
 
-FitResult FitDipole(const Background& bg, const Candidate& c, const FirstGuess& g,
-                    const Options& o) {
-  FitResult out;
-  if (!g.ok) return {std::nullopt, "no first estimate (STAR found no position)"};
-  Fitted fit;
-  if (std::string why = Fit(bg, g, o, &fit); !why.empty()) return {std::nullopt, why};
-  const Solution& s = fit.s;
-  if (std::string why = Rejection(s, g, o); !why.empty()) return {std::nullopt, why};
-  const std::optional<detail::Mat9> cov = detail::InverseFisher(
-      detail::Fisher(fit.frames, s.p, s.m, fit.noise, o.baseline_m));
-  if (!cov) return {std::nullopt, "the fit's covariance is singular"};
+WindowFit FitWindow(const std::vector<FitBin>& bins, const std::vector<Source>& seeds,
+                    const Vec3& centre, const Vec3& first_guess, const Options& o) {
+  WindowFit w;
+  if (bins.size() < 10) {
+    w.result.rejected = "too few frames in the fit window";
+    return w;
+  }
+  Solved s;
+  if (std::string why = Solve(bins, seeds, o, &s); !why.empty()) {
+    w.result.rejected = why;
+    return w;
+  }
+  const Source& t0 = s.sol.src[0];
+  if (std::string why = Rejection(t0, centre, o); !why.empty()) {
+    w.result.rejected = why;
+    return w;
+  }
+  const auto cov = TargetCovariance(s.data, s.sol.src, s.setup.noise);
+  if (!cov) {
+    w.result.rejected = "the fit's covariance is singular";
+    return w;
+  }
   Target t;
-  const AnomalyFrame* closest = Closest(fit.frames, s.p);
-  t.utc_ns = closest->utc_ns;
-  t.position_enu = s.p;
-  t.moment_enu = s.m;
+  const FitBin& closest =
+      *std::min_element(bins.begin(), bins.end(), [&](auto& a, auto& b) {
+        return HorizontalDistance(a.centre_enu, t0.p) <
+               HorizontalDistance(b.centre_enu, t0.p);
+      });
+  t.utc_ns = closest.utc_ns;
+  t.position_enu = t0.p;
+  t.moment_enu = t0.m;
   t.sigma_enu = cov->diagonal().head<3>().cwiseSqrt();
   t.sigma_moment = cov->diagonal().segment<3>(3).cwiseSqrt();
-  t.first_guess_enu = g.position_enu;
-  t.snr = Snr(*closest, s, fit.noise, o);
-  t.dipolarity = Dipolarity(fit.frames, s.summary.final_cost, fit.noise);
-  t.frames_used = fit.frames.size();
-  std::set<int> passes;
-  if (c.frame < bg.frames.size()) passes.insert(bg.frames[c.frame].segment);
-  for (size_t k : c.peaks) {
-    if (k < bg.frames.size()) passes.insert(bg.frames[k].segment);
+  t.first_guess_enu = first_guess;
+  t.snr = Snr(closest, t0, s.setup.noise, o);
+  t.dipolarity = Dipolarity(s.data, s.sol, s.setup.noise);
+  t.frames_used = bins.size();
+  t.passes = s.data.passes;
+  w.result.target = t;
+  w.fitted = s.sol.src;
+  return w;
+}
+
+}  // namespace detail
+
+FitResult FitDipole(const Background& bg, const Candidate&, const FirstGuess& g,
+                    const Options& o) {
+  if (!g.ok) return {std::nullopt, "no first estimate (STAR found no position)"};
+  std::vector<detail::FitBin> bins;
+  for (size_t k = 0; k < bg.frames.size(); ++k) {
+    if (detail::HorizontalDistance(bg.frames[k].centre_enu, g.position_enu) <=
+        o.window_m / 2)
+      bins.push_back(detail::ToFitBin(bg.frames[k], k));
   }
-  t.passes = static_cast<int>(passes.size());
-  out.target = t;
-  return out;
+  detail::WindowFit w = detail::FitWindow(bins, {{g.position_enu, g.moment_enu}},
+                                          g.position_enu, g.position_enu, o);
+  return w.result;
 }
 
 }  // namespace tensorcal::locate

@@ -9,10 +9,13 @@
 //      peaks above threshold_sigma·σ, merged across passes.
 //   3. FirstEstimate: the point-by-point (STAR / Euler, structural index 3)
 //      solution d = −3 G⁻¹ ΔB over the frames around a peak, combined robustly.
-//   4. FitDipole: one dipole (position, moment) plus a constant background
-//      field, least squares (Ceres) over every frame of the window, from the four
-//      sensors' vectors at their own positions (12 values a frame); covariance,
-//      SNR and dipolarity.
+//   4. FitDipole: the dipole (position, moment) and, per pass, each sensor axis'
+//      background as a line along the track, least squares over the measured
+//      vectors of every bin of the window, the four sensors at their own
+//      positions (12 values a bin); covariance, SNR and dipolarity. The live
+//      engine (live.h) fits a target jointly with its neighbours.
+//
+// FindTargets is the live engine (LiveLocator) over all the frames, then Finish.
 //
 //   std::vector<locate::Frame> frames = ...;    // from a survey file or the stream
 //   locate::Options o;                          // defaults: docs/targets.md
@@ -42,7 +45,7 @@ struct Frame {
   Vec3 centre_enu = Vec3::Constant(kNaN);  // NaN: no fix
   double heading_deg = kNaN;               // NaN: no heading
   double roll_deg = 0, pitch_deg = 0;
-  std::array<Vec3, 4> b{};  // calibrated vectors of sensors 1..4 in P, nT
+  std::array<Vec3, 4> b = Zeros4();  // calibrated vectors of sensors 1..4 in P, nT
 };
 
 struct Options {
@@ -64,10 +67,10 @@ struct AnomalyFrame {
   double along_m = 0;  // distance travelled along the track
   Vec3 centre_enu = Vec3::Zero();
   Mat3 platform_to_enu = Mat3::Identity();
-  std::array<Vec3, 4> db{};  // anomaly at each sensor, ENU, nT
-  Vec3 dB = Vec3::Zero();    // anomaly at the centre (mean of the four), nT
-  Mat3 dG = Mat3::Zero();    // anomaly gradient (symmetric, trace-free), nT/m
-  double noise_scale = 1;    // 1/√count: the bin's noise relative to one frame
+  std::array<Vec3, 4> db = Zeros4();  // anomaly at each sensor, ENU, nT
+  Vec3 dB = Vec3::Zero();             // anomaly at the centre (mean of the four), nT
+  Mat3 dG = Mat3::Zero();             // anomaly gradient (symmetric, trace-free), nT/m
+  double noise_scale = 1;             // 1/√count: the bin's noise relative to one frame
   // The RMS offset of the averaged frames' centres from centre_enu, along the
   // track: the fit and the bound take the field at centre ± spread (two-point
   // Gauss rule), since near a shallow target the mean of the field over a bin is
@@ -76,7 +79,7 @@ struct AnomalyFrame {
   int segment = 0;  // the pass (straight piece of track) this bin belongs to
   // What stage 1 took off each sensor, ENU, nT: db + background is the bin's
   // measured vector in ENU, from which the fit re-estimates the background.
-  std::array<Vec3, 4> background{};
+  std::array<Vec3, 4> background = Zeros4();
 };
 
 struct Background {
@@ -126,12 +129,13 @@ FirstGuess FirstEstimate(const Background& bg, const Candidate& c, const Options
 
 // Stage 4. snr: ‖ΔG‖_F of the fitted dipole at the closest approach, as the rig
 // would measure it there, over 3·σ_G of one frame (TensorNoise). dipolarity: with
-// E0 the weighted residual energy of the window about a constant and E1 the
-// fit's, and ν0 = N − 3, ν1 = N − 9 their expectations for noise alone (N values),
-// 1 − (E1 − ν1)/(E0 − ν0), clamped to 0..1.
+// E0 the weighted residual energy of the window's backgrounds alone and E1 the
+// fit's, the fields of the neighbours resolved from the target (farther apart
+// than the sum of their ranges below the sensors) taken off both, and ν0, ν1
+// their expectations for noise alone, 1 − (E1 − ν1)/(E0 − ν0), clamped to 0..1.
 struct Target {
-  int id = 0;                           // 1, 2, … in order of closest approach
-  int64_t utc_ns = 0;                   // time of the closest approach
+  int id = 0;                           // 1, 2, … in the order first reported
+  int64_t utc_ns = 0;                   // time of the closest approach (any pass)
   Vec3 position_enu = Vec3::Zero();     // U < 0 below the ground surface
   Vec3 moment_enu = Vec3::Zero();       // A·m²
   Vec3 sigma_enu = Vec3::Zero();        // 1σ of E, N, U (= depth), m
@@ -140,7 +144,7 @@ struct Target {
   double snr = 0;                       // ‖ΔG‖ at closest approach / (3 σ_G)
   double dipolarity = 0;   // 0..1: the share of the window's signal one dipole explains
   size_t frames_used = 0;  // binned frames in the fit
-  int passes = 1;
+  int passes = 1;          // the passes those bins are from
   double depth_m() const { return -position_enu.z(); }
 };
 struct FitResult {
@@ -150,18 +154,20 @@ struct FitResult {
 FitResult FitDipole(const Background& bg, const Candidate& c, const FirstGuess& g,
                     const Options& o);
 
-// The Cramér–Rao bound of (E, N, U) for a dipole plus constant background over
-// these frames' sensor positions (each sensor axis' noise σ scaled by the frame's
-// noise_scale): the 3×3 position block of the inverse Fisher information.
+// The Cramér–Rao bound of (E, N, U) for the fit's model of one dipole (a line
+// along the track per pass, sensor and axis for the background) over these
+// frames' sensor positions (each sensor axis' noise σ scaled by the frame's
+// noise_scale): the 3×3 position block of the inverse Fisher information, the
+// backgrounds eliminated.
 Mat3 PositionBound(const std::vector<AnomalyFrame>& frames, const Vec3& p, const Vec3& m,
                    const std::array<double, 4>& noise_nT, double baseline_m);
 
-// The whole chain.
+// The whole chain: LiveLocator (live.h) over every frame, then Finish.
 struct Survey {
   std::vector<Target> targets;
   size_t candidates = 0, rejected = 0;
   size_t skipped_no_fix = 0, skipped_no_heading = 0;
-  std::vector<std::string> reasons;  // one per rejected candidate
+  std::vector<std::string> reasons;  // one per candidate without a target
 };
 Survey FindTargets(const std::vector<Frame>& frames, const Options& o);
 

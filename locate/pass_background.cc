@@ -6,87 +6,42 @@
 // sensors' own offsets, nearly constant along a pass, and a target's anomaly in
 // them falls off as 1/r⁴ or faster: their running estimate stays clear of even a
 // strong target's skirt, so the tensor, and μ, come out without ripples. Only
-// the mean carries the slow 1/r³ tails; what its background takes of them the
-// fit gives back (fit.cc re-estimates the background without the dipole).
+// the mean carries the slow 1/r³ tails, which is why the fit (fit.cc) estimates
+// a background of its own with every dipole in the window taken off.
 //
 // Each series is cut into blocks window_m/20 long and reduced to its block
 // medians, each taken about the local slope (a block of a steep series is a
-// ramp, whose plain median is one noisy sample). The background at a block is
-// the Theil–Sen line (median of pairwise slopes, median intercept) through the
-// medians of the window's worth of blocks nearest to it, evaluated there, and
-// interpolated linearly between blocks: a median ignores what a target adds to a
-// few blocks, and a line follows the regional gradient to the ends of a pass,
-// where the window can only lie to one side.
+// ramp, whose plain median is one noisy sample); that slope is the Theil–Sen
+// slope of the last window_m of plain block medians. The background at a block
+// is the Theil–Sen line (median of pairwise slopes, median intercept) through the
+// medians of the window's worth of blocks nearest to it among those in when the
+// track is window_m/8 past it, evaluated there, and interpolated linearly
+// between blocks: a median ignores what a target adds to a few blocks, and a
+// line follows the regional gradient to the ends of a pass, where the window
+// lies to one side. Looking only window_m/8 ahead keeps the stream's delay
+// short enough for the target to be fitted when the rig is window_m/2 past it.
 #include <algorithm>
 #include <cmath>
 
-#include "locate/internal.h"
+#include "locate/stream.h"
 
 namespace tensorcal::locate::detail {
 namespace {
 
-struct Block {
-  size_t begin = 0, end = 0;  // bins, relative to the pass
-  double s = 0;               // mean along-track position, m
-};
-
-// One series: its value per bin, each block's median, the line at each block.
-struct Series {
-  std::vector<double> v, med, level, slope;
-};
-
-std::vector<Block> Blocks(const std::vector<AnomalyFrame>& f, double block_m) {
-  std::vector<Block> blocks;
-  size_t b = 0;
-  while (b < f.size()) {
-    Block k{b, b, 0};
-    while (k.end < f.size() && f[k.end].along_m - f[b].along_m < block_m) {
-      k.s += f[k.end].along_m;
-      ++k.end;
-    }
-    k.s /= static_cast<double>(k.end - k.begin);
-    blocks.push_back(k);
-    b = k.end;
-  }
-  return blocks;
-}
-
-// Each block's median about the block's current slope.
-void BlockMedians(const std::vector<AnomalyFrame>& f, const std::vector<Block>& blocks,
-                  Series* x, std::vector<double>* scratch) {
-  for (size_t k = 0; k < blocks.size(); ++k) {
-    scratch->clear();
-    for (size_t b = blocks[k].begin; b < blocks[k].end; ++b) {
-      scratch->push_back(x->v[b] - x->slope[k] * (f[b].along_m - blocks[k].s));
-    }
-    x->med[k] = Median(*scratch);
-  }
-}
-
-// The 12 series of a pass: per ENU component j, the mean of the four sensors,
-// b1 − b2, b3 − b4 and (b1 + b2 − b3 − b4)/2.
-std::array<Series, 12> MakeSeries(const std::vector<AnomalyFrame>& f, size_t blocks) {
-  std::array<Series, 12> x;
-  for (Series& s : x) {
-    s.v.resize(f.size());
-    s.med.assign(blocks, 0);
-    s.level.assign(blocks, 0);
-    s.slope.assign(blocks, 0);
-  }
-  for (size_t b = 0; b < f.size(); ++b) {
-    const auto& d = f[b].db;
-    for (int j = 0; j < 3; ++j) {
-      x[j].v[b] = (d[0](j) + d[1](j) + d[2](j) + d[3](j)) / 4;
-      x[3 + j].v[b] = d[0](j) - d[1](j);
-      x[6 + j].v[b] = d[2](j) - d[3](j);
-      x[9 + j].v[b] = (d[0](j) + d[1](j) - d[2](j) - d[3](j)) / 2;
-    }
+std::array<double, 12> SeriesOf(const AnomalyFrame& f) {
+  std::array<double, 12> x;
+  const auto& d = f.db;
+  for (int j = 0; j < 3; ++j) {
+    x[j] = (d[0](j) + d[1](j) + d[2](j) + d[3](j)) / 4;
+    x[3 + j] = d[0](j) - d[1](j);
+    x[6 + j] = d[2](j) - d[3](j);
+    x[9 + j] = (d[0](j) + d[1](j) - d[2](j) - d[3](j)) / 2;
   }
   return x;
 }
 
-// The `want` blocks nearest to block k along the track: a window_m-long window,
-// slid inwards at the ends of the pass so that it keeps its length.
+// The `want` blocks nearest to s[k] along the track among s[lo, hi): a
+// window_m-long window, slid inwards at the ends so that it keeps its length.
 void Support(const std::vector<double>& s, size_t k, size_t want,
              std::vector<size_t>* out) {
   out->clear();
@@ -98,9 +53,9 @@ void Support(const std::vector<double>& s, size_t k, size_t want,
   }
 }
 
-// The Theil–Sen slope through the support's (s, v): the median of pairwise slopes.
-double TheilSenSlope(const std::vector<double>& s, const std::vector<double>& v,
-                     const std::vector<size_t>& idx, std::vector<double>* scratch) {
+// The Theil–Sen slope through (s[i], v[i]) for i in idx.
+double TheilSen(const std::vector<double>& s, const std::vector<double>& v,
+                const std::vector<size_t>& idx, std::vector<double>* scratch) {
   scratch->clear();
   for (size_t a = 0; a < idx.size(); ++a) {
     for (size_t b = a + 1; b < idx.size(); ++b) {
@@ -111,72 +66,142 @@ double TheilSenSlope(const std::vector<double>& s, const std::vector<double>& v,
   return scratch->empty() ? 0.0 : Median(*scratch);
 }
 
-// The line at each block through the medians of its support: a new slope when
-// asked (else the last one), and the median intercept at the block.
-void FitLines(const std::vector<double>& s, size_t want, bool slopes,
-              std::array<Series, 12>* x, std::vector<double>* scratch) {
-  std::vector<size_t> idx;
-  for (size_t k = 0; k < s.size(); ++k) {
-    Support(s, k, want, &idx);
-    for (Series& series : *x) {
-      if (slopes) series.slope[k] = TheilSenSlope(s, series.med, idx, scratch);
-      scratch->clear();
-      for (size_t i : idx)
-        scratch->push_back(series.med[i] - series.slope[k] * (s[i] - s[k]));
-      series.level[k] = Median(*scratch);
-    }
-  }
-}
-
-// The background of series x at along-track position t.
-double BackgroundAt(const std::vector<double>& s, const Series& x, size_t k, double t) {
-  if (t <= s[k] || k + 1 == s.size()) {
-    return x.level[k] +
-           x.slope[k] * (t - s[k]);  // before the first, after the last centre
-  }
-  return x.level[k] + (x.level[k + 1] - x.level[k]) * (t - s[k]) / (s[k + 1] - s[k]);
-}
-
-// Takes the backgrounds of the 12 series off the sensors' vectors.
-void Subtract(std::vector<AnomalyFrame>& f, const std::vector<double>& s,
-              const std::array<Series, 12>& x) {
-  size_t k = 0;
-  for (AnomalyFrame& a : f) {
-    while (k + 1 < s.size() && s[k + 1] <= a.along_m) ++k;
-    for (int j = 0; j < 3; ++j) {
-      const double m = BackgroundAt(s, x[j], k, a.along_m);
-      const double dx = BackgroundAt(s, x[3 + j], k, a.along_m) / 2;
-      const double dy = BackgroundAt(s, x[6 + j], k, a.along_m) / 2;
-      const double c = BackgroundAt(s, x[9 + j], k, a.along_m) / 2;
-      const Vec3 bg(m + c + dx, m + c - dx, m - c + dy);
-      for (int n = 0; n < 3; ++n) a.background[n](j) = bg(n);
-      a.background[3](j) = m - c - dy;
-    }
-    for (int n = 0; n < 4; ++n) a.db[n] -= a.background[n];
-  }
-}
-
 }  // namespace
 
-void RemovePassBackground(std::vector<AnomalyFrame>& f, const Options& o) {
-  if (f.empty()) return;
-  const double block_m = std::max(o.window_m / 20, 2 * o.bin_m);
-  const std::vector<Block> blocks = Blocks(f, block_m);
-  std::vector<double> s, scratch;
-  for (const Block& k : blocks) s.push_back(k.s);
-  std::array<Series, 12> x = MakeSeries(f, blocks.size());
-  const size_t want = std::max<size_t>(3, std::lround(o.window_m / block_m) + 1);
-  // First the local slopes from plain block medians, then the levels from the
-  // medians about those slopes.
-  for (Series& series : x) BlockMedians(f, blocks, &series, &scratch);
-  FitLines(s, want, true, &x, &scratch);
-  for (Series& series : x) BlockMedians(f, blocks, &series, &scratch);
-  FitLines(s, want, false, &x, &scratch);
-  Subtract(f, s, x);
-  for (AnomalyFrame& a : f) {
-    a.dB = (a.db[0] + a.db[1] + a.db[2] + a.db[3]) / 4.0;
-    a.dG = TensorEnu(a.db, a.platform_to_enu, o.baseline_m);
+PassBackground::PassBackground(const Options& o) : o_(o) {
+  block_m_ = std::max(o.window_m / 20, 2 * o.bin_m);
+  want_ = std::max<size_t>(3, std::lround(o.window_m / block_m_) + 1);
+  ahead_ = std::max<size_t>(1, static_cast<size_t>(std::ceil(o.window_m / 8 / block_m_)));
+}
+
+void PassBackground::Add(const AnomalyFrame& raw, std::vector<AnomalyFrame>* out) {
+  // The open block is the bins from the last closed block's end on.
+  const size_t open_first =
+      blocks_.empty() ? 0 : blocks_.back().first + blocks_.back().count;
+  if (bins_total_ > open_first &&
+      raw.along_m - bins_[open_first - bins_base_].along_m >= block_m_) {
+    CloseBlock();
+    Emit(false, out);
   }
+  bins_.push_back(raw);
+  series_.push_back(SeriesOf(raw));
+  ++bins_total_;
+}
+
+// The open block's medians, then every line that now has its blocks ahead.
+void PassBackground::CloseBlock() {
+  Block k;
+  k.first = blocks_.empty() ? 0 : blocks_.back().first + blocks_.back().count;
+  k.count = bins_total_ - k.first;
+  for (size_t b = k.first; b < bins_total_; ++b) k.s += bins_[b - bins_base_].along_m;
+  k.s /= static_cast<double>(k.count);
+  // The local slope: Theil–Sen through the last window's plain medians.
+  std::vector<double> s, v;
+  std::vector<size_t> idx;
+  const size_t from = blocks_.size() + 1 > want_ ? blocks_.size() + 1 - want_ : 0;
+  for (size_t i = from; i < blocks_.size(); ++i) s.push_back(blocks_[i].s);
+  s.push_back(k.s);
+  for (size_t i = 0; i < s.size(); ++i) idx.push_back(i);
+  for (int x = 0; x < 12; ++x) {
+    scratch_.clear();
+    for (size_t b = k.first; b < bins_total_; ++b)
+      scratch_.push_back(series_[b - bins_base_][x]);
+    k.plain[x] = Median(scratch_);
+    v.clear();
+    for (size_t i = from; i < blocks_.size(); ++i) v.push_back(blocks_[i].plain[x]);
+    v.push_back(k.plain[x]);
+    const double slope = TheilSen(s, v, idx, &scratch2_);
+    scratch_.clear();
+    for (size_t b = k.first; b < bins_total_; ++b) {
+      scratch_.push_back(series_[b - bins_base_][x] -
+                         slope * (bins_[b - bins_base_].along_m - k.s));
+    }
+    k.med[x] = Median(scratch_);
+  }
+  blocks_.push_back(k);
+  const size_t last = blocks_base_ + blocks_.size() - 1;
+  while (lines_ + ahead_ <= last) Line(lines_++);
+}
+
+// The line at block k through the medians of its support among the blocks in.
+void PassBackground::Line(size_t k) {
+  std::vector<double> s, v;
+  for (const Block& b : blocks_) s.push_back(b.s);
+  std::vector<size_t> idx;
+  Support(s, k - blocks_base_, want_, &idx);
+  Block& at = blocks_[k - blocks_base_];
+  for (int x = 0; x < 12; ++x) {
+    v.clear();
+    for (const Block& b : blocks_) v.push_back(b.med[x]);
+    at.slope[x] = TheilSen(s, v, idx, &scratch_);
+    scratch_.clear();
+    for (size_t i : idx) scratch_.push_back(v[i] - at.slope[x] * (s[i] - at.s));
+    at.level[x] = Median(scratch_);
+  }
+  at.line = true;
+}
+
+// Gives out the bins whose background is now known: those before the last line
+// (interpolated between two lines, or before the first), or all at the end.
+void PassBackground::Emit(bool all, std::vector<AnomalyFrame>* out) {
+  if (lines_ == 0) return;
+  size_t k = 0;  // into blocks_: the last line at or before the bin
+  const size_t lines_here = lines_ - blocks_base_;
+  while (!bins_.empty()) {
+    const double t = bins_.front().along_m;
+    if (!all && !(t < blocks_[lines_here - 1].s)) break;
+    while (k + 1 < lines_here && blocks_[k + 1].s <= t) ++k;
+    const Block& a = blocks_[k];
+    std::array<double, 12> bg;
+    const bool extrapolate = t <= a.s || k + 1 == lines_here;
+    for (int x = 0; x < 12; ++x) {
+      bg[x] = extrapolate ? a.level[x] + a.slope[x] * (t - a.s)
+                          : a.level[x] + (blocks_[k + 1].level[x] - a.level[x]) *
+                                             (t - a.s) / (blocks_[k + 1].s - a.s);
+    }
+    out->push_back(Anomaly(bins_.front(), bg));
+    bins_.pop_front();
+    series_.pop_front();
+    ++bins_base_;
+  }
+  // Blocks no line and no bin still to come can reach.
+  while (blocks_.size() > want_ + ahead_ + 2 && k > 1) {
+    blocks_.pop_front();
+    ++blocks_base_;
+    --k;
+  }
+}
+
+// The 12 series' backgrounds taken off the sensors' vectors.
+AnomalyFrame PassBackground::Anomaly(const AnomalyFrame& raw,
+                                     const std::array<double, 12>& x) const {
+  AnomalyFrame a = raw;
+  for (int j = 0; j < 3; ++j) {
+    const double m = x[j], dx = x[3 + j] / 2, dy = x[6 + j] / 2, c = x[9 + j] / 2;
+    a.background[0](j) = m + c + dx;
+    a.background[1](j) = m + c - dx;
+    a.background[2](j) = m - c + dy;
+    a.background[3](j) = m - c - dy;
+  }
+  for (int n = 0; n < 4; ++n) a.db[n] -= a.background[n];
+  a.dB = (a.db[0] + a.db[1] + a.db[2] + a.db[3]) / 4.0;
+  a.dG = TensorEnu(a.db, a.platform_to_enu, o_.baseline_m);
+  return a;
+}
+
+void PassBackground::EndPass(std::vector<AnomalyFrame>* out) {
+  if (bins_total_ > 0) {
+    const size_t open_first =
+        blocks_.empty() ? 0 : blocks_.back().first + blocks_.back().count;
+    if (bins_total_ > open_first) CloseBlock();
+    const size_t last = blocks_base_ + blocks_.size();
+    while (lines_ < last) Line(lines_++);
+    Emit(true, out);
+  }
+  bins_.clear();
+  series_.clear();
+  blocks_.clear();
+  bins_base_ = bins_total_ = blocks_base_ = lines_ = 0;
 }
 
 }  // namespace tensorcal::locate::detail

@@ -46,7 +46,7 @@ struct Plan {
   bool turns = true;                 // semicircles between lines, else a jump
   double speed_mps = 2, rate_hz = 1000, baseline_m = 0.5;
   std::array<double, 4> noise_nT = {1, 1, 1, 1};
-  std::array<Vec3, 4> offset_p{};  // each sensor's residual field in P, nT
+  std::array<Vec3, 4> offset_p = Zeros4();  // each sensor's residual field in P, nT
   Vec3 earth_enu = EarthEnu(50000, 65, 2);
   Mat3 gradient = SiteGradient();  // about start_enu, nT/m
   double roll_deg = 0, pitch_deg = 0;

@@ -112,84 +112,110 @@ struct Row {
   double depth, moment, bound_h, bound_z, star_h, star_z, fit_h, fit_z;
 };
 
-TEST(LocateAccuracy, RandomSurveysAreFoundAndLocatedAtTheBound) {
+// Everything the surveys found, against the truth.
+struct Tally {
   int strong = 0, strong_found = 0, false_alarms = 0;
   double line_km = 0;
   std::vector<double> h_ratio, z_ratio, angles;
+  double min_dipolarity = 1;
   std::vector<Row> rows;
-  for (uint64_t seed = 1; seed <= 6; ++seed) {
-    const Rig rig = MakeRig(seed);
-    std::vector<Buried> truth;
-    const int lines = 4;
-    const double length = 40;
-    const sim::SurveyWorld w =
-        MakeWorld(seed, lines, length, rig.scenario.sensor_noise_nT, &truth);
-    const auto frames = Record(rig, w, (lines * length + (lines - 1) * 2) / 2, seed);
-    line_km += lines * length / 1000;
-    locate::Options o;
-    o.noise_nT = rig.noise;
-    const locate::Survey s = locate::FindTargets(frames, o);
-    const locate::Background bg = locate::RemoveBackground(frames, o);
-    std::vector<bool> used(s.targets.size(), false);
-    for (const Buried& b : truth) {
-      strong += b.snr >= 10;
-      int best = -1;
-      double err = 1.5;  // a found target further than this is another one
-      for (size_t k = 0; k < s.targets.size(); ++k) {
-        const double e = (s.targets[k].position_enu - b.p).head<2>().norm();
-        if (!used[k] && e < err) err = e, best = static_cast<int>(k);
-      }
-      if (best < 0) {
-        EXPECT_LT(b.snr, 10) << "seed " << seed << ": missed the target at "
-                             << b.p.transpose() << ", |m| " << b.m.norm();
-        continue;
-      }
-      used[best] = true;
-      strong_found += b.snr >= 10;
-      const locate::Target& t = s.targets[best];
-      // The bound at the truth, over the frames the fit used (those within
-      // window_m/2 of where it was seeded).
-      std::vector<locate::AnomalyFrame> near;
-      for (const locate::AnomalyFrame& a : bg.frames)
-        if ((a.centre_enu - t.first_guess_enu).head<2>().norm() <= o.window_m / 2)
-          near.push_back(a);
-      const Mat3 crb = locate::PositionBound(near, b.p, b.m, rig.noise, o.baseline_m);
-      const double bh = std::sqrt(crb(0, 0) + crb(1, 1)), bz = std::sqrt(crb(2, 2));
-      const double fh = (t.position_enu - b.p).head<2>().norm();
-      const double fz = std::abs(t.position_enu.z() - b.p.z());
-      rows.push_back({-b.p.z(), b.m.norm(), bh, bz,
-                      (t.first_guess_enu - b.p).head<2>().norm(),
-                      std::abs(t.first_guess_enu.z() - b.p.z()), fh, fz});
-      if (b.snr < 10) continue;
-      h_ratio.push_back(fh / std::max(1.5 * bh, 0.05));
-      z_ratio.push_back(fz / std::max(1.5 * bz, 0.05));
-      angles.push_back(std::acos(std::clamp(
-                           t.moment_enu.normalized().dot(b.m.normalized()), -1.0, 1.0)) /
-                       calib::kDeg);
+};
+
+// One found target against its truth; the bound at the truth, over the frames
+// the fit used (those within window_m/2 of where it was seeded).
+void Score(uint64_t seed, const Rig& rig, const locate::Background& bg,
+           const locate::Options& o, const Buried& b, const locate::Target& t, Tally* y) {
+  std::vector<locate::AnomalyFrame> near;
+  for (const locate::AnomalyFrame& a : bg.frames)
+    if ((a.centre_enu - t.first_guess_enu).head<2>().norm() <= o.window_m / 2)
+      near.push_back(a);
+  const Mat3 crb = locate::PositionBound(near, b.p, b.m, rig.noise, o.baseline_m);
+  const double bh = std::sqrt(crb(0, 0) + crb(1, 1)), bz = std::sqrt(crb(2, 2));
+  const double fh = (t.position_enu - b.p).head<2>().norm();
+  const double fz = std::abs(t.position_enu.z() - b.p.z());
+  y->rows.push_back({-b.p.z(), b.m.norm(), bh, bz,
+                     (t.first_guess_enu - b.p).head<2>().norm(),
+                     std::abs(t.first_guess_enu.z() - b.p.z()), fh, fz});
+  if (b.snr < 10) return;
+  y->h_ratio.push_back(fh / std::max(1.5 * bh, 0.05));
+  y->z_ratio.push_back(fz / std::max(1.5 * bz, 0.05));
+  y->min_dipolarity = std::min(y->min_dipolarity, t.dipolarity);
+  EXPECT_GT(t.dipolarity, 0.8) << "seed " << seed << ": a compact dipole at "
+                               << b.p.transpose() << " is dipolar";
+  y->angles.push_back(
+      std::acos(std::clamp(t.moment_enu.normalized().dot(b.m.normalized()), -1.0, 1.0)) /
+      calib::kDeg);
+}
+
+// One random rig's survey of four 40 m lines.
+void Survey(uint64_t seed, Tally* y) {
+  const Rig rig = MakeRig(seed);
+  std::vector<Buried> truth;
+  const int lines = 4;
+  const double length = 40;
+  const sim::SurveyWorld w =
+      MakeWorld(seed, lines, length, rig.scenario.sensor_noise_nT, &truth);
+  const auto frames = Record(rig, w, (lines * length + (lines - 1) * 2) / 2, seed);
+  y->line_km += lines * length / 1000;
+  locate::Options o;
+  o.noise_nT = rig.noise;
+  const locate::Survey s = locate::FindTargets(frames, o);
+  const locate::Background bg = locate::RemoveBackground(frames, o);
+  std::vector<bool> used(s.targets.size(), false);
+  for (const Buried& b : truth) {
+    y->strong += b.snr >= 10;
+    int best = -1;
+    double err = 1.5;  // a found target further than this is another one
+    for (size_t k = 0; k < s.targets.size(); ++k) {
+      const double e = (s.targets[k].position_enu - b.p).head<2>().norm();
+      if (!used[k] && e < err) err = e, best = static_cast<int>(k);
     }
-    for (bool u : used) false_alarms += !u;
+    if (best < 0) {
+      EXPECT_LT(b.snr, 10) << "seed " << seed << ": missed the target at "
+                           << b.p.transpose() << ", |m| " << b.m.norm();
+      continue;
+    }
+    used[best] = true;
+    y->strong_found += b.snr >= 10;
+    Score(seed, rig, bg, o, b, s.targets[best], y);
   }
-  auto median = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? INFINITY : v[v.size() / 2];
-  };
+  for (bool u : used) y->false_alarms += !u;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? INFINITY : v[v.size() / 2];
+}
+
+double Worst(const std::vector<double>& v) {
+  return v.empty() ? INFINITY : *std::max_element(v.begin(), v.end());
+}
+
+TEST(LocateAccuracy, RandomSurveysAreFoundAndLocatedAtTheBound) {
+  Tally y;
+  for (uint64_t seed = 1; seed <= 6; ++seed) Survey(seed, &y);
   std::printf(
       "| depth m | |m| A·m² | bound σ_h m | bound σ_z m | stage 3 err_h | "
       "stage 3 err_z | stage 4 err_h | stage 4 err_z |\n");
-  for (const Row& r : rows)
+  for (const Row& r : y.rows)
     std::printf("| %.2f | %.2f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |\n", r.depth,
                 r.moment, r.bound_h, r.bound_z, r.star_h, r.star_z, r.fit_h, r.fit_z);
   std::printf(
-      "strong %d found %d, false %d over %.2f km; median err/allowance h %.2f "
-      "z %.2f; median angle %.1f°\n",
-      strong, strong_found, false_alarms, line_km, median(h_ratio), median(z_ratio),
-      median(angles));
-  EXPECT_GE(strong_found * 100, strong * 95) << strong_found << " of " << strong;
-  EXPECT_LE(false_alarms, std::max(1.0, std::floor(line_km)));
-  // Median errors within max(1.5 × the bound, 5 cm), horizontally and in depth.
-  EXPECT_LE(median(h_ratio), 1.0);
-  EXPECT_LE(median(z_ratio), 1.0);
-  EXPECT_LE(median(angles), 10.0);
+      "strong %d found %d, false %d over %.2f km; err/allowance median h %.2f "
+      "z %.2f, worst h %.2f z %.2f; median angle %.1f°; dipolarity ≥ %.3f\n",
+      y.strong, y.strong_found, y.false_alarms, y.line_km, Median(y.h_ratio),
+      Median(y.z_ratio), Worst(y.h_ratio), Worst(y.z_ratio), Median(y.angles),
+      y.min_dipolarity);
+  EXPECT_EQ(y.strong_found, y.strong);
+  EXPECT_LE(y.false_alarms, std::max(1.0, std::floor(y.line_km)));
+  // With neighbours 8 m apart, fitted together: the median error within half
+  // of max(1.5 × the bound, 5 cm), horizontally and in depth, and the worst
+  // within 1.5 times it; every strong target dipolar.
+  EXPECT_LE(Median(y.h_ratio), 0.5);
+  EXPECT_LE(Median(y.z_ratio), 0.5);
+  EXPECT_LE(Worst(y.h_ratio), 1.5);
+  EXPECT_LE(Worst(y.z_ratio), 1.5);
+  EXPECT_LE(Median(y.angles), 5.0);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // Tests of locate/: the dipole's field and gradient, μ and its noise, STAR, the
-// background, detection, and the dipole fit against its Cramér–Rao bound, on
-// synthetic lawnmower surveys (locate/synthetic.h).
+// background, detection, the dipole fit against its Cramér–Rao bound, and the
+// live engine (blocks, delays, updates, memory), on synthetic lawnmower surveys
+// (locate/synthetic.h).
 #include "locate/locate.h"
 
 #include <gtest/gtest.h>
@@ -9,9 +10,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <random>
+#include <span>
+#include <string>
 
 #include "calib/tensor.h"
+#include "locate/live.h"
 #include "locate/synthetic.h"
 
 namespace tensorcal::locate {
@@ -94,6 +99,10 @@ const Target* Nearest(const Survey& s, const Vec3& p) {
 double AngleDeg(const Vec3& a, const Vec3& b) {
   return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) /
          calib::kDeg;
+}
+
+double HorizontalDistanceOf(const Frame& f, const Target& t) {
+  return (f.centre_enu - t.position_enu).head<2>().norm();
 }
 
 std::vector<AnomalyFrame> Within(const Background& bg, const Vec3& p, double r) {
@@ -481,6 +490,189 @@ TEST(Locate, AnExtendedSourceIsLessDipolar) {
   EXPECT_GT(a.targets[0].dipolarity, 0.95);
   for (const Target& t : b.targets)
     EXPECT_LT(t.dipolarity, a.targets[0].dipolarity - 0.1);
+}
+
+// Four targets 8 m apart along the lines, so that their windows overlap and
+// they are fitted together, on a survey of `lines` lines 60 m long.
+Plan NeighboursPlan(uint64_t seed, int lines) {
+  std::mt19937_64 rng(seed);
+  Plan p = SurveyPlan(rng);
+  p.lines = lines;
+  p.length_m = 60;
+  std::uniform_real_distribution<double> across(0.5, 2 * (lines - 1) - 0.5),
+      depth(0.4, 1.5), size(0.5, 3);
+  for (double north = 18; north <= 42; north += 8) {
+    p.sources.push_back(
+        {Vec3(across(rng), north, -depth(rng)), size(rng) * RandomUnit(rng)});
+  }
+  return p;
+}
+
+std::vector<Target> Live(const std::vector<Frame>& frames, const Options& o,
+                         size_t block) {
+  LiveLocator live(o);
+  for (size_t k = 0; k < frames.size(); k += block) {
+    live.Add(
+        std::span<const Frame>(frames).subspan(k, std::min(block, frames.size() - k)));
+  }
+  live.Finish();
+  return live.targets();
+}
+
+void ExpectSame(const std::vector<Target>& a, const std::vector<Target>& b,
+                const std::string& what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].id, b[i].id) << what;
+    EXPECT_EQ(a[i].utc_ns, b[i].utc_ns) << what;
+    for (int k = 0; k < 3; ++k) {  // bit for bit
+      EXPECT_EQ(a[i].position_enu(k), b[i].position_enu(k)) << what << " target " << i;
+      EXPECT_EQ(a[i].moment_enu(k), b[i].moment_enu(k)) << what;
+      EXPECT_EQ(a[i].sigma_enu(k), b[i].sigma_enu(k)) << what;
+    }
+    EXPECT_EQ(a[i].dipolarity, b[i].dipolarity) << what;
+    EXPECT_EQ(a[i].snr, b[i].snr) << what;
+    EXPECT_EQ(a[i].passes, b[i].passes) << what;
+    EXPECT_EQ(a[i].frames_used, b[i].frames_used) << what;
+  }
+}
+
+// The same survey in blocks of 1, 7 and 50 frames and all at once: the same
+// targets to the bit, and those of FindTargets, which is this engine.
+TEST(Live, TheTargetsDoNotDependOnHowTheFramesComeInBlocks) {
+  const Plan p = NeighboursPlan(70, 3);
+  const Options o = OptionsFor(p);
+  const std::vector<Frame> frames = synthetic::Simulate(p, 70);
+  const std::vector<Target> whole = Live(frames, o, frames.size());
+  ASSERT_EQ(whole.size(), p.sources.size());
+  for (const Source& src : p.sources) {
+    const Target* t = nullptr;
+    for (const Target& x : whole) {
+      if ((x.position_enu - src.position_enu).norm() < 0.05) t = &x;
+    }
+    EXPECT_TRUE(t) << "no target within 5 cm of " << src.position_enu.transpose();
+    if (t) {
+      EXPECT_GT(t->dipolarity, 0.9);
+    }
+  }
+  for (size_t block : {1, 7, 50}) {
+    ExpectSame(whole, Live(frames, o, block), "blocks of " + std::to_string(block));
+  }
+  ExpectSame(whole, FindTargets(frames, o).targets, "FindTargets");
+}
+
+// The first frame of the straight line the rig last drove before frame k, and
+// that line's last frame up to k (lines have a constant heading, turns not).
+std::pair<size_t, size_t> LineBefore(const std::vector<Frame>& f, size_t k) {
+  auto straight = [&](size_t i) {
+    return i > 0 && f[i].heading_deg == f[i - 1].heading_deg;
+  };
+  size_t end = k;
+  while (end > 0 && !straight(end)) --end;
+  size_t begin = end;
+  while (begin > 0 && straight(begin)) --begin;
+  return {begin, end};
+}
+
+// What a live run reported, checked as it comes: one source per id, ids in the
+// order of first report, more passes in each update, and how long after the rig
+// passed the target (on the line it last drove) each report came.
+struct Reports {
+  Reports(const Plan& plan, const std::vector<Frame>& f) : p(plan), frames(f) {}
+  const Plan& p;
+  const std::vector<Frame>& frames;
+  std::map<int, std::vector<Target>> by_id;
+  std::map<int, size_t> source_of;  // id → the nearest source
+  int64_t worst_ns = 0;
+  size_t count = 0;
+
+  size_t NearestSource(const Target& t) const {
+    size_t nearest = 0;
+    for (size_t s = 0; s < p.sources.size(); ++s) {
+      if ((t.position_enu - p.sources[s].position_enu).norm() <
+          (t.position_enu - p.sources[nearest].position_enu).norm())
+        nearest = s;
+    }
+    return nearest;
+  }
+  // The targets that came out at frame k (frames.size(): at Finish).
+  void Take(const std::vector<Target>& out, size_t k) {
+    for (const Target& t : out) {
+      ++count;
+      if (!by_id.count(t.id)) {
+        EXPECT_EQ(t.id, static_cast<int>(by_id.size()) + 1);
+      } else {
+        EXPECT_EQ(source_of[t.id], NearestSource(t)) << "id " << t.id;
+        EXPECT_GT(t.passes, by_id[t.id].back().passes) << "id " << t.id;
+      }
+      source_of[t.id] = NearestSource(t);
+      by_id[t.id].push_back(t);
+      if (k < frames.size()) Delay(t, k);
+    }
+  }
+  void Delay(const Target& t, size_t k) {
+    const auto [begin, end] = LineBefore(frames, k);
+    size_t closest = begin;
+    for (size_t i = begin; i <= end; ++i) {
+      if (HorizontalDistanceOf(frames[i], t) < HorizontalDistanceOf(frames[closest], t))
+        closest = i;
+    }
+    const int64_t delay = frames[k].utc_ns - frames[closest].utc_ns;
+    worst_ns = std::max(worst_ns, delay);
+    EXPECT_LE(delay, static_cast<int64_t>((10 / p.speed_mps + 1) * 1e9))
+        << "id " << t.id << " reported " << delay / 1e9 << " s after the rig passed it";
+  }
+};
+
+// Each target comes out within (window_m/2)/speed + 1 s of the rig passing it,
+// under one id, the ids in the order of first report; each later line through
+// its window updates it with one pass more.
+TEST(Live, ReportsATargetHalfAWindowPastItAndUpdatesItOnLaterLines) {
+  const Plan p = NeighboursPlan(71, 5);
+  const Options o = OptionsFor(p);
+  ASSERT_EQ(o.window_m, 20);  // Reports::Delay's window_m/2
+  const std::vector<Frame> frames = synthetic::Simulate(p, 71);
+  LiveLocator live(o);
+  Reports r(p, frames);
+  for (size_t k = 0; k < frames.size(); k += 7) {
+    const size_t n = std::min<size_t>(7, frames.size() - k);
+    r.Take(live.Add(std::span<const Frame>(frames).subspan(k, n)), k + n - 1);
+  }
+  r.Take(live.Finish(), frames.size());
+  std::printf("%zu reports of %zu targets, the last at most %.2f s after passing it\n",
+              r.count, r.by_id.size(), static_cast<double>(r.worst_ns) / 1e9);
+  EXPECT_EQ(r.by_id.size(), p.sources.size());
+  for (const auto& [id, reports] : r.by_id) {
+    EXPECT_GE(reports.size(), 3u) << "id " << id << ": five lines 2 m apart";
+    EXPECT_GE(reports.back().passes, 3) << "id " << id;
+    const Vec3& truth = p.sources[r.source_of[id]].position_enu;
+    EXPECT_LT((reports.back().position_enu - truth).norm(), 0.05) << "id " << id;
+  }
+}
+
+// A stretch driven over twenty times: the engine keeps the bins of its last
+// eight passes, and the target is still fitted with all of them.
+TEST(Live, AStretchDrivenOverAgainAndAgainKeepsOnlyItsLastPasses) {
+  std::mt19937_64 rng(72);
+  Plan p = SurveyPlan(rng);
+  p.lines = 20;
+  p.spacing_m = 0;  // back and forth over the same line
+  p.length_m = 40;
+  p.sources = {{Vec3(0.8, 20, -0.9), Vec3(0.5, -0.4, -1)}};
+  const Options o = OptionsFor(p);
+  const std::vector<Frame> frames = synthetic::Simulate(p, 72);
+  LiveLocator live(o);
+  live.Add(frames);
+  live.Finish();
+  const Background bg = RemoveBackground(frames, o);
+  ASSERT_EQ(bg.segments, p.lines);
+  size_t last_eight = 0;
+  for (const AnomalyFrame& f : bg.frames) last_eight += f.segment >= p.lines - 8;
+  EXPECT_EQ(live.counters().bins_stored, last_eight);
+  ASSERT_EQ(live.targets().size(), 1u);
+  const Target& t = live.targets()[0];
+  EXPECT_EQ(t.passes, 8);
+  EXPECT_LT((t.position_enu - p.sources[0].position_enu).norm(), 0.01);
 }
 
 }  // namespace
