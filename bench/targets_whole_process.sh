@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${1:-build}
 work=${2:-/tmp/tensorcal-targets-bench}
-tc=$build/cli/tensorcal
+tc=${TENSORCAL_BIN:-$build/cli/tensorcal}
 mkdir -p "$work"
 if [ ! -f "$work/hour.nc" ]; then
   {
