@@ -39,10 +39,10 @@ mkdir -p "$out"
 "$tc" compare --postures "$out/postures.csv" --presets paper
 echo "== a survey over three buried targets (docs/targets.md): recorded, replayed with"
 echo "   the calibration above, then located; the truth beside what was found"
-"$tc" record-sim --config config/sim-rig-demo.toml --seconds 83 --seed 1 --out "$out/survey.tcap"
+"$tc" record-sim --config config/sim-rig-survey.toml --seconds 83 --seed 1 --out "$out/survey.tcap"
 "$tc" replay --capture "$out/survey.tcap" --calibration "$out/calibration.json" \
   --format netcdf --out "$out/survey.nc"
-"$tc" targets --netcdf "$out/survey.nc" --out "$out/targets.geojson" --truth config/sim-rig-demo.toml
+"$tc" targets --netcdf "$out/survey.nc" --out "$out/targets.geojson" --truth config/sim-rig-survey.toml
 "$tc" survey-map --netcdf "$out/survey.nc" --targets "$out/targets.geojson" \
-  --truth config/sim-rig-demo.toml --out "$out/survey-map.png"
+  --truth config/sim-rig-survey.toml --out "$out/survey-map.png"
 echo "the targets (GeoJSON, opens in QGIS): $out/targets.geojson; their map: $out/survey-map.png"
