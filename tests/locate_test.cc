@@ -669,8 +669,9 @@ TEST(Live, AStretchDrivenOverAgainAndAgainKeepsOnlyItsLastPasses) {
   size_t last_eight = 0;
   for (const AnomalyFrame& f : bg.frames) last_eight += f.segment >= p.lines - 8;
   EXPECT_EQ(live.counters().bins_stored, last_eight);
-  ASSERT_EQ(live.targets().size(), 1u);
-  const Target& t = live.targets()[0];
+  const std::vector<Target> targets = live.targets();  // a copy, not a view
+  ASSERT_EQ(targets.size(), 1u);
+  const Target& t = targets[0];
   EXPECT_EQ(t.passes, 8);
   EXPECT_LT((t.position_enu - p.sources[0].position_enu).norm(), 0.01);
 }
