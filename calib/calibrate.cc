@@ -15,6 +15,7 @@
 #include "calib/linalg.h"
 #include "calib/reference.h"
 #include "calib/sensor_fit.h"
+#include "calib/stopwatch.h"
 
 namespace tensorcal::calib {
 namespace {
@@ -329,6 +330,13 @@ void ApplyJoint(const JointFit& fit, Calibration* cal) {
   site.platform_to_output = fit.platform_to_output;
   cal->site = site;
   cal->fit.converged = cal->fit.converged && fit.converged;
+  SolvePhases& t = cal->fit.phases;
+  t.identify_ms += fit.identify_ms;
+  t.lm_ms += fit.lm_ms;
+  t.noise_ms += fit.noise_ms;
+  t.covariance_ms += fit.covariance_ms;
+  t.noise_rounds += fit.solves;
+  t.lm_iterations += fit.iterations;
 }
 
 // What a method's fit leaves for the temperature rounds and the verdict.
@@ -367,7 +375,11 @@ void RefineJoint(const PostureSet& ps, const CalibrationOptions& opt, Calibratio
   jo.baseline_m = opt.baseline_m;
   jo.covariance = opt.covariance;
   jo.max_iterations = opt.max_iterations;
-  Result<JointFit> fit = FitJoint(ps, core->w, start, jo);
+  Result<JointFit> fit = Error("not run");
+  {
+    const ScopeTimer t(&cal->fit.phases.joint_ms);
+    fit = FitJoint(ps, core->w, start, jo);
+  }
   if (!fit) {
     core->joint_degenerate = true;
     core->reasons.push_back("the joint fit failed (" + fit.error() +
@@ -457,6 +469,54 @@ void SearchOutliers(const Columns& c, const ReferenceBuilder& build,
       "to tell an outlier from its misfit");
 }
 
+// The methods with a reference field per posture (artificial, vector, and joint,
+// which starts from artificial): outlier search, the reference, the sensors.
+Status FitAgainstReference(const PostureSet& ps, const Columns& c,
+                           const CalibrationOptions& opt, Calibration* cal,
+                           CoreFit* out) {
+  SolvePhases& t = cal->fit.phases;
+  std::vector<Vec3> fixed;
+  if (opt.method == Method::kVector) {
+    Result<std::vector<Vec3>> r = VectorReference(ps, opt);
+    if (!r) return Error(r.error());
+    fixed = std::move(*r);
+  }
+  const ReferenceBuilder build{c, opt.method == Method::kVector ? &fixed : nullptr};
+  if (opt.robust) {
+    const ScopeTimer timer(&t.outliers_ms);
+    SearchOutliers(c, build, opt, out);
+  }
+  if (opt.method == Method::kVector) {
+    out->bref = std::move(fixed);
+  } else {
+    ScalarFitOptions so;
+    so.covariance = opt.covariance;
+    so.max_iterations = opt.max_iterations;
+    Result<ScalarFit> ref = Error("not run");
+    {
+      const ScopeTimer timer(&t.reference_ms);
+      ref = FitScalar(c.centre, c.tmi, out->w, so);
+    }
+    if (!ref) return Error("artificial reference: " + ref.error());
+    cal->reference = ToReference(*ref);
+    cal->fit.converged = ref->converged;
+    out->condition = ref->condition;
+    out->rank_deficient = out->rank_deficient || ref->rank_deficient;
+    out->bref = ApplyScalar(*ref, c.centre);
+  }
+  CalibrationOptions start = opt;
+  start.covariance = opt.covariance && opt.method != Method::kJoint;
+  Status fitted = Status::Ok();
+  {
+    const ScopeTimer timer(&t.sensors_ms);
+    fitted = FitAllSensors(c, out->bref, out->w, start, 0, cal, &out->condition,
+                           &out->rank_deficient);
+  }
+  if (!fitted) return fitted;
+  if (opt.method == Method::kJoint) RefineJoint(ps, opt, cal, out);
+  return Status::Ok();
+}
+
 // The method's fit of cal's sensors (cal: method, baseline and ids set).
 Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
                           Calibration* cal) {
@@ -474,36 +534,11 @@ Result<CoreFit> FitMethod(const PostureSet& ps, const CalibrationOptions& opt,
   switch (opt.method) {
     case Method::kArtificial:
     case Method::kJoint:
-    case Method::kVector: {
-      std::vector<Vec3> fixed;
-      if (opt.method == Method::kVector) {
-        Result<std::vector<Vec3>> r = VectorReference(ps, opt);
-        if (!r) return Error(r.error());
-        fixed = std::move(*r);
-      }
-      const ReferenceBuilder build{c, opt.method == Method::kVector ? &fixed : nullptr};
-      if (opt.robust) SearchOutliers(c, build, opt, &out);
-      if (opt.method == Method::kVector) {
-        bref = std::move(fixed);
-      } else {
-        Result<ScalarFit> ref = FitScalar(c.centre, c.tmi, w, so);
-        if (!ref) return Error("artificial reference: " + ref.error());
-        cal->reference = ToReference(*ref);
-        cal->fit.converged = ref->converged;
-        condition = ref->condition;
-        rank_deficient = rank_deficient || ref->rank_deficient;
-        bref = ApplyScalar(*ref, c.centre);
-      }
-      CalibrationOptions start = opt;
-      start.covariance = opt.covariance && opt.method != Method::kJoint;
-      if (Status s =
-              FitAllSensors(c, bref, w, start, 0, cal, &condition, &rank_deficient);
-          !s) {
+    case Method::kVector:
+      if (Status s = FitAgainstReference(ps, c, opt, cal, &out); !s) {
         return Error(s.error());
       }
-      if (opt.method == Method::kJoint) RefineJoint(ps, opt, cal, &out);
       break;
-    }
     case Method::kTwoStep: {
       // Yin et al.: everything scalar against the constant mean TMI.
       const double mean_f = std::accumulate(c.tmi.begin(), c.tmi.end(), 0.0) / c.size();
@@ -752,6 +787,8 @@ Status FitTemperatures(const PostureSet& ps, const PostureSet& at_ref,
       centre, dt_centre, tmi, core->w, CorrectionMatrix(r), r.i, opt.max_iterations);
   if (!ref) return Error("temperature reference: " + ref.error());
   cal->fit.converged = cal->fit.converged && ref->converged;
+  cal->temperature->common_stddev.reset();
+  if (opt.covariance) cal->temperature->common_stddev = ref->temp_stddev;
   const bool joint = cal->method == Method::kJoint;
   TemperatureFitOptions to;
   to.covariance = opt.covariance;
@@ -776,11 +813,36 @@ Status FitTemperatures(const PostureSet& ps, const PostureSet& at_ref,
   return Status::Ok();
 }
 
+// Whether a round's new coefficients change no reading taken back to T₀ by more
+// than kSettledNT: `reach` is the largest |raw| and `span` the largest |T − T₀|.
+constexpr double kSettledNT = 0.05;
+bool Settled(const std::array<SensorParams, kSensors>& before, const Calibration& after,
+             double reach, double span) {
+  for (int n = 0; n < kSensors; ++n) {
+    const TemperatureCoeffs &a = before[n].temp, &b = after.sensors[n].params.temp;
+    const double scale = (a.scale_per_C - b.scale_per_C).cwiseAbs().maxCoeff();
+    const double bias = (a.bias_nT_per_C - b.bias_nT_per_C).cwiseAbs().maxCoeff();
+    if (!((scale * reach + bias) * span <= kSettledNT)) return false;
+  }
+  return true;
+}
+
 // Rounds of a fit with a temperature model: the method on the readings taken back
 // to T₀ by the last round's coefficients, then (when fitted) the coefficients
-// again, against the artificial reference. The first round of a fit runs without the
-// outlier search: readings that still drift would look like outliers.
-constexpr int kTemperatureRounds = 3;
+// again, against the artificial reference. A fit's first round runs the
+// artificial method without the outlier search (readings that still drift would
+// look like outliers). The later rounds are candidates for the last (the method
+// asked for, the outlier search and covariance), but for the joint method the
+// second is the artificial method's as well: its coefficients then move by about
+// 1 % of the second's move (0.0001 nT/°C after 0.02 on the temperature tests'
+// rigs), so the joint fit, the slowest, runs once. The rounds stop at the first
+// candidate whose new coefficients would take no reading back differently by more
+// than kSettledNT: the method then ran on readings as good as the next round's
+// (drifts of hundreds of °C, as 100 000 postures at 10 s each with
+// config/sim-temperature.toml's ramp, take one more). A lab model's coefficients
+// are held; its second round takes the readings back around the biases the first
+// found.
+constexpr int kMaxTemperatureRounds = 4;
 Result<CoreFit> FitWithTemperature(const PostureSet& ps, const CalibrationOptions& opt,
                                    const TemperatureModel& model, Calibration* cal) {
   cal->temperature = model;
@@ -790,16 +852,22 @@ Result<CoreFit> FitWithTemperature(const PostureSet& ps, const CalibrationOption
     if (opt.lab_temperature) now[n].temp = (*opt.lab_temperature)[n];
   }
   const bool lab = model.source == TemperatureModel::Source::kLab;
-  const int rounds = fit ? kTemperatureRounds : lab ? 2 : 1;
+  const int rounds = fit ? kMaxTemperatureRounds : lab ? 2 : 1;
+  double reach = 0;
+  for (const Posture& p : ps) {
+    for (const Vec3& r : p.raw) reach = std::max(reach, r.cwiseAbs().maxCoeff());
+  }
+  const double span = std::max(model.t0_C - model.min_C, model.max_C - model.t0_C);
   Result<CoreFit> core = Error("no round");
   for (int r = 0; r < rounds; ++r) {
-    const bool last = r + 1 == rounds;
+    const bool candidate =
+        fit ? r >= (opt.method == Method::kJoint ? 2 : 1) : r + 1 == rounds;
     CalibrationOptions o = opt;
     o.robust = opt.robust && !(fit && r == 0);
-    o.covariance = opt.covariance && last;
+    o.covariance = opt.covariance && candidate;
     // The coefficients come from the artificial reference (FitTemperatures), so
-    // the joint fit runs once, in the last round.
-    if (!last) o.method = Method::kArtificial;
+    // the joint fit runs in the candidates only.
+    if (!candidate) o.method = Method::kArtificial;
     Calibration round = *cal;
     round.method = o.method;
     const PostureSet at_ref = AtReference(ps, now, model.t0_C);
@@ -807,12 +875,16 @@ Result<CoreFit> FitWithTemperature(const PostureSet& ps, const CalibrationOption
     if (!core) return core;
     for (int n = 0; n < kSensors; ++n) round.sensors[n].params.temp = now[n].temp;
     if (fit) {
+      const ScopeTimer t(&round.fit.phases.temperature_ms);
       if (Status s = FitTemperatures(ps, at_ref, o, model.t0_C, &*core, &round); !s) {
         return Error(s.error());
       }
     }
+    const bool settled = !fit || Settled(now, round, reach, span);
     for (int n = 0; n < kSensors; ++n) now[n] = round.sensors[n].params;
     *cal = std::move(round);
+    ++cal->fit.phases.temperature_rounds;
+    if (candidate && settled) break;
   }
   cal->method = opt.method;
   return core;
@@ -943,6 +1015,58 @@ Corrector::Corrector(const Calibration& cal) {
   }
 }
 
+TemperatureErrorModel::TemperatureErrorModel(const Calibration& cal) {
+  if (!cal.temperature) return;
+  const TemperatureModel& m = *cal.temperature;
+  has_model_ = true;
+  t0_C_ = m.t0_C;
+  min_C_ = m.min_C;
+  max_C_ = m.max_C;
+  has_prediction_ = m.source == TemperatureModel::Source::kFitted;
+  for (int n = 0; n < kSensors; ++n) {
+    const SensorCalibration& s = cal.sensors[n];
+    if (!s.temp_stddev) {
+      has_prediction_ = false;
+      continue;
+    }
+    for (int a = 0; a < 3; ++a) {
+      auto var = [&](int j) {
+        const double common = m.common_stddev ? (*m.common_stddev)[j] : 0.0;
+        return (*s.temp_stddev)[j] * (*s.temp_stddev)[j] + common * common;
+      };
+      bias2_[n] += var(3 + a) / (3 * s.params.c[a] * s.params.c[a]);
+      scale2_[n] += var(a) / 5;
+    }
+  }
+}
+
+double TemperatureErrorModel::Predicted(int n, double temp_C, double field_nT) const {
+  if (!has_prediction_) return 0;
+  const double dt = temp_C - t0_C_;
+  return std::abs(dt) * std::sqrt(bias2_[n] + field_nT * field_nT * scale2_[n]);
+}
+
+TemperatureErrorModel::Assessment TemperatureErrorModel::Assess(
+    const std::array<double, kSensors>& temp_C, double field_nT,
+    const Limits& limits) const {
+  Assessment a;
+  if (!has_model_) return a;
+  if (has_prediction_) a.predicted_error_nT = 0.0;
+  for (int n = 0; n < kSensors; ++n) {
+    const double t = temp_C[n];
+    const bool beyond = t < min_C_ || t > max_C_;
+    if (!has_prediction_) {
+      a.out_of_range =
+          a.out_of_range || t < min_C_ - limits.margin_C || t > max_C_ + limits.margin_C;
+      continue;
+    }
+    const double e = Predicted(n, t, field_nT);
+    a.predicted_error_nT = std::max(*a.predicted_error_nT, e);
+    a.out_of_range = a.out_of_range || (beyond && e > limits.max_predicted_error_nT);
+  }
+  return a;
+}
+
 Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& opt) {
   const auto t0 = std::chrono::steady_clock::now();
   std::string why;
@@ -962,7 +1086,10 @@ Result<Calibration> Calibrate(const PostureSet& ps, const CalibrationOptions& op
   Result<CoreFit> core =
       *model ? FitWithTemperature(ps, opt, **model, &cal) : FitMethod(ps, opt, &cal);
   if (!core) return Error(core.error());
-  Finish(ps, opt, *core, &cal);
+  {
+    const ScopeTimer t(&cal.fit.phases.verdict_ms);
+    Finish(ps, opt, *core, &cal);
+  }
   cal.fit.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
           .count();

@@ -112,6 +112,10 @@ struct TemperatureModel {
   Source source = Source::kHeldZero;
   double min_C = 0, max_C = 0;  // the temperature range of the postures, °C
   std::string why{};            // when not fitted: why not, in words
+  // When fitted with covariance: σ of the reference's own drift, which every
+  // sensor's coefficients were fitted against, so its error is in all of them
+  // alike (SensorCalibration::temp_stddev is conditional on it); same order.
+  std::optional<std::array<double, 6>> common_stddev{};
 };
 
 struct ReferenceCalibration {
@@ -120,11 +124,31 @@ struct ReferenceCalibration {
   double condition = 0;
 };
 
+// Where solve_ms went, ms, each phase summed over the temperature rounds. In
+// memory only (the calibration JSON has solve_ms): calibration_bench reports it,
+// and docs/performance.md's breakdown of the rounds comes from it.
+struct SolvePhases {
+  double outliers_ms = 0;      // the outlier search (IRLS, hard rejection)
+  double reference_ms = 0;     // the artificial reference's scalar fit
+  double sensors_ms = 0;       // the 12-parameter fits
+  double joint_ms = 0;         // the whole joint fit, of which:
+  double identify_ms = 0;      //   what the postures determine
+  double lm_ms = 0;            //   the LM solves, one per noise round
+  double noise_ms = 0;         //   the noise weights, re-estimated after each solve
+  double covariance_ms = 0;    //   the joint fit's covariance
+  double temperature_ms = 0;   // the temperature coefficients' fits
+  double verdict_ms = 0;       // RMSEs and quality gates
+  int temperature_rounds = 0;  // rounds of a fit with a temperature model
+  int noise_rounds = 0;        // the joint fit's LM solves
+  int lm_iterations = 0;       // over all of them
+};
+
 struct FitSummary {
   std::array<double, kSensors> tmi_rmse_nT{};
   std::array<double, 6> tensor_rmse_nT_per_m{};
   bool converged = true;
   double solve_ms = 0;
+  SolvePhases phases{};
 };
 
 struct Calibration {
@@ -186,6 +210,48 @@ class Corrector {
   bool temperature_ = false;  // the calibration has a temperature model
   double t0_C_ = 20.0;
   std::array<Vec3, kSensors> kc_{}, ki_{};  // scale_per_C, bias_nT_per_C
+};
+
+// The error a calibration's temperature model is predicted to make at the heads'
+// temperatures, from its coefficients' σ: each sensor's (temp_stddev) and the
+// common one of the reference they were fitted against (common_stddev), taken as
+// independent. For sensor n at dT = T − T₀ in a field F,
+//   σ_n(T)² = dT²·(Σ_a s_i,a² / (3·c_a²) + F²·Σ_a s_c,a² / 5),
+// s_i and s_c the bias and scale drifts' σ per axis: the RMS over field directions
+// of the TMI error their errors make (a bias drift reaches the field through 1/c_a
+// and the direction's share, a scale drift through the field's component along
+// the axis; ⟨u_a²⟩ = 1/3, ⟨u_a⁴⟩ = 1/5 on the sphere). tests/temperature_test.cc
+// holds it to the error measured beyond the calibrated range. A head beyond that
+// range is an extrapolation to flag when its predicted error exceeds a limit;
+// without σ (a lab model, coefficients held at zero, a fit without covariance)
+// there is no prediction, and a head is flagged beyond the range widened by a
+// margin instead.
+//
+//   TemperatureErrorModel model(cal);
+//   auto [error_nT, flag] = model.Assess(head_temp_C, tmi_nT, {0.5, 5});
+class TemperatureErrorModel {
+ public:
+  explicit TemperatureErrorModel(const Calibration& cal);
+  bool has_model() const { return has_model_; }            // a temperature model
+  bool has_prediction() const { return has_prediction_; }  // ... with σ
+  // Sensor n's predicted error at temp_C in a field of field_nT, nT (0 without σ).
+  double Predicted(int n, double temp_C, double field_nT) const;
+
+  struct Limits {
+    double max_predicted_error_nT = 0.5;  // beyond the range: flag above this
+    double margin_C = 5;                  // without σ: flag beyond the range ± this
+  };
+  struct Assessment {
+    std::optional<double> predicted_error_nT;  // the worst head's, with σ
+    bool out_of_range = false;                 // an extrapolation to flag
+  };
+  Assessment Assess(const std::array<double, kSensors>& temp_C, double field_nT,
+                    const Limits& limits) const;
+
+ private:
+  bool has_model_ = false, has_prediction_ = false;
+  double t0_C_ = 20, min_C_ = 0, max_C_ = 0;
+  std::array<double, kSensors> bias2_{}, scale2_{};  // the two sums of σ_n(T)²
 };
 
 // The field directions' coverage of the sphere (QualityGates::min_coverage),

@@ -36,6 +36,7 @@
 #include "calib/joint_solver.h"
 #include "calib/residuals.h"
 #include "calib/sensor_fit.h"
+#include "calib/stopwatch.h"
 
 namespace tensorcal::calib {
 namespace {
@@ -106,6 +107,9 @@ struct JointProblem {
   std::deque<detail::JointSensorCost> sensor_costs;     // posture-major
   std::deque<detail::JointTieCost> tie_costs;           // with angles
   std::deque<detail::JointTargetTieCost> target_costs;  // without
+  // The own solver's system at the solution, with the weights it was found with:
+  // the covariance's information.
+  std::optional<detail::JointSystem> last;
 };
 
 void Build(std::span<const Posture> ps, const JointFitOptions& opt, JointProblem* jp,
@@ -174,41 +178,124 @@ Vec3 FieldAtSensor(const JointProblem& jp, size_t j, int n, double baseline_m) {
   return jp.b[j] + jp.rot[j].transpose() * gl * jp.rot[j] * SensorPosition(n, baseline_m);
 }
 
-// Re-estimates every sensor's σ with the leverage correction (file comment);
-// returns the largest relative change.
-double EstimateNoise(std::span<const Posture> ps, const JointFitOptions& opt,
-                     JointProblem* jp) {
+// What a noise estimate needs per sensor: its residual sum of squares and its
+// leverage Σ_k w²·tr(J_k⁻¹·KᵀK) (file comment).
+struct NoiseSums {
+  std::array<double, kSensors> rss{}, lev{};
+};
+
+// The sums at the problem's point, by a pass over the postures (the oracle's
+// rounds and the first estimate).
+NoiseSums SumsFor(std::span<const Posture> ps, const JointFitOptions& opt,
+                  const JointProblem& jp) {
   std::array<Mat3, kSensors> kk, ktk;
   Mat3 info = Mat3::Zero();
   for (int n = 0; n < kSensors; ++n) {
-    kk[n] = ForwardMatrix(jp->k[n]);
+    kk[n] = ForwardMatrix(jp.k[n]);
     ktk[n] = kk[n].transpose() * kk[n];
-    info += jp->inv_sigma[n] * jp->inv_sigma[n] * ktk[n];
+    info += jp.inv_sigma[n] * jp.inv_sigma[n] * ktk[n];
   }
   const double wt = 1 / (opt.tmi_sigma_nT * opt.tmi_sigma_nT);
   const double wg = 1 / (opt.gauge_sigma_nT * opt.gauge_sigma_nT);
-  std::array<double, kSensors> rss{}, lev{};
-  for (size_t j = 0; j < jp->used.size(); ++j) {
-    const Posture& p = ps[jp->used[j]];
-    const Vec3 u = jp->b[j].normalized();
+  NoiseSums out;
+  for (size_t j = 0; j < jp.used.size(); ++j) {
+    const Posture& p = ps[jp.used[j]];
+    const Vec3 u = jp.b[j].normalized();
     const Mat3 jinv = (info + wt * u * u.transpose() + wg * Mat3::Identity()).inverse();
     for (int n = 0; n < kSensors; ++n) {
-      const Vec3 i(jp->k[n][9], jp->k[n][10], jp->k[n][11]);
-      rss[n] +=
-          (p.raw[n] - kk[n] * FieldAtSensor(*jp, j, n, opt.baseline_m) - i).squaredNorm();
-      lev[n] += jp->inv_sigma[n] * jp->inv_sigma[n] * (jinv.cwiseProduct(ktk[n])).sum();
+      const Vec3 i(jp.k[n][9], jp.k[n][10], jp.k[n][11]);
+      out.rss[n] +=
+          (p.raw[n] - kk[n] * FieldAtSensor(jp, j, n, opt.baseline_m) - i).squaredNorm();
+      out.lev[n] += jp.inv_sigma[n] * jp.inv_sigma[n] * (jinv.cwiseProduct(ktk[n])).sum();
     }
   }
+  return out;
+}
+
+// The same from the joint solver's last pass (its J_k is V_k there), no new pass.
+NoiseSums SumsFor(const detail::JointSystem& s, const JointProblem& jp) {
+  NoiseSums out;
+  out.rss = s.rss;
+  for (int n = 0; n < kSensors; ++n) {
+    const Mat3 kn = ForwardMatrix(jp.k[n]);
+    out.lev[n] = jp.inv_sigma[n] * jp.inv_sigma[n] *
+                 (s.v_inv_sum.cwiseProduct(kn.transpose() * kn)).sum();
+  }
+  return out;
+}
+
+// Re-estimates every sensor's σ from the sums; returns the largest relative change.
+double EstimateNoise(const NoiseSums& sums, JointProblem* jp) {
   double change = 0;
   const double rows = 3.0 * double(jp->used.size());
   for (int n = 0; n < kSensors; ++n) {
-    const double dof = std::max(1.0, rows - lev[n] - kSensorParams);
-    const double sigma = std::max(std::sqrt(rss[n] / dof), 1e-3);
+    const double dof = std::max(1.0, rows - sums.lev[n] - kSensorParams);
+    const double sigma = std::max(std::sqrt(sums.rss[n] / dof), 1e-3);
     const double old = jp->inv_sigma[n] > 0 ? 1 / jp->inv_sigma[n] : 0;
     change = std::max(change, std::abs(sigma - old) / sigma);
     jp->inv_sigma[n] = 1 / sigma;
   }
   return change;
+}
+
+// The noise levels before the first solve. The start's fields (the artificial
+// method's reference vectors) are not the fields its forward maps imply, and the
+// residuals at them put a first estimate 5–50 % off, which cost a whole extra
+// solve. So each round moves every posture's field to its optimum for the start's
+// maps, gradient and present weights (a Gauss–Newton step of its 3 unknowns)
+// and re-estimates the weights there, until they change by less than 1 %
+// (two to four rounds of a cheap pass).
+void SettleNoise(std::span<const Posture> ps, const JointFitOptions& opt,
+                 std::span<const Vec3> targets, JointProblem* jp) {
+  std::array<Mat3, kSensors> kk, ktk;
+  std::array<Vec3, kSensors> bias;
+  const Mat3 gl = detail::GradientMatrix(jp->g.data());
+  const bool held = !gl.isZero(0);  // a gradient held at a value
+  const double wt = 1 / (opt.tmi_sigma_nT * opt.tmi_sigma_nT);
+  const double wg = 1 / (opt.gauge_sigma_nT * opt.gauge_sigma_nT);
+  for (int n = 0; n < kSensors; ++n) {
+    kk[n] = ForwardMatrix(jp->k[n]);
+    ktk[n] = kk[n].transpose() * kk[n];
+    bias[n] = Vec3(jp->k[n][9], jp->k[n][10], jp->k[n][11]);
+  }
+  for (int round = 0; round < 4; ++round) {
+    Mat3 info = wg * Mat3::Identity();
+    for (int n = 0; n < kSensors; ++n)
+      info += jp->inv_sigma[n] * jp->inv_sigma[n] * ktk[n];
+    NoiseSums sums;
+    for (size_t j = 0; j < jp->used.size(); ++j) {
+      const Posture& p = ps[jp->used[j]];
+      const Mat3& rot = jp->rot[j];
+      const Vec3 to = jp->angles ? Vec3(rot.transpose() * jp->f) : targets[jp->used[j]];
+      std::array<Vec3, kSensors> lever;  // the gradient's share at each sensor
+      for (int n = 0; n < kSensors; ++n) {
+        lever[n] =
+            held
+                ? Vec3(rot.transpose() * (gl * (rot * SensorPosition(n, opt.baseline_m))))
+                : Vec3::Zero();
+      }
+      Vec3& b = jp->b[j];
+      std::array<Vec3, kSensors> e;
+      Mat3 v;
+      for (int step = 0; step <= 1; ++step) {
+        const Vec3 u = b.normalized();
+        Vec3 g = wt * (b.norm() - p.tmi) * u + wg * (b - to);
+        for (int n = 0; n < kSensors; ++n) {
+          e[n] = p.raw[n] - kk[n] * (b + lever[n]) - bias[n];
+          g -= jp->inv_sigma[n] * jp->inv_sigma[n] * (kk[n].transpose() * e[n]);
+        }
+        v = info + wt * u * u.transpose();
+        if (step == 0) b -= v.llt().solve(g);
+      }
+      const Mat3 vinv = v.inverse();
+      for (int n = 0; n < kSensors; ++n) {
+        sums.rss[n] += e[n].squaredNorm();
+        sums.lev[n] +=
+            jp->inv_sigma[n] * jp->inv_sigma[n] * vinv.cwiseProduct(ktk[n]).sum();
+      }
+    }
+    if (EstimateNoise(sums, jp) < 0.01) return;
+  }
 }
 
 // Column offsets of the global parameters in the covariance (−1: not a parameter).
@@ -305,8 +392,9 @@ Eigen::Matrix<double, kSensorParams, kSensorParams> PhysicalJacobian(const Senso
 // gradient's worst confounding with a sensor parameter.
 void Covariance(JointProblem& jp, bool gradient, const Mat3& q, JointFit* fit) {
   const GlobalLayout lay(jp, gradient);
-  const Eigen::MatrixXd info =
-      jp.problem ? ReducedInformation(jp, lay) : ReducedInformationOf(jp);
+  const Eigen::MatrixXd info = jp.problem ? ReducedInformation(jp, lay)
+                               : jp.last  ? jp.last->Information()
+                                          : ReducedInformationOf(jp);
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(info);
   const Eigen::VectorXd& l = es.eigenvalues();
   if (!(l(0) > 1e-14 * l(lay.size - 1))) return;
@@ -458,7 +546,10 @@ Status Finish(std::span<const Posture> ps, const JointStart& start,
   fit->field.assign(start.field.begin(), start.field.end());
   for (size_t j = 0; j < jp->used.size(); ++j)
     fit->field[jp->used[j]] = to_out * jp->b[j];
-  if (opt.covariance) Covariance(*jp, gradient, q, fit);
+  if (opt.covariance) {
+    const ScopeTimer t(&fit->covariance_ms);
+    Covariance(*jp, gradient, q, fit);
+  }
   if (!gradient) UnmodelledGradient(ps, *jp, opt.baseline_m, fit);
   return Status::Ok();
 }
@@ -529,8 +620,8 @@ bool FromPhysical(const JointProblem& jp, int size,
 // physical parameters below kUndeterminedShare. Sets the model's free directions
 // (in block coordinates) and names the rest in fit->undetermined; with nothing
 // undetermined the model stays unconstrained.
-void Identify(std::span<const Posture> ps, bool gradient, JointProblem* jp,
-              JointFit* fit) {
+void Identify(std::span<const Posture> ps, bool gradient, const Eigen::MatrixXd& reduced,
+              JointProblem* jp, JointFit* fit) {
   const GlobalLayout lay(*jp, gradient);
   std::vector<double> w(ps.size(), 0.0);
   for (size_t k : jp->used) w[k] = 1;
@@ -543,7 +634,7 @@ void Identify(std::span<const Posture> ps, bool gradient, JointProblem* jp,
   for (int c = 0; c < lay.size; ++c) {
     if (c >= kSensors * kSensorParams || !dead[c / kSensorParams]) keep.push_back(c);
   }
-  const Eigen::MatrixXd info = t_inv.transpose() * ReducedInformationOf(*jp) * t_inv;
+  const Eigen::MatrixXd info = t_inv.transpose() * reduced * t_inv;
   const int m = static_cast<int>(keep.size());
   Eigen::VectorXd d(m);  // the equilibration of the kept parameters
   for (int a = 0; a < m; ++a) {
@@ -568,7 +659,33 @@ void Identify(std::span<const Posture> ps, bool gradient, JointProblem* jp,
   jp->model.free = t_inv * phys;
 }
 
-// The LM solves, with the noise levels re-estimated in between.
+// One LM solve at the present weights; the own solver's first starts from the
+// pass Identify made, and keeps its last system for the noise and covariance.
+void SolveOnce(const JointFitOptions& opt, const ceres::Solver::Options& so,
+               detail::JointSystem* first, JointProblem* jp, JointFit* fit) {
+  const ScopeTimer t(&fit->lm_ms);
+  ++fit->solves;
+  if (opt.ceres_solver) {
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, jp->problem.get(), &summary);
+    fit->converged = summary.termination_type == ceres::CONVERGENCE;
+    fit->iterations += static_cast<int>(summary.iterations.size()) - 1;
+    return;
+  }
+  detail::JointModel& m = jp->model;
+  m.inv_sigma = jp->inv_sigma;
+  detail::JointLmResult r =
+      detail::SolveJointLm(m, opt.max_iterations, {jp->k, jp->g, jp->f, jp->b},
+                           fit->solves == 1 ? first : nullptr);
+  fit->converged = r.converged;
+  fit->iterations += r.iterations;
+  jp->last = std::move(r.last);
+}
+
+// The LM solves, with the noise levels settled before and re-estimated in between.
+// The solution keeps the weights its last solve had: the estimate after it differs
+// by less than 1 % (or the rounds ran out), and the covariance is then that of the
+// estimate those weights gave.
 void Solve(std::span<const Posture> ps, const JointFitOptions& opt,
            std::span<const Vec3> targets, bool gradient, JointProblem* jp,
            JointFit* fit) {
@@ -587,24 +704,29 @@ void Solve(std::span<const Posture> ps, const JointFitOptions& opt,
     Build(ps, opt, jp, targets);
     so = SchurOptions(*jp, opt.max_iterations);
   }
-  EstimateNoise(ps, opt, jp);
-  // The Ceres oracle fits the full problem as it is.
-  if (!opt.ceres_solver) Identify(ps, gradient, jp, fit);
-  for (int round = 0; round < opt.noise_rounds; ++round) {
-    if (opt.ceres_solver) {
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, jp->problem.get(), &summary);
-      fit->converged = summary.termination_type == ceres::CONVERGENCE;
-      fit->iterations += static_cast<int>(summary.iterations.size()) - 1;
-    } else {
-      m.inv_sigma = jp->inv_sigma;
-      const detail::JointLmResult r =
-          detail::SolveJointLm(m, opt.max_iterations, {jp->k, jp->g, jp->f, jp->b});
-      fit->converged = r.converged;
-      fit->iterations += r.iterations;
-    }
-    if (EstimateNoise(ps, opt, jp) < 0.01) break;
+  {
+    const ScopeTimer t(&fit->noise_ms);
+    SettleNoise(ps, opt, targets, jp);
   }
+  // The own solver's first pass serves Identify and the first solve alike; the
+  // Ceres oracle fits the full problem as it is.
+  detail::JointSystem first;
+  if (!opt.ceres_solver) {
+    const ScopeTimer t(&fit->identify_ms);
+    m.inv_sigma = jp->inv_sigma;
+    first = detail::JointReduce(m, {jp->k, jp->g, jp->f, jp->b});
+    Identify(ps, gradient, first.Information(), jp, fit);
+  }
+  std::array<double, kSensors> weights = jp->inv_sigma;
+  for (int round = 0; round < opt.noise_rounds; ++round) {
+    weights = jp->inv_sigma;
+    SolveOnce(opt, so, &first, jp, fit);
+    const ScopeTimer t(&fit->noise_ms);
+    const NoiseSums sums =
+        opt.ceres_solver ? SumsFor(ps, opt, *jp) : SumsFor(*jp->last, *jp);
+    if (EstimateNoise(sums, jp) < 0.01) break;
+  }
+  jp->inv_sigma = weights;
 }
 
 }  // namespace

@@ -92,6 +92,9 @@ struct JointFit {
   std::vector<std::string> undetermined;
   bool converged = true;
   int iterations = 0;  // LM iterations over all solves
+  int solves = 0;      // LM solves: one per noise round
+  // Wall time of the fit's parts, ms (Calibrate's SolvePhases quotes them).
+  double identify_ms = 0, lm_ms = 0, noise_ms = 0, covariance_ms = 0;
 };
 
 // Fits the postures with weights > 0 (weights empty: all). Where the postures do

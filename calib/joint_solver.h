@@ -60,14 +60,33 @@ struct JointUnknowns {
   std::vector<Vec3>& b;  // centre field of each fitted posture
 };
 
+// The reduced (Schur) system at a point, from one pass over the postures, and the
+// sums the noise levels are re-estimated from.
+struct JointSystem {
+  Eigen::MatrixXd u, s;     // J_θᵀJ_θ and Σ_k W_k·V_k⁻¹·W_kᵀ (both whole)
+  Eigen::VectorXd g, e;     // J_θᵀr and Σ_k W_k·V_k⁻¹·g_bk
+  double cost = 0;          // ½·Σ r²
+  double max_gradient = 0;  // of every parameter, fields included
+  std::array<double, kSensors> rss{};  // Σ_k ‖raw − K·s − i‖² per sensor, unweighted
+  Mat3 v_inv_sum = Mat3::Zero();  // Σ_k V_k⁻¹, for the sensors' leverages
+  // JᵀJ of the global parameters with every posture field eliminated: U − S.
+  Eigen::MatrixXd Information() const { return u - s; }
+};
+
 struct JointLmResult {
   bool converged = false;
   int iterations = 0;  // accepted and rejected steps
   double cost = 0;     // ½·Σ r² at the end
+  JointSystem last;    // the system at the end point, with the model's weights
 };
 
-// Levenberg–Marquardt from x, at most max_iterations steps.
-JointLmResult SolveJointLm(const JointModel& m, int max_iterations, JointUnknowns x);
+// The system at x.
+JointSystem JointReduce(const JointModel& m, JointUnknowns x);
+
+// Levenberg–Marquardt from x, at most max_iterations steps; `start`, when given,
+// is JointReduce(m, x) already made (it is moved from).
+JointLmResult SolveJointLm(const JointModel& m, int max_iterations, JointUnknowns x,
+                           JointSystem* start = nullptr);
 
 // Number of global parameters: 48 sensor ones, the gradient's 5 when it is a
 // parameter, then f's 3 with angles (the column order of ReducedInformation).

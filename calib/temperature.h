@@ -66,6 +66,9 @@ Result<TemperatureSensorFit> FitSensorTemperature(std::span<const Vec3> raw,
 struct TemperatureReference {
   std::vector<Vec3> field;
   TemperatureCoeffs temp;  // the centre's common drift
+  // σ of temp, as TemperatureSensorFit::temp_stddev: every sensor's coefficients
+  // are fitted against this reference, so its error is in all of them alike.
+  std::optional<std::array<double, 6>> temp_stddev;
   bool converged = true;
 };
 Result<TemperatureReference> FitReferenceTemperature(
