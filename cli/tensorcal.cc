@@ -15,6 +15,7 @@
 #include "calib/calibrate.h"
 #include "calib/metrics.h"
 #include "calib/sensor_fit.h"
+#include "calib/tensor.h"
 #include "cli/batch_heap.h"
 #include "cli/capture_tools.h"
 #include "cli/device_tools.h"
@@ -278,13 +279,52 @@ void NeedTemperatures(const calib::Calibration& cal, const std::string& postures
   }
 }
 
+// Says how many postures the temperature model corrects by extrapolation beyond
+// its calibrated range (the corrected CSV's temp_out_of_range), and how badly.
+void WarnExtrapolation(const calib::Calibration& cal, const calib::PostureSet& ps,
+                       const calib::TemperatureErrorModel::Limits& limits) {
+  const calib::TemperatureErrorModel errors(cal);
+  if (!errors.has_model()) return;
+  const calib::Corrector correct(cal);
+  int flagged = 0;
+  double worst = 0, worst_at = 0;
+  for (const calib::Posture& p : ps) {
+    std::array<double, calib::kSensors> t{};
+    for (int n = 0; n < calib::kSensors; ++n) t[n] = calib::HeadTemp(p, n).value_or(0);
+    const double tmi = calib::ComputeTensor(correct(p), cal.baseline_m).tmi;
+    const auto a = errors.Assess(t, tmi, limits);
+    if (!a.out_of_range) continue;
+    ++flagged;
+    if (a.predicted_error_nT.value_or(0) >= worst) {
+      worst = a.predicted_error_nT.value_or(0);
+      worst_at = calib::MeanHeadTemp(t);
+    }
+  }
+  if (flagged == 0) return;
+  const calib::TemperatureModel& m = *cal.temperature;
+  std::cerr << "tensorcal: warning: " << flagged << " of " << ps.size()
+            << " postures are beyond the calibrated range " << Fmt("%.1f", m.min_C)
+            << ".." << Fmt("%.1f", m.max_C) << " °C"
+            << (errors.has_prediction()
+                    ? " where the temperature model's predicted error exceeds " +
+                          Fmt("%.2f", limits.max_predicted_error_nT) + " nT (up to " +
+                          Fmt("%.2f", worst) + " nT, heads at " + Fmt("%.1f", worst_at) +
+                          " °C)"
+                    : " by more than " + Fmt("%.1f", limits.margin_C) +
+                          " °C (the model has no σ to predict its error from)")
+            << ": their correction extrapolates (temp_out_of_range in the output)\n";
+}
+
 int Apply(const std::string& cal_path, const std::string& postures,
-          const std::string& out, std::optional<double> temperature) {
+          const std::string& out, std::optional<double> temperature,
+          const calib::TemperatureErrorModel::Limits& limits) {
   const formats::CalibrationFile cal = Need(formats::ReadCalibrationJson(cal_path));
   formats::PostureFile pf = LoadPostures(postures);
   NeedTemperatures(cal.cal, postures, temperature, &pf.postures);
-  Need(formats::WriteFileAtomic(out, formats::FormatCorrectedCsv(cal.cal, pf.postures)));
+  Need(formats::WriteFileAtomic(
+      out, formats::FormatCorrectedCsv(cal.cal, pf.postures, limits)));
   std::cerr << "wrote " << pf.postures.size() << " corrected postures to " << out << "\n";
+  WarnExtrapolation(cal.cal, pf.postures, limits);
   return 0;
 }
 
@@ -543,6 +583,19 @@ int main(int argc, char** argv) {
   apply_cmd->add_option("--temperature", ap_temp,
                         "heads' temperature, °C, for postures without temperature "
                         "columns (needed with a temperature model)");
+  calib::TemperatureErrorModel::Limits ap_limits;
+  apply_cmd
+      ->add_option("--max-temperature-error", ap_limits.max_predicted_error_nT,
+                   "nT: beyond the calibrated range, a posture whose predicted "
+                   "temperature error is above this is out of range")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  apply_cmd
+      ->add_option("--temperature-margin", ap_limits.margin_C,
+                   "°C: without a predicted error (a lab model), out of range beyond "
+                   "the calibrated range by more than this")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
 
   std::string cmp_post, cmp_presets;
   double cmp_baseline = 0.5;
@@ -574,7 +627,7 @@ int main(int argc, char** argv) {
     sa.seed_given = seed->count() > 0;
     if (*sim_cmd) return Simulate(sa);
     if (*cal_cmd) return Calibrate(ca);
-    if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out, ap_temp);
+    if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out, ap_temp, ap_limits);
     if (const int code = tensorcal::cli::RunDeviceTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunCaptureTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunSurveyTools(); code >= 0) return code;

@@ -330,9 +330,16 @@ std::vector<Key<Config>> TemperatureKeys() {
           [](auto& c) -> auto& { return c.rig.temperature.smooth_s; }, 10, {0, 3600},
           "moving-average window", Reload::kReopen),
       Number<Config>(
+          "temperature.max_predicted_error_nT",
+          [](auto& c) -> auto& { return c.rig.temperature.max_predicted_error_nT; }, 0.5,
+          kNonNegative,
+          "beyond the calibrated range: out of range when the predicted error is above",
+          Reload::kReopen),
+      Number<Config>(
           "temperature.margin_C",
           [](auto& c) -> auto& { return c.rig.temperature.margin_C; }, 5, kNonNegative,
-          "beyond the calibrated range by more: out of range", Reload::kReopen),
+          "without a predicted error: out of range beyond the calibrated range by more",
+          Reload::kReopen),
   };
 }
 

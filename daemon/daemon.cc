@@ -254,14 +254,26 @@ void Daemon::ShowTemperature(const rig::TensorFrame& f) {
   rig::TemperatureReport t{.source = cfg_.temperature_source,
                            .heads_C = *f.head_temp_C,
                            .temp_C = *f.temp_C,
-                           .out_of_range = f.temp_out_of_range};
+                           .out_of_range = f.temp_out_of_range,
+                           .predicted_error_nT = f.temp_error_nT};
   if (f.temp_out_of_range) {
     const auto& [lo, hi] = *proc_->temperature_range();
-    char b[160];
-    std::snprintf(b, sizeof b,
-                  "heads at %.1f %.1f %.1f %.1f °C: outside the calibrated range with "
-                  "its margin, %.1f..%.1f °C",
-                  t.heads_C[0], t.heads_C[1], t.heads_C[2], t.heads_C[3], lo, hi);
+    const rig::TemperatureInputs& in = cfg_.rig.temperature;
+    char b[240];
+    if (f.temp_error_nT) {
+      std::snprintf(b, sizeof b,
+                    "heads at %.1f %.1f %.1f %.1f °C: outside the calibrated range "
+                    "%.1f..%.1f °C, where the temperature model's predicted error is "
+                    "%.2f nT (limit %.2f nT)",
+                    t.heads_C[0], t.heads_C[1], t.heads_C[2], t.heads_C[3], lo, hi,
+                    *f.temp_error_nT, in.max_predicted_error_nT);
+    } else {
+      std::snprintf(b, sizeof b,
+                    "heads at %.1f %.1f %.1f %.1f °C: outside the calibrated range with "
+                    "its margin, %.1f..%.1f °C",
+                    t.heads_C[0], t.heads_C[1], t.heads_C[2], t.heads_C[3],
+                    lo - in.margin_C, hi + in.margin_C);
+    }
     t.warning = b;
   }
   board_.SetTemperature(t);

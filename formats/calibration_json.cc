@@ -98,7 +98,8 @@ calib::Vec3 Vec3FromJson(const json& a, double unit) {
 }
 
 // sensors[].temperature (issue 12): the coefficients in ppm/°C and nT/°C, their σ
-// when fitted, and the model's T₀, source and temperature range.
+// when fitted (conditional on the reference), the reference's own drift σ that
+// they share (common_stddev), and the model's T₀, source and temperature range.
 json TemperatureJson(const calib::TemperatureModel& m,
                      const calib::SensorCalibration& s) {
   json o;
@@ -109,6 +110,11 @@ json TemperatureJson(const calib::TemperatureModel& m,
     const auto& sd = *s.temp_stddev;
     o["stddev"] = {{"scale_ppm_per_C", {sd[0] * 1e6, sd[1] * 1e6, sd[2] * 1e6}},
                    {"bias_nT_per_C", {sd[3], sd[4], sd[5]}}};
+  }
+  if (m.common_stddev) {  // an added member: readers before it ignore it
+    const auto& sd = *m.common_stddev;
+    o["common_stddev"] = {{"scale_ppm_per_C", {sd[0] * 1e6, sd[1] * 1e6, sd[2] * 1e6}},
+                          {"bias_nT_per_C", {sd[3], sd[4], sd[5]}}};
   }
   o["source"] = SourceName(m.source);
   o["range_C"] = {m.min_C, m.max_C};
@@ -149,6 +155,12 @@ void TemperatureFromJson(const json& o, int n, calib::SensorCalibration* s,
   if (o.contains("range_C")) {
     m.min_C = o["range_C"].at(0).get<double>();
     m.max_C = o["range_C"].at(1).get<double>();
+  }
+  if (o.contains("common_stddev")) {
+    const calib::Vec3 sc = Vec3FromJson(o["common_stddev"].at("scale_ppm_per_C"), 1e6);
+    const calib::Vec3 bi = Vec3FromJson(o["common_stddev"].at("bias_nT_per_C"), 1);
+    m.common_stddev =
+        std::array<double, 6>{sc.x(), sc.y(), sc.z(), bi.x(), bi.y(), bi.z()};
   }
   m.why = o.value("why", "");
   *model = m;

@@ -4,8 +4,10 @@
 // each parameter set (same keys), "outliers" (posture ids), "quality" (verdict,
 // reasons, coverage, condition), "frame" (what the output frame is), "software".
 // With a temperature model (issue 12) every sensor has "temperature": {t0_C,
-// scale_ppm_per_C[3], bias_nT_per_C[3], stddev {same keys} when fitted, source
-// ("fitted", "lab" or "held-zero"), range_C [min, max], why when not fitted}.
+// scale_ppm_per_C[3], bias_nT_per_C[3], stddev {same keys} when fitted,
+// common_stddev {same keys: the σ of the reference's drift, which every sensor's
+// coefficients share} when fitted, source ("fitted", "lab" or "held-zero"),
+// range_C [min, max], why when not fitted}.
 // The reader ignores members it does not know and rejects any other format.
 #pragma once
 

@@ -8,14 +8,17 @@
 namespace tensorcal::formats {
 
 std::string FormatCorrectedCsv(const calib::Calibration& cal,
-                               const calib::PostureSet& postures) {
+                               const calib::PostureSet& postures,
+                               const calib::TemperatureErrorModel::Limits& limits) {
   std::string out = "posture,time_s";
   for (int n = 1; n <= calib::kSensors; ++n) {
     for (char a : {'x', 'y', 'z'}) {
       out += ",b" + std::to_string(n) + "_" + a + "_nT";
     }
   }
-  out += ",bo_x_nT,bo_y_nT,bo_z_nT,tmi_nT,Bxx,Bxy,Bxz,Byx,Byy,Byz,Bzz\n";
+  out += ",bo_x_nT,bo_y_nT,bo_z_nT,tmi_nT,Bxx,Bxy,Bxz,Byx,Byy,Byz,Bzz";
+  const calib::TemperatureErrorModel errors(cal);
+  out += errors.has_model() ? ",temp_predicted_error_nT,temp_out_of_range\n" : "\n";
   const calib::Corrector correct(cal);
   // The shortest text that reads back as the same double: a client that checks
   // its own correction against this file (clients/python) can agree to the last bit,
@@ -41,6 +44,18 @@ std::string FormatCorrectedCsv(const calib::Calibration& cal,
     num(t.tmi);
     for (double g : t.measured.ToArray()) num(g);
     num(t.bzz);
+    if (errors.has_model()) {
+      std::array<double, calib::kSensors> temp{};
+      for (int n = 0; n < calib::kSensors; ++n)
+        temp[n] = calib::HeadTemp(p, n).value_or(0);
+      const auto a = errors.Assess(temp, t.tmi, limits);
+      if (a.predicted_error_nT) {
+        num(*a.predicted_error_nT);
+      } else {
+        out += ",";
+      }
+      out += a.out_of_range ? ",1" : ",0";
+    }
     out += "\n";
   }
   return out;

@@ -8,7 +8,13 @@
 
 namespace tensorcal::formats {
 
+// With a temperature model every row ends in temp_predicted_error_nT (the error
+// the model is predicted to make at the posture's heads' temperatures, the worst
+// head's; empty when its coefficients have no σ) and temp_out_of_range (1: an
+// extrapolation to flag, by calib::TemperatureErrorModel with `limits`). Without
+// one the columns are SPEC §9.3's alone.
 std::string FormatCorrectedCsv(const calib::Calibration& cal,
-                               const calib::PostureSet& postures);
+                               const calib::PostureSet& postures,
+                               const calib::TemperatureErrorModel::Limits& limits = {});
 
 }  // namespace tensorcal::formats

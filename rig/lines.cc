@@ -60,7 +60,8 @@ void WritePosition(JsonWriter& w, const FramePosition& p) {
   if (p.stale) w.Key("gnss_stale").Bool(true);
 }
 
-// "temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…[,"warning":…]}
+// "temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…
+//  [,"predicted_error_nT":…][,"warning":…]}
 void WriteTemperature(JsonWriter& w, const std::optional<TemperatureReport>& t) {
   if (!t) return;
   w.Key("temperature").Begin().Key("source").Str(t->source).Key("heads_C").BeginArray();
@@ -70,6 +71,7 @@ void WriteTemperature(JsonWriter& w, const std::optional<TemperatureReport>& t) 
       .Fixed(t->temp_C, 3)
       .Key("out_of_range")
       .Bool(t->out_of_range);
+  if (t->predicted_error_nT) w.Key("predicted_error_nT").Fixed(*t->predicted_error_nT, 3);
   if (!t->warning.empty()) w.Key("warning").Str(t->warning);
   w.End();
 }
@@ -100,6 +102,7 @@ void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* 
   w.Key("calibration").Str(f.calibration.str());
   if (f.gap_before) w.Key("gap").Bool(true).Key("gap_reason").Str(f.gap_reason);
   if (f.temp_C) w.Key("temp_C").Fixed(*f.temp_C, 3);
+  if (f.temp_error_nT) w.Key("temp_predicted_error_nT").Fixed(*f.temp_error_nT, 3);
   if (f.temp_out_of_range) w.Key("temp_out_of_range").Bool(true);
   if (f.position) WritePosition(w, *f.position);
   *out += w.End().text();

@@ -29,7 +29,8 @@ std::string VersionLine(std::string_view release);
 
 // {"class":"TENSOR","time":…,"t":…,"seq":…,"b":[…],"tmi":…,"G":[[…]…],
 //  "Bxx":…,"Bxy":…,"Bxz":…,"Byx":…,"Byy":…,"Byz":…,"calibration":…[,"gap":true,
-//  "gap_reason":…][,"temp_C":…][,"temp_out_of_range":true][,"lat":…,"lon":…,
+//  "gap_reason":…][,"temp_C":…[,"temp_predicted_error_nT":…]][,"temp_out_of_range":
+//  true][,"lat":…,"lon":…,
 //  "alt":…,"fix":…,"gnss_age_s":…[,"gnss_stale":true]]}; t counts from
 //  first_mono_ns (the stream's first frame). lat, lon and alt are null when fix < 2.
 std::string TensorLine(const TensorFrame& f, int64_t first_mono_ns);
@@ -97,8 +98,11 @@ struct TemperatureReport {
   std::string source{};                           // "adc"
   std::array<double, calib::kSensors> heads_C{};  // smoothed, per head
   double temp_C = 0;                              // their mean
-  bool out_of_range = false;  // outside the calibration's range and margin
+  bool out_of_range = false;  // an extrapolation to flag (TensorFrame's)
   std::string warning{};      // what is out of range, when it is
+  // The temperature model's predicted error at the heads' temperatures, nT, when
+  // its coefficients have σ (an added member of STATUS's temperature).
+  std::optional<double> predicted_error_nT{};
 };
 // STATUS's `gnss` (issue 13), when a receiver is configured.
 struct GnssReport {
@@ -151,7 +155,7 @@ struct ClientReport {
 // The daemon's members of a STATUS line as one JSON object:
 // {"session":…,"calibration":…,"devices":{…},"counters":{…},"outputs":{…}
 //  [,"temperature":{"source":…,"heads_C":[…],"temp_C":…,"out_of_range":…
-//  [,"warning":…]}][,"gnss":{"driver":…,"state":…,"fix":…,"age_s":…,
+//  [,"predicted_error_nT":…][,"warning":…]}][,"gnss":{"driver":…,"state":…,"fix":…,"age_s":…,
 //  "latency_s":…,"satellites":…,"reports":…,"reconnects":…}][,"clock":{
 //  "synchronised":…,"offset_s":…,"est_error_s":…,"max_error_s":…[,"warning":…]}]
 //  [,"targets":{"state":…,"found":…,"updates":…,"candidates":…,"rejected":…,

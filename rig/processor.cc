@@ -26,10 +26,9 @@ void Processor::SetCalibration(const calib::Calibration& cal, std::string_view i
   correct_.emplace(cal);
   cal_id_ = CalibrationId::Of(id);
   temp_range_.reset();
-  if (cal.temperature && rig_.temperature.enabled()) {
-    const double m = rig_.temperature.margin_C;
-    temp_range_.emplace(cal.temperature->min_C - m, cal.temperature->max_C + m);
-  }
+  temp_errors_ = calib::TemperatureErrorModel(cal);
+  if (cal.temperature && rig_.temperature.enabled())
+    temp_range_.emplace(cal.temperature->min_C, cal.temperature->max_C);
 }
 
 void Processor::FeedTemperature(const uint16_t* codes) {
@@ -69,9 +68,16 @@ void Processor::SetTemperatures(TensorFrame* f) const {
   const std::array<double, calib::kSensors> temp = HeadTemperatures();
   f->head_temp_C = temp;
   f->temp_C = calib::MeanHeadTemp(temp);
+}
+
+// After the correction: the prediction scales with the field the frame measured.
+void Processor::JudgeTemperatures(TensorFrame* f) const {
   if (!temp_range_) return;
-  for (double c : temp)
-    f->temp_out_of_range |= c < temp_range_->first || c > temp_range_->second;
+  const TemperatureInputs& t = rig_.temperature;
+  const calib::TemperatureErrorModel::Assessment a = temp_errors_.Assess(
+      *f->head_temp_C, f->tensor.tmi, {t.max_predicted_error_nT, t.margin_C});
+  f->temp_error_nT = a.predicted_error_nT;
+  f->temp_out_of_range = a.out_of_range;
 }
 
 void Processor::Process(const drivers::adc::AdcBlock& block,
@@ -120,6 +126,7 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
       f.b = correct_ ? (*correct_)(f.raw) : f.raw;
     }
     f.tensor = calib::ComputeTensor(f.b, rig_.baseline_m);
+    if (temps) JudgeTemperatures(&f);
     f.calibration = cal_id_;
     if (pending_gap_) {
       f.gap_before = true;

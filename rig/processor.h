@@ -11,8 +11,11 @@
 // With rig.temperature set, each frame's heads' temperatures are read from their
 // channels, smoothed over rig.temperature.smooth_s (a moving average that
 // runs across gaps: a head's temperature does not jump when frames are lost),
-// given to the calibration (Corrector(raw, head_temp_C)) and set on the frame,
-// with temp_out_of_range beyond the calibration's range by more than margin_C.
+// given to the calibration (Corrector(raw, head_temp_C)) and set on the frame with
+// the error its temperature model is predicted to make there (temp_error_nT) and
+// temp_out_of_range: a head beyond the calibrated range where that error exceeds
+// max_predicted_error_nT, or, for a model without σ, beyond the range by more than
+// margin_C (calib::TemperatureErrorModel).
 //
 // Nothing here allocates per frame once `out` has grown, or blocks.
 #pragma once
@@ -39,16 +42,18 @@ class Processor {
   void SetCalibration(const calib::Calibration& cal, std::string_view id);
   void Process(const drivers::adc::AdcBlock& block, std::vector<TensorFrame>* out);
   const std::string& calibration_id() const { return cal_id_.str(); }
-  // The calibrated range widened by the margin, when the calibration has a
-  // temperature model: the temperatures outside it set temp_out_of_range.
+  // The calibrated range, when the calibration has a temperature model, and
+  // whether beyond it the predicted error decides (else the margin does).
   const std::optional<std::pair<double, double>>& temperature_range() const {
     return temp_range_;
   }
+  bool predicts_temperature_error() const { return temp_errors_.has_prediction(); }
 
  private:
   void FeedTemperature(const uint16_t* codes);
   std::array<double, calib::kSensors> HeadTemperatures() const;
   void SetTemperatures(TensorFrame* f) const;
+  void JudgeTemperatures(TensorFrame* f) const;
 
   RigConfig rig_;
   int decimate_;
@@ -70,6 +75,7 @@ class Processor {
   std::array<int64_t, calib::kSensors> ring_sum_{}, partial_{};
   size_t bucket_ = 1, in_bucket_ = 0, ring_len_ = 0, ring_pos_ = 0;
   std::optional<std::pair<double, double>> temp_range_;
+  calib::TemperatureErrorModel temp_errors_{calib::Calibration{}};
 };
 
 }  // namespace tensorcal::rig

@@ -26,8 +26,8 @@ static std::string CheckTemperature(const RigConfig& r) {
     if (!std::isfinite(t.c_per_v[n]) || !std::isfinite(t.offset_C[n]))
       return "temperature scale and offset must be finite numbers";
   }
-  if (!(t.smooth_s >= 0) || !(t.margin_C >= 0))
-    return "temperature smooth_s and margin_C must be >= 0";
+  if (!(t.smooth_s >= 0) || !(t.margin_C >= 0) || !(t.max_predicted_error_nT >= 0))
+    return "temperature smooth_s, margin_C and max_predicted_error_nT must be >= 0";
   return "";
 }
 
@@ -77,11 +77,10 @@ std::string RigConfig::ToJson() const {
   if (height_m) j["height_m"] = *height_m;  // an added member: old readers ignore it
   if (temperature.enabled()) {              // added member (SPEC: old readers ignore it)
     const TemperatureInputs& t = temperature;
-    j["temperature"] = {{"channel", t.channel},
-                        {"c_per_v", t.c_per_v},
-                        {"offset_C", t.offset_C},
-                        {"smooth_s", t.smooth_s},
-                        {"margin_C", t.margin_C}};
+    j["temperature"] = {
+        {"channel", t.channel},   {"c_per_v", t.c_per_v},
+        {"offset_C", t.offset_C}, {"smooth_s", t.smooth_s},
+        {"margin_C", t.margin_C}, {"max_predicted_error_nT", t.max_predicted_error_nT}};
   }
   return j.dump();
 }
@@ -106,6 +105,8 @@ Result<RigConfig> RigConfig::FromJson(const std::string& json, const std::string
       c.temperature.offset_C = t.at("offset_C").get<std::array<double, 4>>();
       c.temperature.smooth_s = t.at("smooth_s").get<double>();
       c.temperature.margin_C = t.at("margin_C").get<double>();
+      // Captures from before the predicted error have the default limit.
+      c.temperature.max_predicted_error_nT = t.value("max_predicted_error_nT", 0.5);
     }
     std::string why;
     if (!c.IsValid(&why)) return Error(name + ": rig: " + why);

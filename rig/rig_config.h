@@ -22,7 +22,12 @@ struct TemperatureInputs {
   std::array<double, 4> c_per_v = {100, 100, 100, 100};  // °C per volt, per head
   std::array<double, 4> offset_C = {0, 0, 0, 0};         // °C at 0 V, per head
   double smooth_s = 10;  // moving-average window, s (a frame at least)
-  double margin_C = 5;   // beyond the calibrated range by more: out of range
+  // A head beyond the calibrated range is out of range when the calibration's
+  // temperature model predicts an error above this there (calib::
+  // TemperatureErrorModel); a model without σ (a lab one, or held at zero) flags
+  // beyond the range widened by margin_C instead.
+  double max_predicted_error_nT = 0.5;
+  double margin_C = 5;  // without a predicted error: beyond the range by more
 
   bool enabled() const;
   bool operator==(const TemperatureInputs&) const = default;

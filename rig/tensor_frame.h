@@ -46,7 +46,12 @@ struct TensorFrame {
   // source is configured. temp_C is their mean, the TENSOR line's member.
   std::optional<std::array<double, calib::kSensors>> head_temp_C;
   std::optional<double> temp_C;
-  bool temp_out_of_range = false;  // beyond the calibration's range and margin
+  // The error the calibration's temperature model is predicted to make at the
+  // heads' temperatures (the worst head's, nT), when its coefficients have σ.
+  std::optional<double> temp_error_nT;
+  // Beyond the calibrated range with a predicted error over the limit, or, without
+  // a prediction, beyond the range and its margin.
+  bool temp_out_of_range = false;
   // Set when [gnss] is configured (driver other than "none").
   std::optional<FramePosition> position;
 };

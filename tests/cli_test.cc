@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,8 @@
 #include <regex>
 #include <sstream>
 
+#include "calib/calibrate.h"
+#include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
 #include "sim/scenario.h"
 #include "tests/cli_runner.h"
@@ -347,6 +350,53 @@ TEST_F(Cli, SessionsAtDifferentTemperaturesCalibrateTogetherAndApplyNeedsATemper
             0);
   EXPECT_EQ(Read("a.csv"), Read("b.csv"));
   EXPECT_NE(Read("a.csv"), Read("c5.csv"));
+  // With a temperature model the rows end in the predicted error and the flag:
+  // at 25 °C inside the range, at 5 °C beyond it, flagged by the limit asked for.
+  const std::string inside = Read("a.csv");
+  EXPECT_THAT(inside, HasSubstr(",Bzz,temp_predicted_error_nT,temp_out_of_range\n"));
+  const auto flags = [](const std::string& csv) {
+    std::vector<std::pair<double, int>> out;  // predicted error, flag per row
+    std::istringstream in(csv);
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      const size_t flag = line.rfind(','), err = line.rfind(',', flag - 1);
+      out.push_back({std::stod(line.substr(err + 1, flag - err - 1)),
+                     std::stoi(line.substr(flag + 1))});
+    }
+    return out;
+  };
+  const auto cal = formats::ParseCalibrationJson(Read("c.json"), "c.json");
+  ASSERT_TRUE(cal) << cal.error();
+  const calib::TemperatureErrorModel model(cal->cal);
+  ASSERT_TRUE(model.has_prediction());
+  const auto worst = [&model](double temp_C) {  // every head at temp_C, 55 000 nT
+    double e = 0;
+    for (int n = 0; n < calib::kSensors; ++n)
+      e = std::max(e, model.Predicted(n, temp_C, 55000));
+    return e;
+  };
+  for (const auto& [err, flag] : flags(inside)) {
+    EXPECT_EQ(flag, 0);
+    EXPECT_NEAR(err, worst(25), 0.01 * worst(25) + 1e-6);
+  }
+  r =
+      Tc("apply --calibration c.json --postures bare.csv --temperature 5 "
+         "--max-temperature-error 0 --out f.csv");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("warning: 50 of 50 postures are beyond the calibrated "
+                               "range"));
+  for (const auto& [err, flag] : flags(Read("f.csv"))) {
+    EXPECT_EQ(flag, 1);
+    EXPECT_NEAR(err, worst(5), 0.01 * worst(5));
+    EXPECT_GT(err, worst(25));
+  }
+  r =
+      Tc("apply --calibration c.json --postures bare.csv --temperature 5 "
+         "--max-temperature-error 1000 --out g.csv");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, ::testing::Not(HasSubstr("warning")));
+  for (const auto& [err, flag] : flags(Read("g.csv"))) EXPECT_EQ(flag, 0);
 }
 
 TEST_F(Cli, ASessionAtOneTemperatureHoldsTheCoefficientsOrTakesTheLabModel) {

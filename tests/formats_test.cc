@@ -445,6 +445,15 @@ TEST(CalibrationJson, TemperatureModelRoundTripsWithItsStddevRangeAndSource) {
                   1e-12 * std::max(1.0, (*c->sensors[n].temp_stddev)[j]));
     }
   }
+  // The reference's own drift σ, which every sensor's coefficients share.
+  EXPECT_THAT(text, HasSubstr("\"common_stddev\": {"));
+  ASSERT_TRUE(c->temperature->common_stddev && f->cal.temperature->common_stddev);
+  for (int j = 0; j < 6; ++j) {
+    EXPECT_GT((*c->temperature->common_stddev)[j], 0);
+    EXPECT_NEAR((*f->cal.temperature->common_stddev)[j],
+                (*c->temperature->common_stddev)[j],
+                1e-12 * (*c->temperature->common_stddev)[j]);
+  }
   // The same text again: a round trip loses nothing the writer writes.
   EXPECT_EQ(FormatCalibrationJson(*f), text);
   // Without temperatures the file has no temperature member at all.

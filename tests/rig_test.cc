@@ -1,5 +1,6 @@
 // rig/: the stream's line formatters against the bytes the daemon sent before
-// they existed (nlohmann dumps, snprintf, the server's STATUS round trip).
+// they existed (nlohmann dumps, snprintf, the server's STATUS round trip), and
+// the processing path's temperature flag.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +12,7 @@
 #include "formats/stream_json.h"
 #include "rig/json_writer.h"
 #include "rig/lines.h"
+#include "rig/processor.h"
 
 namespace tensorcal::rig {
 namespace {
@@ -217,6 +219,73 @@ TEST(Lines, ATensorLineEndsWithTemperatureAndPositionWhenTheFrameHasThem) {
   EXPECT_TRUE(j["lat"].is_null() && j["lon"].is_null() && j["alt"].is_null()) << j;
   EXPECT_EQ(j["fix"], 0);
   EXPECT_FALSE(j.contains("gnss_stale"));
+  f.temp_error_nT = 0.61234;
+  EXPECT_NE(TensorLine(f, 0).find(R"("temp_C":23.457,"temp_predicted_error_nT":0.612,)"),
+            std::string::npos);
+}
+
+// A frame of 16 channels: the sensors see a 50 000 nT field along every sensor's
+// x axis, channels 12..15 carry every head at temp_C (100 °C/V on ±10 V).
+drivers::adc::AdcBlock FrameAt(double temp_C) {
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.assign(16, 32768);
+  for (int n = 0; n < calib::kSensors; ++n)
+    b.codes[3 * n] = static_cast<uint16_t>(32768 + 50000 / (10 / 32768.0 * 10000));
+  for (int c = 12; c < 16; ++c)
+    b.codes[c] =
+        static_cast<uint16_t>(std::lround(32768 + temp_C / (100 * 10 / 32768.0)));
+  return b;
+}
+
+// Issue 12's flag: a head beyond the calibrated range is out of range where the
+// temperature model's predicted error (calib::TemperatureErrorModel) exceeds the
+// limit, however far beyond; a model without σ falls back to the margin.
+TEST(Processor, BeyondTheRangeTheFlagFollowsThePredictedErrorOrWithoutOneTheMargin) {
+  RigConfig rig;
+  rig.temperature.channel = {12, 13, 14, 15};
+  rig.temperature.smooth_s = 0;  // every frame its own temperature
+  rig.temperature.max_predicted_error_nT = 0.5;
+  rig.temperature.margin_C = 5;
+  calib::Calibration cal;  // ideal sensors, fitted over 10..30 °C
+  cal.temperature =
+      calib::TemperatureModel{.t0_C = 20,
+                              .source = calib::TemperatureModel::Source::kFitted,
+                              .min_C = 10,
+                              .max_C = 30};
+  auto run = [&](double sd_bias, double temp_C) {
+    for (calib::SensorCalibration& s : cal.sensors)
+      s.temp_stddev = std::array<double, 6>{1e-7, 1e-7, 1e-7, sd_bias, sd_bias, sd_bias};
+    if (sd_bias == 0)
+      for (calib::SensorCalibration& s : cal.sensors) s.temp_stddev.reset();
+    Processor p(rig);
+    p.SetCalibration(cal, "t");
+    std::vector<TensorFrame> out;
+    p.Process(FrameAt(temp_C), &out);
+    return out.at(0);
+  };
+  // σ 0.01 nT/°C and 0.1 ppm/°C: 0.21 nT predicted 20 °C from T₀ in 50 000 nT.
+  TensorFrame f = run(0.01, 40);
+  ASSERT_TRUE(f.temp_error_nT);
+  const double expected =
+      20 * std::sqrt(3 * 0.01 * 0.01 / 3 + 50000.0 * 50000 * 3 * 1e-14 / 5);
+  EXPECT_NEAR(*f.temp_error_nT, expected, 1e-3 * expected);
+  EXPECT_NEAR(*f.temp_C, 40, 0.05);
+  EXPECT_FALSE(f.temp_out_of_range) << "10 °C beyond, but predicted well below 0.5 nT";
+  f = run(0.03, 40);  // 0.61 nT predicted
+  EXPECT_GT(*f.temp_error_nT, 0.5);
+  EXPECT_TRUE(f.temp_out_of_range);
+  f = run(0.03, 31);  // just beyond the range: 0.34 nT predicted
+  EXPECT_LT(*f.temp_error_nT, 0.5);
+  EXPECT_FALSE(f.temp_out_of_range);
+  f = run(0.2, 25);  // inside the range nothing is an extrapolation
+  EXPECT_GT(*f.temp_error_nT, 0.5);
+  EXPECT_FALSE(f.temp_out_of_range);
+  f = run(0, 34);  // without σ: the range and its 5 °C margin
+  EXPECT_FALSE(f.temp_error_nT);
+  EXPECT_FALSE(f.temp_out_of_range);
+  f = run(0, 36);
+  EXPECT_TRUE(f.temp_out_of_range);
 }
 
 }  // namespace

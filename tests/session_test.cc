@@ -4,6 +4,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 
 #include "calib/calibrate.h"
@@ -213,8 +214,9 @@ TEST_F(SessionTest, AnOutageLongerThanOutageSFailsTheSessionWithItsReason) {
 // (adc.sim_scenario's [temperature] ramp, head 4 1 °C above head 1) and the
 // card's channels 12..15 carry their temperatures. The session's postures carry
 // each head's temperature, tracking the ramp; its calibration fits the
-// temperature model over the span; TENSOR lines carry temp_C, and once the
-// heads warm past the calibrated range and its margin, temp_out_of_range.
+// temperature model over the span; TENSOR lines carry temp_C and the error that
+// model is predicted to make there, and once the heads warm past the calibrated
+// range to where that error exceeds the limit, temp_out_of_range.
 TEST_F(SessionTest, ASessionOverATemperatureRampFitsTheTemperatureModel) {
   const fs::path scen = tmp_.path() / "ramp.toml";
   std::ofstream(scen) << "presets = \"paper\"\n"
@@ -226,7 +228,7 @@ TEST_F(SessionTest, ASessionOverATemperatureRampFitsTheTemperatureModel) {
       << "[adc]\ndriver = \"sim\"\nrate_hz = 200\nlast_channel = 15\nsim_scenario = \""
       << scen.string() << "\"\n"
       << "[temperature]\nsource = \"adc\"\nchannels = [12, 13, 14, 15]\n"
-      << "c_per_v = 100\nsmooth_s = 0.1\nmargin_C = 8\n"
+      << "c_per_v = 100\nsmooth_s = 0.1\nmargin_C = 8\nmax_predicted_error_nT = 0.5\n"
       << "[platform]\ndriver = \"sim\"\nendpoint = \"tcp://127.0.0.1:0\"\n"
       << "[tmi]\ndriver = \"sim\"\n"
       << "[stream]\nlisten = \"127.0.0.1:0\"\noutput_rate_hz = 20\n"
@@ -277,21 +279,33 @@ TEST_F(SessionTest, ASessionOverATemperatureRampFitsTheTemperatureModel) {
   EXPECT_NEAR(cal->cal.sensors[3].params.temp.bias_nT_per_C.x(), 1.0, 0.5);
   EXPECT_EQ(js["verdict"], "pass") << js.dump(1);
 
-  // The stream: temp_C on every TENSOR line, and the flag beyond max_C + 8 °C
-  // (the calibration is in force a few seconds after the last posture; the
-  // hottest head, 0.75 °C above the mean, leaves the range first).
+  // The stream: temp_C on every TENSOR line, and with the calibration in force
+  // its predicted error at the heads' temperatures (the heads are the mean −0.75
+  // … +0.75 °C) and the flag where a head is beyond the calibrated range with a
+  // predicted error over 0.5 nT; the margin (8 °C) is for models without σ.
+  const calib::TemperatureErrorModel model(cal->cal);
+  ASSERT_TRUE(model.has_prediction());
+  const std::array<double, calib::kSensors> offset = {-0.25, 0.25, -0.75, 0.75};
   bool was_in = false, flagged = false;
   for (int k = 0; k < 600 && !flagged; ++k) {
     const nlohmann::json t = s.Next("TENSOR");
     ASSERT_FALSE(t.is_null()) << d.Log();
     ASSERT_TRUE(t.contains("temp_C")) << t.dump();
     if (t.value("calibration", "").empty()) continue;  // before the switch
-    const double hottest = t["temp_C"].get<double>() + 0.75;
+    ASSERT_TRUE(t.contains("temp_predicted_error_nT")) << t.dump();
+    const double mean = t["temp_C"].get<double>(), hottest = mean + 0.75;
+    double predicted = 0;
+    for (int n = 0; n < calib::kSensors; ++n) {
+      predicted = std::max(predicted,
+                           model.Predicted(n, mean + offset[n], t["tmi"].get<double>()));
+    }
+    EXPECT_NEAR(t["temp_predicted_error_nT"].get<double>(), predicted,
+                0.01 + 0.05 * predicted);
     const bool out = t.value("temp_out_of_range", false);
-    if (hottest < tm.max_C + 8 - 0.3) {
+    if (hottest < tm.max_C - 0.3 || predicted < 0.45) {
       EXPECT_FALSE(out) << hottest << " °C, calibrated to " << tm.max_C;
       was_in = was_in || !out;
-    } else if (hottest > tm.max_C + 8 + 0.3) {
+    } else if (hottest > tm.max_C + 0.3 && predicted > 0.55) {
       EXPECT_TRUE(out) << hottest << " °C, calibrated to " << tm.max_C;
     }
     flagged = out;

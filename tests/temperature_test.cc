@@ -1,12 +1,17 @@
 // Temperature compensation (issue 12): calibrated on postures spanning 10–30 °C,
 // scored on fresh postures at 0, 20 and 40 °C against the oracle (the true
-// parameters and true temperature coefficients) and the uncompensated fit.
+// parameters and true temperature coefficients), the uncompensated fit, and the
+// estimation limit (the same model fitted against the true field at each sensor).
+#include "calib/temperature.h"
+
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cstdio>
 #include <random>
 
 #include "calib/calibrate.h"
+#include "calib/sensor_fit.h"
 #include "sim/scenario.h"
 #include "tests/sim_helpers.h"
 
@@ -30,19 +35,23 @@ void RandomCoefficients(uint64_t seed, std::array<SensorParams, kSensors>* s) {
 }
 
 // A rig with random presets and coefficients, the heads ramping from 10 to 30 °C
-// over the session (each head a little apart when `per_head`).
+// over the session (each head a little apart when `per_head`); `postures` random
+// ones, or 0: the paper's plan (183, its sweeps on the cooler half).
 sim::Scenario TrainingScenario(int seed, int postures, bool per_head) {
   sim::Scenario s;
   s.sensors = RandomPresets(4200 + seed);
   RandomCoefficients(4300 + seed, &s.sensors);
   s.sensor_noise_nT = 1.0;
   s.tmi_noise_nT = 0.1;
-  s.plan = {{sim::PlanStep::Kind::kRandom, 'z', 0, postures, Vec3::Zero()}};
+  s.plan = postures == 0 ? sim::PaperPlan()
+                         : std::vector<sim::PlanStep>{{sim::PlanStep::Kind::kRandom, 'z',
+                                                       0, postures, Vec3::Zero()}};
+  const int count = postures == 0 ? 183 : postures;
   s.seconds_per_posture = 3;
   sim::TemperatureProfile t;
   t.reference_C = 20;
   t.start_C = 10.5;
-  t.ramp_C_per_h = 19.0 / (postures * s.seconds_per_posture / 3600.0);
+  t.ramp_C_per_h = 19.0 / (count * s.seconds_per_posture / 3600.0);
   if (per_head) t.head_offset_C = {-0.5, 0.2, 0.5, -0.2};
   s.temperature = t;
   return s;
@@ -83,6 +92,34 @@ Calibration Oracle(const sim::Scenario& s) {
   m.t0_C = s.temperature->reference_C;
   m.source = TemperatureModel::Source::kFitted;
   c.temperature = m;
+  return c;
+}
+
+// The estimation limit: each sensor's 18 parameters (calib/temperature.h) fitted
+// against the true field at it, from the 12-parameter fit against the same.
+Calibration Limit(const sim::SimulatedSet& set, double t0_C) {
+  Calibration c;
+  TemperatureModel m;
+  m.t0_C = t0_C;
+  m.source = TemperatureModel::Source::kFitted;
+  c.temperature = m;
+  for (int n = 0; n < kSensors; ++n) {
+    std::vector<Vec3> raw, truth;
+    std::vector<double> dt;
+    for (size_t k = 0; k < set.postures.size(); ++k) {
+      raw.push_back(set.postures[k].raw[n]);
+      truth.push_back(set.truth_at_sensor[k][n]);
+      dt.push_back(*HeadTemp(set.postures[k], n) - t0_C);
+    }
+    VectorFitOptions vo;
+    vo.covariance = false;
+    const Result<VectorFit> start = FitSensor(raw, truth, {}, vo);
+    TemperatureFitOptions to;
+    to.covariance = false;
+    const Result<TemperatureSensorFit> f =
+        FitSensorTemperature(raw, dt, truth, {}, start->params, to);
+    c.sensors[n].params = f->params;
+  }
   return c;
 }
 
@@ -166,6 +203,104 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Case{"artificial", Method::kArtificial, 1500, 4},
                       Case{"joint", Method::kJoint, 800, 2}),
     [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.name); });
+
+// Ratios at 0, 20 and 40 °C averaged over a case's seeds: the calibration's and
+// the limit's TMI and tensor RMSE to the oracle's, and the calibration's to the
+// limit's; and, summed over the seeds, the TMI excess over the oracle's that the
+// temperature adds (its square beyond that at T₀) against the one predicted.
+struct LimitSums {
+  std::array<Score, 3> ours, limit, ours_to_limit;
+  std::array<double, 3> excess2{}, predicted2{};
+  void Add(int at, const Score& o, const Score& l, const Score& best, int seeds) {
+    ours[at].tmi += o.tmi / best.tmi / seeds;
+    ours[at].tensor += o.tensor / best.tensor / seeds;
+    limit[at].tmi += l.tmi / best.tmi / seeds;
+    limit[at].tensor += l.tensor / best.tensor / seeds;
+    ours_to_limit[at].tmi += o.tmi / l.tmi / seeds;
+    ours_to_limit[at].tensor += o.tensor / l.tensor / seeds;
+    excess2[at] += o.tmi * o.tmi - best.tmi * best.tmi;
+  }
+};
+
+struct LimitCase {
+  const char* name;
+  Method method;
+  int postures;  // 0: the paper's plan
+  int seeds;
+  double bound;  // on the calibration's ratio to the limit at 0 and 40 °C
+};
+
+// One seed: the calibration, the limit and the oracle scored at 0, 20 and 40 °C.
+void AddSeed(const LimitCase& k, int seed, LimitSums* sums) {
+  const sim::Scenario s = TrainingScenario(seed, k.postures, seed % 2 == 0);
+  const sim::SimulatedSet train = sim::Simulate(s, seed);
+  CalibrationOptions opt;
+  opt.method = k.method;
+  const Result<Calibration> ours = Calibrate(train.postures, opt);
+  ASSERT_TRUE(ours) << ours.error();
+  ASSERT_TRUE(ours->temperature && ours->temperature->common_stddev);
+  const Calibration limit = Limit(train, ours->temperature->t0_C);
+  const Calibration oracle = Oracle(s);
+  const TemperatureErrorModel predicted(*ours);
+  ASSERT_TRUE(predicted.has_prediction());
+  for (int at = 0; at < 3; ++at) {
+    const double t = 20.0 * at;
+    const sim::SimulatedSet fresh = FreshAt(s, t, 9100 + seed);
+    sums->Add(at, ScoreCal(*ours, fresh), ScoreCal(limit, fresh), ScoreCal(oracle, fresh),
+              k.seeds);
+    for (int n = 0; n < kSensors; ++n) {
+      const double e = predicted.Predicted(n, t, s.total_nT);
+      sums->predicted2[at] += e * e / kSensors;
+    }
+  }
+}
+
+class TemperatureLimit : public ::testing::TestWithParam<LimitCase> {};
+
+// docs/accuracy.md's table: the calibration beside the estimation limit (the same
+// model fitted with the true field vectors) and the oracle. Inside the range both
+// are at the oracle; beyond it the limit itself is 2–12 % over the oracle (the
+// coefficients' own estimation error), and the calibration within `bound` of the
+// limit: what it loses is the common drift of the four heads, which no vector
+// comparison between them shows and the TMI alone determines. Its standard
+// deviations (each sensor's and that common one) predict the excess the
+// temperature adds: the prediction apply and the stream flag by.
+TEST_P(TemperatureLimit, TheResultBesideTheLimitAndTheErrorItsSigmaPredicts) {
+  const LimitCase& k = GetParam();
+  LimitSums sums;
+  for (int seed = 1; seed <= k.seeds; ++seed) {
+    SCOPED_TRACE(std::string(k.name) + " seed " + std::to_string(seed));
+    ASSERT_NO_FATAL_FAILURE(AddSeed(k, seed, &sums));
+  }
+  for (int at = 0; at < 3; ++at) {
+    const double measured = sums.excess2[at] - sums.excess2[1];
+    std::printf(
+        "%s, %d seeds, at %2d °C: TMI/oracle %.3f, limit %.3f, to the limit %.3f; "
+        "tensor %.3f, %.3f, %.3f; temperature's TMI excess measured / predicted "
+        "%.3f\n",
+        k.name, k.seeds, 20 * at, sums.ours[at].tmi, sums.limit[at].tmi,
+        sums.ours_to_limit[at].tmi, sums.ours[at].tensor, sums.limit[at].tensor,
+        sums.ours_to_limit[at].tensor, at == 1 ? 0.0 : measured / sums.predicted2[at]);
+    const double bound = at == 1 ? 1.01 : k.bound;
+    EXPECT_LE(sums.ours_to_limit[at].tmi, bound) << "at " << 20 * at << " °C";
+    EXPECT_LE(sums.ours_to_limit[at].tensor, bound) << "at " << 20 * at << " °C";
+    if (at == 1) continue;
+    // Variances over a few seeds' draws of 24 coefficients: within a factor 1.6.
+    EXPECT_GT(measured, sums.predicted2[at] / 1.6) << "at " << 20 * at << " °C";
+    EXPECT_LT(measured, sums.predicted2[at] * 1.6) << "at " << 20 * at << " °C";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, TemperatureLimit,
+    ::testing::Values(LimitCase{"joint, the paper's 183", Method::kJoint, 0, 24, 1.05},
+                      LimitCase{"joint, 800", Method::kJoint, 800, 6, 1.02},
+                      LimitCase{"artificial, 1500", Method::kArtificial, 1500, 6, 1.02}),
+    [](const ::testing::TestParamInfo<LimitCase>& i) {
+      std::string n = i.param.name;
+      for (char& c : n) c = std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+      return n;
+    });
 
 // A set at one temperature leaves the coefficients unfitted and says why; a lab
 // model is then held instead of zero.
