@@ -4,10 +4,12 @@
 #include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "cli/record_survey.h"
 #include "formats/calibration_json.h"
 #include "formats/targets_file.h"
+#include "locate/live.h"
 #include "locate/local_frame.h"
 #include "locate/locate.h"
 #include "rig/survey_track.h"
@@ -52,29 +54,56 @@ Status Begin(const std::string& path, const rig::SurveyFrames& f, SurveyContext*
   return Status::Ok();
 }
 
-// One file's frames appended in the local frame; the error names the variable.
-Status Append(const std::string& path, const rig::SurveyFrames& f, SurveyContext* c,
-              std::vector<locate::Frame>* out) {
-  size_t fixed = 0, headed = 0;
+// Frames a block of a file reads at once: four of the writer's chunks.
+constexpr size_t kBlockFrames = 65536;
+
+// A block's frames in the local frame, counting those with a fix and a heading.
+void ToFrames(const rig::SurveyFrames& f, SurveyContext* c,
+              std::vector<locate::Frame>* out, size_t* fixed, size_t* headed) {
+  out->resize(f.time_s.size());
   for (size_t k = 0; k < f.time_s.size(); ++k) {
-    locate::Frame fr;
+    locate::Frame& fr = (*out)[k];
+    fr = locate::Frame{};
     fr.utc_ns = static_cast<int64_t>(std::llround(f.time_s[k] * 1e9));
     if (std::isfinite(f.lat[k]) && std::isfinite(f.lon[k])) {
       if (!c->frame) c->frame.emplace(f.lat[k], f.lon[k]);
       fr.centre_enu = c->frame->ToEnu(f.lat[k], f.lon[k], f.height_m);
-      ++fixed;
+      ++*fixed;
     }
     fr.heading_deg = f.heading_deg[k];
-    if (std::isfinite(fr.heading_deg)) ++headed;
+    if (std::isfinite(fr.heading_deg)) ++*headed;
     fr.roll_deg = std::isfinite(f.roll_deg[k]) ? f.roll_deg[k] : 0;
     fr.pitch_deg = std::isfinite(f.pitch_deg[k]) ? f.pitch_deg[k] : 0;
     for (int n = 0; n < 4; ++n)
       fr.b[n] = {f.b[3 * n][k], f.b[3 * n + 1][k], f.b[3 * n + 2][k]};
-    out->push_back(fr);
+  }
+}
+
+// The locator of the survey: made once the first file has set the options.
+using Locator = std::optional<locate::LiveLocator>;
+
+// One file, read a block at a time into the locator, which holds a window of the
+// track rather than the day; the error names the file and the variable.
+Status Feed(const std::string& path, SurveyContext* c, Locator* live) {
+  auto reader = rig::SurveyFrameReader::Open(path);
+  if (!reader) return Error(reader.error());
+  rig::SurveyFrameReader& r = **reader;
+  if (!*live) {
+    if (Status s = Begin(path, r.header(), c, &g_tg.o); !s) return s;
+    live->emplace(g_tg.o);
+  }
+  rig::SurveyFrames block = r.header();
+  std::vector<locate::Frame> frames;
+  size_t fixed = 0, headed = 0;
+  for (;;) {
+    auto n = r.Read(kBlockFrames, &block);
+    if (!n) return Error(n.error());
+    if (*n == 0) break;
+    ToFrames(block, c, &frames, &fixed, &headed);
+    (*live)->Add(frames);
   }
   if (fixed == 0)
-    return Error(path + ": variable 'lat': none of its " +
-                 std::to_string(f.time_s.size()) +
+    return Error(path + ": variable 'lat': none of its " + std::to_string(r.frames()) +
                  " frames has a GNSS fix, so no target can be placed");
   if (headed == 0)
     return Error(path +
@@ -85,17 +114,13 @@ Status Append(const std::string& path, const rig::SurveyFrames& f, SurveyContext
 
 Result<std::vector<formats::TargetRecord>> FindInFiles() {
   SurveyContext c;
-  std::vector<locate::Frame> frames;
+  Locator live;
   for (const std::string& path : g_tg.netcdf) {
-    auto f = rig::ReadSurveyFrames(path);
-    if (!f) return Error(f.error());
-    if (frames.empty()) {
-      if (Status s = Begin(path, *f, &c, &g_tg.o); !s) return Error(s.error());
-    }
-    if (Status s = Append(path, *f, &c, &frames); !s) return Error(s.error());
+    if (Status s = Feed(path, &c, &live); !s) return Error(s.error());
   }
-  const locate::Survey survey = locate::FindTargets(frames, g_tg.o);
-  std::cerr << "tensorcal targets: " << frames.size() << " frames ("
+  live->Finish();
+  const locate::Survey survey = live->Summary();
+  std::cerr << "tensorcal targets: " << live->counters().frames << " frames ("
             << survey.skipped_no_fix << " without a fix, " << survey.skipped_no_heading
             << " without a heading): " << survey.candidates << " candidates, "
             << survey.targets.size() << " targets, " << survey.rejected << " rejected\n";

@@ -3,39 +3,55 @@
 
 #include <netcdf.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace tensorcal::rig {
 
 namespace {
 
-// The whole of a double-or-float variable along obs, as doubles; fill values NaN.
-Status ReadColumn(int nc, const std::string& path, const char* name, size_t n,
-                  std::vector<double>* out) {
-  int id = -1;
-  if (int rc = nc_inq_varid(nc, name, &id); rc != NC_NOERR)
+using Column = SurveyFrameReader::Column;
+
+// A double-or-float variable along obs, and the value that marks a frame without.
+Result<Column> LookUp(int nc, const std::string& path, const char* name) {
+  Column c{name};
+  if (int rc = nc_inq_varid(nc, name, &c.id); rc != NC_NOERR)
     return Error(path + ": no variable '" + name + "' (" + nc_strerror(rc) +
                  "): not a tensorcal survey file");
-  out->assign(n, 0);
-  const size_t start = 0;
-  if (int rc = nc_get_vara_double(nc, id, &start, &n, out->data()); rc != NC_NOERR)
-    return Error(path + ": " + name + ": " + nc_strerror(rc));
-  double fill = NC_FILL_DOUBLE;
+  c.fill = NC_FILL_DOUBLE;
   int no_fill = 0;
   nc_type t = NC_DOUBLE;
-  nc_inq_vartype(nc, id, &t);
-  if (t == NC_FLOAT) fill = NC_FILL_FLOAT;
-  if (nc_inq_var_fill(nc, id, &no_fill, nullptr) == NC_NOERR && !no_fill) {
+  nc_inq_vartype(nc, c.id, &t);
+  if (t == NC_FLOAT) c.fill = NC_FILL_FLOAT;
+  if (nc_inq_var_fill(nc, c.id, &no_fill, nullptr) == NC_NOERR && !no_fill) {
     if (t == NC_FLOAT) {
       float f = NC_FILL_FLOAT;
-      if (nc_get_att_float(nc, id, "_FillValue", &f) == NC_NOERR) fill = f;
+      if (nc_get_att_float(nc, c.id, "_FillValue", &f) == NC_NOERR) c.fill = f;
     } else {
-      nc_get_att_double(nc, id, "_FillValue", &fill);
+      nc_get_att_double(nc, c.id, "_FillValue", &c.fill);
     }
   }
+  return c;
+}
+
+// Frames [start, start + n) of a column, as doubles; fill values NaN.
+Status ReadRange(int nc, const std::string& path, const Column& c, size_t start, size_t n,
+                 std::vector<double>* out) {
+  out->resize(n);
+  if (n == 0) return Status::Ok();
+  if (int rc = nc_get_vara_double(nc, c.id, &start, &n, out->data()); rc != NC_NOERR)
+    return Error(path + ": " + c.name + ": " + nc_strerror(rc));
   for (double& v : *out)
-    if (v == fill) v = NAN;
+    if (v == c.fill) v = NAN;
   return Status::Ok();
+}
+
+// The whole of a column.
+Status ReadColumn(int nc, const std::string& path, const char* name, size_t n,
+                  std::vector<double>* out) {
+  auto c = LookUp(nc, path, name);
+  if (!c) return Error(c.error());
+  return ReadRange(nc, path, *c, 0, n, out);
 }
 
 }  // namespace
@@ -87,58 +103,80 @@ std::string TextAttribute(int nc, const char* name) {
   return v;
 }
 
-Status ReadFrameColumns(int nc, const std::string& path, size_t n, SurveyFrames* f) {
-  Status s = ReadColumn(nc, path, "time", n, &f->time_s);
-  if (s) s = ReadColumn(nc, path, "lat", n, &f->lat);
-  if (s) s = ReadColumn(nc, path, "lon", n, &f->lon);
-  if (s) s = ReadColumn(nc, path, "heading_deg", n, &f->heading_deg);
-  if (s) s = ReadColumn(nc, path, "roll_deg", n, &f->roll_deg);
-  if (s) s = ReadColumn(nc, path, "pitch_deg", n, &f->pitch_deg);
-  for (int k = 0; k < 12 && s; ++k) {
-    const std::string name =
-        "b" + std::to_string(k / 3 + 1) + "_" + std::string(1, "xyz"[k % 3]);
-    s = ReadColumn(nc, path, name.c_str(), n, &f->b[k]);
-  }
-  return s;
+// The frame variables, in SurveyFrameReader's order.
+std::vector<std::string> FrameVariables() {
+  std::vector<std::string> v = {"time",        "lat",      "lon",
+                                "heading_deg", "roll_deg", "pitch_deg"};
+  for (int k = 0; k < 12; ++k)
+    v.push_back("b" + std::to_string(k / 3 + 1) + "_" + std::string(1, "xyz"[k % 3]));
+  return v;
 }
 
 }  // namespace
 
-Result<SurveyFrames> ReadSurveyFrames(const std::string& path) {
-  int nc = -1;
-  if (int rc = nc_open(path.c_str(), NC_NOWRITE, &nc); rc != NC_NOERR)
+Result<std::unique_ptr<SurveyFrameReader>> SurveyFrameReader::Open(
+    const std::string& path) {
+  std::unique_ptr<SurveyFrameReader> r(new SurveyFrameReader);
+  r->path_ = path;
+  if (int rc = nc_open(path.c_str(), NC_NOWRITE, &r->nc_); rc != NC_NOERR) {
+    r->nc_ = -1;
     return Error(path + ": cannot open as NetCDF: " + nc_strerror(rc));
-  SurveyFrames f;
-  size_t n = 0;
+  }
   int obs = -1, height = -1;
-  Status s = Status::Ok();
-  if (nc_inq_dimid(nc, "obs", &obs) != NC_NOERR ||
-      nc_inq_dimlen(nc, obs, &n) != NC_NOERR) {
-    s = Error(path + ": no 'obs' dimension: not a tensorcal survey file");
-  } else if (nc_inq_varid(nc, "height_m", &height) != NC_NOERR ||
-             nc_get_var_double(nc, height, &f.height_m) != NC_NOERR) {
-    s = Error(path +
-              ": no variable 'height_m' (the sensors' height above the ground): "
-              "written before target location, or from a capture without it");
-  } else {
-    s = ReadFrameColumns(nc, path, n, &f);
-  }
-  f.calibration_json = TextAttribute(nc, "calibration");
-  f.calibration_id = TextAttribute(nc, "calibration_id");
-  f.rig_json = TextAttribute(nc, "rig");
-  nc_close(nc);
-  if (!s) {
-    if (s.error().find("no variable 'heading_deg'") != std::string::npos ||
-        s.error().find("no variable 'b1_x'") != std::string::npos)
-      return Error(s.error() +
-                   " (written before target location: replay its capture "
-                   "again to make one with the attitude and sensor vectors)");
-    return Error(s.error());
-  }
-  if (f.calibration_json.empty())
+  if (nc_inq_dimid(r->nc_, "obs", &obs) != NC_NOERR ||
+      nc_inq_dimlen(r->nc_, obs, &r->frames_) != NC_NOERR)
+    return Error(path + ": no 'obs' dimension: not a tensorcal survey file");
+  if (nc_inq_varid(r->nc_, "height_m", &height) != NC_NOERR ||
+      nc_get_var_double(r->nc_, height, &r->header_.height_m) != NC_NOERR)
+    return Error(path +
+                 ": no variable 'height_m' (the sensors' height above the ground): "
+                 "written before target location, or from a capture without it");
+  if (Status s = r->OpenColumns(); !s) return Error(s.error());
+  r->header_.calibration_json = TextAttribute(r->nc_, "calibration");
+  r->header_.calibration_id = TextAttribute(r->nc_, "calibration_id");
+  r->header_.rig_json = TextAttribute(r->nc_, "rig");
+  if (r->header_.calibration_json.empty())
     return Error(path +
                  ": attribute 'calibration' is empty: the vectors are raw; "
                  "replay the capture with --calibration");
+  return r;
+}
+
+Status SurveyFrameReader::OpenColumns() {
+  for (const std::string& name : FrameVariables()) {
+    auto c = LookUp(nc_, path_, name.c_str());
+    if (!c && (name == "heading_deg" || name == "b1_x"))
+      return Error(c.error() +
+                   " (written before target location: replay its capture "
+                   "again to make one with the attitude and sensor vectors)");
+    if (!c) return Error(c.error());
+    columns_.push_back(*c);
+  }
+  return Status::Ok();
+}
+
+SurveyFrameReader::~SurveyFrameReader() {
+  if (nc_ >= 0) nc_close(nc_);
+}
+
+Result<size_t> SurveyFrameReader::Read(size_t max, SurveyFrames* out) {
+  const size_t n = std::min(max, frames_ - next_);
+  std::vector<double>* dst[18] = {&out->time_s,      &out->lat,      &out->lon,
+                                  &out->heading_deg, &out->roll_deg, &out->pitch_deg};
+  for (int k = 0; k < 12; ++k) dst[6 + k] = &out->b[k];
+  for (size_t k = 0; k < columns_.size(); ++k) {
+    if (Status s = ReadRange(nc_, path_, columns_[k], next_, n, dst[k]); !s)
+      return Error(s.error());
+  }
+  next_ += n;
+  return n;
+}
+
+Result<SurveyFrames> ReadSurveyFrames(const std::string& path) {
+  auto r = SurveyFrameReader::Open(path);
+  if (!r) return Error(r.error());
+  SurveyFrames f = (*r)->header();
+  if (auto n = (*r)->Read((*r)->frames(), &f); !n) return Error(n.error());
   return f;
 }
 

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,51 @@ struct SurveyFrames {
 // attitude and sensor vectors were added, one with no height_m, or no
 // calibration (targets from raw vectors would be the sensors' errors).
 Result<SurveyFrames> ReadSurveyFrames(const std::string& path);
+
+// The same file a block of frames at a time, so that a reader need not hold a
+// day in memory (a 1 h survey at 1 kHz is 520 MB of columns). Open checks what
+// ReadSurveyFrames checks, with the same messages; Read fills the columns of
+// the next frames, each error naming the file and the variable.
+//
+//   auto r = SurveyFrameReader::Open("survey.nc");
+//   if (!r) ...;
+//   SurveyFrames block;
+//   for (;;) {
+//     auto n = (*r)->Read(65536, &block);
+//     if (!n) ...;
+//     if (*n == 0) break;
+//     use(block);                          // block.time_s.size() == *n
+//   }
+class SurveyFrameReader {
+ public:
+  static Result<std::unique_ptr<SurveyFrameReader>> Open(const std::string& path);
+  ~SurveyFrameReader();
+  SurveyFrameReader(const SurveyFrameReader&) = delete;
+  SurveyFrameReader& operator=(const SurveyFrameReader&) = delete;
+
+  // height_m, the calibration and the rig; its columns are empty.
+  const SurveyFrames& header() const { return header_; }
+  size_t frames() const { return frames_; }  // in the file
+  // The next at most `max` frames into out's columns (replacing what they held;
+  // out's other members are left alone): how many, 0 at the end of the file.
+  Result<size_t> Read(size_t max, SurveyFrames* out);
+
+  struct Column {
+    std::string name;
+    int id = -1;
+    double fill = 0;  // read as NaN
+  };
+
+ private:
+  SurveyFrameReader() = default;
+  Status OpenColumns();
+
+  std::string path_;
+  int nc_ = -1;
+  size_t frames_ = 0, next_ = 0;
+  SurveyFrames header_;
+  std::vector<Column> columns_;  // time, lat, lon, heading, roll, pitch, b1_x … b4_z
+};
 
 // √(−I1) of a tensor given row first (g[3*i+j] = dBi/dj).
 double TensorInvariant(const double* g);
