@@ -58,20 +58,25 @@ void BinStore::Compact() {
   order_ = std::move(kept);
 }
 
+// The bins are found by pointer and copied once, in order: a window of a survey
+// driven over many times holds thousands of 256-byte bins.
 std::vector<FitBin> BinStore::Within(const Vec3& c, double r) const {
-  std::vector<FitBin> out;
+  std::vector<const FitBin*> found;
   const Key lo = KeyOf(c.x() - r, c.y() - r), hi = KeyOf(c.x() + r, c.y() + r);
   for (int64_t x = lo.x; x <= hi.x; ++x) {
     for (int64_t y = lo.y; y <= hi.y; ++y) {
       const auto it = cells_.find({x, y});
       if (it == cells_.end()) continue;
       for (const FitBin& b : it->second.bins) {
-        if (HorizontalDistance(b.centre_enu, c) <= r) out.push_back(b);
+        if (HorizontalDistance(b.centre_enu, c) <= r) found.push_back(&b);
       }
     }
   }
-  std::sort(out.begin(), out.end(),
-            [](const FitBin& a, const FitBin& b) { return a.seq < b.seq; });
+  std::sort(found.begin(), found.end(),
+            [](const FitBin* a, const FitBin* b) { return a->seq < b->seq; });
+  std::vector<FitBin> out;
+  out.reserve(found.size());
+  for (const FitBin* b : found) out.push_back(*b);
   return out;
 }
 
