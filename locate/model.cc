@@ -29,15 +29,65 @@ std::array<Vec3, 4> SensorPositions(const Vec3& centre, const Mat3& platform_to_
   return r;
 }
 
+namespace {
+
+// DipoleFrame with its derivatives, for K nodes a sensor (1, or 2 at ±spread):
+// the scalars of all the nodes at once, two to an SSE2 instruction, each entry
+// written once. The arithmetic is that of the per-node expressions of the field
+// alone below, in the same order, so both give the same values to the bit.
+template <int K>
+void DipoleNodes(const std::array<Vec3, 4>& at, const Vec3& spread, const Vec3& p,
+                 const Vec3& m, Vec12* b, Mat12x6* J) {
+  using Nodes = Eigen::Array<double, 4 * K, 1>;  // node q: sensor q / K, ± q % K
+  constexpr double w = 1.0 / K, wk = w * kDipoleNt;
+  std::array<Nodes, 3> d;
+  for (int q = 0; q < 4 * K; ++q) {
+    for (int i = 0; i < 3; ++i)
+      d[i](q) = (at[q / K](i) - p(i)) + (q % K == 0 ? spread(i) : -spread(i));
+  }
+  const Nodes d2 = (d[0] * d[0] + d[1] * d[1]) + d[2] * d[2];
+  const Nodes inv3 = 1.0 / (d2 * d2.sqrt());
+  const Nodes inv5 = inv3 / d2;
+  const Nodes dm = (d[0] * m(0) + d[1] * m(1)) + d[2] * m(2);
+  const Nodes c3 = 3.0 * inv5, cg = (3.0 * kDipoleNt) * inv5, c5 = 5.0 * dm / d2;
+  for (int i = 0; i < 3; ++i) {
+    const Nodes bi = wk * (c3 * dm * d[i] - inv3 * m(i));
+    for (int n = 0; n < 4; ++n) {
+      double v = 0.0;
+      for (int k = 0; k < K; ++k) v += bi(K * n + k);
+      (*b)(3 * n + i) = v;
+    }
+  }
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i < 3; ++i) {
+      // ∂B/∂m and ∂B/∂r (B depends on r − p, so ∂B/∂p = −∂B/∂r).
+      Nodes mm = c3 * d[i] * d[j], g = d[i] * m(j) + m(i) * d[j];
+      mm -= i == j ? inv3 : Nodes::Zero();
+      g += i == j ? dm : Nodes::Zero();
+      const Nodes wm = w * (kDipoleNt * mm), wg = w * (cg * (g - c5 * d[i] * d[j]));
+      for (int n = 0; n < 4; ++n) {
+        double jp = 0.0, jm = 0.0;
+        for (int k = 0; k < K; ++k) jp -= wg(K * n + k), jm += wm(K * n + k);
+        (*J)(3 * n + i, j) = jp;
+        (*J)(3 * n + i, 3 + j) = jm;
+      }
+    }
+  }
+}
+
+}  // namespace
+
 void DipoleFrame(const std::array<Vec3, 4>& at, const Vec3& spread, const Vec3& p,
                  const Vec3& m, Vec12* b, Mat12x6* J) {
   // The bin averages frames spread along the track: two Gauss points at ±spread
   // integrate the field exactly up to its third derivative along the track.
   const bool two = spread.squaredNorm() > 0;
+  if (J)
+    return two ? DipoleNodes<2>(at, spread, p, m, b, J)
+               : DipoleNodes<1>(at, spread, p, m, b, J);
   const int nodes = two ? 2 : 1;
   const double w = 1.0 / nodes;
   b->setZero();
-  if (J) J->setZero();
   for (int n = 0; n < 4; ++n) {
     for (int k = 0; k < nodes; ++k) {
       const Vec3 d = at[n] - p + (k == 0 ? spread : Vec3(-spread));
@@ -47,15 +97,6 @@ void DipoleFrame(const std::array<Vec3, 4>& at, const Vec3& spread, const Vec3& 
       const double dm = d.dot(m);
       // B = μ0/4π (3 d (d·m)/|d|⁵ − m/|d|³): linear in the moment.
       b->segment<3>(3 * n) += (w * kDipoleNt) * (3.0 * inv5 * dm * d - inv3 * m);
-      if (!J) continue;
-      const Mat3 mm =
-          kDipoleNt * (3.0 * inv5 * d * d.transpose() - inv3 * Mat3::Identity());
-      const Mat3 g = 3.0 * kDipoleNt * inv5 *
-                     (d * m.transpose() + m * d.transpose() + dm * Mat3::Identity() -
-                      5.0 * dm / d2 * d * d.transpose());
-      // B depends on r − p, so ∂B/∂p = −∂B/∂r.
-      J->block<3, 3>(3 * n, 0) -= w * g;
-      J->block<3, 3>(3 * n, 3) += w * mm;
     }
   }
 }

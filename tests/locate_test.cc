@@ -10,12 +10,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <random>
 #include <span>
 #include <string>
 
 #include "calib/tensor.h"
+#include "locate/internal.h"
 #include "locate/live.h"
 #include "locate/synthetic.h"
 
@@ -129,6 +131,42 @@ TEST(Dipole, GradientIsTheFiniteDifferenceOfTheField) {
     }
     EXPECT_LT(std::abs(g.trace()), 1e-12 * g.norm());
     EXPECT_LT((g - g.transpose()).norm(), 1e-12 * g.norm());
+  }
+}
+
+// The fit's model of a bin (the four sensors, each over ±spread): with its
+// derivatives the same field to the bit as without, the mean of the field at the
+// nodes, and derivatives that are the field's finite differences.
+TEST(Dipole, TheFitsModelOfABinIsTheFieldAndItsDerivatives) {
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> u(-3, 3);
+  for (int t = 0; t < 200; ++t) {
+    std::array<Vec3, 4> at;
+    for (Vec3& a : at) a = Vec3(u(rng), u(rng), 0.4 + 0.05 * u(rng));
+    const Vec3 spread = t % 2 ? Vec3(0.01 * u(rng), 0.01 * u(rng), 0) : Vec3::Zero();
+    const Vec3 p(u(rng), u(rng), -1 - std::abs(u(rng))), m = 2 * RandomUnit(rng);
+    detail::Vec12 b, plain;
+    detail::Mat12x6 j;
+    detail::DipoleFrame(at, spread, p, m, &b, &j);
+    detail::DipoleFrame(at, spread, p, m, &plain, nullptr);
+    EXPECT_EQ(std::memcmp(b.data(), plain.data(), sizeof b), 0) << t;
+    for (int n = 0; n < 4; ++n) {
+      const Vec3 mean =
+          spread.squaredNorm() > 0
+              ? (DipoleField(at[n] + spread, p, m) + DipoleField(at[n] - spread, p, m)) /
+                    2
+              : DipoleField(at[n], p, m);
+      EXPECT_LT((b.segment<3>(3 * n) - mean).norm(), 1e-12 * mean.norm()) << t;
+    }
+    const double h = 1e-6;
+    for (int c = 0; c < 6; ++c) {
+      const Vec3 e = h * Vec3::Unit(c % 3);
+      detail::Vec12 hi, lo;
+      detail::DipoleFrame(at, spread, c < 3 ? p + e : p, c < 3 ? m : m + e, &hi, nullptr);
+      detail::DipoleFrame(at, spread, c < 3 ? p - e : p, c < 3 ? m : m - e, &lo, nullptr);
+      const detail::Vec12 col = (hi - lo) / (2 * h);
+      EXPECT_LT((j.col(c) - col).norm(), 1e-6 * j.col(c).norm()) << t << " " << c;
+    }
   }
 }
 
