@@ -150,6 +150,9 @@ Status SurveyFrameReader::OpenColumns() {
                    " (written before target location: replay its capture "
                    "again to make one with the attitude and sensor vectors)");
     if (!c) return Error(c.error());
+    // Each chunk is read once, in order: without a cache HDF5 reads it straight
+    // into the block, and a day's file does not fill 16 MB of cache a variable.
+    nc_set_var_chunk_cache(nc_, c->id, 0, 0, 0.0f);  // a classic file has none
     columns_.push_back(*c);
   }
   return Status::Ok();
