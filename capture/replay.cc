@@ -337,17 +337,22 @@ std::shared_ptr<drivers::Playback> CapturePlayback(std::string path) {
 
 namespace {
 
+// Where the lines go: each to a function, or appended to a buffer.
+struct LineOut {
+  const std::function<void(const std::string&)>* lines = nullptr;
+  const TextSink* text = nullptr;  // set: instead of lines
+};
+
 // The replay of one capture: one NDJSON line per record, through the formatters
 // the daemon uses.
 class Replayer {
  public:
   Replayer(const rig::RigConfig& rig, const ReplayOptions& o,
-           std::unique_ptr<tmi::LineParser> parser,
-           const std::function<void(const std::string&)>& sink, const FrameSink& frames,
-           const std::optional<GnssHeader>& gnss)
+           std::unique_ptr<tmi::LineParser> parser, const LineOut& out,
+           const FrameSink& frames, const std::optional<GnssHeader>& gnss)
       : proc_(rig, o.decimate),
         parser_(std::move(parser)),
-        sink_(sink),
+        out_(out),
         frame_sink_(frames),
         observe_(o.observe) {
     if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
@@ -365,16 +370,24 @@ class Replayer {
     return (r.at.mono_ns - *t0_) / 1e9;
   }
   void Adc(Record& r);
+  void TensorLines();
   void TmiLine(const Record& r);
   void Command(const Record& r);
+  void Emit(const std::string& line) {
+    if (!out_.text) return (*out_.lines)(line);
+    *out_.text->text += line;
+    *out_.text->text += '\n';
+    out_.text->written();
+  }
   rig::Processor proc_;
   std::unique_ptr<tmi::LineParser> parser_;
-  const std::function<void(const std::string&)>& sink_;
-  const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to sink_
+  const LineOut& out_;
+  const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to out_
   const FrameSink& observe_;     // set: TENSOR frames go there too
   std::optional<int64_t> t0_;    // the first frame's, as in the daemon (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;
-  std::optional<uint64_t> next_frame_;       // where the next block should start
+  std::string line_;                    // the TENSOR line being written, for out_.lines
+  std::optional<uint64_t> next_frame_;  // where the next block should start
   std::optional<rig::PositionTrack> track_;  // when the capture had a receiver
 };
 
@@ -386,26 +399,26 @@ void Replayer::Play(Record& r) {
       return TmiLine(r);
     case RecordType::kTmiReading:
       ++sum.tmi_readings;
-      sink_(rig::TmiLine({.utc_ns = r.at.utc_ns,
-                          .t = T(r),
-                          .field_nT = r.tmi.field_nT,
-                          .quality = r.tmi.quality}));
+      Emit(rig::TmiLine({.utc_ns = r.at.utc_ns,
+                         .t = T(r),
+                         .field_nT = r.tmi.field_nT,
+                         .quality = r.tmi.quality}));
       return;
     case RecordType::kTmiRejected:
       ++sum.tmi_rejected;
-      sink_(rig::TmiLine(
+      Emit(rig::TmiLine(
           {.utc_ns = r.at.utc_ns, .t = T(r), .reading = false, .dropped = r.why}));
       return;
     case RecordType::kPlatform:
       ++sum.platform;
-      sink_(rig::PlatformLine({r.at.utc_ns, r.platform.roll_deg, r.platform.pitch_deg,
-                               r.platform.yaw_deg, r.platform.status}));
+      Emit(rig::PlatformLine({r.at.utc_ns, r.platform.roll_deg, r.platform.pitch_deg,
+                              r.platform.yaw_deg, r.platform.status}));
       return;
     case RecordType::kPlatformCommand:
       return Command(r);
     case RecordType::kEvent:
       ++sum.events;
-      sink_(rig::EventLine(r.at.utc_ns, r.text));
+      Emit(rig::EventLine(r.at.utc_ns, r.text));
       return;
     case RecordType::kGnssTpv:
       ++sum.gnss;
@@ -424,11 +437,31 @@ void Replayer::Adc(Record& r) {
   for (const rig::TensorFrame& f : frames_) {
     if (!t0_) t0_ = f.mono_ns;
     if (f.gap_before) ++sum.gaps;
-    if (!frame_sink_) sink_(rig::TensorLine(f, *t0_));
     ++sum.tensors;
   }
+  if (!frame_sink_) TensorLines();
   if (frame_sink_ && !frames_.empty()) frame_sink_(frames_);
   if (observe_ && !frames_.empty()) observe_(frames_);
+}
+
+// The block's TENSOR lines, formatted where they go: straight into the text
+// buffer (one call of `written` per block), or one reused string per line.
+void Replayer::TensorLines() {
+  if (frames_.empty()) return;
+  if (!out_.text) {
+    for (const rig::TensorFrame& f : frames_) {
+      line_.clear();
+      rig::AppendTensorLine(f, *t0_, &line_);
+      (*out_.lines)(line_);
+    }
+    return;
+  }
+  std::string* text = out_.text->text;
+  for (const rig::TensorFrame& f : frames_) {
+    rig::AppendTensorLine(f, *t0_, text);
+    *text += '\n';
+  }
+  out_.text->written();
 }
 
 void Replayer::TmiLine(const Record& r) {
@@ -443,7 +476,7 @@ void Replayer::TmiLine(const Record& r) {
     rep.reading = false;
     rep.dropped = p.why;
   }
-  sink_(rig::TmiLine(rep));
+  Emit(rig::TmiLine(rep));
 }
 
 void Replayer::Command(const Record& r) {
@@ -454,7 +487,7 @@ void Replayer::Command(const Record& r) {
   if (r.command.kind == PlatformCommand::Kind::kMove)
     c.attitude_deg =
         calib::Vec3(r.command.roll_deg, r.command.pitch_deg, r.command.yaw_deg);
-  sink_(rig::PlatformCommandLine(c));
+  Emit(rig::PlatformCommandLine(c));
 }
 
 }  // namespace
@@ -478,9 +511,10 @@ void PlayFile(CaptureReader* reader, const ReplayOptions& o,
 
 }  // namespace
 
-Result<ReplaySummary> Replay(std::span<const std::string> paths, const ReplayOptions& o,
-                             const std::function<void(const std::string&)>& sink,
-                             const FrameSink& frame_sink) {
+namespace {
+
+Result<ReplaySummary> ReplayTo(std::span<const std::string> paths, const ReplayOptions& o,
+                               const LineOut& out, const FrameSink& frame_sink) {
   if (paths.empty()) return Error("no capture to replay");
   std::optional<Replayer> replayer;
   std::string rig0;  // the first file's rig: every later file must have the same
@@ -494,7 +528,7 @@ Result<ReplaySummary> Replay(std::span<const std::string> paths, const ReplayOpt
     if (!replayer) {
       Result<std::unique_ptr<tmi::LineParser>> parser = tmi::LineParser::Create(o.tmi);
       if (!parser) return Error(path + ": " + parser.error());
-      replayer.emplace(*rig, o, std::move(*parser), sink, frame_sink,
+      replayer.emplace(*rig, o, std::move(*parser), out, frame_sink,
                        ReadGnssHeader((*reader)->header_json()));
       rig0 = rig->ToJson();
     } else if (rig->ToJson() != rig0) {
@@ -504,6 +538,19 @@ Result<ReplaySummary> Replay(std::span<const std::string> paths, const ReplayOpt
     PlayFile(reader->get(), o, &first, wall0, &*replayer);
   }
   return replayer->sum;
+}
+
+}  // namespace
+
+Result<ReplaySummary> Replay(std::span<const std::string> paths, const ReplayOptions& o,
+                             const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frame_sink) {
+  return ReplayTo(paths, o, LineOut{.lines = &sink}, frame_sink);
+}
+
+Result<ReplaySummary> Replay(std::span<const std::string> paths, const ReplayOptions& o,
+                             const TextSink& text, const FrameSink& frame_sink) {
+  return ReplayTo(paths, o, LineOut{.text = &text}, frame_sink);
 }
 
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& o,

@@ -98,6 +98,13 @@ using FrameSink = std::function<void(std::span<const rig::TensorFrame>)>;
 Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& options,
                              const std::function<void(const std::string&)>& sink,
                              const FrameSink& frames = {});
+// The same lines appended to *text, each with its '\n', and `written` called
+// after each line or block of lines (to write the buffer out when it is large):
+// no copy and no call per line, the path of `tensorcal replay`'s own output.
+struct TextSink {
+  std::string* text;
+  std::function<void()> written;
+};
 // Several captures, in the order given, as one stream: the files a daemon rotated
 // (a day of them, say) replay with one clock, one averaging and one processing
 // state, as the daemon streamed them, and a hole between two files is a gap.
@@ -105,6 +112,9 @@ Result<ReplaySummary> Replay(const std::string& path, const ReplayOptions& optio
 Result<ReplaySummary> Replay(std::span<const std::string> paths,
                              const ReplayOptions& options,
                              const std::function<void(const std::string&)>& sink,
+                             const FrameSink& frames = {});
+Result<ReplaySummary> Replay(std::span<const std::string> paths,
+                             const ReplayOptions& options, const TextSink& text,
                              const FrameSink& frames = {});
 
 }  // namespace tensorcal::capture

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -423,41 +424,72 @@ int ReplayToNetcdf(const capture::ReplayOptions& o, const std::string& cal_json)
   return 0;
 }
 
+// Replayed text to --out (a temporary file renamed over it when complete) or to
+// stdout, a chunk at a time: a day's NDJSON (400 bytes a frame) never sits in
+// memory whole, and is not copied again each time a whole-file string regrows.
+class TextOut {
+ public:
+  Status Open(const std::string& path) {
+    if (path == "-") return Status::Ok();
+    auto f = formats::AtomicFile::Create(path);
+    if (!f) return Error(f.error());
+    file_.emplace(std::move(*f));
+    chunk_ = 1u << 20;
+    return Status::Ok();
+  }
+  std::string* buffer() { return &buf_; }
+  void MaybeFlush() {
+    if (buf_.size() >= chunk_) Flush();
+  }
+  Status Finish() {
+    Flush();
+    if (written_ && file_) written_ = file_->Commit();
+    return written_;
+  }
+
+ private:
+  void Flush() {
+    if (!file_) {
+      std::cout << buf_;
+    } else if (written_) {
+      written_ = file_->Write(buf_);
+    }
+    buf_.clear();
+  }
+  std::optional<formats::AtomicFile> file_;  // none: stdout
+  std::string buf_;
+  size_t chunk_ = 1u << 16;
+  Status written_ = Status::Ok();
+};
+
 // NDJSON (every record a line) or the tensor CSV (a frame a row), to --out or stdout.
 int ReplayToText(const capture::ReplayOptions& o) {
   const bool csv = g_rep.format == "csv";
-  std::string out = csv ? rig::TensorCsvHeader() : std::string();
-  auto flush = [&](bool last) {
-    if (g_rep.out != "-" || (!last && out.size() < (1u << 16))) return;
-    std::cout << out;
-    out.clear();
-  };
-  capture::FrameSink frames;
-  if (csv) {
-    frames = [&](std::span<const rig::TensorFrame> fs) {
-      for (const rig::TensorFrame& f : fs) rig::AppendTensorCsvRow(f, &out);
-      flush(false);
-    };
+  TextOut out;
+  if (Status s = out.Open(g_rep.out); !s) {
+    std::cerr << "tensorcal replay: " << s.error() << "\n";
+    return 1;
   }
-  auto sum = capture::Replay(
-      g_rep.captures, o,
-      [&](const std::string& line) {
-        if (csv) return;
-        out += line;
-        out += '\n';
-        flush(false);
-      },
-      frames);
+  const auto flush = [&out] { out.MaybeFlush(); };
+  Result<capture::ReplaySummary> sum = Error("");
+  if (csv) {  // the tensor rows only: every other line is dropped
+    *out.buffer() = rig::TensorCsvHeader();
+    sum = capture::Replay(
+        g_rep.captures, o, [](const std::string&) {},
+        [&](std::span<const rig::TensorFrame> fs) {
+          for (const rig::TensorFrame& f : fs) rig::AppendTensorCsvRow(f, out.buffer());
+          flush();
+        });
+  } else {
+    sum = capture::Replay(g_rep.captures, o, capture::TextSink{out.buffer(), flush});
+  }
   if (!sum) {
     std::cerr << "tensorcal replay: " << sum.error() << "\n";
     return 1;
   }
-  flush(true);
-  if (g_rep.out != "-") {
-    if (Status s = formats::WriteFileAtomic(g_rep.out, out); !s) {
-      std::cerr << "tensorcal replay: " << s.error() << "\n";
-      return 1;
-    }
+  if (Status s = out.Finish(); !s) {
+    std::cerr << "tensorcal replay: " << s.error() << "\n";
+    return 1;
   }
   PrintReplaySummary(*sum);
   return 0;

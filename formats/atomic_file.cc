@@ -8,12 +8,13 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <utility>
 
 namespace tensorcal::formats {
 
 namespace {
 
-Status WriteAll(int fd, const std::string& path, const std::string& content) {
+Status WriteAll(int fd, const std::string& path, std::string_view content) {
   const char* p = content.data();
   size_t left = content.size();
   while (left > 0) {
@@ -28,16 +29,14 @@ Status WriteAll(int fd, const std::string& path, const std::string& content) {
 
 }  // namespace
 
-Status WriteFileAtomic(const std::string& path, const std::string& content) {
+Result<AtomicFile> AtomicFile::Create(const std::string& path) {
   std::error_code ec;
   const auto st = std::filesystem::status(path, ec);
   if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st)) {
     // A terminal, pipe or device (e.g. /dev/stdout): no rename, just write.
     const int fd = open(path.c_str(), O_WRONLY | O_TRUNC | O_CLOEXEC);
     if (fd < 0) return Error(path + ": cannot open: " + std::strerror(errno));
-    Status s = WriteAll(fd, path, content);
-    close(fd);
-    return s;
+    return AtomicFile(path, path, "", fd);
   }
   // Replace what a symlink points at, not the link.
   const std::filesystem::path target =
@@ -52,29 +51,59 @@ Status WriteFileAtomic(const std::string& path, const std::string& content) {
     return Error(path + ": cannot create a temporary file in " + dir.string() + ": " +
                  std::strerror(errno));
   }
-  if (Status s = WriteAll(fd, path, content); !s) {
+  return AtomicFile(path, target.string(), tmpl, fd);
+}
+
+AtomicFile::AtomicFile(AtomicFile&& o) noexcept
+    : path_(std::move(o.path_)),
+      target_(std::move(o.target_)),
+      tmp_(std::move(o.tmp_)),
+      fd_(std::exchange(o.fd_, -1)) {}
+
+AtomicFile::~AtomicFile() {
+  if (fd_ < 0) return;
+  close(fd_);
+  if (!tmp_.empty()) unlink(tmp_.c_str());
+}
+
+Status AtomicFile::Write(std::string_view bytes) {
+  if (fd_ < 0) return Error(path_ + ": the file is closed");
+  return WriteAll(fd_, path_, bytes);
+}
+
+Status AtomicFile::Commit() {
+  if (fd_ < 0) return Error(path_ + ": the file is closed");
+  const int fd = std::exchange(fd_, -1);
+  if (tmp_.empty()) {
     close(fd);
-    unlink(tmpl.c_str());
-    return s;
+    return Status::Ok();
   }
   fchmod(fd, 0644);
   if (fsync(fd) != 0 || close(fd) != 0) {
     const std::string why = std::strerror(errno);
-    unlink(tmpl.c_str());
-    return Error(path + ": cannot flush to disk: " + why);
+    unlink(tmp_.c_str());
+    return Error(path_ + ": cannot flush to disk: " + why);
   }
-  if (rename(tmpl.c_str(), target.c_str()) != 0) {
+  if (rename(tmp_.c_str(), target_.c_str()) != 0) {
     const std::string why = std::strerror(errno);
-    unlink(tmpl.c_str());
-    return Error(path + ": cannot replace the file: " + why);
+    unlink(tmp_.c_str());
+    return Error(path_ + ": cannot replace the file: " + why);
   }
   // Make the rename itself durable.
-  const int dfd = open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  const std::filesystem::path dir = std::filesystem::path(target_).parent_path();
+  const int dfd = open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY);
   if (dfd >= 0) {
     fsync(dfd);
     close(dfd);
   }
   return Status::Ok();
+}
+
+Status WriteFileAtomic(const std::string& path, const std::string& content) {
+  Result<AtomicFile> f = AtomicFile::Create(path);
+  if (!f) return Error(f.error());
+  if (Status s = f->Write(content); !s) return s;
+  return f->Commit();
 }
 
 // One allocation of the file's size and read(2) straight into it: a stringstream
