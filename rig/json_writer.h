@@ -22,6 +22,10 @@ namespace tensorcal::rig {
 
 class JsonWriter {
  public:
+  JsonWriter() = default;
+  // Appends to *out instead of a string of its own (text() is then *out, and
+  // Take() empties it): a line goes straight into the caller's buffer.
+  explicit JsonWriter(std::string* out) : out_(out) {}
   JsonWriter& Begin();  // {
   JsonWriter& End();    // }
   JsonWriter& BeginArray();
@@ -37,16 +41,18 @@ class JsonWriter {
   JsonWriter& Raw(std::string_view json);
   // Room for n bytes, so a line of known size is built without regrowing.
   JsonWriter& Reserve(size_t n) {
-    s_.reserve(n);
+    s().reserve(s().size() + n);
     return *this;
   }
-  const std::string& text() const { return s_; }
-  std::string Take() { return std::move(s_); }
+  const std::string& text() const { return out_ ? *out_ : own_; }
+  std::string Take() { return std::move(s()); }
 
  private:
   void Comma();  // before a value or key that is not the first of its container
-  std::string s_;
-  bool first_ = true;  // nothing written yet in the innermost container
+  std::string& s() { return out_ ? *out_ : own_; }
+  std::string own_;
+  std::string* out_ = nullptr;  // set: the caller's string, appended to
+  bool first_ = true;           // nothing written yet in the innermost container
 };
 
 // A double as nlohmann::json::dump() writes it ("null" when not finite).

@@ -85,8 +85,8 @@ std::string VersionLine(std::string_view release) {
 }
 
 void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* out) {
-  JsonWriter w;
-  w.Reserve(640);  // a TENSOR line with temperature and position is about 520 bytes
+  JsonWriter w(out);  // straight into the caller's buffer: no string of its own
+  w.Reserve(640);     // a TENSOR line with temperature and position is about 520 bytes
   Open(w, "TENSOR", f.utc_ns).Key("t").Fixed((f.mono_ns - first_mono_ns) / 1e9, 6);
   w.Key("seq").Uint(f.seq).Key("b").BeginArray();
   for (int a = 0; a < 3; ++a) w.Fixed(f.tensor.centre[a], 4);
@@ -105,7 +105,7 @@ void AppendTensorLine(const TensorFrame& f, int64_t first_mono_ns, std::string* 
   if (f.temp_error_nT) w.Key("temp_predicted_error_nT").Fixed(*f.temp_error_nT, 3);
   if (f.temp_out_of_range) w.Key("temp_out_of_range").Bool(true);
   if (f.position) WritePosition(w, *f.position);
-  *out += w.End().text();
+  w.End();
 }
 
 std::string TensorLine(const TensorFrame& f, int64_t first_mono_ns) {

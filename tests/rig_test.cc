@@ -53,29 +53,54 @@ TEST(JsonWriter, StringsWithoutEscapesAreWrittenAsTheyAre) {
   }
 }
 
+std::string PrintfFixed(double v, int d) {
+  char b[512];
+  std::snprintf(b, sizeof b, "%.*f", d, v);
+  return std::string(b);
+}
+
+std::string OurFixed(double v, int d) {
+  std::string s;
+  AppendFixed(&s, v, d);
+  return s;
+}
+
 // Fixed() is std::to_chars now: the same bytes as the snprintf("%.*f") the stream
 // was built with, for the magnitudes and decimals it uses and the edges.
 TEST(JsonWriter, FixedIsPrintfsFixedFormat) {
-  auto printf_fixed = [](double v, int d) {
-    char b[512];
-    std::snprintf(b, sizeof b, "%.*f", d, v);
-    return std::string(b);
-  };
-  auto ours = [](double v, int d) {
-    std::string s;
-    AppendFixed(&s, v, d);
-    return s;
-  };
   for (double v : {0.0, -0.0, -0.00001, 0.00005, 0.00015, 2.5, -2.5, 1e-300, 1e300,
                    -1.7976931348623157e308, 48484.12345, 55000.0, 179.99999999})
-    for (int d : {0, 3, 4, 6, 8, 9}) EXPECT_EQ(ours(v, d), printf_fixed(v, d)) << v;
+    for (int d : {0, 3, 4, 6, 8, 9}) EXPECT_EQ(OurFixed(v, d), PrintfFixed(v, d)) << v;
   std::mt19937_64 g(11);
   std::uniform_real_distribution<double> mant(-10, 10);
   std::uniform_int_distribution<int> ex(-8, 6), dec(0, 9);
   for (int k = 0; k < 50000; ++k) {
     const double v = mant(g) * std::pow(10.0, ex(g));
     const int d = dec(g);
-    ASSERT_EQ(ours(v, d), printf_fixed(v, d)) << v << " " << d;
+    ASSERT_EQ(OurFixed(v, d), PrintfFixed(v, d)) << v << " " << d;
+  }
+}
+
+// AppendFixed rounds |v|·10^d itself when the product settles the digits, and
+// hands the rest to to_chars: the same bytes as printf at the halves where a
+// product's rounding error could tip it (v = (k + ½)/10^d and its neighbours,
+// exact ties among them), and over a TENSOR line's magnitudes and decimals.
+TEST(JsonWriter, FixedIsPrintfsAtAndNextToTheHalves) {
+  std::mt19937_64 g(23);
+  std::uniform_int_distribution<int64_t> whole(0, 99'999'999'999);
+  for (int k = 0; k < 40000; ++k) {
+    const int d = k % 10;
+    const double half = (static_cast<double>(whole(g) >> (3 * d)) + 0.5) /
+                        std::pow(10.0, d) * (k % 3 == 0 ? -1 : 1);
+    for (double v : {half, std::nextafter(half, 0.0), std::nextafter(half, 1e300),
+                     std::nextafter(half, -1e300)})
+      ASSERT_EQ(OurFixed(v, d), PrintfFixed(v, d)) << v << " " << d;
+  }
+  std::uniform_real_distribution<double> value(-70000, 70000);
+  for (int k = 0; k < 200000; ++k) {
+    const double v = value(g) / (k % 2 ? 1 : 1000);
+    const int d = (k % 4 == 0) ? 8 : 3 + k % 4;
+    ASSERT_EQ(OurFixed(v, d), PrintfFixed(v, d)) << v << " " << d;
   }
 }
 
