@@ -13,7 +13,8 @@ namespace {
 
 // {"class":CLS,"time":… — the opening every timed line shares.
 JsonWriter& Open(JsonWriter& w, std::string_view cls, int64_t utc_ns) {
-  return w.Begin().Key("class").Str(cls).Key("time").Str(formats::IsoTime(utc_ns));
+  char time[formats::kIsoTimeMax];
+  return w.Begin().Key("class").Str(cls).Key("time").Str(formats::IsoTime(utc_ns, time));
 }
 
 void WritePart(JsonWriter& w, const PartState& p, bool device) {
