@@ -214,32 +214,39 @@ Status PutText(int ncid, int var, const char* name, const std::string& value) {
   return Status::Ok();
 }
 
+template <typename T>
+int PutFill(int ncid, const Var& v, T fill) {
+  return nc_put_att(ncid, v.id, _FillValue, v.type, 1, &fill);
+}
+
 // _FillValue of the variable's type: the netCDF defaults, which every tool knows.
+// An attribute only, for readers: HDF5 itself never fills (WriteDirect).
 int DefineFill(int ncid, const Var& v) {
   switch (v.type) {
-    case NC_DOUBLE: {
-      const double f = NC_FILL_DOUBLE;
-      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
-    }
-    case NC_FLOAT: {
-      const float f = NC_FILL_FLOAT;
-      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
-    }
-    case NC_BYTE: {
-      const signed char f = NC_FILL_BYTE;
-      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
-    }
-    case NC_UBYTE: {
-      const unsigned char f = NC_FILL_UBYTE;
-      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
-    }
-    case NC_UINT64: {
-      const unsigned long long f = NC_FILL_UINT64;
-      return nc_def_var_fill(ncid, v.id, NC_FILL, &f);
-    }
+    case NC_DOUBLE:
+      return PutFill<double>(ncid, v, NC_FILL_DOUBLE);
+    case NC_FLOAT:
+      return PutFill<float>(ncid, v, NC_FILL_FLOAT);
+    case NC_BYTE:
+      return PutFill<signed char>(ncid, v, NC_FILL_BYTE);
+    case NC_UBYTE:
+      return PutFill<unsigned char>(ncid, v, NC_FILL_UBYTE);
+    case NC_UINT64:
+      return PutFill<unsigned long long>(ncid, v, NC_FILL_UINT64);
     default:
       return NC_NOERR;
   }
+}
+
+// Chunks go from the column straight to the file: HDF5 neither fills a chunk in
+// memory first (every element up to the file's length is written; the _FillValue
+// attribute, set after this, is for readers) nor holds a chunk of every variable
+// in its cache until the file closes. The fill and the first touch of the
+// cache's memory were half of a replay's time, and the cache most of its memory.
+int WriteDirect(int ncid, int var) {
+  if (int rc = nc_def_var_fill(ncid, var, NC_NOFILL, nullptr); rc != NC_NOERR) return rc;
+  // One byte, less than any chunk (libnetcdf reads 0 as "the file's default").
+  return nc_set_var_chunk_cache(ncid, var, 1, 1, 0.75f);
 }
 
 Status DescribeVar(int ncid, const Var& v) {
@@ -303,6 +310,7 @@ Status NetcdfWriter::Define() {
             Check(nc_def_var_chunking(ncid_, v.id, NC_CHUNKED, &chunk), "chunking");
         !s)
       return s;
+    if (Status s = Check(WriteDirect(ncid_, v.id), "no fill"); !s) return s;
     if (Status s = Check(DefineFill(ncid_, v), "fill value"); !s) return s;
     if (Status s = DescribeVar(ncid_, v); !s) return Error(path_ + ": " + s.error());
     if (Status s = DescribeSpecial(ncid_, v); !s) return Error(path_ + ": " + s.error());
@@ -326,6 +334,7 @@ Status NetcdfWriter::DefineStrings(int obs, int cal_dim, int traj_dim) {
   if (Status s = Check(nc_def_var_chunking(ncid_, cal, NC_CHUNKED, chunks), "chunking");
       !s)
     return s;
+  if (Status s = Check(WriteDirect(ncid_, cal), "no fill"); !s) return s;
   bytes_per_frame_ += cal_len_;
   int traj = -1;
   if (Status s =
