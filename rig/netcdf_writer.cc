@@ -42,7 +42,8 @@ uint8_t FrameFlags(const TensorFrame& f) {
       (f.temp_out_of_range ? kFlagOutOfRange : 0) | (stale ? kFlagStaleFix : 0));
 }
 
-// The frames since the last write, one vector per variable.
+// The frames since the last write, one vector per variable, each sized for a
+// whole write once: a frame is stored by index, not pushed back 37 times.
 struct NetcdfWriter::Columns {
   std::vector<double> time, lat, lon, tmi;
   std::array<std::vector<double>, 3> b;
@@ -55,61 +56,52 @@ struct NetcdfWriter::Columns {
   std::vector<char> cal;  // cal_len_ bytes a frame, NUL-padded
   std::vector<Var> vars;
   int cal_id = -1;
+  size_t n = 0;  // frames held
 
-  void Reserve(size_t n, size_t cal_len) {
-    for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->reserve(n);
-    for (auto* v : {&alt, &temp, &age, &heading, &roll, &pitch}) v->reserve(n);
-    for (auto& v : g) v.reserve(n);
-    for (auto& v : sensor) v.reserve(n);
-    seq.reserve(n);
-    fix.reserve(n);
-    flags.reserve(n);
-    cal.reserve(n * cal_len);
-  }
-  void Clear() {
-    for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->clear();
-    for (auto* v : {&alt, &temp, &age, &heading, &roll, &pitch}) v->clear();
-    for (auto& v : g) v.clear();
-    for (auto& v : sensor) v.clear();
-    seq.clear();
-    fix.clear();
-    flags.clear();
-    cal.clear();
+  void Size(size_t frames, size_t cal_len) {
+    for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->resize(frames);
+    for (auto* v : {&alt, &temp, &age, &heading, &roll, &pitch}) v->resize(frames);
+    for (auto& v : g) v.resize(frames);
+    for (auto& v : sensor) v.resize(frames);
+    seq.resize(frames);
+    fix.resize(frames);
+    flags.resize(frames);
+    cal.resize(frames * cal_len);
   }
   void Add(const TensorFrame& f, size_t cal_len);
   void DescribeVars();
 };
 
 void NetcdfWriter::Columns::Add(const TensorFrame& f, size_t cal_len) {
-  time.push_back(static_cast<double>(f.utc_ns / 1'000'000'000) +
-                 static_cast<double>(f.utc_ns % 1'000'000'000) * 1e-9);
-  seq.push_back(f.seq);
+  const size_t i = n++;
+  time[i] = static_cast<double>(f.utc_ns / 1'000'000'000) +
+            static_cast<double>(f.utc_ns % 1'000'000'000) * 1e-9;
+  seq[i] = f.seq;
   const FramePosition* p = f.position ? &*f.position : nullptr;
   const bool horizontal = HasFix(f);
-  lat.push_back(horizontal ? p->lat_deg : NC_FILL_DOUBLE);
-  lon.push_back(horizontal ? p->lon_deg : NC_FILL_DOUBLE);
-  alt.push_back(horizontal && std::isfinite(p->alt_m) ? static_cast<float>(p->alt_m)
-                                                      : NC_FILL_FLOAT);
-  age.push_back(p && std::isfinite(p->age_s) ? static_cast<float>(p->age_s)
-                                             : NC_FILL_FLOAT);
-  fix.push_back(static_cast<signed char>(p ? p->fix : 0));
+  lat[i] = horizontal ? p->lat_deg : NC_FILL_DOUBLE;
+  lon[i] = horizontal ? p->lon_deg : NC_FILL_DOUBLE;
+  alt[i] = horizontal && std::isfinite(p->alt_m) ? static_cast<float>(p->alt_m)
+                                                 : NC_FILL_FLOAT;
+  age[i] = p && std::isfinite(p->age_s) ? static_cast<float>(p->age_s) : NC_FILL_FLOAT;
+  fix[i] = static_cast<signed char>(p ? p->fix : 0);
   const bool headed = horizontal && std::isfinite(p->heading_deg);
-  heading.push_back(headed ? static_cast<float>(p->heading_deg) : NC_FILL_FLOAT);
-  roll.push_back(headed ? static_cast<float>(p->roll_deg) : NC_FILL_FLOAT);
-  pitch.push_back(headed ? static_cast<float>(p->pitch_deg) : NC_FILL_FLOAT);
-  for (int a = 0; a < 3; ++a) b[a].push_back(f.tensor.centre[a]);
-  for (int n = 0; n < 4; ++n)
-    for (int a = 0; a < 3; ++a) sensor[3 * n + a].push_back(f.b[n][a]);
-  tmi.push_back(f.tensor.tmi);
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      g[3 * i + j].push_back(static_cast<float>(f.tensor.g(i, j)));
-  temp.push_back(f.temp_C ? static_cast<float>(*f.temp_C) : NC_FILL_FLOAT);
-  flags.push_back(FrameFlags(f));
-  const size_t at = cal.size();
-  cal.resize(at + cal_len, '\0');
-  const std::string& id = f.calibration.str();
-  std::memcpy(cal.data() + at, id.data(), std::min(cal_len, id.size()));
+  heading[i] = headed ? static_cast<float>(p->heading_deg) : NC_FILL_FLOAT;
+  roll[i] = headed ? static_cast<float>(p->roll_deg) : NC_FILL_FLOAT;
+  pitch[i] = headed ? static_cast<float>(p->pitch_deg) : NC_FILL_FLOAT;
+  for (int a = 0; a < 3; ++a) b[a][i] = f.tensor.centre[a];
+  for (int s = 0; s < 4; ++s)
+    for (int a = 0; a < 3; ++a) sensor[3 * s + a][i] = f.b[s][a];
+  tmi[i] = f.tensor.tmi;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) g[3 * r + c][i] = static_cast<float>(f.tensor.g(r, c));
+  temp[i] = f.temp_C ? static_cast<float>(*f.temp_C) : NC_FILL_FLOAT;
+  flags[i] = FrameFlags(f);
+  char* id = cal.data() + i * cal_len;
+  const std::string& text = f.calibration.str();
+  const size_t used = std::min(cal_len, text.size());
+  std::memcpy(id, text.data(), used);
+  std::memset(id + used, 0, cal_len - used);
 }
 
 void NetcdfWriter::Columns::DescribeVars() {
@@ -176,7 +168,7 @@ bool NetcdfOptions::IsValid(std::string* error) const {
 NetcdfWriter::NetcdfWriter(std::string path, NetcdfOptions o, int ncid)
     : path_(std::move(path)), o_(std::move(o)), ncid_(ncid), cols_(new Columns) {
   cal_len_ = std::max<size_t>(1, o_.calibration_id.size());
-  cols_->Reserve(o_.chunk_frames, cal_len_);
+  cols_->Size(o_.chunk_frames, cal_len_);
   if (!o_.height_m) {  // the rig's own, so every writer of a rig's file has it
     const nlohmann::json rig = nlohmann::json::parse(o_.rig_json, nullptr, false);
     if (rig.is_object() && rig.contains("height_m") && rig["height_m"].is_number())
@@ -374,7 +366,7 @@ Status NetcdfWriter::DefineStrings(int obs, int cal_dim, int traj_dim) {
   return Check(nc_put_var_text(ncid_, traj, o_.trajectory.c_str()), "trajectory");
 }
 
-size_t NetcdfWriter::buffered() const { return cols_->time.size(); }
+size_t NetcdfWriter::buffered() const { return cols_->n; }
 
 Status NetcdfWriter::Append(std::span<const TensorFrame> frames) {
   if (ncid_ < 0) return Error(path_ + ": the file is closed");
@@ -402,7 +394,7 @@ Status NetcdfWriter::WriteBuffered() {
       !s)
     return s;
   written_ += n;
-  cols_->Clear();
+  cols_->n = 0;
   return Status::Ok();
 }
 
