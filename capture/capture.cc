@@ -2,9 +2,12 @@
 #include "capture/capture.h"
 
 #include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -421,15 +424,68 @@ Status CaptureWriter::Flush() {
   return Status::Ok();
 }
 
+namespace {
+
+// The whole file, mapped read-only with its pages set up at once (MAP_POPULATE):
+// no copy into a buffer and no zero-filled buffer to fault in, which were most of
+// reading a capture. Null for what cannot be mapped (a pipe, an empty file).
+std::shared_ptr<const char> MapFile(const std::string& path, size_t* size) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return nullptr;
+  struct stat st {};
+  void* p = MAP_FAILED;
+  if (fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    *size = static_cast<size_t>(st.st_size);
+    p = mmap(nullptr, *size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+  }
+  close(fd);
+  if (p == MAP_FAILED) return nullptr;
+  return std::shared_ptr<const char>(
+      static_cast<const char*>(p),
+      [n = *size](const char* q) { munmap(const_cast<char*>(q), n); });
+}
+
+}  // namespace
+
 Result<std::unique_ptr<CaptureReader>> CaptureReader::Open(const std::string& path) {
+  size_t size = 0;
+  if (std::shared_ptr<const char> map = MapFile(path, &size))
+    return Checked(std::unique_ptr<CaptureReader>(new CaptureReader(map, size, path)));
   Result<std::string> bytes = formats::ReadFile(path);
   if (!bytes) return Error(bytes.error());
   return FromBytes(std::move(*bytes), path);
 }
 
+Result<std::unique_ptr<CaptureReader>> CaptureReader::OpenHeader(
+    const std::string& path) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Error(path + ": cannot open: " + std::strerror(errno));
+  // Magic, version and the JSON's length, then the JSON and its CRC (no more
+  // than the file holds: a file that is no capture never sizes the read).
+  std::string bytes(10, '\0');
+  ssize_t n = pread(fd, bytes.data(), 10, 0);
+  bytes.resize(n > 0 ? static_cast<size_t>(n) : 0);
+  struct stat st {};
+  if (bytes.size() == 10 && fstat(fd, &st) == 0) {
+    uint32_t len = 0;
+    std::memcpy(&len, bytes.data() + 6, 4);  // little-endian, as Get() reads it
+    const size_t want = std::min(size_t{len} + 4, static_cast<size_t>(st.st_size) - 10);
+    bytes.resize(10 + want);
+    n = pread(fd, bytes.data() + 10, want, 10);
+    bytes.resize(10 + (n > 0 ? static_cast<size_t>(n) : 0));
+  }
+  close(fd);
+  return FromBytes(std::move(bytes), path);
+}
+
 Result<std::unique_ptr<CaptureReader>> CaptureReader::FromBytes(std::string bytes,
                                                                 std::string name) {
-  std::unique_ptr<CaptureReader> r(new CaptureReader(std::move(bytes), std::move(name)));
+  return Checked(std::unique_ptr<CaptureReader>(
+      new CaptureReader(std::move(bytes), std::move(name))));
+}
+
+Result<std::unique_ptr<CaptureReader>> CaptureReader::Checked(
+    std::unique_ptr<CaptureReader> r) {
   if (Status s = r->ParseHeader(); !s) return Error(s.error());
   return r;
 }
@@ -454,7 +510,7 @@ Status CaptureReader::ParseHeader() {
   s.remove_prefix(len);
   uint32_t crc = 0;
   Get(&s, &crc);
-  if (crc != Crc(std::string_view(bytes_).substr(0, 10 + len))) {
+  if (crc != Crc(bytes_.substr(0, 10 + len))) {
     return Error(name_ + ": the header is corrupt (CRC mismatch)");
   }
   pos_ = 10 + len + 4;
@@ -465,8 +521,7 @@ std::optional<Record> CaptureReader::Next() {
   while (pos_ < bytes_.size()) {
     size_t used = 0;
     std::string why;
-    std::optional<Record> r =
-        DecodeRecord(std::string_view(bytes_).substr(pos_), &used, &why);
+    std::optional<Record> r = DecodeRecord(bytes_.substr(pos_), &used, &why);
     if (r) {
       r->offset = pos_;
       pos_ += used;

@@ -17,6 +17,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "common/result.h"
@@ -144,7 +145,12 @@ class CaptureWriter {
 
 class CaptureReader {
  public:
+  // The file is mapped, not read, when it can be (a regular file): it must not
+  // be truncated while the reader is open (a capture only ever grows).
   static Result<std::unique_ptr<CaptureReader>> Open(const std::string& path);
+  // The header only, read and checked as Open() does, without the records
+  // (Next() gives none): what a caller needs before it replays the file.
+  static Result<std::unique_ptr<CaptureReader>> OpenHeader(const std::string& path);
   // Parses a whole capture held in memory (`name` for messages).
   static Result<std::unique_ptr<CaptureReader>> FromBytes(std::string bytes,
                                                           std::string name);
@@ -157,9 +163,17 @@ class CaptureReader {
 
  private:
   CaptureReader(std::string bytes, std::string name)
-      : bytes_(std::move(bytes)), name_(std::move(name)) {}
+      : own_(std::move(bytes)), bytes_(own_), name_(std::move(name)) {}
+  CaptureReader(std::shared_ptr<const char> map, size_t size, std::string name)
+      : map_(std::move(map)), bytes_(map_.get(), size), name_(std::move(name)) {}
+  CaptureReader(const CaptureReader&) = delete;  // bytes_ may point into own_
+  CaptureReader& operator=(const CaptureReader&) = delete;
+  static Result<std::unique_ptr<CaptureReader>> Checked(std::unique_ptr<CaptureReader> r);
   Status ParseHeader();
-  std::string bytes_, name_, header_;
+  std::string own_;                  // the bytes, when they were read or given
+  std::shared_ptr<const char> map_;  // else the file, mapped (Open)
+  std::string_view bytes_;           // the capture: own_ or map_
+  std::string name_, header_;
   size_t pos_ = 0;
   uint64_t skipped_ = 0;
   std::vector<std::string> warnings_;

@@ -374,7 +374,7 @@ void PrintReplaySummary(const capture::ReplaySummary& sum) {
 
 // The capture's rig, as the NetCDF file's "rig" attribute.
 Result<std::string> CaptureRigJson(const std::string& path) {
-  auto reader = capture::CaptureReader::Open(path);
+  auto reader = capture::CaptureReader::OpenHeader(path);  // the header only
   if (!reader) return Error(reader.error());
   auto rig = rig::RigConfig::FromJson((*reader)->header_json(), path);
   if (!rig) return Error(rig.error());
@@ -503,7 +503,7 @@ Result<std::unique_ptr<rig::TargetChain>> ReplayChain(capture::ReplayOptions* o)
     return Error(
         "--targets needs --calibration: raw vectors would locate the sensors' "
         "own errors");
-  auto reader = capture::CaptureReader::Open(g_rep.captures.front());
+  auto reader = capture::CaptureReader::OpenHeader(g_rep.captures.front());
   if (!reader) return Error(reader.error());
   auto rig = rig::RigConfig::FromJson((*reader)->header_json(), g_rep.captures.front());
   if (!rig) return Error(rig.error());
