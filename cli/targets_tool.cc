@@ -1,6 +1,7 @@
 // tensorcal targets: survey files → the locate/ chain → a targets file.
 #include "cli/targets_tool.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -54,15 +55,18 @@ Status Begin(const std::string& path, const rig::SurveyFrames& f, SurveyContext*
   return Status::Ok();
 }
 
-// Frames a block of a file reads at once: four of the writer's chunks.
-constexpr size_t kBlockFrames = 65536;
+// Frames a block of a file reads at once (four of the writer's chunks), and
+// those the locator is given at once: few enough to stay in the cache between
+// their conversion and their binning.
+constexpr size_t kBlockFrames = 65536, kFeedFrames = 4096;
 
-// A block's frames in the local frame, counting those with a fix and a heading.
-void ToFrames(const rig::SurveyFrames& f, SurveyContext* c,
+// Frames [from, from + out->size()) of a block in the local frame, counting those
+// with a fix and a heading.
+void ToFrames(const rig::SurveyFrames& f, size_t from, SurveyContext* c,
               std::vector<locate::Frame>* out, size_t* fixed, size_t* headed) {
-  out->resize(f.time_s.size());
-  for (size_t k = 0; k < f.time_s.size(); ++k) {
-    locate::Frame& fr = (*out)[k];
+  for (size_t j = 0; j < out->size(); ++j) {
+    const size_t k = from + j;
+    locate::Frame& fr = (*out)[j];
     fr = locate::Frame{};
     fr.utc_ns = static_cast<int64_t>(std::llround(f.time_s[k] * 1e9));
     if (std::isfinite(f.lat[k]) && std::isfinite(f.lon[k])) {
@@ -99,8 +103,11 @@ Status Feed(const std::string& path, SurveyContext* c, Locator* live) {
     auto n = r.Read(kBlockFrames, &block);
     if (!n) return Error(n.error());
     if (*n == 0) break;
-    ToFrames(block, c, &frames, &fixed, &headed);
-    (*live)->Add(frames);
+    for (size_t from = 0; from < *n; from += kFeedFrames) {
+      frames.resize(std::min(kFeedFrames, *n - from));
+      ToFrames(block, from, c, &frames, &fixed, &headed);
+      (*live)->Add(frames);
+    }
   }
   if (fixed == 0)
     return Error(path + ": variable 'lat': none of its " + std::to_string(r.frames()) +
