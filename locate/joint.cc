@@ -33,6 +33,23 @@ struct Normal {
   double chi2 = 0;
 };
 
+// One bin's weighted Jacobian of source k into jw (rows weighted by w), and its
+// share of the coupling to the bin's 24 background unknowns, at rows `at` of Ct
+// (Cᵀ: the column of one dipole unknown is contiguous in its channels).
+void AddJacobian(const Mat12x6& j, int k, const std::array<double, 12>& w, double s,
+                 int at, Eigen::MatrixXd* jw, Eigen::MatrixXd* ct) {
+  for (int c = 0; c < 6; ++c) {
+    const int col = 6 * k + c;
+    double* dst = &(*ct)(at, col);
+    for (int row = 0; row < 12; ++row) {
+      const double v = j(row, c) * w[row];
+      (*jw)(row, col) = v;
+      dst[2 * row] += w[row] * v;
+      dst[2 * row + 1] += (w[row] * s) * v;
+    }
+  }
+}
+
 // The normal equations (or, without jacobian, χ² and the background blocks).
 void Accumulate(const FitData& d, const std::vector<Source>& src,
                 const Eigen::VectorXd& bg, const std::array<double, 4>& noise,
@@ -42,27 +59,30 @@ void Accumulate(const FitData& d, const std::vector<Source>& src,
   n->chi2 = 0;
   n->B.assign(channels, Eigen::Matrix2d::Zero());
   n->gb.setZero(2 * channels);
+  Eigen::MatrixXd ct;
   if (jacobian) {
     n->D.setZero(k6, k6);
-    n->C.setZero(k6, 2 * channels);
+    ct.setZero(2 * channels, k6);
     n->gd.setZero(k6);
   }
   Eigen::MatrixXd jw(12, k6);
   Eigen::VectorXd rw(12);
   Vec12 b, model;
   Mat12x6 j;
+  std::array<double, 12> w;
   for (size_t i = 0; i < d.bins.size(); ++i) {
     const FitBin& f = d.bins[i];
+    const double s = d.s[i], ns = f.noise_scale();
+    for (int row = 0; row < 12; ++row) w[row] = 1.0 / (noise[row / 3] * ns);
     model.setZero();
     for (size_t k = 0; k < src.size(); ++k) {
       DipoleFrame(d.at[i], f.spread_enu, src[k].p, src[k].m, &b, jacobian ? &j : nullptr);
       model += b;
-      if (jacobian) jw.middleCols<6>(6 * static_cast<int>(k)) = j;
+      if (jacobian) AddJacobian(j, static_cast<int>(k), w, s, 24 * d.pass[i], &jw, &ct);
     }
-    const double s = d.s[i], ns = f.noise_scale();
     for (int row = 0; row < 12; ++row) {
       const int ch = 12 * d.pass[i] + row;
-      const double w = 1.0 / (noise[row / 3] * ns), w2 = w * w;
+      const double w2 = w[row] * w[row];
       const double r =
           model(row) + bg(2 * ch) + bg(2 * ch + 1) * s - f.b[row / 3](row % 3);
       n->chi2 += w2 * r * r;
@@ -72,18 +92,16 @@ void Accumulate(const FitData& d, const std::vector<Source>& src,
       bb(1, 1) += w2 * s * s;
       n->gb(2 * ch) += w2 * r;
       n->gb(2 * ch + 1) += w2 * s * r;
-      if (!jacobian) continue;
-      jw.row(row) *= w;
-      rw(row) = w * r;
-      n->C.col(2 * ch) += w * jw.row(row).transpose();
-      n->C.col(2 * ch + 1) += (w * s) * jw.row(row).transpose();
+      rw(row) = w[row] * r;
     }
     if (!jacobian) continue;
     n->D.selfadjointView<Eigen::Lower>().rankUpdate(jw.transpose());
     n->gd += jw.transpose() * rw;
   }
   for (Eigen::Matrix2d& bb : n->B) bb(1, 0) = bb(0, 1);
-  if (jacobian) n->D = n->D.selfadjointView<Eigen::Lower>();
+  if (!jacobian) return;
+  n->D = n->D.selfadjointView<Eigen::Lower>();
+  n->C = ct.transpose();
 }
 
 // A channel's background block, damped, and regularised for a pass whose bins

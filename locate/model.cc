@@ -38,38 +38,40 @@ namespace {
 template <int K>
 void DipoleNodes(const std::array<Vec3, 4>& at, const Vec3& spread, const Vec3& p,
                  const Vec3& m, Vec12* b, Mat12x6* J) {
-  using Nodes = Eigen::Array<double, 4 * K, 1>;  // node q: sensor q / K, ± q % K
+  using Nodes = Eigen::Array<double, 4 * K, 1>;  // node q: sensor q % 4, ± q / 4
+  using Four = Eigen::Array4d;
   constexpr double w = 1.0 / K, wk = w * kDipoleNt;
   std::array<Nodes, 3> d;
   for (int q = 0; q < 4 * K; ++q) {
     for (int i = 0; i < 3; ++i)
-      d[i](q) = (at[q / K](i) - p(i)) + (q % K == 0 ? spread(i) : -spread(i));
+      d[i](q) = (at[q % 4](i) - p(i)) + (q < 4 ? spread(i) : -spread(i));
   }
   const Nodes d2 = (d[0] * d[0] + d[1] * d[1]) + d[2] * d[2];
   const Nodes inv3 = 1.0 / (d2 * d2.sqrt());
   const Nodes inv5 = inv3 / d2;
   const Nodes dm = (d[0] * m(0) + d[1] * m(1)) + d[2] * m(2);
   const Nodes c3 = 3.0 * inv5, cg = (3.0 * kDipoleNt) * inv5, c5 = 5.0 * dm / d2;
+  // The sum over a sensor's nodes, in order from zero, of sign × v.
+  auto sum = [](const Nodes& v, double sign) {
+    Four s = Four::Zero() + sign * v.template head<4>();
+    if constexpr (K == 2) s += sign * v.template tail<4>();
+    return s;
+  };
   for (int i = 0; i < 3; ++i) {
-    const Nodes bi = wk * (c3 * dm * d[i] - inv3 * m(i));
-    for (int n = 0; n < 4; ++n) {
-      double v = 0.0;
-      for (int k = 0; k < K; ++k) v += bi(K * n + k);
-      (*b)(3 * n + i) = v;
-    }
+    const Four v = sum(wk * (c3 * dm * d[i] - inv3 * m(i)), 1.0);
+    for (int n = 0; n < 4; ++n) (*b)(3 * n + i) = v(n);
   }
   for (int j = 0; j < 3; ++j) {
     for (int i = 0; i < 3; ++i) {
-      // ∂B/∂m and ∂B/∂r (B depends on r − p, so ∂B/∂p = −∂B/∂r).
+      // ∂B/∂m, and ∂B/∂r, negated: B depends on r − p, so ∂B/∂p = −∂B/∂r.
       Nodes mm = c3 * d[i] * d[j], g = d[i] * m(j) + m(i) * d[j];
       mm -= i == j ? inv3 : Nodes::Zero();
       g += i == j ? dm : Nodes::Zero();
-      const Nodes wm = w * (kDipoleNt * mm), wg = w * (cg * (g - c5 * d[i] * d[j]));
+      const Four jm = sum(w * (kDipoleNt * mm), 1.0);
+      const Four jp = sum(w * (cg * (g - c5 * d[i] * d[j])), -1.0);
       for (int n = 0; n < 4; ++n) {
-        double jp = 0.0, jm = 0.0;
-        for (int k = 0; k < K; ++k) jp -= wg(K * n + k), jm += wm(K * n + k);
-        (*J)(3 * n + i, j) = jp;
-        (*J)(3 * n + i, 3 + j) = jm;
+        (*J)(3 * n + i, j) = jp(n);
+        (*J)(3 * n + i, 3 + j) = jm(n);
       }
     }
   }
