@@ -10,6 +10,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "calib/calibrate.h"
@@ -18,6 +19,7 @@
 #include "calib/tensor.h"
 #include "cli/batch_heap.h"
 #include "cli/capture_tools.h"
+#include "cli/cli_manual.h"
 #include "cli/device_tools.h"
 #include "cli/survey_tools.h"
 #include "cli/targets_tool.h"
@@ -522,6 +524,24 @@ int Report(const std::string& cal_path, const std::vector<std::string>& postures
   return 0;
 }
 
+// tensorcal(1), from the parser itself (hidden: the build runs tensorcal --man).
+int PrintManual(const CLI::App& app) {
+  tensorcal::cli::ManualPage page{
+      "tensorcal", 1, "User Commands", "tensorcal " TENSORCAL_VERSION, {}};
+  page.extra = {
+      {"EXIT STATUS",
+       "0 on success; 1 on bad input or an error, with one message naming the file, "
+       "line and column; 3 from calibrate when the calibration fails its quality gates "
+       "(the file is still written, to NAME.failed.json when a passing one is there)."},
+      {"FILES",
+       "/usr/share/doc/tensorcal/examples/\n  example scenarios (sim-*.toml), gates.toml "
+       "and the daemon's tensorcal.toml\n\n/usr/share/tensorcal/python/\n  the Python "
+       "client: pip install /usr/share/tensorcal/python"},
+      {"SEE ALSO", "tensorcald(8), tensorcal.toml(5)"}};
+  tensorcal::cli::WriteManual(app, page, std::cout);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -622,6 +642,7 @@ int main(int argc, char** argv) {
   tensorcal::cli::AddSurveyTools(app);
   tensorcal::cli::AddTargetsTool(app);
 
+  if (argc == 2 && std::string_view(argv[1]) == "--man") return PrintManual(app);
   try {
     app.parse(argc, argv);
     sa.seed_given = seed->count() > 0;

@@ -11,8 +11,8 @@ target_link_libraries(tensorcal_daemon PUBLIC tensorcal_capture tensorcal_rig te
   tomlplusplus::tomlplusplus spdlog::spdlog tensorcal_mqtt tensorcal_netcdf_sink PRIVATE PkgConfig::SYSTEMD)
 target_compile_definitions(tensorcal_daemon PRIVATE TENSORCAL_VERSION="${PROJECT_VERSION}")
 
-add_executable(tensorcald tensorcald.cc)
-target_link_libraries(tensorcald PRIVATE tensorcal_daemon CLI11::CLI11)
+add_executable(tensorcald tensorcald.cc key_manual.cc)
+target_link_libraries(tensorcald PRIVATE tensorcal_daemon tensorcal_cli_manual CLI11::CLI11)
 target_compile_definitions(tensorcald PRIVATE TENSORCAL_VERSION="${PROJECT_VERSION}")
 install(TARGETS tensorcald RUNTIME DESTINATION sbin)
 add_subdirectory(sinks)

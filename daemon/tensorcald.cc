@@ -10,6 +10,7 @@
 
 #include "daemon/config.h"
 #include "daemon/daemon.h"
+#include "daemon/key_manual.h"
 
 int main(int argc, char** argv) {
   FLAGS_minloglevel = google::GLOG_FATAL;
@@ -20,7 +21,12 @@ int main(int argc, char** argv) {
   app.add_option("--check-config", check,
                  "validate this file, report every problem, and exit");
   app.set_version_flag("--version", "tensorcald " TENSORCAL_VERSION);
+  int man = 0;  // hidden: the build writes the manual pages with it
+  app.add_option("--man", man, "")->check(CLI::IsMember({5, 8}))->group("");
   CLI11_PARSE(app, argc, argv);
+  if (man == 5) tensorcal::daemon::WriteConfigManual(std::cout);
+  if (man == 8) tensorcal::daemon::WriteDaemonManual(app, std::cout);
+  if (man != 0) return 0;
   // stderr: journald picks it up.
   spdlog::set_default_logger(spdlog::stderr_color_mt("tensorcald"));
   spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ %v");
