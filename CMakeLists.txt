@@ -52,6 +52,7 @@ add_subdirectory(capture)
 add_subdirectory(daemon)
 add_subdirectory(cli)
 add_subdirectory(systemd)
+add_subdirectory(packaging)  # man pages, docs, the Debian package
 
 if(TENSORCAL_BUILD_TESTS)
   enable_testing()

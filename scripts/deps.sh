@@ -23,8 +23,12 @@ packages=(
   gdal-bin
   # the report, and its screenshot test
   gnuplot-nox fonts-dejavu-core chromium
-  # the Python client and its tests
+  # the Python client and its tests (and its wheel, which the Debian package holds)
   python3-pytest python3-numpy python3-pandas python3-netcdf4 python3-pip python3-setuptools
+  python3-wheel
+  # the manual pages' test (man --warnings), and the Debian package: CPack's
+  # dpkg-shlibdeps and file, then lintian
+  man-db groff-base dpkg-dev file lintian
 )
 missing=()
 for p in "${packages[@]}"; do
