@@ -126,6 +126,14 @@ add_test(NAME Install.PutsEveryFileInPlaceAndTheUnitVerifies
 set_tests_properties(Install.PutsEveryFileInPlaceAndTheUnitVerifies PROPERTIES
   PASS_REGULAR_EXPRESSION "install ok" TIMEOUT 120)
 
+# The manual pages (packaging/) hold every option and key, and man renders them
+# without a warning.
+add_test(NAME Man.PagesHoldEveryOptionAndKeyAndRenderClean
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_man_pages.sh ${CMAKE_BINARY_DIR}
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(Man.PagesHoldEveryOptionAndKeyAndRenderClean PROPERTIES
+  PASS_REGULAR_EXPRESSION "man pages ok" TIMEOUT 120)
+
 # The Python client's pytest suite (clients/python), against these binaries. The
 # Debian interpreter by default: its python3-numpy, -pandas, -netcdf4 and -pytest
 # are the client's test dependencies. Skipped (77) only without numpy or pandas.
