@@ -12,6 +12,12 @@
 # afterwards, whatever happens. Every command runs; each one's output and exit
 # status are reported, and the script exits 1 if any failed.
 #
+# After the commands, the Debian package is proven too: scripts/package.sh
+# builds it in that root (reusing the commands' build/), then a second pristine
+# root from the same base installs it from the .deb with its Depends from the
+# mirror and runs scripts/package-test.sh (install, check, run the simulated
+# rig, remove, purge). TENSORCAL_FRESH_PACKAGE=0 skips both.
+#
 # Environment:
 #   TENSORCAL_FRESH_CACHE    kept between runs, outside the repository: the base
 #                            tarball and apt's download cache (.deb files only;
@@ -20,6 +26,10 @@
 #   TENSORCAL_DEBIAN_MIRROR  the Debian mirror debootstrap and apt use (default: the
 #                            first bookworm mirror of this machine's apt sources)
 #   TENSORCAL_FRESH_KEEP=1   keep the root afterwards, for a look inside
+#   TENSORCAL_FRESH_PACKAGE  1 (default): build and test the Debian package after
+#                            the commands; 0: do not
+#   TENSORCAL_FRESH_DEB      a .deb to test in the second root instead of building
+#                            one (a quick run of the package test alone)
 set -uo pipefail
 
 die() {
@@ -91,10 +101,10 @@ cleanup() {
     umount -R "${mounted[m]}" 2>/dev/null || umount -R -l "${mounted[m]}" 2>/dev/null ||
       echo "fresh-root: warning: could not unmount ${mounted[m]}" >&2
   done
-  if grep -q " $root/" /proc/self/mountinfo; then
-    echo "fresh-root: warning: mounts remain under $root; leaving $work in place" >&2
+  if grep -q " $work/" /proc/self/mountinfo; then
+    echo "fresh-root: warning: mounts remain under $work; leaving it in place" >&2
   elif [[ "${TENSORCAL_FRESH_KEEP:-0}" == 1 ]]; then
-    echo "fresh-root: kept $root"
+    echo "fresh-root: kept $work"
   else
     rm -rf --one-file-system "$work"
   fi
@@ -102,33 +112,67 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 130' INT TERM
 
-mkdir -p "$root" && tar -C "$root" -xzf "$base" || die "cannot unpack $base"
-cp -L /etc/resolv.conf "$root/etc/resolv.conf" 2>/dev/null || true
+bind() {  # bind SRC DEST: mount, and remember it for cleanup
+  mount --rbind "$1" "$2" && mount --make-rslave "$2" && mounted+=("$2")
+}
+# A pristine root from the base at $1, with proc, sys, dev and apt's cache.
+unpack_root() {
+  mkdir -p "$1" && tar -C "$1" -xzf "$base" || { echo "cannot unpack $base" >&2; return 1; }
+  cp -L /etc/resolv.conf "$1/etc/resolv.conf" 2>/dev/null || true
+  mount -t proc proc "$1/proc" && mounted+=("$1/proc") &&
+    bind /sys "$1/sys" && bind /dev "$1/dev" &&
+    bind "$cache/apt-archives" "$1/var/cache/apt/archives" ||
+    { echo "cannot mount proc, sys, dev or the apt cache in $1" >&2; return 1; }
+}
+
+unpack_root "$root" || die "cannot make the root $root"
 git clone -q --no-local "$repo" "$root/root/tensorcal" &&
   git -C "$root/root/tensorcal" checkout -q --detach "$commit" || die "cannot clone $commit"
 echo "fresh-root: $root holds a fresh clone of $commit"
 
-bind() {  # bind SRC DEST: mount, and remember it for cleanup
-  mount --rbind "$1" "$2" && mount --make-rslave "$2" && mounted+=("$2")
-}
-mount -t proc proc "$root/proc" && mounted+=("$root/proc") || die "cannot mount proc"
-bind /sys "$root/sys" || die "cannot mount sys"
-bind /dev "$root/dev" || die "cannot mount dev"
-bind "$cache/apt-archives" "$root/var/cache/apt/archives" || die "cannot mount the apt cache"
-
 names=() codes=() seconds=()
-n=0
-for cmd in "$@"; do
-  n=$((n + 1))
-  echo "== fresh-root [$n/$#]: $cmd"
+total=$#
+if [[ "${TENSORCAL_FRESH_PACKAGE:-1}" == 1 ]]; then
+  if [[ -n "${TENSORCAL_FRESH_DEB:-}" ]]; then total=$((total + 1)); else total=$((total + 2)); fi
+fi
+# run ROOT DIR CMD: CMD in DIR of ROOT, as root with a clean environment; its
+# status and duration go to the summary.
+run() {
+  local start rc
+  echo "== fresh-root [$((${#names[@]} + 1))/$total]: $3"
   start=$(date +%s)
   env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
     LANG=C.UTF-8 TERM=dumb ${CI:+CI="$CI"} \
-    chroot "$root" /bin/bash -c 'cd /root/tensorcal && eval "$1"' fresh-root "$cmd" </dev/null 2>&1
+    chroot "$1" /bin/bash -c 'cd "$1" && eval "$2"' fresh-root "$2" "$3" </dev/null 2>&1
   rc=$?
-  names+=("$cmd") codes+=("$rc") seconds+=($(($(date +%s) - start)))
-  echo "== fresh-root [$n/$#]: exit $rc after ${seconds[-1]} s: $cmd"
+  names+=("$3") codes+=("$rc") seconds+=($(($(date +%s) - start)))
+  echo "== fresh-root [${#names[@]}/$total]: exit $rc after ${seconds[-1]} s: $3"
+  return $rc
+}
+for cmd in "$@"; do
+  run "$root" /root/tensorcal "$cmd"
 done
+
+# The package: built where the commands built, installed where nothing was.
+package_step() {
+  local deb=${TENSORCAL_FRESH_DEB:-}
+  if [[ -z "$deb" ]]; then
+    run "$root" /root/tensorcal "bash scripts/package.sh" || return 1
+    deb=$(ls "$root"/root/tensorcal/dist/tensorcal_*.deb 2>/dev/null | head -n 1)
+  fi
+  local pkgroot=$work/package-root test="the package test in a second pristine root"
+  [[ -f "$deb" ]] || { not_run "$test: no package (${deb:-none})"; return 1; }
+  unpack_root "$pkgroot" || { not_run "$test: no root"; return 1; }
+  mkdir -p "$pkgroot/root/package"
+  cp "$deb" "$root/root/tensorcal/scripts/package-test.sh" "$pkgroot/root/package/"
+  echo "fresh-root: $pkgroot is a second pristine root for $(basename "$deb")"
+  run "$pkgroot" /root/package "bash package-test.sh $(basename "$deb")"
+}
+not_run() {  # a step that could not start still fails the run
+  echo "fresh-root: $1" >&2
+  names+=("$1 (not run)") codes+=(1) seconds+=(0)
+}
+[[ "${TENSORCAL_FRESH_PACKAGE:-1}" != 1 ]] || package_step
 
 echo "== fresh-root: summary ($commit)"
 failed=0
