@@ -1,6 +1,8 @@
 # The Debian package, made by CPack's DEB generator from the install() rules
 # (bash scripts/package.sh). Depends come from dpkg-shlibdeps on the binaries,
-# plus systemd for the maintainer scripts' systemd-sysusers and systemd-tmpfiles.
+# plus what the binaries cannot show: systemd (the maintainer scripts'
+# systemd-sysusers and systemd-tmpfiles) and procps (the unit's ExecReload=
+# /bin/kill, which a minimal system lacks).
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME tensorcal)
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
@@ -19,7 +21,7 @@ set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)  # tensorcal_<version>_<arch>.deb
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
-set(CPACK_DEBIAN_PACKAGE_DEPENDS systemd)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "systemd, procps")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
   ${CMAKE_CURRENT_SOURCE_DIR}/conffiles ${CMAKE_CURRENT_SOURCE_DIR}/postinst
   ${CMAKE_CURRENT_SOURCE_DIR}/prerm ${CMAKE_CURRENT_SOURCE_DIR}/postrm)
