@@ -2,8 +2,8 @@
 # Installs the Debian package into this (pristine) system and checks it the way
 # a rig uses it: the config checks, systemd accepts the unit, the installed
 # daemon runs the packaged simulated rig and the installed client receives its
-# tensors; then remove keeps the data, and purge removes the config and the
-# user but still keeps the data. scripts/fresh-root.sh runs it in a fresh
+# tensors; then remove keeps the data, purge removes the config and the user
+# but still keeps the data, and a purge with TENSORCAL_PURGE_DATA=1 removes it. scripts/fresh-root.sh runs it in a fresh
 # Debian 12 root after the main job; it changes the system it runs on.
 #
 #   bash scripts/package-test.sh dist/tensorcal_0.1.0_amd64.deb
@@ -65,5 +65,12 @@ apt-get purge -y -qq tensorcal >/dev/null
 [[ -f /var/lib/tensorcal/calibrations/team-data.json ]] || fail "purge lost /var/lib/tensorcal"
 status=$(dpkg-query -W -f='${db:Status-Status}' tensorcal 2>/dev/null || true)
 [[ -z $status || $status == not-installed ]] || fail "dpkg still has tensorcal: $status"
+
+step "install again over the kept data, then purge with TENSORCAL_PURGE_DATA=1"
+apt-get install -y -qq --no-install-recommends "$deb" >/var/tmp/package-install.log 2>&1 ||
+  { tail -n 30 /var/tmp/package-install.log; fail "apt-get install after purge"; }
+[[ -f /var/lib/tensorcal/calibrations/team-data.json ]] || fail "a reinstall lost the data"
+TENSORCAL_PURGE_DATA=1 apt-get purge -y -qq tensorcal >/dev/null
+[[ ! -e /var/lib/tensorcal ]] || fail "TENSORCAL_PURGE_DATA=1 purge left /var/lib/tensorcal"
 rm -rf "$tmp"
 echo "package-test: ok"
