@@ -112,6 +112,7 @@ Status DeviceSet::OpenGnss(const Config& c) {
   drivers::GnssSettings s;
   s.gpsd = c.gnss_gpsd;
   s.sim = c.gnss_sim;
+  s.sim.hold = survey_hold_;
   s.playback = playback_;
   auto g = drivers::Open<drivers::Kind::kGnss>(c.gnss_driver, s);
   if (!g) return Error(g.error());
@@ -123,6 +124,18 @@ Status DeviceSet::OpenGnss(const Config& c) {
                    .counters = gnss_->counters(),
                    .reports = gnss_->reports()};
   return Status::Ok();
+}
+
+void DeviceSet::HoldSurvey(bool hold) {
+  if (!gnss_ || !gnss_->survey()) return;
+  const double t_s = static_cast<double>(drivers::Timestamp::Now().mono_ns -
+                                         gnss_->survey_start_mono_ns()) /
+                     1e9;
+  if (hold) {
+    survey_hold_->Hold(t_s);
+  } else {
+    survey_hold_->Release(t_s);
+  }
 }
 
 GnssLink DeviceSet::gnss_link() const {

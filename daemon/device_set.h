@@ -75,6 +75,10 @@ class DeviceSet {
   std::string adc_name() const { return adc_->name(); }
   std::string tmi_name() const { return tmi_->name(); }
   std::string gnss_name() const { return gnss_name_; }
+  // The simulated survey (a "sim" receiver) stands still while held, drives on
+  // when released: the daemon holds it while a calibration session runs, as a
+  // crew keeps the rig still while the platform turns. Nothing for a real one.
+  void HoldSurvey(bool hold);
   // The settings in force (the device sections of the config last opened).
   const Config& config() const { return cfg_; }
 
@@ -105,6 +109,9 @@ class DeviceSet {
   std::unique_ptr<drivers::tmi::TmiSource> tmi_;
   std::unique_ptr<drivers::gnss::GnssSource> gnss_;  // its thread's while it runs
   std::string gnss_name_;
+  // The simulated survey's hold, shared by the card's and the receiver's copies
+  // of the pattern; one for the daemon's life, so a reopened receiver keeps it.
+  std::shared_ptr<sim::SurveyHold> survey_hold_ = std::make_shared<sim::SurveyHold>();
   SpscQueue<drivers::adc::AdcBlock> blocks_;
   SpscQueue<drivers::tmi::TmiReading> readings_;
   SpscQueue<drivers::tmi::TmiRejected> rejected_;

@@ -146,7 +146,11 @@ bool SessionRunner::Pending(const Config& cfg) {
 void SessionRunner::Start() {
   if (thread_.joinable()) return;
   stop_ = false;
-  thread_ = std::thread([this] { Run(); });
+  active_ = true;
+  thread_ = std::thread([this] {
+    Run();
+    active_ = false;
+  });
 }
 
 void SessionRunner::Stop() {
@@ -196,7 +200,22 @@ void SessionRunner::Run() {
     if (Status s = Step(k, &p); !s) return Fail(&p, s.error());
   }
   if (stop_) return Interrupted(&p);
+  Park();
   if (Status s = Finish(&p); !s) Fail(&p, s.error());
+}
+
+// After the last posture the platform goes back to rest (0, 0, 0), where the rig
+// is driven: its axes are then the rig's (level, x along the track), as the
+// survey's attitude and the targets' fits take them. A platform that cannot
+// get there is logged; the postures are in and the calibration goes on.
+void SessionRunner::Park() {
+  Status s = platform_->MoveTo(Vec3::Zero());
+  if (s) {
+    Result<drivers::platform::PlatformState> st =
+        platform_->WaitInPosition(static_cast<int>(cfg_.move_timeout_s * 1000));
+    if (!st) s = Error(st.error());
+  }
+  if (!s) Log("the platform did not return to rest (0, 0, 0): " + s.error());
 }
 
 // Posture k sampled (kept or dropped with why) and the session's files updated;

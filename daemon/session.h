@@ -82,6 +82,8 @@ class SessionRunner {
   void Start();
   void Stop();  // leaves the session resumable
   std::string state() const;
+  // From Start() until its thread has finished, whatever the end.
+  bool active() const { return active_; }
 
  private:
   struct Progress;  // what one run has done so far (session.cc)
@@ -92,6 +94,7 @@ class SessionRunner {
     std::string no_temperature;  // why the postures' temperatures were set aside
   };
   void Run();
+  void Park();  // the platform back to rest after the plan
   Status Begin(Progress* p);
   Status ReadCombined(Progress* p);
   void SetTemperaturesAside(Fitted* in);
@@ -124,6 +127,7 @@ class SessionRunner {
   Hooks hooks_;
   std::thread thread_;
   std::atomic<bool> stop_{false};
+  std::atomic<bool> active_{false};
   mutable std::mutex mu_;
   std::string state_ = "idle";
   std::string log_error_;  // the session thread's; empty while log.txt writes

@@ -34,6 +34,8 @@ class SessionManager {
   // Leaves the session resumable (its postures so far stay on disk).
   void Stop();
   std::string state() const { return runner_ ? runner_->state() : "idle"; }
+  // Whether a session is turning the platform or calibrating now.
+  bool running() const { return runner_ && runner_->active(); }
   // True once after a session put a new active.json in place.
   bool TakeActivated() { return activated_.exchange(false); }
 

@@ -14,9 +14,13 @@ build/daemon/tensorcald --config config/sim-rig-demo.toml &
 daemon=$!
 trap 'kill $daemon 2>/dev/null || true' EXIT
 for _ in $(seq 100); do "$tc" stream --seconds 0.2 >/dev/null 2>&1 && break; sleep 0.1; done
-echo "== the stream: raw tensors while the session turns the platform, then calibrated ones"
-"$tc" stream --connect 127.0.0.1:4850 --every 20 --after-calibration 150
+echo "== the stream: raw tensors while the session turns the platform (the rig stands"
+echo "   still), then calibrated ones as it drives its first lines over buried targets,"
+echo "   each reported live on a TARGET line a few metres after the rig passed it"
+mkdir -p out/demo
+"$tc" stream --connect 127.0.0.1:4850 --every 100 --after-calibration 1100 | tee out/demo/stream.txt
 kill -TERM $daemon && wait $daemon || true
+echo "$(grep -c '"class":"TARGET"' out/demo/stream.txt || true) TARGET lines streamed live"
 trap - EXIT
 echo "== the session's files"
 ls /tmp/tensorcal-demo/sessions/demo
@@ -24,9 +28,10 @@ echo "== the survey file (NetCDF-CF, docs/netcdf.md)"
 survey=$(ls -t /tmp/tensorcal-demo/survey/*.nc 2>/dev/null | head -n 1 || true)
 if [ -n "$survey" ] && grep -Eq '^\[gnss\]' config/sim-rig-demo.toml &&
    sed -n '/^\[gnss\]/,/^\[/p' config/sim-rig-demo.toml | grep -Eq '^driver *= *"sim"'; then
-  mkdir -p out/demo
-  "$tc" survey-map --netcdf "$survey" --out out/demo/survey-live-map.png
-  echo "the map of the tensor invariant along the lines: out/demo/survey-live-map.png"
+  live_targets=(); [ -f "${survey%.nc}.targets.geojson" ] && live_targets=(--targets "${survey%.nc}.targets.geojson")
+  "$tc" survey-map --netcdf "$survey" "${live_targets[@]}" --truth config/sim-rig-demo.toml \
+    --out out/demo/survey-live-map.png
+  echo "the map of the tensor invariant along the lines, with the targets found live: out/demo/survey-live-map.png"
 else
   echo "${survey:-no survey file}: no simulated GNSS configured ([gnss] driver = \"sim\"), no map"
 fi
@@ -39,10 +44,10 @@ mkdir -p "$out"
 "$tc" compare --postures "$out/postures.csv" --presets paper
 echo "== a survey over three buried targets (docs/targets.md): recorded, replayed with"
 echo "   the calibration above, then located; the truth beside what was found"
-"$tc" record-sim --config config/sim-rig-survey.toml --seconds 83 --seed 1 --out "$out/survey.tcap"
+"$tc" record-sim --config config/sim-rig-demo.toml --seconds 83 --seed 1 --out "$out/survey.tcap"
 "$tc" replay --capture "$out/survey.tcap" --calibration "$out/calibration.json" \
   --format netcdf --out "$out/survey.nc"
-"$tc" targets --netcdf "$out/survey.nc" --out "$out/targets.geojson" --truth config/sim-rig-survey.toml
+"$tc" targets --netcdf "$out/survey.nc" --out "$out/targets.geojson" --truth config/sim-rig-demo.toml
 "$tc" survey-map --netcdf "$out/survey.nc" --targets "$out/targets.geojson" \
-  --truth config/sim-rig-survey.toml --out "$out/survey-map.png"
+  --truth config/sim-rig-demo.toml --out "$out/survey-map.png"
 echo "the targets (GeoJSON, opens in QGIS): $out/targets.geojson; their map: $out/survey-map.png"

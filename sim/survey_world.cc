@@ -2,13 +2,42 @@
 #include "sim/survey_world.h"
 
 #include <cmath>
+#include <limits>
 
 #include "locate/dipole.h"
 #include "locate/local_frame.h"
 
 namespace tensorcal::sim {
 
-SurveyPoint SurveyAt(const SurveyPattern& o, double t_s) {
+double SurveyHold::SurveyTime(double t_s) const {
+  std::lock_guard<std::mutex> l(mu_);
+  double held = 0;
+  for (const auto& [from, to] : held_) held += std::max(0.0, std::min(to, t_s) - from);
+  return t_s - held;
+}
+
+bool SurveyHold::HeldAt(double t_s) const {
+  std::lock_guard<std::mutex> l(mu_);
+  for (const auto& [from, to] : held_)
+    if (t_s >= from && t_s < to) return true;
+  return false;
+}
+
+void SurveyHold::Hold(double t_s) {
+  std::lock_guard<std::mutex> l(mu_);
+  if (!held_.empty() && std::isinf(held_.back().second)) return;
+  const double from = held_.empty() ? t_s : std::max(t_s, held_.back().second);
+  held_.emplace_back(from, std::numeric_limits<double>::infinity());
+}
+
+void SurveyHold::Release(double t_s) {
+  std::lock_guard<std::mutex> l(mu_);
+  if (held_.empty() || !std::isinf(held_.back().second)) return;
+  held_.back().second = std::max(t_s, held_.back().first);
+}
+
+SurveyPoint SurveyAt(const SurveyPattern& o, double run_s) {
+  const double t_s = o.hold ? o.hold->SurveyTime(run_s) : run_s;
   const double L = o.line_length_m, S = o.line_spacing_m;
   const double d = std::max(0.0, t_s) * o.speed_m_s;
   const double i = std::floor(d / (L + S));
@@ -33,6 +62,7 @@ SurveyPoint SurveyAt(const SurveyPattern& o, double t_s) {
   p.lat_deg = lat;
   p.lon_deg = lon;
   p.track_deg = std::fmod(std::fmod(track, 360) + 360, 360);
+  p.moving = !(o.hold && o.hold->HeldAt(run_s));
   return p;
 }
 

@@ -10,12 +10,35 @@
 #pragma once
 
 #include <array>
+#include <memory>
+#include <mutex>
+#include <utility>
 #include <vector>
 
 #include "calib/model.h"
 #include "sim/scenario.h"
 
 namespace tensorcal::sim {
+
+// The survey's own time against the run's: the rig drives while nothing holds it
+// and stands where it is while held, as a crew keeps the rig still while its
+// platform turns through a calibration session (the daemon holds it then).
+// Thread-safe: the simulated card and receiver read it from their own threads.
+//
+//   hold.Hold(12.0); hold.Release(40.0);
+//   hold.SurveyTime(50.0);  // 22: the run's 50 s less the 28 s held
+class SurveyHold {
+ public:
+  // The run's t_s less every held stretch before it; never decreasing in t_s.
+  double SurveyTime(double t_s) const;
+  bool HeldAt(double t_s) const;
+  void Hold(double t_s);     // from t_s on; nothing when already held
+  void Release(double t_s);  // from t_s on; nothing when not held
+
+ private:
+  mutable std::mutex mu_;
+  std::vector<std::pair<double, double>> held_;  // [from, to); to = ∞ while held
+};
 
 // Parallel lines of line_length_m, line_spacing_m apart, driven at speed_m_s,
 // the first along heading_deg from the origin, each next one back the other
@@ -28,12 +51,16 @@ struct SurveyPattern {
   double speed_m_s = 2;        // along the lines and across
   double line_length_m = 100;  // of each line
   double line_spacing_m = 10;  // between neighbouring lines
+  // When set, the pattern runs on the hold's survey time (SurveyAt), shared by
+  // every copy of the pattern: the card's and the receiver's.
+  std::shared_ptr<const SurveyHold> hold{};
 };
 
-// Where the pattern is t_s seconds after it started.
+// Where the pattern is t_s seconds of the run after it started.
 struct SurveyPoint {
   double lat_deg = 0, lon_deg = 0, track_deg = 0;
   double east_m = 0, north_m = 0;  // from the origin
+  bool moving = true;              // false while the pattern's hold holds it
 };
 SurveyPoint SurveyAt(const SurveyPattern& o, double t_s);
 

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "cli_runner.h"
+#include "drivers/gnss/gnss.h"
 #include "formats/targets_file.h"
 #include "locate/local_frame.h"
 #include "locate/locate.h"
@@ -162,6 +163,34 @@ TEST(SurveyWorld, EachSensorSeesTheEarthTheGradientAndEveryDipoleAtItsOwnPositio
         (locate::DipoleField(r + dj, q, m) - locate::DipoleField(r - dj, q, m)) / (2 * h);
     EXPECT_LT((num - g.col(j)).norm(), 1e-4 * g.norm());
   }
+}
+
+// The daemon holds the simulated survey while a calibration session turns the
+// platform: the rig stands where it was (no speed to report, so no course and
+// no heading), then drives on from there, its pattern's time less the held time.
+TEST(SurveyWorld, AHeldSurveyStandsStillThenDrivesOnFromWhereItStood) {
+  sim::SurveyPattern o;
+  o.speed_m_s = 2;
+  auto hold = std::make_shared<sim::SurveyHold>();
+  o.hold = hold;
+  hold->Hold(3);
+  hold->Hold(5);  // already held: nothing
+  EXPECT_EQ(hold->SurveyTime(10), 3);
+  hold->Release(12);
+  hold->Release(20);  // not held: nothing
+  EXPECT_EQ(hold->SurveyTime(2), 2);
+  EXPECT_EQ(hold->SurveyTime(7), 3);
+  EXPECT_EQ(hold->SurveyTime(50), 41);
+  EXPECT_TRUE(hold->HeldAt(11.9));
+  EXPECT_FALSE(hold->HeldAt(12));
+  const sim::SurveyPoint standing = sim::SurveyAt(o, 8), moving = sim::SurveyAt(o, 14);
+  EXPECT_FALSE(standing.moving);
+  EXPECT_TRUE(moving.moving);
+  EXPECT_NEAR(standing.north_m, 6, 1e-9);  // 3 s at 2 m/s, then held
+  EXPECT_NEAR(moving.north_m, 10, 1e-9);   // 5 s of driving: 3 before, 2 after
+  const drivers::gnss::Tpv fix =
+      drivers::gnss::SimFix(drivers::gnss::SimGnssOptions{o}, 8, 0, {});
+  EXPECT_EQ(fix.speed_m_s, 0);
 }
 
 TEST(Targets, RecordSimOfAConfigIsTheSameForTheSameSeedAndCarriesTheHeight) {

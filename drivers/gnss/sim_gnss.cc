@@ -65,7 +65,7 @@ Tpv SimFix(const SimGnssOptions& o, double t_s, int64_t utc_ns, const Timestamp&
   t.alt_m = o.alt_m;
   t.eph_m = o.eph_m;
   t.epv_m = o.epv_m;
-  t.speed_m_s = o.speed_m_s;
+  t.speed_m_s = p.moving ? o.speed_m_s : 0;  // standing: no course, no heading
   t.track_deg = p.track_deg;
   t.satellites = 12;
   t.at = at;
