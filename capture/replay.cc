@@ -354,7 +354,8 @@ class Replayer {
         parser_(std::move(parser)),
         out_(out),
         frame_sink_(frames),
-        observe_(o.observe) {
+        observe_(o.observe),
+        observe_fix_(o.observe_fix) {
     if (o.calibration) proc_.SetCalibration(*o.calibration, o.calibration_id);
     if (gnss)
       track_.emplace(rig::PositionTrackOptions{
@@ -384,7 +385,8 @@ class Replayer {
   const LineOut& out_;
   const FrameSink& frame_sink_;  // set: TENSOR frames go there, not to out_
   const FrameSink& observe_;     // set: TENSOR frames go there too
-  std::optional<int64_t> t0_;    // the first frame's, as in the daemon (TENSOR t = 0)
+  const std::function<void(const gnss::Tpv&)>& observe_fix_;  // and the reports
+  std::optional<int64_t> t0_;  // the first frame's, as in the daemon (TENSOR t = 0)
   std::vector<rig::TensorFrame> frames_;
   std::string line_;                    // the TENSOR line being written, for out_.lines
   std::optional<uint64_t> next_frame_;  // where the next block should start
@@ -423,6 +425,7 @@ void Replayer::Play(Record& r) {
     case RecordType::kGnssTpv:
       ++sum.gnss;
       if (track_) track_->Add(r.gnss);
+      if (observe_fix_) observe_fix_(r.gnss);
       return;
   }
 }

@@ -73,6 +73,9 @@ struct ReplayOptions {
   // Every block's TENSOR frames also go here, whatever the output (the replay's
   // target chain; see cli/capture_tools.cc).
   std::function<void(std::span<const rig::TensorFrame>)> observe;
+  // Every receiver report too, in file order with the blocks (the target chain
+  // places frames between the reports on either side, as the daemon's does).
+  std::function<void(const drivers::gnss::Tpv&)> observe_fix;
 };
 
 struct ReplaySummary {

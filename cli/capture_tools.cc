@@ -526,7 +526,12 @@ Result<std::unique_ptr<rig::TargetChain>> ReplayChain(capture::ReplayOptions* o)
     noise[n] = o->calibration->sensors[n].noise_nT.value_or(0);
   }
   if (all) chain.noise_nT = noise;
-  return std::make_unique<rig::TargetChain>(chain, rig->height_m.value_or(0.4));
+  rig::PositionTrackOptions track;  // the replay's own track's, as the daemon's
+  if (auto g = capture::ReadGnssHeader((*reader)->header_json())) {
+    track.stale_s = g->stale_s;
+    track.heading_offset_deg = g->heading_offset_deg;
+  }
+  return std::make_unique<rig::TargetChain>(chain, rig->height_m.value_or(0.4), track);
 }
 
 int RunReplay() {
@@ -542,6 +547,7 @@ int RunReplay() {
     }
     chain = std::move(*c);
     o.observe = [&chain](std::span<const rig::TensorFrame> f) { (void)chain->Add(f); };
+    o.observe_fix = [&chain](const drivers::gnss::Tpv& t) { chain->AddFix(t); };
   }
   const int code =
       g_rep.format == "netcdf" ? ReplayToNetcdf(o, cal_json) : ReplayToText(o);

@@ -180,6 +180,7 @@ void Daemon::StartSession(const Config& c) {
       sessions_->MaybeStart(c, *devices_, capture_ ? capture_->path() : "");
   if (!started) return spdlog::error("{}", started.error());
   if (!*started) return;
+  devices_->HoldSurvey(true);  // before the platform moves; Beat() releases it
   spdlog::info("session {} started (plan {})", c.session, c.plan);
   sd_notifyf(0, "STATUS=calibration session %s running", c.session.c_str());
 }
@@ -311,6 +312,7 @@ bool Daemon::DrainGnss() {
     if (capture_) capture_->Add(capture::GnssRecord(*t));
     if (!track_) continue;
     track_->Add(*t);
+    if (targets_) targets_->OfferFix(*t);
     last_tpv_ = *t;
     if (t->mode >= 2) last_fix_ = *t;
   }
@@ -506,6 +508,7 @@ void Daemon::StartTargets(const calib::Calibration& cal) {
   }
   if (all) o.chain.noise_nT = noise;
   o.height_m = cfg_.height_m;
+  if (track_) o.track = track_->options();
   targets_ = std::make_unique<TargetFinder>(
       o, &board_, [this](std::string line) { mailbox_.Post(LineClass::kTarget, line); });
   spdlog::info("targets: the live chain runs (threshold {} σ, window {} m)",
@@ -517,6 +520,7 @@ void Daemon::Beat() {
   if (now - last_beat_ < std::chrono::milliseconds(200)) return;
   last_beat_ = now;
   board_.SetSession(sessions_->state());
+  devices_->HoldSurvey(sessions_->running());
   if (capture_) board_.SetOutput("capture", capture_->Health());
   ShowGnss();
   ShowClock();

@@ -9,7 +9,10 @@ namespace tensorcal::daemon {
 
 TargetFinder::TargetFinder(const Options& o, StatusBoard* board,
                            std::function<void(std::string)> publish)
-    : o_(o), board_(board), publish_(std::move(publish)), chain_(o.chain, o.height_m) {
+    : o_(o),
+      board_(board),
+      publish_(std::move(publish)),
+      chain_(o.chain, o.height_m, o.track) {
   report_.state = "waiting: no frames yet";
   board_->SetTargets(report_);
   thread_ = std::thread([this] { Loop(); });
@@ -34,7 +37,15 @@ void TargetFinder::Offer(std::span<const rig::TensorFrame> frames) {
       return;
     }
     queued_frames_ += frames.size();
-    queue_.emplace_back(frames.begin(), frames.end());
+    queue_.push_back({{frames.begin(), frames.end()}, std::nullopt});
+  }
+  cv_.notify_one();
+}
+
+void TargetFinder::OfferFix(const drivers::gnss::Tpv& report) {
+  {
+    std::lock_guard<std::mutex> l(mu_);
+    queue_.push_back({{}, report});
   }
   cv_.notify_one();
 }
@@ -54,11 +65,15 @@ void TargetFinder::Loop() {
   while (true) {
     cv_.wait(l, [this] { return stop_ || !queue_.empty(); });
     if (queue_.empty()) return;  // stopping, and nothing left
-    std::vector<rig::TensorFrame> block = std::move(queue_.front());
+    Item item = std::move(queue_.front());
     queue_.pop_front();
-    queued_frames_ -= block.size();
+    queued_frames_ -= item.frames.size();
     l.unlock();
-    Publish(chain_.Add(block));
+    if (item.fix) {
+      chain_.AddFix(*item.fix);
+    } else {
+      Publish(chain_.Add(item.frames));
+    }
     l.lock();
   }
 }

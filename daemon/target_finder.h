@@ -6,6 +6,7 @@
 // and why it finds nothing when the frames can give no target.
 //
 //   TargetFinder f(options, &board, [&](std::string line) { mailbox.Post(…); });
+//   f.OfferFix(tpv);   // processing thread, each receiver report; never blocks
 //   f.Offer(frames);   // processing thread, once per block; never blocks
 //   f.Finish();        // at the end: every open candidate fitted and published
 #pragma once
@@ -14,6 +15,7 @@
 #include <deque>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <thread>
@@ -31,7 +33,8 @@ class TargetFinder {
   struct Options {
     locate::Options chain;  // with the rig's baseline and the calibration's noise
     double height_m = 0.4;
-    size_t queue_frames = 1 << 14;  // held for the thread; beyond, frames are dropped
+    rig::PositionTrackOptions track;  // the processing path's: stale_s, heading offset
+    size_t queue_frames = 1 << 14;    // held for the thread; beyond, frames are dropped
   };
   TargetFinder(const Options& o, StatusBoard* board,
                std::function<void(std::string)> publish);
@@ -41,6 +44,9 @@ class TargetFinder {
 
   // Processing thread: a block's frames (copied). Never blocks.
   void Offer(std::span<const rig::TensorFrame> frames);
+  // Processing thread: a receiver's report, in order with the blocks (the chain
+  // places the frames between the reports on either side). Never blocks.
+  void OfferFix(const drivers::gnss::Tpv& report);
   // The end of the survey: every block offered is run, then every open
   // candidate fitted and published. No Offer after it.
   void Finish();
@@ -55,7 +61,11 @@ class TargetFinder {
   rig::TargetChain chain_;  // the thread's (Finish's once it is gone)
   std::mutex mu_;
   std::condition_variable cv_;
-  std::deque<std::vector<rig::TensorFrame>> queue_;
+  struct Item {  // a block's frames, or a report
+    std::vector<rig::TensorFrame> frames;
+    std::optional<drivers::gnss::Tpv> fix;
+  };
+  std::deque<Item> queue_;
   size_t queued_frames_ = 0;
   bool stop_ = false;
   rig::TargetsReport report_;  // under mu_

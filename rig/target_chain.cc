@@ -7,8 +7,14 @@
 
 namespace tensorcal::rig {
 
-TargetChain::TargetChain(const locate::Options& o, double height_m)
-    : height_m_(height_m), live_(o) {}
+TargetChain::TargetChain(const locate::Options& o, double height_m,
+                         const PositionTrackOptions& track)
+    : height_m_(height_m), live_(o), track_(track) {}
+
+void TargetChain::AddFix(const drivers::gnss::Tpv& report) {
+  reports_ = true;
+  track_.Add(report);
+}
 
 bool TargetChain::Take(const TensorFrame& f, locate::Frame* out, const char** why) {
   const FramePosition* p = f.position ? &*f.position : nullptr;
@@ -31,21 +37,57 @@ bool TargetChain::Take(const TensorFrame& f, locate::Frame* out, const char** wh
   return false;
 }
 
+void TargetChain::Release(bool all, const char** why) {
+  const drivers::gnss::Tpv* newest = track_.newest();
+  const int64_t last = held_.empty() ? 0 : held_.back().utc_ns;
+  const auto wait_ns = static_cast<int64_t>(track_.options().stale_s * 1e9);
+  while (!held_.empty()) {
+    const Held& h = held_.front();
+    const bool bracketed = newest && newest->utc_ns >= h.utc_ns;
+    if (!all && !bracketed && last - h.utc_ns <= wait_ns) break;
+    TensorFrame f;
+    f.utc_ns = h.utc_ns;
+    f.calibration = h.calibration;
+    f.b = h.b;
+    f.position = track_.At(h.utc_ns);
+    locate::Frame lf;
+    if (Take(f, &lf, why)) {
+      taken_.push_back(lf);
+    } else {
+      ++skipped_;
+    }
+    held_.pop_front();
+  }
+}
+
 std::vector<formats::TargetRecord> TargetChain::Add(std::span<const TensorFrame> frames) {
   taken_.clear();
   const char* why = nullptr;
-  for (const TensorFrame& f : frames) {
-    locate::Frame lf;
-    if (Take(f, &lf, &why)) taken_.push_back(lf);
+  if (reports_) {
+    for (const TensorFrame& f : frames) held_.push_back({f.utc_ns, f.calibration, f.b});
+    Release(false, &why);
+  } else {
+    for (const TensorFrame& f : frames) {
+      locate::Frame lf;
+      if (Take(f, &lf, &why)) taken_.push_back(lf);
+    }
+    skipped_ += frames.size() - taken_.size();
   }
-  skipped_ += frames.size() - taken_.size();
   idle_ = taken_.empty() && why ? why : "";
+  if (!frames.empty()) calibration_ = frames.back().calibration.str();
   if (taken_.empty()) return {};
-  calibration_ = frames.back().calibration.str();
   return Keep(live_.Add(taken_));
 }
 
-std::vector<formats::TargetRecord> TargetChain::Finish() { return Keep(live_.Finish()); }
+std::vector<formats::TargetRecord> TargetChain::Finish() {
+  taken_.clear();
+  const char* why = nullptr;
+  Release(true, &why);
+  std::vector<formats::TargetRecord> out;
+  if (!taken_.empty()) out = Keep(live_.Add(taken_));
+  for (formats::TargetRecord& r : Keep(live_.Finish())) out.push_back(std::move(r));
+  return out;
+}
 
 // Placed on the earth and kept by id (an update replaces its earlier self).
 std::vector<formats::TargetRecord> TargetChain::Keep(
