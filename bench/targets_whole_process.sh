@@ -5,6 +5,9 @@
 # 25 m, recorded by record-sim --config, replayed with a calibration to NetCDF
 # (3.6 M frames), then times `targets` on it (wall, CPU and peak memory).
 #   bash bench/targets_whole_process.sh [BUILD_DIR] [WORK_DIR]
+# With TENSORCAL_BASELINE=/path/to/an/older/tensorcal, each run times that binary
+# too, just before the build's, on the same file and core, and checks that both
+# wrote the same targets: a before-and-after measured side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${1:-build}
@@ -35,7 +38,23 @@ PY
     --format netcdf --out "$work/hour.nc"
 fi
 ls -l "$work/hour.nc"
+frames=3600000
+# One timed run: wall, CPU, peak memory and frames per second of wall.
+timed() {
+  local label=$1 bin=$2 out=$3
+  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" \
+    taskset -c 1 "$bin" targets --netcdf "$work/hour.nc" --out "$out" >/dev/null
+  read -r wall user sys kb <"$work/time.txt"
+  awk -v l="$label" -v w="$wall" -v u="$user" -v s="$sys" -v k="$kb" -v f="$frames" \
+    'BEGIN { printf "%s: %.2f s wall, %.2f s user, %.2f s system, %.0f MB peak, %.2f M frames/s\n", l, w, u, s, k / 1000, f / w / 1e6 }'
+}
 for run in 1 2 3; do
-  /usr/bin/time -f "run $run: %e s wall, %U s user, %S s system, %M kB peak" \
-    taskset -c 1 "$tc" targets --netcdf "$work/hour.nc" --out "$work/hour.geojson" >/dev/null
+  if [ -n "${TENSORCAL_BASELINE:-}" ]; then
+    timed "run $run baseline" "$TENSORCAL_BASELINE" "$work/hour-baseline.geojson"
+  fi
+  timed "run $run" "$tc" "$work/hour.geojson"
+  if [ -n "${TENSORCAL_BASELINE:-}" ]; then
+    cmp -s "$work/hour-baseline.geojson" "$work/hour.geojson" ||
+      { echo "run $run: the baseline's targets differ" >&2; exit 1; }
+  fi
 done
