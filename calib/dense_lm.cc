@@ -9,12 +9,8 @@
 namespace tensorcal::calib::detail {
 namespace {
 
-// Ceres' LM defaults and LmOptions' tolerances (ceres_util.cc).
-constexpr double kInitialLambda = 1e-4;  // 1 / initial_trust_region_radius
-constexpr double kMinLambda = 1e-16;     // 1 / max_trust_region_radius
-constexpr double kMaxLambda = 1e32;      // 1 / min_trust_region_radius
-constexpr double kMinDiagonal = 1e-6, kMaxDiagonal = 1e32;
-constexpr double kMinRelativeDecrease = 1e-3;
+using namespace lm_step;  // NOLINT: Ceres' step control
+// LmOptions' tolerances (ceres_util.cc).
 constexpr double kFunctionTolerance = 1e-14;
 constexpr double kGradientTolerance = 1e-14;
 constexpr double kParameterTolerance = 1e-12;

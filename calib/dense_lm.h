@@ -19,6 +19,17 @@
 
 namespace tensorcal::calib::detail {
 
+// Ceres' LM step control (Solver::Options defaults), which the own LMs of the
+// joint and temperature fits follow, so that they step as Ceres would; their
+// stopping tolerances are their own.
+namespace lm_step {
+constexpr double kInitialLambda = 1e-4;  // 1 / initial_trust_region_radius
+constexpr double kMinLambda = 1e-16;     // 1 / max_trust_region_radius
+constexpr double kMaxLambda = 1e32;      // 1 / min_trust_region_radius
+constexpr double kMinDiagonal = 1e-6, kMaxDiagonal = 1e32;
+constexpr double kMinRelativeDecrease = 1e-3;
+}  // namespace lm_step
+
 struct NormalEquations {
   double cost = 0;    // ½·Σ r²
   Eigen::MatrixXd h;  // JᵀJ

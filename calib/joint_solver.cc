@@ -29,6 +29,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "calib/dense_lm.h"
+
 namespace tensorcal::calib::detail {
 namespace {
 
@@ -36,13 +38,8 @@ constexpr int kMaxAxes = 3;
 constexpr int kMaxY = 4 + 3 * kMaxAxes;
 constexpr int kMaxPacked = kMaxY * (kMaxY + 1) / 2;
 constexpr int kGrad = kJointGradientParams;
-// Ceres' LM constants (Solver::Options defaults and LmOptions of ceres_util.h,
-// as the joint fit set them): the same step control and stopping rules.
-constexpr double kInitialLambda = 1e-4;  // 1 / initial_trust_region_radius
-constexpr double kMinLambda = 1e-16;     // 1 / max_trust_region_radius
-constexpr double kMaxLambda = 1e32;      // 1 / min_trust_region_radius
-constexpr double kMinDiagonal = 1e-6, kMaxDiagonal = 1e32;
-constexpr double kMinRelativeDecrease = 1e-3;
+using namespace lm_step;  // NOLINT: Ceres' step control (dense_lm.h)
+// LmOptions of ceres_util.h, as the joint fit set them: the same stopping rules.
 constexpr double kFunctionTolerance = 1e-10;
 constexpr double kGradientTolerance = 1e-12;
 constexpr double kParameterTolerance = 1e-10;

@@ -12,7 +12,7 @@ namespace tensorcal::formats {
 // the model is predicted to make at the posture's heads' temperatures, the worst
 // head's; empty when its coefficients have no σ) and temp_out_of_range (1: an
 // extrapolation to flag, by calib::TemperatureErrorModel with `limits`). Without
-// one the columns are SPEC §9.3's alone.
+// one the columns are the usual ones alone.
 std::string FormatCorrectedCsv(const calib::Calibration& cal,
                                const calib::PostureSet& postures,
                                const calib::TemperatureErrorModel::Limits& limits = {});

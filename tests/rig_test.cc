@@ -263,7 +263,7 @@ drivers::adc::AdcBlock FrameAt(double temp_C) {
   return b;
 }
 
-// Issue 12's flag: a head beyond the calibrated range is out of range where the
+// The temperature flag: a head beyond the calibrated range is out of range where the
 // temperature model's predicted error (calib::TemperatureErrorModel) exceeds the
 // limit, however far beyond; a model without σ falls back to the margin.
 TEST(Processor, BeyondTheRangeTheFlagFollowsThePredictedErrorOrWithoutOneTheMargin) {
