@@ -91,7 +91,16 @@ Status PlotMap(const std::vector<double>& east_m, const std::vector<double>& nor
   if (!opt.IsValid(&why)) return Error(why);
   if (east_m.empty() || east_m.size() != north_m.size() || north_m.size() != value.size())
     return Error(out_png + ": nothing to map (no frame with a position)");
+  // At equal scales a survey of a few long lines is a thin strip: the narrower
+  // axis is widened to at least 60 % of the other, about the data's middle.
+  const auto [e0, e1] = std::minmax_element(east_m.begin(), east_m.end());
+  const auto [n0, n1] = std::minmax_element(north_m.begin(), north_m.end());
+  const double de = *e1 - *e0, dn = *n1 - *n0, span = 0.6 * std::max(de, dn) + 2;
+  const double half_e = std::max(de + 2, span) / 2, half_n = std::max(dn + 2, span) / 2;
+  const double ce = (*e0 + *e1) / 2, cn = (*n0 + *n1) / 2;
   std::ostringstream s;
+  s << "set xrange [" << ce - half_e << ":" << ce + half_e << "]\nset yrange ["
+    << cn - half_n << ":" << cn + half_n << "]\n";
   s << "set terminal pngcairo size " << opt.width << "," << opt.height
     << " enhanced font 'DejaVu Sans,11' background rgb 'white'\n"
     << "set output '" << out_png << "'\n"

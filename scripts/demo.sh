@@ -44,6 +44,7 @@ mkdir -p "$out"
 "$tc" compare --postures "$out/postures.csv" --presets paper
 echo "== a survey over three buried targets (docs/targets.md): recorded, replayed with"
 echo "   the calibration above, then located; the truth beside what was found"
+rm -f "$out/survey.tcap"  # a capture is never overwritten
 "$tc" record-sim --config config/sim-rig-demo.toml --seconds 83 --seed 1 --out "$out/survey.tcap"
 "$tc" replay --capture "$out/survey.tcap" --calibration "$out/calibration.json" \
   --format netcdf --out "$out/survey.nc"
