@@ -4,8 +4,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "locate/local_frame.h"
-
 namespace tensorcal::rig {
 
 namespace gnss = drivers::gnss;
@@ -85,28 +83,11 @@ FramePosition PositionTrack::At(int64_t utc_ns) const {
     p.eph_m = std::max(a.eph_m, b.eph_m);
     p.epv_m = std::max(a.epv_m, b.epv_m);
     p.fix = std::min(a.mode, b.mode);
-  } else if (lo == len_) {
-    DeadReckon(a, p.age_s, &p);
   }
   if (p.fix < 3) p.alt_m = gnss::kNaN;  // a 2-D fix has no height
   p.heading_deg = Heading(a, lo < len_ && Get(lo).mode >= 2 ? &Get(lo) : nullptr, utc_ns);
   p.stale = p.age_s > o_.stale_s;
   return p;
-}
-
-// After the newest fix, the frame a live rig processes before the next report:
-// from the fix on along its course at its speed, while not stale and moving (at
-// or above min_speed_m_s), so that the positions of a driving rig do not stand
-// still between reports and jump at each.
-void PositionTrack::DeadReckon(const gnss::Tpv& a, double age_s, FramePosition* p) const {
-  if (!(age_s > 0 && age_s <= o_.stale_s && a.speed_m_s >= o_.min_speed_m_s &&
-        std::isfinite(a.track_deg)))
-    return;
-  const double d = a.speed_m_s * age_s, c = a.track_deg * calib::kDeg;
-  const auto [lat, lon] =
-      locate::LocalFrame(a.lat_deg, a.lon_deg).ToLatLon(d * std::sin(c), d * std::cos(c));
-  p->lat_deg = lat;
-  p->lon_deg = lon;
 }
 
 // The course over ground between two fixes (the short way round), plus the

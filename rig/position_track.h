@@ -10,9 +10,7 @@
 // first after it: between two fixes, lat, lon and alt are linear in time (alt
 // NaN when either has none; lon the short way across ±180°, kept in [-180, 180))
 // and fix is the lower of the two modes; after the
-// newest fix (a live frame before the next report) lat and lon go on along its
-// course at its speed while the rig moves and the fix is not stale, else they
-// are held. age_s is t minus the fix at or before t; stale is
+// newest fix it is held. age_s is t minus the fix at or before t; stale is
 // age_s > stale_s. When the report at or before t has no fix (mode < 2), or
 // there is none, the frame has fix 0 (age from the last fix, NaN if none).
 // A frame before the first report has fix 0 and age NaN. Reports whose time is
@@ -54,7 +52,6 @@ class PositionTrack {
  private:
   const drivers::gnss::Tpv& Get(size_t k) const;  // k-th oldest
   FramePosition NoFix(size_t upto, int64_t utc_ns) const;
-  void DeadReckon(const drivers::gnss::Tpv& a, double age_s, FramePosition* p) const;
   double Heading(const drivers::gnss::Tpv& a, const drivers::gnss::Tpv* b,
                  int64_t utc_ns) const;
 

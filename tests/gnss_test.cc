@@ -8,7 +8,6 @@
 
 #include "capture/capture.h"
 #include "drivers/registry.h"
-#include "locate/local_frame.h"
 #include "rig/lines.h"
 #include "rig/position_track.h"
 #include "tests/gpsfake.h"
@@ -103,32 +102,6 @@ TEST(PositionTrack, AfterTheNewestFixItIsHeldAndAgesIntoStale) {
   p = track.At(102 * kS + 1);
   EXPECT_TRUE(p.stale);
   EXPECT_EQ(p.lat_deg, 52.0);  // still where it last was, marked
-}
-
-// A live frame between the newest fix and the next report: a moving rig goes on
-// along the fix's course at its speed (here 2 m/s due east for 0.3 s: 0.6 m),
-// so positions do not stand still between reports and jump at each; stale, or
-// standing, it is held.
-TEST(PositionTrack, AfterTheNewestFixAMovingRigGoesOnAlongItsCourse) {
-  rig::PositionTrack track({.stale_s = 2});
-  Tpv a = Fix(100 * kS, 52.0, 5.0);
-  a.track_deg = 90;
-  a.speed_m_s = 2;
-  ASSERT_TRUE(track.Add(a));
-  const locate::LocalFrame f(52.0, 5.0);
-  const calib::Vec3 at = [&] {
-    const rig::FramePosition p = track.At(100 * kS + 3 * kS / 10);
-    return f.ToEnu(p.lat_deg, p.lon_deg);
-  }();
-  EXPECT_NEAR(at.x(), 0.6, 1e-6);
-  EXPECT_NEAR(at.y(), 0.0, 1e-6);
-  EXPECT_EQ(track.At(102 * kS + 1).lat_deg, 52.0);  // stale: held, marked
-  EXPECT_EQ(track.At(102 * kS + 1).lon_deg, 5.0);
-  Tpv still = Fix(103 * kS, 52.0, 5.0);  // standing: no course to go on along
-  still.track_deg = 90;
-  still.speed_m_s = 0;
-  ASSERT_TRUE(track.Add(still));
-  EXPECT_EQ(track.At(103 * kS + kS / 2).lon_deg, 5.0);
 }
 
 TEST(PositionTrack, AReportWithoutFixGivesFixZeroAgedFromTheLastFix) {
