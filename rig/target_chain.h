@@ -9,8 +9,8 @@
 // them), the chain places each frame itself, between the fixes on either side
 // of it: it holds a frame until the next report is in (at most one report
 // interval, or stale_s when the receiver falls silent). A live frame's own
-// position came before that report, dead-reckoned along the last course, and
-// through a turn that guess is wrong by the turn, its heading most of all.
+// position came before that report and holds the last fix: a step at each
+// report, and through a turn the last course, its heading most of all.
 // Without reports the frames' own positions are taken.
 //
 //   TargetChain chain(options, cfg.height_m, track_options);
