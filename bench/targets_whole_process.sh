@@ -42,8 +42,10 @@ frames=3600000
 # One timed run: wall, CPU, peak memory and frames per second of wall.
 timed() {
   local label=$1 bin=$2 out=$3
+  # Both cores, as a user runs it (the file is read on a second thread);
+  # CPUS=1 pins it to one core.
   /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" \
-    taskset -c 1 "$bin" targets --netcdf "$work/hour.nc" --out "$out" >/dev/null
+    taskset -c "${CPUS:-0,1}" "$bin" targets --netcdf "$work/hour.nc" --out "$out" >/dev/null
   read -r wall user sys kb <"$work/time.txt"
   awk -v l="$label" -v w="$wall" -v u="$user" -v s="$sys" -v k="$kb" -v f="$frames" \
     'BEGIN { printf "%s: %.2f s wall, %.2f s user, %.2f s system, %.0f MB peak, %.2f M frames/s\n", l, w, u, s, k / 1000, f / w / 1e6 }'

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <future>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -96,13 +97,19 @@ Status Feed(const std::string& path, SurveyContext* c, Locator* live) {
     if (Status s = Begin(path, r.header(), c, &g_tg.o); !s) return s;
     live->emplace(g_tg.o);
   }
-  rig::SurveyFrames block = r.header();
+  // The next block is read on a second thread while the locator takes this one
+  // (the reader alone touches the file, one read at a time).
+  rig::SurveyFrames block = r.header(), next = r.header();
+  auto read = [&r](rig::SurveyFrames* into) { return r.Read(kBlockFrames, into); };
+  std::future<Result<size_t>> ahead = std::async(std::launch::async, read, &next);
   std::vector<locate::Frame> frames;
   size_t fixed = 0, headed = 0;
   for (;;) {
-    auto n = r.Read(kBlockFrames, &block);
+    const Result<size_t> n = ahead.get();
     if (!n) return Error(n.error());
     if (*n == 0) break;
+    std::swap(block, next);
+    ahead = std::async(std::launch::async, read, &next);
     for (size_t from = 0; from < *n; from += kFeedFrames) {
       frames.resize(std::min(kFeedFrames, *n - from));
       ToFrames(block, from, c, &frames, &fixed, &headed);
