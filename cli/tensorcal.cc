@@ -283,35 +283,20 @@ void NeedTemperatures(const calib::Calibration& cal, const std::string& postures
 
 // Says how many postures the temperature model corrects by extrapolation beyond
 // its calibrated range (the corrected CSV's temp_out_of_range), and how badly.
-void WarnExtrapolation(const calib::Calibration& cal, const calib::PostureSet& ps,
-                       const calib::TemperatureErrorModel::Limits& limits) {
+void WarnExtrapolation(const calib::Calibration& cal, size_t postures,
+                       const calib::TemperatureErrorModel::Limits& limits,
+                       const formats::Extrapolation& found) {
+  if (found.rows == 0) return;
   const calib::TemperatureErrorModel errors(cal);
-  if (!errors.has_model()) return;
-  const calib::Corrector correct(cal);
-  int flagged = 0;
-  double worst = 0, worst_at = 0;
-  for (const calib::Posture& p : ps) {
-    std::array<double, calib::kSensors> t{};
-    for (int n = 0; n < calib::kSensors; ++n) t[n] = calib::HeadTemp(p, n).value_or(0);
-    const double tmi = calib::ComputeTensor(correct(p), cal.baseline_m).tmi;
-    const auto a = errors.Assess(t, tmi, limits);
-    if (!a.out_of_range) continue;
-    ++flagged;
-    if (a.predicted_error_nT.value_or(0) >= worst) {
-      worst = a.predicted_error_nT.value_or(0);
-      worst_at = calib::MeanHeadTemp(t);
-    }
-  }
-  if (flagged == 0) return;
   const calib::TemperatureModel& m = *cal.temperature;
-  std::cerr << "tensorcal: warning: " << flagged << " of " << ps.size()
+  std::cerr << "tensorcal: warning: " << found.rows << " of " << postures
             << " postures are beyond the calibrated range " << Fmt("%.1f", m.min_C)
             << ".." << Fmt("%.1f", m.max_C) << " °C"
             << (errors.has_prediction()
                     ? " where the temperature model's predicted error exceeds " +
                           Fmt("%.2f", limits.max_predicted_error_nT) + " nT (up to " +
-                          Fmt("%.2f", worst) + " nT, heads at " + Fmt("%.1f", worst_at) +
-                          " °C)"
+                          Fmt("%.2f", found.worst_nT) + " nT, heads at " +
+                          Fmt("%.1f", found.worst_at_C) + " °C)"
                     : " by more than " + Fmt("%.1f", limits.margin_C) +
                           " °C (the model has no σ to predict its error from)")
             << ": their correction extrapolates (temp_out_of_range in the output)\n";
@@ -323,10 +308,11 @@ int Apply(const std::string& cal_path, const std::string& postures,
   const formats::CalibrationFile cal = Need(formats::ReadCalibrationJson(cal_path));
   formats::PostureFile pf = LoadPostures(postures);
   NeedTemperatures(cal.cal, postures, temperature, &pf.postures);
+  formats::Extrapolation flagged;
   Need(formats::WriteFileAtomic(
-      out, formats::FormatCorrectedCsv(cal.cal, pf.postures, limits)));
+      out, formats::FormatCorrectedCsv(cal.cal, pf.postures, limits, &flagged)));
   std::cerr << "wrote " << pf.postures.size() << " corrected postures to " << out << "\n";
-  WarnExtrapolation(cal.cal, pf.postures, limits);
+  WarnExtrapolation(cal.cal, pf.postures.size(), limits, flagged);
   return 0;
 }
 

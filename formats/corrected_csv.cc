@@ -9,7 +9,8 @@ namespace tensorcal::formats {
 
 std::string FormatCorrectedCsv(const calib::Calibration& cal,
                                const calib::PostureSet& postures,
-                               const calib::TemperatureErrorModel::Limits& limits) {
+                               const calib::TemperatureErrorModel::Limits& limits,
+                               Extrapolation* flagged) {
   std::string out = "posture,time_s";
   for (int n = 1; n <= calib::kSensors; ++n) {
     for (char a : {'x', 'y', 'z'}) {
@@ -55,6 +56,13 @@ std::string FormatCorrectedCsv(const calib::Calibration& cal,
         out += ",";
       }
       out += a.out_of_range ? ",1" : ",0";
+      if (flagged && a.out_of_range) {
+        ++flagged->rows;
+        if (a.predicted_error_nT.value_or(0) >= flagged->worst_nT) {
+          flagged->worst_nT = a.predicted_error_nT.value_or(0);
+          flagged->worst_at_C = calib::MeanHeadTemp(temp);
+        }
+      }
     }
     out += "\n";
   }
