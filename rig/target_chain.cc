@@ -16,9 +16,12 @@ void TargetChain::AddFix(const drivers::gnss::Tpv& report) {
   track_.Add(report);
 }
 
-bool TargetChain::Take(const TensorFrame& f, locate::Frame* out, const char** why) {
-  const FramePosition* p = f.position ? &*f.position : nullptr;
-  if (f.calibration.str().empty()) {
+bool TargetChain::Take(int64_t utc_ns, const CalibrationId& calibration,
+                       const std::optional<FramePosition>& position,
+                       const calib::PostureVectors& b, locate::Frame* out,
+                       const char** why) {
+  const FramePosition* p = position ? &*position : nullptr;
+  if (calibration.str().empty()) {
     *why = "no calibration";
   } else if (!p || p->fix < 2 || !std::isfinite(p->lat_deg)) {
     *why = "no fix";
@@ -26,12 +29,12 @@ bool TargetChain::Take(const TensorFrame& f, locate::Frame* out, const char** wh
     *why = "no heading";
   } else {
     if (!origin_) origin_.emplace(p->lat_deg, p->lon_deg);
-    out->utc_ns = f.utc_ns;
+    out->utc_ns = utc_ns;
     out->centre_enu = origin_->ToEnu(p->lat_deg, p->lon_deg, height_m_);
     out->heading_deg = p->heading_deg;
     out->roll_deg = p->roll_deg;
     out->pitch_deg = p->pitch_deg;
-    out->b = f.b;
+    out->b = b;
     return true;
   }
   return false;
@@ -45,13 +48,8 @@ void TargetChain::Release(bool all, const char** why) {
     const Held& h = held_.front();
     const bool bracketed = newest && newest->utc_ns >= h.utc_ns;
     if (!all && !bracketed && last - h.utc_ns <= wait_ns) break;
-    TensorFrame f;
-    f.utc_ns = h.utc_ns;
-    f.calibration = h.calibration;
-    f.b = h.b;
-    f.position = track_.At(h.utc_ns);
     locate::Frame lf;
-    if (Take(f, &lf, why)) {
+    if (Take(h.utc_ns, h.calibration, track_.At(h.utc_ns), h.b, &lf, why)) {
       taken_.push_back(lf);
     } else {
       ++skipped_;
@@ -69,7 +67,7 @@ std::vector<formats::TargetRecord> TargetChain::Add(std::span<const TensorFrame>
   } else {
     for (const TensorFrame& f : frames) {
       locate::Frame lf;
-      if (Take(f, &lf, &why)) taken_.push_back(lf);
+      if (Take(f.utc_ns, f.calibration, f.position, f.b, &lf, &why)) taken_.push_back(lf);
     }
     skipped_ += frames.size() - taken_.size();
   }

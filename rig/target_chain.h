@@ -55,7 +55,9 @@ class TargetChain {
  private:
   // False when the frame can give no target, with why: raw vectors would locate
   // the sensors' own errors; without a fix or heading no place.
-  bool Take(const TensorFrame& f, locate::Frame* out, const char** why);
+  bool Take(int64_t utc_ns, const CalibrationId& calibration,
+            const std::optional<FramePosition>& position, const calib::PostureVectors& b,
+            locate::Frame* out, const char** why);
   // With reports: the frames held whose next report is in (all: `all`), placed
   // by the chain's own track, into taken_.
   void Release(bool all, const char** why);
