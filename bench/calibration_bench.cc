@@ -101,7 +101,7 @@ void BM_Correct(benchmark::State& state) {
 }
 BENCHMARK(BM_Correct);
 
-// The per-frame correction with the heads' temperatures (issue 12) beside the one
+// The per-frame correction with the heads' temperatures beside the one
 // without, in the same run: temperature 0 is operator()(raw), 1 is
 // operator()(raw, temp_C) of a calibration with a temperature model.
 void BM_CorrectTemperature(benchmark::State& state) {

@@ -1,6 +1,7 @@
-// Google Benchmark of posture CSV reading (issue 15): the reader of formats/csv.h
-// beside the reader it replaced (copied below verbatim as the baseline), on the
-// same 100 000-posture text in the same run; bytes/s is the figure.
+// Google Benchmark of posture CSV reading
+// (docs/performance.md#reading-posture-csv-files): the reader of formats/csv.h beside the
+// reader it replaced (copied below verbatim as the baseline), on the same 100 000-posture
+// text in the same run; bytes/s is the figure.
 #include <benchmark/benchmark.h>
 
 #include <charconv>

@@ -151,7 +151,7 @@ void BM_ProcessCodesToTensorTimestampId(benchmark::State& state) {
 }
 BENCHMARK(BM_ProcessCodesToTensorTimestampId)->Arg(1)->Arg(10);
 
-// The same with the heads' temperatures (issue 12): channels 12..15 read and
+// The same with the heads' temperatures: channels 12..15 read and
 // smoothed over 10 s, and a calibration with a temperature model applied with
 // them (Corrector(raw, head_temp_C)); beside BM_ProcessCodesToTensor above.
 void BM_ProcessCodesToTensorWithTemperature(benchmark::State& state) {

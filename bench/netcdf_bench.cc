@@ -1,4 +1,4 @@
-// The NetCDF-CF survey output (issue 13): `tensorcal replay` of a full-rate
+// The NetCDF-CF survey output (docs/netcdf.md): `tensorcal replay` of a full-rate
 // capture to NetCDF beside the NDJSON it wrote until now (the baseline) and the
 // tensor CSV, in the same run; and the daemon's NetCDF sink at the card's
 // maximum rate (15 625 frames/s), its thread's CPU and the whole process's.

@@ -1,4 +1,4 @@
-# calib/: the maths of SPEC §2–§7. Values in, values out: no I/O, no logging.
+# calib/: the maths of docs/spec.md and docs/method.md. Values in, values out: no I/O, no logging.
 add_library(tensorcal_calib STATIC
   calibrate.cc ceres_util.cc dense_lm.cc joint.cc joint_solver.cc linalg.cc method_traits.cc
   metrics.cc model.cc reference.cc sensor_fit.cc temperature.cc)

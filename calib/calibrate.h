@@ -1,4 +1,4 @@
-// Calibration of the four-sensor cross by any of the methods of SPEC §6.
+// Calibration of the four-sensor cross by any of the methods of docs/method.md#methods.
 //
 // This is the entry point the CLI, the daemon and the benches use:
 //
@@ -104,8 +104,8 @@ struct SiteGradient {
   }
 };
 
-// The calibration's temperature model (issue 12): its reference temperature and
-// where the coefficients in every SensorParams::temp came from.
+// The calibration's temperature model (docs/accuracy.md#temperature-compensation): its
+// reference temperature and where the coefficients in every SensorParams::temp came from.
 struct TemperatureModel {
   enum class Source { kFitted, kLab, kHeldZero };
   double t0_C = 20.0;  // reference temperature T₀, °C
@@ -160,7 +160,8 @@ struct Calibration {
   std::optional<ReferenceCalibration> reference;  // methods with a scalar reference
   std::optional<SiteGradient> site;               // joint
   // Set when the postures carried temperatures (or a lab model was given);
-  // nullopt: no temperature model, the calibration of SPEC §2 as before.
+  // nullopt: no temperature model, the error model of docs/spec.md#the-sensor-error-model
+  // as it is.
   std::optional<TemperatureModel> temperature;
   std::array<SensorCalibration, kSensors> sensors;
   FitSummary fit;

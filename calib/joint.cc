@@ -471,10 +471,10 @@ void UnmodelledGradient(std::span<const Posture> ps, const JointProblem& jp,
 }
 
 // The output frame: the artificial method's, the ideal orthogonal frame of the
-// virtual centre sensor (SPEC §3). The centre reads ro = K̄·b + ī (K̄ = mean_n K_n),
-// and its frame is the one in which ro = Mo⁻¹·b' + ī with Mo upper triangular:
-// Mo = the upper Cholesky factor of (K̄·K̄ᵀ)⁻¹ and b' = Mo·K̄·b. Returns q with
-// b' = qᵀ·b.
+// virtual centre sensor (docs/spec.md#the-artificial-reference). The centre reads ro =
+// K̄·b + ī (K̄ = mean_n K_n), and its frame is the one in which ro = Mo⁻¹·b' + ī with Mo
+// upper triangular: Mo = the upper Cholesky factor of (K̄·K̄ᵀ)⁻¹ and b' = Mo·K̄·b. Returns q
+// with b' = qᵀ·b.
 Mat3 ArtificialFrame(const JointProblem& jp) {
   Mat3 mean = Mat3::Zero();
   for (const SensorBlock& k : jp.k) mean += ForwardMatrix(k) / double(kSensors);

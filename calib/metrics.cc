@@ -1,4 +1,4 @@
-// The accuracy metrics of SPEC §7.
+// The accuracy metrics (docs/spec.md#metrics).
 #include "calib/metrics.h"
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// The accuracy metrics of SPEC §7.
+// The accuracy metrics (docs/spec.md#metrics).
 #pragma once
 
 #include <array>

@@ -1,4 +1,4 @@
-// The sensor error model of SPEC §2.
+// The sensor error model (docs/spec.md#the-sensor-error-model).
 #include "calib/model.h"
 
 #include <Eigen/Cholesky>

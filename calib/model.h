@@ -1,5 +1,5 @@
-// The sensor error model of SPEC §2: parameters, forward model, correction,
-// decomposition.
+// The sensor error model of docs/spec.md#the-sensor-error-model: parameters, forward
+// model, correction, decomposition.
 //
 // A triaxial fluxgate reads r = C·A·Tᵀ·b + i for a field b in the platform frame P.
 // Calibration inverts it: b̂ = T·M·(r − i), M = (C·A)⁻¹ (upper triangular).
@@ -9,9 +9,9 @@
 //   Eigen::Vector3d r = Forward(p, b);          // what the sensor reads
 //   Eigen::Vector3d b_hat = Correct(p, r);      // == b up to rounding
 //
-// Angles are held in radians here; the files (SPEC §9.2) use degrees, and the
-// conversion happens only in formats/. A common mistake is to mix the two: every
-// member that is an angle says so in its comment.
+// Angles are held in radians here; the files (docs/formats.md#calibration-json) use
+// degrees, and the conversion happens only in formats/. A common mistake is to mix the
+// two: every member that is an angle says so in its comment.
 #pragma once
 
 #include <Eigen/Core>
@@ -29,18 +29,19 @@ inline constexpr double kDeg = kPi / 180.0;
 inline constexpr int kSensors = 4;
 inline constexpr int kSensorParams = 12;
 
-// How one sensor drifts with temperature (issue 12). At temperature T, with T₀ the
-// calibration's reference temperature (Calibration::temperature):
+// How one sensor drifts with temperature (docs/spec.md#the-sensor-error-model). At
+// temperature T, with T₀ the calibration's reference temperature
+// (Calibration::temperature):
 //   c(T) = c ∘ (1 + scale_per_C·(T − T₀)),   i(T) = i + bias_nT_per_C·(T − T₀);
-// the angles do not depend on T. All zero: the model of SPEC §2 exactly.
+// the angles do not depend on T. All zero: the model without temperature exactly.
 struct TemperatureCoeffs {
   Vec3 scale_per_C = Vec3::Zero();  // relative scale change per °C, 1/°C (files: ppm/°C)
   Vec3 bias_nT_per_C = Vec3::Zero();  // bias change per °C, nT/°C
   bool IsZero() const { return scale_per_C.isZero(0) && bias_nT_per_C.isZero(0); }
 };
 
-// The 12 error parameters of one sensor (SPEC §2), in the order of SPEC §9.2,
-// and its temperature coefficients (not among the 12: ToArray leaves them out).
+// The 12 error parameters of one sensor (docs/spec.md#the-sensor-error-model), in file
+// order, and its temperature coefficients (not among the 12: ToArray leaves them out).
 struct SensorParams {
   double theta = 0.0;      // non-orthogonality θ, rad
   double phi = 0.0;        // non-orthogonality φ, rad
@@ -62,7 +63,7 @@ inline constexpr std::array<const char*, kSensorParams> kParamNames = {
     "theta", "phi", "psi", "cx", "cy", "cz", "ix", "iy", "iz", "alpha", "beta", "gamma"};
 inline constexpr bool IsAngleParam(int k) { return k < 3 || k >= 9; }
 
-// Active right-handed rotations of SPEC §1.
+// Active right-handed rotations (docs/spec.md#frames-and-geometry).
 Mat3 Rx(double a);
 Mat3 Ry(double a);
 Mat3 Rz(double a);
@@ -73,12 +74,13 @@ Vec3 AttitudeAngles(const Mat3& r);
 // Earth field in L from total F (nT), inclination and declination (rad).
 Vec3 EarthField(double total, double inclination, double declination);
 
-// Sensor n's (0-based) position in P on the planar cross (SPEC §1), m.
+// Sensor n's (0-based) position in P on the planar cross
+// (docs/spec.md#frames-and-geometry), m.
 Vec3 SensorPosition(int n, double baseline_m);
 
 // Misalignment rotation T = Rz(γ)·Ry(β)·Rx(α).
 Mat3 Misalignment(const SensorParams& p);
-// Correction matrix M = (C·A)⁻¹ in the closed form of SPEC §2.
+// Correction matrix M = (C·A)⁻¹ in the closed form (docs/spec.md#the-sensor-error-model).
 Mat3 CorrectionMatrix(const SensorParams& p);
 // G = T·M, so that b̂ = G·(r − i).
 Mat3 CalibrationMatrix(const SensorParams& p);
@@ -93,9 +95,10 @@ SensorParams AtTemperature(const SensorParams& p, double dT);
 // Parameters from an upper-triangular M with positive diagonal (T = I).
 SensorParams IntrinsicsFromM(const Mat3& m);
 
-// Decomposes the affine map b̂ = G·r + h into the 12 parameters (SPEC §4):
-// M = upper Cholesky factor of GᵀG, T = G·M⁻¹, i = −G⁻¹h. Returns nullopt when
-// det G ≤ 0 (a reflection: an axis wired with the wrong sign) or G is singular.
+// Decomposes the affine map b̂ = G·r + h into the 12 parameters
+// (docs/spec.md#the-12-parameter-fit): M = upper Cholesky factor of GᵀG, T = G·M⁻¹, i =
+// −G⁻¹h. Returns nullopt when det G ≤ 0 (a reflection: an axis wired with the wrong sign)
+// or G is singular.
 std::optional<SensorParams> Decompose(const Mat3& g, const Vec3& h);
 
 // Angle (rad) of the rotation Ra·Rbᵀ; 0 when the two rotations are equal.

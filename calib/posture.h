@@ -1,4 +1,5 @@
-// A posture set in memory: what SPEC §9.1's CSV holds, one entry per posture.
+// A posture set in memory: what the posture CSV (docs/formats.md#posture-csv) holds, one
+// entry per posture.
 #pragma once
 
 #include <array>
@@ -39,7 +40,8 @@ inline double MeanHeadTemp(const std::array<double, kSensors>& head_C) {
 
 using PostureSet = std::vector<Posture>;
 
-// Centre reading ro_k = mean of the four raw vectors (SPEC §3 step 1).
+// Centre reading ro_k = mean of the four raw vectors
+// (docs/spec.md#the-artificial-reference, step 1).
 inline Vec3 CentreReading(const Posture& p) {
   return (p.raw[0] + p.raw[1] + p.raw[2] + p.raw[3]) / 4.0;
 }

@@ -39,7 +39,7 @@ struct QualityGates {
   // assumes a uniform field, would then have been biased).
   double gradient_warning_fraction = 0.5;
   // Smallest temperature span of every head over the postures, °C, for the
-  // temperature coefficients to be fitted (issue 12); below it they are held
+  // temperature coefficients to be fitted; below it they are held
   // (zero, or the lab model's) and the calibration says why. Not a pass/fail gate.
   double min_temperature_span_C = 5.0;
 

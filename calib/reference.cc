@@ -1,4 +1,5 @@
-// Scalar calibration of one triaxial sensor against the total field (SPEC §3).
+// Scalar calibration of one triaxial sensor against the total field
+// (docs/spec.md#the-artificial-reference).
 #include "calib/reference.h"
 
 #include <Eigen/Cholesky>
@@ -74,7 +75,8 @@ Status CheckInputs(std::span<const Vec3> raw, std::span<const double> tmi,
   return Status::Ok();
 }
 
-// From the linear solution v (normalised units) to Mo, io (SPEC §3 step 4).
+// From the linear solution v (normalised units) to Mo, io
+// (docs/spec.md#the-artificial-reference, step 4).
 Result<ScalarFit> Extract(const Eigen::Matrix<double, 10, 1>& v, double scale,
                           double mean_f2) {
   Mat3 q;

@@ -1,4 +1,5 @@
-// Scalar calibration of one triaxial sensor against the total field (SPEC §3).
+// Scalar calibration of one triaxial sensor against the total field
+// (docs/spec.md#the-artificial-reference).
 //
 // Used for the artificial reference (the virtual centre sensor, ro = mean of the
 // four raw vectors), and by the baseline methods that scalar-calibrate each
@@ -22,7 +23,8 @@
 namespace tensorcal::calib {
 
 struct ScalarFitOptions {
-  // Refine the linear solution by Levenberg–Marquardt (SPEC §3 step 4).
+  // Refine the linear solution by Levenberg–Marquardt
+  // (docs/spec.md#the-artificial-reference, step 4).
   bool refine = true;
   // Estimate the 9 parameters' standard deviations (Ceres covariance).
   bool covariance = true;

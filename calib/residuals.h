@@ -18,8 +18,9 @@
 
 namespace tensorcal::calib {
 
-// ‖Mo·(ro_k − io)‖ − F_k for the scalar (reference) fit of SPEC §3.
-// Parameters q[9]: Mo's upper triangle (m00, m01, m02, m11, m12, m22), then io.
+// ‖Mo·(ro_k − io)‖ − F_k for the scalar (reference) fit
+// (docs/spec.md#the-artificial-reference). Parameters q[9]: Mo's upper triangle (m00,
+// m01, m02, m11, m12, m22), then io.
 struct ScalarResidual {
   ScalarResidual(std::span<const Vec3> raw, std::span<const double> tmi)
       : raw_(raw), tmi_(tmi) {}
@@ -43,7 +44,7 @@ struct ScalarResidual {
   const std::span<const double> tmi_;
 };
 
-// T·M·(u_k − s_k·i) − c_k for the 12-parameter fit of SPEC §4.
+// T·M·(u_k − s_k·i) − c_k for the 12-parameter fit (docs/spec.md#the-12-parameter-fit).
 // For a real posture u = r (raw), s = 1, c = b_ref. FitSensor instead passes the
 // four "virtual postures" of the exact moment compression (sensor_fit.cc), for
 // which s ≠ 1. Parameters p[12] in SensorParams::ToArray order (angles in rad).
@@ -73,7 +74,7 @@ struct VectorResidual {
   const std::span<const Vec3> c_;
 };
 
-// The 12-parameter fit with the sensor's temperature coefficients (issue 12), for a
+// The 12-parameter fit with the sensor's temperature coefficients, for a
 // posture chunk: T·M·((r_k − i − k_i·dT_k) ⊘ (1 + k_c·dT_k)) − c_k, i.e. the
 // reading taken back to T₀ and corrected as in VectorResidual. Parameters p[18]:
 // SensorParams::ToArray order, then k_c x, y, z in ppm/°C (so that every column of

@@ -1,4 +1,5 @@
-// The 12-parameter fit of one sensor against a vector reference (SPEC §4).
+// The 12-parameter fit of one sensor against a vector reference
+// (docs/spec.md#the-12-parameter-fit).
 //
 // The cost Σ w‖T·M·(r − i) − b‖² is a quadratic in W = [G, h] (G = T·M,
 // h = −G·i): with z = [r; 1] it equals tr(W·Szz·Wᵀ) − 2·tr(W·Szb) + Sbb. Writing

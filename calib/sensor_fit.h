@@ -1,4 +1,5 @@
-// The 12-parameter fit of one sensor against a vector reference (SPEC §4).
+// The 12-parameter fit of one sensor against a vector reference
+// (docs/spec.md#the-12-parameter-fit).
 //
 // The closed-form start solves b_ref = G·r + h by linear least squares and
 // decomposes G = T·M (QR). Because (θ, φ, ψ, c, α, β, γ) ↦ T·M covers every G

@@ -1,4 +1,4 @@
-// The temperature fits of issue 12 (see temperature.h).
+// The temperature fits (see temperature.h).
 //
 // Both fits are small dense least-squares problems over many postures, solved by
 // the LM of dense_lm.h from normal equations formed in one pass. The vector fit's

@@ -1,5 +1,5 @@
-// The temperature fits of issue 12: readings taken back to the reference
-// temperature T₀, and the fits that estimate each sensor's temperature
+// The temperature fits (docs/accuracy.md#temperature-compensation): readings taken back
+// to the reference temperature T₀, and the fits that estimate each sensor's temperature
 // coefficients together with its 12 parameters.
 //
 // Calibrate (calibrate.cc) alternates: it takes the readings back to T₀ with the

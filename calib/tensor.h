@@ -1,4 +1,4 @@
-// The gradient tensor of SPEC §5 from four calibrated vectors.
+// The gradient tensor (docs/spec.md#the-tensor) from four calibrated vectors.
 #pragma once
 
 #include <array>
@@ -7,7 +7,8 @@
 
 namespace tensorcal::calib {
 
-// The six measured components (SPEC §5; the paper's Tables 2 and 5), nT/m.
+// The six measured components (docs/spec.md#the-tensor; the paper's Tables 2 and 5),
+// nT/m.
 struct TensorComponents {
   double bxx = 0, bxy = 0, bxz = 0, byx = 0, byy = 0, byz = 0;
   std::array<double, 6> ToArray() const { return {bxx, bxy, bxz, byx, byy, byz}; }

@@ -1,4 +1,4 @@
-# formats/: the files of SPEC §9 and the simulation scenario TOML.
+# formats/: the files of docs/formats.md and the simulation scenario TOML.
 add_library(tensorcal_formats STATIC
   atomic_file.cc calibration_json.cc corrected_csv.cc csv.cc key_table.cc posture_csv.cc
   quality_gates_toml.cc scenario_toml.cc

@@ -1,4 +1,4 @@
-// The calibration JSON of SPEC §9.2.
+// The calibration JSON (docs/formats.md#calibration-json).
 #include "formats/calibration_json.h"
 
 #include <cstdio>
@@ -16,7 +16,8 @@ using calib::kDeg;
 using calib::kSensorParams;
 using json = nlohmann::ordered_json;
 
-// File keys of the 12 parameters (SPEC §9.2), units: degrees, 1, nT.
+// File keys of the 12 parameters (docs/formats.md#calibration-json), units: degrees, 1,
+// nT.
 constexpr const char* kKeys[kSensorParams] = {
     "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
     "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
@@ -97,7 +98,7 @@ calib::Vec3 Vec3FromJson(const json& a, double unit) {
   return calib::Vec3(a[0].get<double>(), a[1].get<double>(), a[2].get<double>()) / unit;
 }
 
-// sensors[].temperature (issue 12): the coefficients in ppm/°C and nT/°C, their σ
+// sensors[].temperature: the coefficients in ppm/°C and nT/°C, their σ
 // when fitted (conditional on the reference), the reference's own drift σ that
 // they share (common_stddev), and the model's T₀, source and temperature range.
 json TemperatureJson(const calib::TemperatureModel& m,

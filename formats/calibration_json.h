@@ -1,9 +1,11 @@
-// The calibration JSON of SPEC §9.2 (format "tensorcal-calibration/1").
+// The calibration JSON of docs/formats.md#calibration-json (format
+// "tensorcal-calibration/1").
 //
-// Beyond SPEC's members the writer adds, as SPEC allows: "stddev" objects beside
+// Beyond the members the method needs, the writer adds (readers ignore what they
+// do not know): "stddev" objects beside
 // each parameter set (same keys), "outliers" (posture ids), "quality" (verdict,
 // reasons, coverage, condition), "frame" (what the output frame is), "software".
-// With a temperature model (issue 12) every sensor has "temperature": {t0_C,
+// With a temperature model every sensor has "temperature": {t0_C,
 // scale_ppm_per_C[3], bias_nT_per_C[3], stddev {same keys} when fitted,
 // common_stddev {same keys: the σ of the reference's drift, which every sensor's
 // coefficients share} when fitted, source ("fitted", "lab" or "held-zero"),

@@ -1,4 +1,4 @@
-// The corrected-output CSV of SPEC §9.3.
+// The corrected-output CSV (docs/formats.md#corrected-csv).
 #include "formats/corrected_csv.h"
 
 #include <charconv>

@@ -1,5 +1,5 @@
-// The corrected-output CSV of SPEC §9.3, written by `tensorcal apply`; numbers in
-// their shortest round-trip form.
+// The corrected-output CSV (docs/formats.md#corrected-csv), written by `tensorcal apply`;
+// numbers in their shortest round-trip form.
 #pragma once
 
 #include <string>

@@ -1,4 +1,4 @@
-// The posture-set CSV of SPEC §9.1.
+// The posture-set CSV (docs/formats.md#posture-csv).
 #include "formats/posture_csv.h"
 
 #include <sys/mman.h>
@@ -19,9 +19,10 @@ namespace tensorcal::formats {
 namespace {
 
 // 100 000 postures are 20 MB of fresh heap: first touched 4 kB at a time, that is
-// 5 000 page faults (≈ 9 µs each on a virtual machine, issue 15). Transparent huge
-// pages on it (when the kernel's THP mode is "madvise", as on the development
-// machine, or "always") make that ten. A hint: where it fails nothing changes.
+// 5 000 page faults (≈ 9 µs each on a virtual machine,
+// docs/performance.md#reading-posture-csv-files). Transparent huge pages on it (when the
+// kernel's THP mode is "madvise", as on the development machine, or "always") make that
+// ten. A hint: where it fails nothing changes.
 void AdviseHugePages(void* p, size_t bytes) {
   constexpr uintptr_t kHuge = uintptr_t{2} << 20;
   const uintptr_t at = reinterpret_cast<uintptr_t>(p);

@@ -1,4 +1,5 @@
-// The posture-set CSV of SPEC §9.1: reader with file:line:column errors, writer.
+// The posture-set CSV (docs/formats.md#posture-csv): reader with file:line:column errors,
+// writer.
 #pragma once
 
 #include <string>
@@ -28,7 +29,7 @@ Result<PostureFile> ReadPostureCsv(const std::string& path);
 std::string FormatPostureCsv(const calib::PostureSet& postures,
                              const std::string& comment = "");
 
-// Several posture sets fitted together (issue 12: `tensorcal calibrate` with
+// Several posture sets fitted together (`tensorcal calibrate` with
 // several --postures files, a session with [calibration] combine): posture ids
 // of set f (0-based) become (f+1)·kPostureIdStride + id, so that an outlier list
 // names the set (2000017: set 2, posture 17).

@@ -1,5 +1,5 @@
-// The time stamps of the daemon's stream (SPEC §9.3); the lines themselves are
-// built by rig/lines.h.
+// The time stamps of the daemon's stream (docs/stream.md#conventions); the lines
+// themselves are built by rig/lines.h.
 #pragma once
 
 #include <cstdint>
