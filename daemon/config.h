@@ -69,7 +69,7 @@ struct Config {
   std::string session;              // a name that has not run yet starts a session
   std::string plan = "experiment";  // experiment | paper | sweeps | random:N
   // Earlier sessions whose postures (STATE_DIR/sessions/ID/postures.csv) this
-  // session's calibration fits together with its own (issue 12).
+  // session's calibration fits together with its own.
   std::vector<std::string> combine;
   calib::CalibrationOptions calibration;
   // [stream]
@@ -82,13 +82,13 @@ struct Config {
   int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
   // [mqtt] (daemon/sinks/mqtt_sink.h); its state_dir is derived from [daemon].
   MqttOptions mqtt;
-  // [temperature] (issue 12): read into rig.temperature by the reader, which
-  // keeps the lists as written here for the reload comparison.
+  // [temperature] (docs/daemon.md#the-heads-temperatures): read into rig.temperature by
+  // the reader, which keeps the lists as written here for the reload comparison.
   std::string temperature_source = "none";  // none | adc
   std::vector<int64_t> temperature_channels;
   std::vector<double> temperature_c_per_v, temperature_offset_C;
-  // [gnss] (issue 13; drivers/gnss/gnss.h): the receiver whose fixes give every
-  // TENSOR frame its position.
+  // [gnss] (docs/protocols.md#gnss-receiver, drivers/gnss/gnss.h): the receiver whose
+  // fixes give every TENSOR frame its position.
   std::string gnss_driver = "none";  // gpsd | sim | replay | none
   drivers::gnss::GpsdOptions gnss_gpsd;
   drivers::gnss::SimGnssOptions gnss_sim;

@@ -492,7 +492,7 @@ void SessionRunner::SetTemperaturesAside(Fitted* in) {
 
 // What the session.json says of the temperature model: fitted, or why not.
 void SessionRunner::NoteTemperature(const calib::Calibration& cal, Progress* p) {
-  if (!cal.temperature) return;  // no temperatures: the calibration of SPEC §2
+  if (!cal.temperature) return;  // no temperatures: the model without them
   const calib::TemperatureModel& t = *cal.temperature;
   const bool fitted = t.source == calib::TemperatureModel::Source::kFitted;
   p->js["temperature"] = {{"model", formats::TemperatureSourceName(t.source)},

@@ -1,8 +1,8 @@
 // Calibration sessions: the sampler that turns the platform through a plan,
 // records a window of data at each still posture, and calibrates at the end.
 //
-// Files, in STATE_DIR/sessions/NAME/: postures.csv (SPEC §9.1, rewritten
-// atomically after every posture, so an interrupted session resumes from the
+// Files, in STATE_DIR/sessions/NAME/: postures.csv (docs/formats.md#posture-csv,
+// rewritten atomically after every posture, so an interrupted session resumes from the
 // last complete one), session.json (state, timings, postures kept and dropped
 // with reasons, verdict and reasons), calibration.json, report.html, log.txt.
 // A calibration that passes its gates becomes STATE_DIR/calibrations/active.json

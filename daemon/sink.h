@@ -30,7 +30,7 @@
 
 namespace tensorcal::daemon {
 
-// The class member of a stream line (SPEC §9.3), so a sink can route, decimate
+// The class member of a stream line (docs/stream.md), so a sink can route, decimate
 // or retain without parsing the JSON.
 enum class LineClass {
   kVersion,

@@ -1,4 +1,4 @@
-// The daemon's stream: a TCP server of newline-delimited JSON (SPEC §9.3, as
+// The daemon's stream: a TCP server of newline-delimited JSON (docs/stream.md, as
 // gpsd does). A VERSION line on connect; STATUS when a client sends
 // {"cmd":"status"}; every published line to every client.
 //

@@ -199,7 +199,7 @@ const char* SourceWords(calib::TemperatureModel::Source s) {
   return "?";
 }
 
-// The temperature model (issue 12): its coefficients ± σ, and the TMI error of the
+// The temperature model: its coefficients ± σ, and the TMI error of the
 // postures used against their temperature, with and without the compensation.
 std::string TemperatureSection(const calib::Calibration& c, const ReportInputs& in,
                                const std::vector<bool>& outlier) {

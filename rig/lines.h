@@ -1,12 +1,13 @@
-// The stream's lines (SPEC §9.3): one formatter per line class, the only code
+// The stream's lines (docs/stream.md): one formatter per line class, the only code
 // that builds a line the daemon sends or `tensorcal replay` writes, so the
 // replay's output pins down what the daemon sends. All of them use JsonWriter.
 //
 //   sink.Publish(rig::TmiLine({.utc_ns = r.at.utc_ns, .field_nT = r.field_nT,
 //                              .quality = r.quality}));
 //
-// Members are only ever ADDED at the end of a line (SPEC: clients read by name,
-// but tests and tools compare bytes), never renamed, reordered or reformatted.
+// Members are only ever ADDED at the end of a line (docs/stream.md#conventions: clients
+// read by name, but tests and tools compare bytes), never renamed, reordered or
+// reformatted.
 #pragma once
 
 #include <array>
@@ -52,7 +53,7 @@ std::string TmiLine(const TmiReport& r);
 struct PlatformReport {
   int64_t utc_ns = 0;
   double roll_deg = 0, pitch_deg = 0, yaw_deg = 0;
-  int status = 0;  // SPEC §10.2 status bits
+  int status = 0;  // status bits (docs/protocols.md#rotation-platform)
 };
 // {"class":"PLATFORM","time":…,"roll":…,"pitch":…,"yaw":…,"status":…}
 std::string PlatformLine(const PlatformReport& p);
@@ -93,7 +94,7 @@ struct PartState {
   std::string last_error{};  // the last error seen, even after recovery ("" : none)
   uint64_t dropped = 0;      // outputs: lines or records lost
 };
-// STATUS's `temperature` (issue 12), when a temperature source is configured.
+// STATUS's `temperature`, when a temperature source is configured.
 struct TemperatureReport {
   std::string source{};                           // "adc"
   std::array<double, calib::kSensors> heads_C{};  // smoothed, per head
@@ -104,7 +105,7 @@ struct TemperatureReport {
   // its coefficients have σ (an added member of STATUS's temperature).
   std::optional<double> predicted_error_nT{};
 };
-// STATUS's `gnss` (issue 13), when a receiver is configured.
+// STATUS's `gnss`, when a receiver is configured.
 struct GnssReport {
   std::string driver{};  // "gpsd"
   // "ok", "no_fix" (none yet, or the receiver lost it), "stale" (the newest fix
@@ -117,7 +118,7 @@ struct GnssReport {
   uint64_t reports = 0;     // TPV reports read
   uint64_t reconnects = 0;  // to the server, after the first connection
 };
-// STATUS's `clock` (issue 13): the system clock's synchronisation as the kernel
+// STATUS's `clock` (docs/timing.md): the system clock's synchronisation as the kernel
 // states it (ntp_adjtime), which the TENSOR lines' times rest on.
 struct ClockReport {
   bool synchronised = false;

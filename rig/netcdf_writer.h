@@ -1,6 +1,6 @@
 // NetcdfWriter: TensorFrames to a NetCDF-4 file following CF-1.8, discrete
 // sampling geometry of one trajectory (featureType "trajectory", CF §H.4.1): the
-// survey file geophysicists open (issue 13; the variables: docs/netcdf.md).
+// survey file geophysicists open (the variables: docs/netcdf.md).
 //
 //   NetcdfOptions o;
 //   o.calibration_json = formats::FormatCalibrationJson(file);

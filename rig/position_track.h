@@ -1,5 +1,5 @@
 // PositionTrack: a small ring of the receiver's recent reports, and the rig's
-// position at a frame's time from them (issue 13). Pure: reports in, positions
+// position at a frame's time from them (docs/timing.md). Pure: reports in, positions
 // out, no clock, so the daemon and `tensorcal replay` give the same frames.
 //
 //   PositionTrack track({.stale_s = 2});

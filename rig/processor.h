@@ -1,6 +1,6 @@
 // The processing path: ADC codes → nT → the active calibration → calibrated
-// vectors, centre field, TMI and tensor (SPEC §5), optionally averaged down to
-// an output rate. Used by the daemon and by `tensorcal replay`; the TENSOR line
+// vectors, centre field, TMI and tensor (docs/spec.md#the-tensor), optionally averaged
+// down to an output rate. Used by the daemon and by `tensorcal replay`; the TENSOR line
 // of a frame is rig::TensorLine (rig/lines.h).
 //
 //   Processor p(rig, /*decimate=*/10);

@@ -75,7 +75,7 @@ std::string RigConfig::ToJson() const {
   j["nt_per_v"] = nt_per_v;
   j["baseline_m"] = baseline_m;
   if (height_m) j["height_m"] = *height_m;  // an added member: old readers ignore it
-  if (temperature.enabled()) {              // added member (SPEC: old readers ignore it)
+  if (temperature.enabled()) {              // an added member: old readers ignore it
     const TemperatureInputs& t = temperature;
     j["temperature"] = {
         {"channel", t.channel},   {"c_per_v", t.c_per_v},
@@ -98,7 +98,7 @@ Result<RigConfig> RigConfig::FromJson(const std::string& json, const std::string
     c.nt_per_v = r.at("nt_per_v").get<std::array<double, 16>>();
     c.baseline_m = r.at("baseline_m").get<double>();
     if (r.contains("height_m")) c.height_m = r["height_m"].get<double>();
-    if (r.contains("temperature")) {  // captures from before issue 12 have none
+    if (r.contains("temperature")) {  // older captures have none
       const nlohmann::json& t = r["temperature"];
       c.temperature.channel = t.at("channel").get<std::array<int, 4>>();
       c.temperature.c_per_v = t.at("c_per_v").get<std::array<double, 4>>();

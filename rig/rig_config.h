@@ -11,9 +11,9 @@
 
 namespace tensorcal::rig {
 
-// Where the heads' temperatures come from (issue 12): up to four of the card's
-// free channels, each with a linear volts → °C conversion, smoothed over a
-// window. Captures carry it with the rest of the rig, so a replay reproduces the
+// Where the heads' temperatures come from (docs/daemon.md#the-heads-temperatures): up to
+// four of the card's free channels, each with a linear volts → °C conversion, smoothed
+// over a window. Captures carry it with the rest of the rig, so a replay reproduces the
 // temperatures from the recorded codes.
 struct TemperatureInputs {
   // ADC channel of head 1..4's sensor; -1: that head has none. Heads without one
@@ -38,7 +38,8 @@ struct RigConfig {
   int last_channel = 15;
   double range_v = 10;
   unsigned rate_hz = 1000;
-  // ADC channel of s1x, s1y, s1z, s2x, … s4z (SPEC §10.1: 0..11 by default).
+  // ADC channel of s1x, s1y, s1z, s2x, … s4z (docs/protocols.md#adc-card: 0..11 by
+  // default).
   std::array<int, 12> channel_of = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
   std::array<double, 16> nt_per_v = [] {
     std::array<double, 16> a{};

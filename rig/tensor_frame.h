@@ -42,7 +42,7 @@ struct TensorFrame {
   bool gap_before = false;  // input frames were lost just before this one
   std::string gap_reason;
   CalibrationId calibration;  // the calibration in force ("" : none, raw)
-  // The heads' temperatures, °C, smoothed (issue 12): set when a temperature
+  // The heads' temperatures, °C, smoothed: set when a temperature
   // source is configured. temp_C is their mean, the TENSOR line's member.
   std::optional<std::array<double, calib::kSensors>> head_temp_C;
   std::optional<double> temp_C;

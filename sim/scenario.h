@@ -1,7 +1,8 @@
 // The rig's physics for simulation: field, presets, attitude plan, noise, faults.
 //
-// A Scenario is everything needed to synthesise a posture set (SPEC §8). The
-// paper's scenario is built in; any other comes from a TOML file (formats/).
+// A Scenario is everything needed to synthesise a posture set
+// (docs/spec.md#simulation-of-the-paper). The paper's scenario is built in; any other
+// comes from a TOML file (formats/).
 //
 //   Scenario s;                       // the paper's
 //   s.sensor_noise_nT = 0.5;
@@ -45,7 +46,7 @@ std::vector<PlanStep> ExperimentPlan();
 // The presets of the paper's Table 3 (sensors 1..4).
 std::array<SensorParams, calib::kSensors> PaperPresets();
 
-// The heads' temperature over a session (issue 12): a start, a linear ramp, steps,
+// The heads' temperature over a session: a start, a linear ramp, steps,
 // and a fixed offset per head. The sensors' true temperature coefficients are
 // in Scenario::sensors[n].temp, relative to reference_C.
 struct TemperatureProfile {

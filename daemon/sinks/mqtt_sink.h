@@ -1,5 +1,6 @@
 // The MQTT output of tensorcald: every stream line on tensorcal/<rig_id>/<class>,
-// stored on disk and forwarded in order while the broker is away (issue 14).
+// stored on disk and forwarded in order while the broker is away
+// (docs/daemon.md#the-mqtt-output).
 //
 //   MqttOptions o;
 //   o.broker = "mqtts://camp.example:8883";
@@ -10,7 +11,7 @@
 //   auto sink = MqttSink::Start(o);           // an error names the file or key
 //   (*sink)->Publish(lines);                  // never blocks
 //
-// Topics, each carrying the stream's JSON object of that class (SPEC §9.3):
+// Topics, each carrying the stream's JSON object of that class (docs/stream.md):
 //   tensor       TENSOR, decimated to tensor_rate_hz          QoS 1
 //   tmi          TMI                                          QoS 1
 //   status       STATUS                                       QoS 1, retained

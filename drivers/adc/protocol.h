@@ -1,5 +1,5 @@
-// The USB2852-class card's command set (SPEC §10.1), in one file so that a card's
-// real command set can be dropped in. Nothing here does I/O.
+// The USB2852-class card's command set (docs/protocols.md#adc-card), in one file so that
+// a card's real command set can be dropped in. Nothing here does I/O.
 //
 // Contract assumed of the card (and kept by the test emulator):
 // - CONFIGURE is a vendor OUT request with an 8-byte payload (see Configure);

@@ -7,7 +7,7 @@
 //   auto adc = MakeSimAdc(o);
 //
 // Channels 0-11 carry s1x … s4z; 12 carries a temperature (10 mV/°C); the rest 0 V.
-// With a scenario temperature profile (issue 12), 12-15 carry heads 1-4's
+// With a scenario temperature profile, 12-15 carry heads 1-4's
 // temperatures (10 mV/°C) and each sensor drifts by its true coefficients.
 #pragma once
 

@@ -1,5 +1,6 @@
-// The GNSS receiver (issue 13): one small interface for gpsd's TPV reports, a
-// gpsd backend (libgps), a simulated survey pattern, and a capture played back.
+// The GNSS receiver (docs/protocols.md#gnss-receiver): one small interface for gpsd's TPV
+// reports, a gpsd backend (libgps), a simulated survey pattern, and a capture played
+// back.
 //
 //   GpsdOptions o;
 //   o.server = "127.0.0.1:2947";

@@ -1,5 +1,5 @@
 // The rotation platform: one small interface, a Modbus (TCP or RTU) backend, and a
-// simulated platform that is a real Modbus server (SPEC §10.2).
+// simulated platform that is a real Modbus server (docs/protocols.md#rotation-platform).
 //
 //   PlatformOptions o;
 //   o.endpoint = "tcp://192.168.1.20:502";   // or "rtu:/dev/ttyUSB1"

@@ -1,7 +1,7 @@
-// The rotation platform's Modbus register map (SPEC §10.2): encoding and
-// decoding only, no I/O, so that it can be tested and fuzzed on its own.
+// The rotation platform's Modbus register map (docs/protocols.md#rotation-platform):
+// encoding and decoding only, no I/O, so that it can be tested and fuzzed on its own.
 //
-//   RegisterMap map;                               // SPEC defaults
+//   RegisterMap map;                               // the defaults
 //   auto regs = EncodeAttitude({30, -20, 90}, map);  // holding registers 0..5
 //   PlatformState st = DecodeState(input_regs, map);  // input registers 0..7
 #pragma once

@@ -1,4 +1,5 @@
-// Total-field magnetometer lines (SPEC §10.3): framing and parsing, no I/O.
+// Total-field magnetometer lines (docs/protocols.md#magnetometer): framing and parsing,
+// no I/O.
 //
 //   LineFramer framer;                       // bytes in, whole lines out
 //   for (const std::string& l : framer.Feed(bytes)) {

@@ -1,5 +1,5 @@
 // The total-field magnetometer: one small interface, a serial backend, and a
-// simulated instrument that writes to a pty (SPEC §10.3).
+// simulated instrument that writes to a pty (docs/protocols.md#magnetometer).
 //
 //   SerialOptions o;
 //   o.device = "/dev/ttyUSB0";
