@@ -180,7 +180,8 @@ Inputs LoadInputs(const std::vector<std::string>& paths) {
   Inputs in;
   std::string bytes;  // several files: theirs in order, for the digest
   for (size_t f = 0; f < paths.size(); ++f) {
-    // Mapped, not read: see formats::MappedFile (issue 15's whole-process time).
+    // Mapped, not read: see formats::MappedFile
+    // (docs/performance.md#reading-posture-csv-files).
     const formats::MappedFile file = Need(formats::MappedFile::Open(paths[f]));
     const std::string_view text = file.text();
     formats::PostureFile pf = Need(formats::ParsePostureCsv(text, paths[f]));
@@ -541,7 +542,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "tensorcal " TENSORCAL_VERSION);
 
   SimulateArgs sa;
-  auto* sim_cmd = app.add_subcommand("simulate", "synthesise a posture set (SPEC §8)");
+  auto* sim_cmd = app.add_subcommand(
+      "simulate", "synthesise a posture set (docs/spec.md#simulation-of-the-paper)");
   auto* paper = sim_cmd->add_flag("--paper", sa.paper, "the paper's scenario (default)");
   auto* exper = sim_cmd->add_flag("--experiment", sa.experiment,
                                   "the paper's scenario with its experiment plan "
@@ -558,8 +560,9 @@ int main(int argc, char** argv) {
   auto* cal_cmd = app.add_subcommand("calibrate", "estimate the 48 parameters");
   cal_cmd
       ->add_option("--postures", ca.postures,
-                   "posture CSV (SPEC §9.1); several are fitted together, their ids "
-                   "then prefixed by the file's number (2000017: file 2, posture 17)")
+                   "posture CSV (docs/formats.md#posture-csv); several are fitted "
+                   "together, their ids then prefixed by the file's number "
+                   "(2000017: file 2, posture 17)")
       ->required();
   cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
   cal_cmd
@@ -581,7 +584,8 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
 
   std::string ap_cal, ap_post, ap_out;
-  auto* apply_cmd = app.add_subcommand("apply", "correct a posture set (SPEC §9.3)");
+  auto* apply_cmd = app.add_subcommand(
+      "apply", "correct a posture set (docs/formats.md#corrected-csv)");
   apply_cmd->add_option("--calibration", ap_cal, "calibration JSON")->required();
   apply_cmd->add_option("--postures", ap_post, "posture CSV")->required();
   apply_cmd->add_option("--out", ap_out, "corrected CSV to write")->required();
