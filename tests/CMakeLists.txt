@@ -149,7 +149,7 @@ add_test(NAME PythonClient
           --tensorcal $<TARGET_FILE:tensorcal> --tensorcald $<TARGET_FILE:tensorcald>)
 set_tests_properties(PythonClient PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
-# The NetCDF-CF survey files (issue 13), read back by Python's netCDF4 (Debian
+# The NetCDF-CF survey files (docs/netcdf.md), read back by Python's netCDF4 (Debian
 # python3-netcdf4): replay's files against its NDJSON and CSV (pytest), the
 # writer's frames and the daemon's sink killed by SIGKILL (GoogleTest).
 add_test(NAME NetcdfFiles

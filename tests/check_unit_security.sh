@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Scores the unit's hardening with systemd-analyze security (offline, on the
-# file): the exposure must be at most 2.5 (issue 10 item 14). Exit 77 (skipped)
+# file): the exposure must be at most 2.5 (docs/daemon.md#systemd). Exit 77 (skipped)
 # only when systemd-analyze is absent.
 set -euo pipefail
 unit=$1

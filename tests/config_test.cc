@@ -59,7 +59,7 @@ TEST(Config, TheDocumentedFileShowsEveryKeyAtItsDefault) {
 }
 
 // A field rig has real devices: a config that names no platform or
-// magnetometer does not quietly run simulated ones (issue 10, item 7).
+// magnetometer does not quietly run simulated ones.
 TEST(Config, WithoutPlatformOrMagnetometerTheDevicesAreRealOnes) {
   const Config c = CheckConfigText("[adc]\ndriver = \"sim\"\n", "x.toml").config;
   EXPECT_EQ(c.platform_driver, "modbus");
@@ -194,8 +194,8 @@ TEST_F(CheckConfigTest, TheBaseRigIsValid) {
   EXPECT_EQ(r.code, 0) << r.err;
 }
 
-// Issue 10, items 8 and 9: each was accepted, or found only at start without
-// file:line. Each is now refused by --check-config with the line and the key.
+// Values that would otherwise be accepted, or found only at start without
+// file:line: each is refused by --check-config with the line and the key.
 TEST_F(CheckConfigTest, EveryInvalidValueIsRefusedWithItsLineAndKey) {
   const Case cases[] = {
       {"adc.rate_hz", "4294967496", "expected a whole number in 1..250000"},
@@ -281,7 +281,7 @@ TEST(Config, DiffConfigsNamesEveryKeyThatChanged) {
   }
 }
 
-// Issue 12: [temperature] values that cannot work, each refused with its line and
+// [temperature] values that cannot work, each refused with its line and
 // key (the channels on the card, apart from the sensors', one scale per channel).
 TEST_F(CheckConfigTest, BadTemperatureValuesAreRefusedWithTheirLineAndKey) {
   const Case cases[] = {
@@ -304,7 +304,7 @@ TEST_F(CheckConfigTest, BadTemperatureValuesAreRefusedWithTheirLineAndKey) {
   for (const Case& c : cases) ExpectRefused(c);
 }
 
-// Issue 12: [calibration] combine names earlier sessions of the state folder;
+// [calibration] combine names earlier sessions of the state folder;
 // one that is not there, or whose postures do not read, is refused with the
 // key's line, and so are names that cannot be sessions.
 TEST_F(CheckConfigTest, CombineNamesEarlierSessionsThatCanBeRead) {

@@ -1,5 +1,5 @@
-// CSV as spreadsheets and pandas write it (issue 15): BOM, quotes, CRLF, ';' and tab,
-// through the tokenizer, the posture reader and `tensorcal calibrate`.
+// CSV as spreadsheets and pandas write it (docs/formats.md#posture-csv): BOM, quotes,
+// CRLF, ';' and tab, through the tokenizer, the posture reader and `tensorcal calibrate`.
 #include "formats/csv.h"
 
 #include <gmock/gmock.h>

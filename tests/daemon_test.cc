@@ -343,7 +343,7 @@ nlohmann::json AwaitCapture(StreamClient& s, const std::string& prefix, double s
   return c;
 }
 
-// Issue 10, item 10: the capture on a full disk (a 3 MB tmpfs at 2000 Hz).
+// The capture on a full disk (docs/daemon.md#a-full-disk): a 3 MB tmpfs at 2000 Hz.
 // STATUS says "failing: <why>" with a count of the records lost, the log says it
 // once (not once per write), memory stays bounded, and once space returns the
 // capture is "ok" again in a new file whose first block marks the hole.

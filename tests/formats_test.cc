@@ -1,4 +1,4 @@
-// The files of SPEC §9: parsing errors name file, line and column; round trips.
+// The files of docs/formats.md: parsing errors name file, line and column; round trips.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -318,7 +318,7 @@ TEST(ScenarioToml, SiteGradientAndPerSensorNoise) {
   }
 }
 
-// Issue 12: a [temperature] profile and the sensors' true coefficients, and the
+// A [temperature] profile and the sensors' true coefficients, and the
 // simulated rig's scenario with them; a bad value names its line and key.
 TEST(ScenarioToml, ATemperatureProfileAndTrueCoefficientsPerSensor) {
   Result<ScenarioFile> f = ParseScenarioToml(

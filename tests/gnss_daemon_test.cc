@@ -1,7 +1,7 @@
-// tensorcald with a receiver (issue 13): [gnss] driver = "gpsd" pointed at a
-// real gpsd fed by gpsfake, and driver = "sim"; every TENSOR line carries the
-// position, STATUS says what the receiver and the clock are doing, and the
-// capture replays (`tensorcal replay`) to the same positions, byte for byte.
+// tensorcald with a receiver (docs/protocols.md#gnss-receiver): [gnss] driver = "gpsd"
+// pointed at a real gpsd fed by gpsfake, and driver = "sim"; every TENSOR line carries
+// the position, STATUS says what the receiver and the clock are doing, and the capture
+// replays (`tensorcal replay`) to the same positions, byte for byte.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
-// The GNSS kind (issue 13): the position track's interpolation, the simulated
-// survey, the TPV capture record, and the gpsd backend against a real gpsd fed
+// The GNSS kind (docs/drivers.md#gnss-receiver): the position track's interpolation, the
+// simulated survey, the TPV capture record, and the gpsd backend against a real gpsd fed
 // by gpsfake with the NMEA log in tests/data/gnss.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

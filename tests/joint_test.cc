@@ -1,5 +1,6 @@
 // The joint method against the paper's method and the oracle where the paper's
-// assumptions break: site gradients, drift, one noisy head (issue 11's table).
+// assumptions break: site gradients, drift, one noisy head (the table of
+// docs/accuracy.md#where-the-papers-assumptions-break-joint).
 //
 // Every case runs over several seeds, each a different random rig, and scores on
 // fresh validation postures from the same rig and site: each sensor's TMI error

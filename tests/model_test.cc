@@ -1,4 +1,5 @@
-// Tests of the sensor error model (SPEC §2) and its decomposition (SPEC §4).
+// Tests of the sensor error model and its decomposition
+// (docs/spec.md#the-sensor-error-model, docs/spec.md#the-12-parameter-fit).
 #include "calib/model.h"
 
 #include <gtest/gtest.h>

@@ -1,4 +1,5 @@
-// Reproduction of the paper's simulation (SPEC §8, Tables 1-3) and its baselines.
+// Reproduction of the paper's simulation (docs/spec.md#simulation-of-the-paper, Tables
+// 1-3) and its baselines.
 #include <gtest/gtest.h>
 
 #include "calib/calibrate.h"
@@ -13,7 +14,7 @@ using testing::ScoreOn;
 
 class PaperTest : public ::testing::TestWithParam<uint64_t> {
  protected:
-  sim::Scenario scenario_;  // SPEC §8: 55 000 nT, 60°, −7°, 0.5 m, 183 postures, 1 nT
+  sim::Scenario scenario_;  // the paper's: 55 000 nT, 60°, −7°, 0.5 m, 183 postures, 1 nT
   Calibration Run(Method m, const sim::SimulatedSet& set) {
     CalibrationOptions o;
     o.method = m;

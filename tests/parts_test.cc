@@ -144,7 +144,7 @@ TEST(DeviceSet, StreamsTheSimulatedCardAndMagnetometer) {
   EXPECT_TRUE(j["devices"].contains("platform"));
 }
 
-// Issue 10 item 2: a slow consumer makes the queue drop blocks; the next block
+// A slow consumer makes the queue drop blocks; the next block
 // that gets through carries the gap, and so does its TENSOR line.
 TEST(DeviceSet, BlocksDroppedOnAFullQueueLeaveAGapMarker) {
   testing::TempDir dir("parts");
@@ -383,7 +383,7 @@ bool StepUntil(Daemon& d, testing::StreamClient& c,
   return false;
 }
 
-// Issue 9 item 5: the Modbus magnetometer's readings are records of their own,
+// The Modbus magnetometer's readings are records of their own,
 // and what it sent that was no reading is kept with why; the capture replays
 // to the TMI lines the daemon streamed, byte for byte, rejections included.
 TEST(Daemon, AModbusMagnetometersCaptureReplaysToTheTmiLinesItStreamed) {
@@ -506,7 +506,7 @@ TEST(Daemon, ASessionsPlatformReadingsAndCommandsAreCapturedAndReplayed) {
   EXPECT_GE(platform.size(), 1u);  // where it settled, read after the move
 }
 
-// Issue 12 through the daemon: a simulated rig whose heads warm by 10 °C/s, the
+// Temperatures through the daemon: a simulated rig whose heads warm by 10 °C/s, the
 // card's channels 12..15 carrying their temperatures, and a calibration with
 // the sensors' true coefficients put in force. TENSOR lines carry temp_C as the
 // profile has it, the compensated field stays at the true one while the

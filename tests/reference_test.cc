@@ -1,4 +1,5 @@
-// The scalar (reference) fit of SPEC §3 and the 12-parameter fit of SPEC §4.
+// The scalar (reference) fit and the 12-parameter fit
+// (docs/spec.md#the-artificial-reference, docs/spec.md#the-12-parameter-fit).
 #include "calib/reference.h"
 
 #include <ceres/ceres.h>

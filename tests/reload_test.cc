@@ -2,7 +2,7 @@
 // file of a running tensorcald (simulated rig), SIGHUP is sent, and the log
 // must say what the reload did with that key: in effect now, its device
 // reopened, in effect from the next session, or needs a restart. None may be
-// silently ignored (issue 9 item 4, issue 10 item 6).
+// silently ignored (docs/daemon.md#reload).
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -153,7 +153,7 @@ TEST_F(ReloadTest, EveryKeyChangedAloneIsAppliedOrReportedAsNeedingARestart) {
   EXPECT_EQ(d.Wait(10.0), 0);
 }
 
-// The key issue 10 found ignored: after output_rate_hz 20 → 40 and SIGHUP, the
+// A key a reload once ignored: after output_rate_hz 20 → 40 and SIGHUP, the
 // stream runs at 40 Hz (a session's sample count expects that rate).
 TEST_F(ReloadTest, TheOutputRateChangesOnReload) {
   std::map<std::string, std::string> keys = Base();

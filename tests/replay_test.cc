@@ -112,7 +112,7 @@ TEST_F(Replay, ADamagedCaptureIsReplayedAroundTheDamage) {
   EXPECT_GT(lines, 150);
 }
 
-// Issue 10 item 2: an ADC record skipped as corrupt is a hole in the data, and
+// An ADC record skipped as corrupt is a hole in the data, and
 // the replay says so on the next TENSOR line, as the daemon does for its drops.
 TEST_F(Replay, ASkippedAdcRecordIsMarkedAsAGap) {
   std::string bytes = *formats::ReadFile(kData + "/sim-rig.tcap");

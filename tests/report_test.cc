@@ -146,7 +146,7 @@ class Report : public ::testing::Test {
     std::ofstream(dir_ / "one-axis.toml")
         << "[plan]\nbuiltin = \"none\"\n[[plan.step]]\nkind = \"sweep\"\naxis = \"z\"\n"
            "step_deg = 10\ncount = 36\n";
-    // Issue 12: postures over 10..30 °C from the sensors' true drift.
+    // Postures over 10..30 °C from the sensors' true drift.
     std::ofstream(dir_ / "temp.toml")
         << "seed = 4\n[temperature]\nreference_C = 20\nstart_C = 10\n"
            "ramp_C_per_h = 50\nhead_offset_C = [0, 0.3, -0.2, 1.5]\n"
@@ -282,7 +282,7 @@ TEST_F(Report, RendersInHeadlessChromiumWithEveryPlotDrawn) {
 
 // The browser checks above can fail: a page that fetches, logs an error, or has
 // a blank plot is caught by the same probes.
-// Issue 12: with a temperature model, the TMI error against temperature before
+// With a temperature model, the TMI error against temperature before
 // and after the compensation is one more plot, drawn like the others, and the
 // Temperature section keeps its tables of coefficients ± σ and of errors by bin.
 TEST_F(Report, ATemperatureModelAddsItsPlotAndKeepsItsTables) {

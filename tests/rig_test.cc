@@ -219,7 +219,8 @@ TEST(Lines, ATensorLineHasEveryMemberOfSpec93AndTheGapWhenThereIsOne) {
     EXPECT_FALSE(j.contains(k)) << k << ": no temperature source, no GNSS";
 }
 
-// Temperature and position are appended after every member of SPEC §9.3.
+// Temperature and position are appended after every member of the TENSOR line
+// (docs/stream.md#tensor).
 TEST(Lines, ATensorLineEndsWithTemperatureAndPositionWhenTheFrameHasThem) {
   TensorFrame f;
   for (auto& v : f.b) v.setZero();

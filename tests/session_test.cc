@@ -172,7 +172,7 @@ TEST_F(SessionTest, AFullDiskFailsTheSessionAndItIsPublished) {
   StreamsOnAndStops();
 }
 
-// Issue 10, item 12: the platform stops answering for 6 s mid-session; with
+// The platform stops answering for 6 s mid-session; with
 // outage_s = 30 the session waits, resumes by itself and keeps every posture.
 TEST_F(SessionTest, ASessionWaitsOutAPlatformOutageAndResumes) {
   WriteConfig(
@@ -210,7 +210,7 @@ TEST_F(SessionTest, AnOutageLongerThanOutageSFailsTheSessionWithItsReason) {
   StreamsOnAndStops();
 }
 
-// Issue 12 through a forked tensorcald: the simulated heads warm by 1 °C/s
+// Temperatures through a forked tensorcald: the simulated heads warm by 1 °C/s
 // (adc.sim_scenario's [temperature] ramp, head 4 1 °C above head 1) and the
 // card's channels 12..15 carry their temperatures. The session's postures carry
 // each head's temperature, tracking the ramp; its calibration fits the
@@ -315,7 +315,7 @@ TEST_F(SessionTest, ASessionOverATemperatureRampFitsTheTemperatureModel) {
   StreamsOnAndStops();
 }
 
-// Issue 12: [calibration] combine. A session that names an earlier one fits both
+// [calibration] combine. A session that names an earlier one fits both
 // sets of postures (ids 1000000 + its own, 2000000 + the earlier one's), and
 // says so in session.json and its calibration.
 TEST_F(SessionTest, ASessionCombinesItsPosturesWithThoseOfAnEarlierOne) {

@@ -34,7 +34,7 @@ inline std::array<SensorParams, calib::kSensors> RandomPresets(uint64_t seed) {
 }
 
 // The heads' temperature drift that the temperature tests give the simulated
-// sensors (issue 12), as a scenario TOML's [[sensor]] tables: the scale's drift
+// sensors, as a scenario TOML's [[sensor]] tables: the scale's drift
 // in ppm/°C and the bias's in nT/°C, per axis. Append it after [temperature].
 inline constexpr const char* kHeadDriftToml =
     "[[sensor]]\nid = 1\nscale_ppm_per_C = [30, -20, 25]\n"

@@ -333,7 +333,7 @@ TEST(Stream, OnlyTheConfiguredAddressIsBound) {
               HasSubstr("listen must be ADDRESS:PORT"));
 }
 
-// The probes of issue 10 item 1: a client flooding the server with commands or
+// A client flooding the server with commands or
 // garbage costs the daemon only its own queue, and never delays the others.
 TEST(Stream, ACommandFloodFromAClientThatNeverReadsCostsOnlyItsOwnQueue) {
   StreamOptions o;
@@ -377,7 +377,7 @@ TEST(Stream, AGarbageFloodFromAClientThatReadsRepliesIsServedWithoutStarvingOthe
   EXPECT_GE(u.got, u.published - 1);
 }
 
-// Issue 10 item 3: a client list that grows moves pointers; it never copies a
+// A client list that grows moves pointers; it never copies a
 // client's queue (50 MB here). Lines of 200 kB are mapped fresh under ASan too,
 // so a copy shows in the peak resident set whatever the allocator.
 TEST(Stream, ANewClientDoesNotCopyAnotherClientsFullQueue) {
@@ -413,7 +413,7 @@ int ListenBacklog(int port) {
   return backlog;
 }
 
-// Issue 10 item 4: 300 clients at once, a cap of 64: each is served or told why
+// 300 clients at once, a cap of 64: each is served or told why
 // not within a few seconds.
 TEST(Stream, ThreeHundredClientsAtOnceAreEachServedOrRefusedWithAReason) {
   StreamOptions o;
@@ -491,7 +491,7 @@ std::string LineWithin(int fd, double seconds) {
   return got.substr(0, got.find('\n'));
 }
 
-// Issue 10 item 5: out of file descriptors, the server logs it once, backs off
+// Out of file descriptors, the server logs it once, backs off
 // instead of spinning, and serves again once descriptors are free. The server
 // runs in a child process (tests/stream_fd_probe.cc) with RLIMIT_NOFILE at 24.
 TEST(Stream, OutOfFileDescriptorsItLogsOnceBacksOffAndRecovers) {

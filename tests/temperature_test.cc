@@ -1,7 +1,7 @@
-// Temperature compensation (issue 12): calibrated on postures spanning 10–30 °C,
-// scored on fresh postures at 0, 20 and 40 °C against the oracle (the true
-// parameters and true temperature coefficients), the uncompensated fit, and the
-// estimation limit (the same model fitted against the true field at each sensor).
+// Temperature compensation (docs/accuracy.md#temperature-compensation): calibrated on
+// postures spanning 10–30 °C, scored on fresh postures at 0, 20 and 40 °C against the
+// oracle (the true parameters and true temperature coefficients), the uncompensated fit,
+// and the estimation limit (the same model fitted against the true field at each sensor).
 #include "calib/temperature.h"
 
 #include <gtest/gtest.h>
@@ -21,7 +21,7 @@ namespace {
 using testing::RandomPresets;
 using testing::Score;
 
-// Coefficients of the kind issue 12 names: 5–40 ppm/°C and 0.1–1 nT/°C, either
+// Coefficients of a fluxgate's kind: 5–40 ppm/°C and 0.1–1 nT/°C, either
 // sign, different for every sensor and axis.
 void RandomCoefficients(uint64_t seed, std::array<SensorParams, kSensors>* s) {
   std::mt19937_64 g(seed);

@@ -1,4 +1,4 @@
-"""The NetCDF-CF files of `tensorcal replay --format netcdf` (issue 13), read
+"""The NetCDF-CF files of `tensorcal replay --format netcdf` (docs/netcdf.md), read
 back with an independent reader (Python's netCDF4) and checked against the
 NDJSON and CSV outputs of the same replay; CTest runs it with pytest
 (tests/CMakeLists.txt: NetcdfFiles)."""
