@@ -1,4 +1,4 @@
-"""Calibration.load / apply against `tensorcal apply` (issue 15: 1e-9 relative)."""
+"""Calibration.load / apply against `tensorcal apply` (to 1e-9 relative)."""
 
 import json
 

@@ -53,7 +53,7 @@ def test_read_ndjson_names_the_line_that_is_not_json(tmp_path):
 
 
 def write_survey(path, n=5):
-    """A small survey file as issue 13's writer is to lay it out (CF 1.8 discrete
+    """A small survey file as docs/netcdf.md lays it out (CF 1.8 discrete
     sampling geometry, featureType trajectory): what read_netcdf is written against."""
     import netCDF4  # python3-netcdf4: a dependency of the tests, never skipped
     with netCDF4.Dataset(path, "w") as ds:

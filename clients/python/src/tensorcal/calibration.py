@@ -1,4 +1,4 @@
-"""The calibration JSON (SPEC section 9.2, "tensorcal-calibration/1") and its
+"""The calibration JSON (docs/formats.md#calibration-json, "tensorcal-calibration/1") and its
 application to raw vectors, as `tensorcal apply` does it (calib/model.h,
 calib/tensor.h).
 
@@ -9,7 +9,7 @@ calib/tensor.h).
     out.tensor                        # (N, 3, 3) symmetric, trace-free, nT/m
 
 Each sensor's correction is b = T.M.(r - i) with T = Rz(gamma).Ry(beta).Rx(alpha)
-and M = (C.A)^-1 in the closed form of SPEC section 2; the file holds angles in
+and M = (C.A)^-1 in the closed form of docs/spec.md#the-sensor-error-model; the file holds angles in
 degrees, converted here once. The common mistake is to pass (N, 3, 4) or a flat
 (N, 12): the shape is checked.
 """
@@ -24,7 +24,7 @@ from typing import Any, Dict, Iterator, List, Optional
 
 FORMAT = "tensorcal-calibration/1"
 SENSORS = 4
-# The 12 keys of a sensor in file order (SPEC section 9.2).
+# The 12 keys of a sensor in file order (docs/formats.md#calibration-json).
 PARAM_KEYS = ("theta_deg", "phi_deg", "psi_deg", "cx", "cy", "cz",
               "ix_nT", "iy_nT", "iz_nT", "alpha_deg", "beta_deg", "gamma_deg")
 
@@ -178,7 +178,7 @@ class Calibration:
 
 
 def tensor_of(b, baseline_m: float) -> Applied:
-    """The gradient tensor of SPEC section 5 from calibrated (N, 4, 3) vectors."""
+    """The gradient tensor of docs/spec.md#the-tensor from calibrated (N, 4, 3) vectors."""
     np = _numpy()
     dx = (b[:, 0] - b[:, 1]) / baseline_m  # sensor 2 -> 1 along x
     dy = (b[:, 2] - b[:, 3]) / baseline_m  # sensor 4 -> 3 along y

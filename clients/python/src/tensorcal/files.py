@@ -1,6 +1,6 @@
-"""tensorcal's files as pandas DataFrames: the posture CSV (SPEC section 9.1), the
-NDJSON stream files (SPEC section 9.3: `[stream] file`, `tensorcal replay --out`)
-and the NetCDF-CF survey files of issue 13.
+"""tensorcal's files as pandas DataFrames: the posture CSV (docs/formats.md#posture-csv),
+the NDJSON stream files (docs/stream.md: `[stream] file`, `tensorcal replay --out`)
+and the NetCDF-CF survey files (docs/netcdf.md).
 
 Vectors and matrices are spread over columns with axis suffixes, the same in
 every reader: ``b`` becomes ``b_x, b_y, b_z`` and ``G`` becomes ``G_xx`` ... ``G_zz``
@@ -136,7 +136,7 @@ def _flag_columns(var, data, columns: Dict[str, Any], name: str) -> None:
 
 
 def read_netcdf(path):
-    """A NetCDF-CF trajectory file (issue 13) as a DataFrame, one row per frame.
+    """A NetCDF-CF trajectory file (docs/netcdf.md) as a DataFrame, one row per frame.
 
     Every variable along the time dimension becomes columns (vectors and 3x3
     matrices spread as in read_ndjson), fill values become NaN, ``time`` a UTC

@@ -1,4 +1,4 @@
-"""The tensorcald stream (SPEC section 9.3): newline-delimited JSON over TCP, one
+"""The tensorcald stream (docs/stream.md): newline-delimited JSON over TCP, one
 object a line with a ``class`` member, as typed objects.
 
     with Stream("127.0.0.1", 4850) as s:
@@ -8,8 +8,8 @@ object a line with a ``class`` member, as typed objects.
             elif isinstance(line, dict):     # a class this client does not know
                 print(line["class"])
 
-Every known class is a dataclass whose fields are the members SPEC and
-docs/daemon.md list; members the daemon adds later land in ``extra`` (a dict), so
+Every known class is a dataclass whose fields are the members
+docs/stream.md lists; members the daemon adds later land in ``extra`` (a dict), so
 a newer daemon never breaks an older client. Lines of a class this client does not
 know are passed through as the decoded dict.
 """
@@ -53,7 +53,7 @@ class Tensor(Line):
     calibration: Optional[str] = None  # id of the calibration in force ("" for none)
     gap: bool = False
     gap_reason: Optional[str] = None
-    # Issue 13 (GNSS): present once the daemon has a position source.
+    # GNSS: present once the daemon has a position source.
     lat: Optional[float] = None
     lon: Optional[float] = None
     alt: Optional[float] = None
