@@ -173,6 +173,12 @@ set_tests_properties(Unit.HardeningExposureIsAtMost2_5 PROPERTIES
 # drivers/template/: a new backend touches its file, its registry row and its test.
 add_test(NAME Drivers.EveryBackendOpensThroughTheRegistry
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_backend_dispatch.sh ${PROJECT_SOURCE_DIR})
+# The repository stands alone (docs/spec.md): scripts/check-pointers.py catches a
+# pointer outside it, an issue number, or a docs page or section that is not there.
+add_test(NAME Docs.NoPointerLeavesTheRepositoryAndEverySectionNamedExists
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_pointers_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(Docs.NoPointerLeavesTheRepositoryAndEverySectionNamedExists
+  PROPERTIES PASS_REGULAR_EXPRESSION "pointers ok" TIMEOUT 60)
 
 # Buried targets through the CLI: record-sim --config, replay to NetCDF, targets.
 add_executable(targets_test targets_test.cc)
