@@ -2,13 +2,17 @@
 #include "rig/netcdf_writer.h"
 
 #include <netcdf.h>
+#include <sys/mman.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
+#include <new>
 #include <nlohmann/json.hpp>
+#include <span>
 
 namespace tensorcal::rig {
 
@@ -42,31 +46,76 @@ uint8_t FrameFlags(const TensorFrame& f) {
       (f.temp_out_of_range ? kFlagOutOfRange : 0) | (stale ? kFlagStaleFix : 0));
 }
 
-// The frames since the last write, one vector per variable, each sized for a
+// One block of memory for every column, left uninitialised (each element is
+// written before it is read) and backed by huge pages where the kernel offers
+// them on request: a write's 4 MB of columns then costs two page faults rather
+// than a thousand, and no pass of zeros before the first frame.
+class ColumnArena {
+ public:
+  ColumnArena() = default;
+  ColumnArena(const ColumnArena&) = delete;
+  ColumnArena& operator=(const ColumnArena&) = delete;
+  ~ColumnArena() { std::free(base_); }
+  // Room for `bytes`, in one allocation aligned to a huge page.
+  void Reserve(size_t bytes) {
+    constexpr size_t kHuge = size_t{2} << 20;
+    size_ = (bytes + kHuge - 1) / kHuge * kHuge;
+    base_ = static_cast<char*>(std::aligned_alloc(kHuge, size_));
+    if (base_ == nullptr) throw std::bad_alloc();
+    madvise(base_, size_, MADV_HUGEPAGE);  // advice only: without it, small pages
+  }
+  template <class T>
+  std::span<T> Take(size_t count) {
+    used_ = (used_ + 63) / 64 * 64;
+    T* p = reinterpret_cast<T*>(base_ + used_);
+    used_ += count * sizeof(T);
+    return {p, count};
+  }
+  template <class T>
+  static size_t Bytes(size_t count) {
+    return (count * sizeof(T) + 63) / 64 * 64;
+  }
+
+ private:
+  char* base_ = nullptr;
+  size_t size_ = 0, used_ = 0;
+};
+
+// The frames since the last write, one column per variable, each sized for a
 // whole write once: a frame is stored by index, not pushed back 37 times.
 struct NetcdfWriter::Columns {
-  std::vector<double> time, lat, lon, tmi;
-  std::array<std::vector<double>, 3> b;
-  std::array<std::vector<double>, 12> sensor;  // b1_x … b4_z
-  std::vector<float> alt, temp, age, heading, roll, pitch;
-  std::array<std::vector<float>, 9> g;
-  std::vector<unsigned long long> seq;
-  std::vector<signed char> fix;
-  std::vector<unsigned char> flags;
-  std::vector<char> cal;  // cal_len_ bytes a frame, NUL-padded
+  std::span<double> time, lat, lon, tmi;
+  std::array<std::span<double>, 3> b;
+  std::array<std::span<double>, 12> sensor;  // b1_x … b4_z
+  std::span<float> alt, temp, age, heading, roll, pitch;
+  std::array<std::span<float>, 9> g;
+  std::span<unsigned long long> seq;
+  std::span<signed char> fix;
+  std::span<unsigned char> flags;
+  std::span<char> cal;  // cal_len_ bytes a frame, NUL-padded
   std::vector<Var> vars;
   int cal_id = -1;
   size_t n = 0;  // frames held
+  ColumnArena arena;
 
   void Size(size_t frames, size_t cal_len) {
-    for (auto* v : {&time, &lat, &lon, &tmi, &b[0], &b[1], &b[2]}) v->resize(frames);
-    for (auto* v : {&alt, &temp, &age, &heading, &roll, &pitch}) v->resize(frames);
-    for (auto& v : g) v.resize(frames);
-    for (auto& v : sensor) v.resize(frames);
-    seq.resize(frames);
-    fix.resize(frames);
-    flags.resize(frames);
-    cal.resize(frames * cal_len);
+    std::array<std::span<double>*, 22> doubles{&time, &lat,  &lon, &tmi,
+                                               &b[0], &b[1], &b[2]};
+    std::array<std::span<float>*, 15> floats{&alt, &temp, &age, &heading, &roll, &pitch};
+    for (int k = 0; k < 12; ++k) doubles[7 + k] = &sensor[k];
+    for (int k = 0; k < 9; ++k) floats[6 + k] = &g[k];
+    const size_t n_doubles = 7 + 12;
+    arena.Reserve(n_doubles * ColumnArena::Bytes<double>(frames) +
+                  floats.size() * ColumnArena::Bytes<float>(frames) +
+                  ColumnArena::Bytes<unsigned long long>(frames) +
+                  2 * ColumnArena::Bytes<char>(frames) +
+                  ColumnArena::Bytes<char>(frames * cal_len));
+    for (size_t k = 0; k < n_doubles; ++k) *doubles[k] = arena.Take<double>(frames);
+    for (auto* v : floats) *v = arena.Take<float>(frames);
+    seq = arena.Take<unsigned long long>(frames);
+    fix = arena.Take<signed char>(frames);
+    flags = arena.Take<unsigned char>(frames);
+    cal = arena.Take<char>(frames * cal_len);
   }
   void Add(const TensorFrame& f, size_t cal_len);
   void DescribeVars();

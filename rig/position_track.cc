@@ -2,19 +2,23 @@
 #include "rig/position_track.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 namespace tensorcal::rig {
 
 namespace gnss = drivers::gnss;
 
-PositionTrack::PositionTrack(PositionTrackOptions o) : o_(o) {
-  ring_.resize(std::max<size_t>(2, o_.capacity));
+// The ring's size is a power of two, so that finding the k-th report (eight
+// times a frame in At's binary search) is a mask, not a division; it holds
+// `capacity` reports of it.
+PositionTrack::PositionTrack(PositionTrackOptions o)
+    : o_(o), capacity_(std::max<size_t>(2, o_.capacity)) {
+  ring_.resize(std::bit_ceil(capacity_));
+  mask_ = ring_.size() - 1;
 }
 
-const gnss::Tpv& PositionTrack::Get(size_t k) const {
-  return ring_[(head_ + k) % ring_.size()];
-}
+const gnss::Tpv& PositionTrack::Get(size_t k) const { return ring_[(head_ + k) & mask_]; }
 
 const gnss::Tpv* PositionTrack::newest() const {
   return len_ == 0 ? nullptr : &Get(len_ - 1);
@@ -22,11 +26,11 @@ const gnss::Tpv* PositionTrack::newest() const {
 
 bool PositionTrack::Add(const gnss::Tpv& r) {
   if (r.utc_ns == 0 || (len_ > 0 && r.utc_ns <= newest()->utc_ns)) return false;
-  if (len_ == ring_.size()) {
-    head_ = (head_ + 1) % ring_.size();
+  if (len_ == capacity_) {
+    head_ = (head_ + 1) & mask_;
     --len_;
   }
-  ring_[(head_ + len_) % ring_.size()] = r;
+  ring_[(head_ + len_) & mask_] = r;
   ++len_;
   return true;
 }

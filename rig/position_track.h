@@ -56,8 +56,10 @@ class PositionTrack {
                  int64_t utc_ns) const;
 
   PositionTrackOptions o_;
-  std::vector<drivers::gnss::Tpv> ring_;
-  size_t head_ = 0, len_ = 0;  // the oldest is at head_
+  size_t capacity_;                       // reports held: o_.capacity, at least 2
+  std::vector<drivers::gnss::Tpv> ring_;  // capacity_ rounded up to a power of two
+  size_t mask_ = 0;                       // ring_.size() - 1
+  size_t head_ = 0, len_ = 0;             // the oldest is at head_
 };
 
 // Every frame's position from the track (the daemon and replay alike).
