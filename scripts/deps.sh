@@ -4,7 +4,7 @@
 set -euo pipefail
 packages=(
   # the build
-  cmake ninja-build g++ pkg-config git
+  cmake ninja-build g++ pkg-config git ccache
   libeigen3-dev libceres-dev libgoogle-glog-dev
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev
   libpcre2-dev libmodbus-dev libusb-1.0-0-dev libsystemd-dev zlib1g-dev

@@ -25,6 +25,10 @@
 #                            (default /var/cache/tensorcal-fresh-root)
 #   TENSORCAL_DEBIAN_MIRROR  the Debian mirror debootstrap and apt use (default: the
 #                            first bookworm mirror of this machine's apt sources)
+#   TENSORCAL_FRESH_CCACHE   ccache's folder, kept between runs outside the root
+#                            and mounted into it: compiled objects only, so a
+#                            second run of an unchanged tree compiles little
+#                            (default $TENSORCAL_FRESH_CACHE/ccache; empty: none)
 #   TENSORCAL_FRESH_KEEP=1   keep the root afterwards, for a look inside
 #   TENSORCAL_FRESH_PACKAGE  1 (default): build and test the Debian package after
 #                            the commands; 0: do not
@@ -126,6 +130,11 @@ unpack_root() {
 }
 
 unpack_root "$root" || die "cannot make the root $root"
+ccache_dir=${TENSORCAL_FRESH_CCACHE-$cache/ccache}
+if [[ -n "$ccache_dir" ]]; then
+  mkdir -p "$ccache_dir" "$root/var/cache/ccache" && bind "$ccache_dir" "$root/var/cache/ccache" ||
+    die "cannot mount the compiler cache $ccache_dir"
+fi
 git clone -q --no-local "$repo" "$root/root/tensorcal" &&
   git -C "$root/root/tensorcal" checkout -q --detach "$commit" || die "cannot clone $commit"
 echo "fresh-root: $root holds a fresh clone of $commit"
@@ -142,7 +151,7 @@ run() {
   echo "== fresh-root [$((${#names[@]} + 1))/$total]: $3"
   start=$(date +%s)
   env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
-    LANG=C.UTF-8 TERM=dumb ${CI:+CI="$CI"} \
+    LANG=C.UTF-8 TERM=dumb ${CI:+CI="$CI"} ${ccache_dir:+CCACHE_DIR=/var/cache/ccache} \
     chroot "$1" /bin/bash -c 'cd "$1" && eval "$2"' fresh-root "$2" "$3" </dev/null 2>&1
   rc=$?
   names+=("$3") codes+=("$rc") seconds+=($(($(date +%s) - start)))

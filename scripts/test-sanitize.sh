@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The sanitizer build: configures build-asan/ with TENSORCAL_SANITIZE=ON (ASan and
 # UBSan, any report fails its test), builds it and runs its tests. Extra
-# arguments go to ctest, e.g. `-R 'Stream|Daemon'` for a subset. scripts/test.sh
-# runs it after the normal build's tests; docs/ci.md has its cost.
+# arguments go to ctest, e.g. `-R 'Stream|Daemon'` for a subset. CI (.ci/run)
+# runs it after the README's test command; docs/ci.md has its cost.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 launcher=()
@@ -17,4 +17,5 @@ cmake --build build-asan --parallel "$(nproc)"
 # Leaks are bugs here too; a report aborts so that the test fails with its stack.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" --timeout 1800 "$@"
+# The tests mostly wait on a forked daemon or a broker, so two run per core.
+ctest --test-dir build-asan --output-on-failure --parallel $((2 * $(nproc))) --timeout 1800 "$@"

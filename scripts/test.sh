@@ -1,14 +1,26 @@
 #!/usr/bin/env bash
-# Installs what is missing, checks the formatting, builds with -Werror and runs
-# every test (CTest), fuzzes the parsers, then builds and runs every test again
-# under the sanitizers. This is what CI runs.
+# The README's test command: installs what is missing, checks the formatting and
+# the docs' pointers, builds with -Werror, runs every test (CTest) and a short
+# fuzz of each parser, and prints how long each step took. CI (.ci/run) runs this
+# and then the whole suite again under ASan and UBSan (scripts/test-sanitize.sh).
+#
+# The inner loop, once build/ exists (docs/ci.md):
+#   cmake --build build && ctest --test-dir build -R 'Replay\.'   # tests by name
+#   ctest --test-dir build -L mqtt                                # one label
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/deps.sh
-bash scripts/check-format.sh
-bash scripts/build.sh
-ctest --test-dir build --output-on-failure --parallel "$(nproc)" --timeout 900
-# Short runs of the libFuzzer targets (clang), one per parser.
-bash scripts/fuzz.sh
-# The whole suite again under ASan and UBSan (build-asan/): a report fails its test.
-bash scripts/test-sanitize.sh
+steps=()
+step() {  # step NAME CMD...: runs CMD, remembers how long it took
+  local start=$SECONDS
+  "${@:2}"
+  steps+=("$(printf '%5d s  %s' $((SECONDS - start)) "$1")")
+}
+report() { printf 'test.sh: %s\n' "${steps[@]}"; }
+trap report EXIT
+step deps bash scripts/deps.sh
+step format bash scripts/check-format.sh
+step build bash scripts/build.sh
+# Most tests wait on a real daemon, broker or gpsd (a session's postures take
+# seconds of its clock), not on the CPU, so CTest runs four per core.
+step tests ctest --test-dir build --output-on-failure --parallel $((4 * $(nproc))) --timeout 900
+step fuzz bash scripts/fuzz.sh
