@@ -17,5 +17,6 @@ cmake --build build-asan --parallel "$(nproc)"
 # Leaks are bugs here too; a report aborts so that the test fails with its stack.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-# The tests mostly wait on a forked daemon or a broker, so two run per core.
-ctest --test-dir build-asan --output-on-failure --parallel $((2 * $(nproc))) --timeout 1800 "$@"
+# One test per core: under the sanitizers the forked daemons need several times
+# the CPU they do in build/, where CTest runs four tests per core.
+ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" --timeout 1800 "$@"
