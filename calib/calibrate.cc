@@ -1,4 +1,4 @@
-// Calibration of the four-sensor cross by the methods of SPEC §6.
+// Calibration of the four-sensor cross by the methods of docs/method.md#methods.
 #include "calib/calibrate.h"
 
 #include <Eigen/Eigenvalues>
@@ -701,8 +701,8 @@ PostureSet AtReference(const PostureSet& ps, const std::array<SensorParams, kSen
 }
 
 // Decides from the postures' temperatures whether there is a temperature model
-// and whether its coefficients are fitted; nullopt: none, the calibration of
-// SPEC §2 exactly.
+// and whether its coefficients are fitted; nullopt: none, the error model of
+// docs/spec.md#the-sensor-error-model exactly.
 Result<std::optional<TemperatureModel>> PlanTemperature(const PostureSet& ps,
                                                         const CalibrationOptions& opt) {
   const auto has = [](const Posture& p) { return HeadTemp(p, 0).has_value(); };
