@@ -5,7 +5,7 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_library(tensorcal_daemon STATIC config.cc stream_server.cc session.cc
   status_board.cc fan_out.cc stream_sink.cc file_sink.cc rotating_capture.cc device_set.cc
   session_manager.cc reload_plan.cc observed_platform.cc time_status.cc daemon.cc
-  target_finder.cc)
+  target_finder.cc sink_table.cc)
 target_link_libraries(tensorcal_daemon PUBLIC tensorcal_capture tensorcal_rig tensorcal_drivers
   tensorcal_calib tensorcal_formats tensorcal_report nlohmann_json::nlohmann_json
   tomlplusplus::tomlplusplus spdlog::spdlog tensorcal_mqtt tensorcal_netcdf_sink PRIVATE PkgConfig::SYSTEMD)

@@ -504,64 +504,14 @@ std::vector<Key<Config>> GnssKeys() {
   };
 }
 
-// [mqtt]: the MQTT output (docs/daemon.md, "The MQTT output").
-std::vector<Key<Config>> MqttKeys() {
-  const MqttOptions d;
-  const formats::KeyRange positive{0, std::numeric_limits<double>::infinity(), true};
-  const formats::KeyRange non_negative{0, std::numeric_limits<double>::infinity(), false};
-  return {
-      Boolean<Config>(
-          "mqtt.enabled", [](auto& c) -> auto& { return c.mqtt.enabled; }, d.enabled,
-          "publish to an MQTT broker"),
-      Text<Config>(
-          "mqtt.broker", [](auto& c) -> auto& { return c.mqtt.broker; }, d.broker, {},
-          "mqtt://HOST:PORT, or mqtts://HOST:PORT for TLS"),
-      Text<Config>(
-          "mqtt.rig_id", [](auto& c) -> auto& { return c.mqtt.rig_id; }, d.rig_id, {},
-          "topics tensorcal/<rig_id>/..."),
-      Number<Config>(
-          "mqtt.tensor_rate_hz", [](auto& c) -> auto& { return c.mqtt.tensor_rate_hz; },
-          d.tensor_rate_hz, non_negative, "TENSOR lines published per second (0: all)"),
-      Number<Config>(
-          "mqtt.queue_mb", [](auto& c) -> auto& { return c.mqtt.queue_mb; }, d.queue_mb,
-          positive, "disk queue while the broker is away; the oldest dropped beyond"),
-      Text<Config>(
-          "mqtt.ca_file", [](auto& c) -> auto& { return c.mqtt.ca_file; }, d.ca_file, {},
-          "PEM CA for mqtts:// (\"\": the system's)"),
-      Text<Config>(
-          "mqtt.cert_file", [](auto& c) -> auto& { return c.mqtt.cert_file; },
-          d.cert_file, {}, "client certificate (PEM), with key_file"),
-      Text<Config>(
-          "mqtt.key_file", [](auto& c) -> auto& { return c.mqtt.key_file; }, d.key_file,
-          {}, "client key (PEM)"),
-      Text<Config>(
-          "mqtt.credentials_file",
-          [](auto& c) -> auto& { return c.mqtt.credentials_file; }, d.credentials_file,
-          {}, "a line user:password, readable only by the daemon's user"),
-      Boolean<Config>(
-          "mqtt.allow_plaintext", [](auto& c) -> auto& { return c.mqtt.allow_plaintext; },
-          d.allow_plaintext, "allow mqtt:// to a host that is not loopback"),
-  };
-}
-
-// [netcdf]: the NetCDF-CF survey output (daemon/sinks/netcdf_sink.h, docs/netcdf.md).
-std::vector<Key<Config>> NetcdfKeys() {
-  const NetcdfSinkOptions d;
-  const formats::KeyRange positive{0, std::numeric_limits<double>::infinity(), true};
-  return {
-      Boolean<Config>(
-          "netcdf.enabled", [](auto& c) -> auto& { return c.netcdf.enabled; }, d.enabled,
-          "write every TENSOR frame to NetCDF-CF survey files"),
-      Text<Config>(
-          "netcdf.dir", [](auto& c) -> auto& { return c.netcdf.dir; }, d.dir, {},
-          "folder of the files (\"\": STATE_DIR/survey)"),
-      Number<Config>(
-          "netcdf.rotate_mb", [](auto& c) -> auto& { return c.netcdf.rotate_mb; },
-          d.rotate_mb, positive, "a new file beyond this size"),
-      Number<Config>(
-          "netcdf.flush_s", [](auto& c) -> auto& { return c.netcdf.flush_s; }, d.flush_s,
-          {0.05, 3600, false}, "written and synced this often: what a power cut loses"),
-  };
+// Every output row's keys (daemon/sink_table.h), bound into Config::sinks.
+std::vector<Key<Config>> SinkKeys() {
+  std::vector<Key<Config>> out;
+  for (const SinkRow& row : SinkRows())
+    for (Key<Config>& k : formats::LiftKeys<Config>(
+             row.keys(), [](auto& c) -> auto& { return c.sinks; }))
+      out.push_back(std::move(k));
+  return out;
 }
 
 // [targets]: the live target chain (locate/, docs/targets.md); a change restarts it.
@@ -652,13 +602,6 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
       Integer<Config>(
           "stream.client_queue", [](auto& c) -> auto& { return c.client_queue; }, 1024,
           {16, 1 << 20}, "lines per client before it loses frames"),
-      Text<Config>(
-          "stream.file", [](auto& c) -> auto& { return c.stream_file; }, "", {},
-          "a file sink of the same lines"),
-      Number<Config>(
-          "stream.file_rotate_mb",
-          [](auto& c) -> auto& { return c.stream_file_rotate_mb; }, 256, kPositive,
-          "renamed to FILE.<UTC> beyond this"),
       Integer<Config>(
           "stream.max_clients", [](auto& c) -> auto& { return c.max_clients; }, 64,
           {1, 4096}, "one more client is refused with an ERROR line"),
@@ -677,8 +620,7 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
           kPositive, ""),
   };
   for (Key<Config>& o : out) k.push_back(std::move(o));
-  for (Key<Config>& o : MqttKeys()) k.push_back(std::move(o));
-  for (Key<Config>& o : NetcdfKeys()) k.push_back(std::move(o));
+  for (Key<Config>& o : SinkKeys()) k.push_back(std::move(o));
   for (Key<Config>& o : TargetKeys()) k.push_back(std::move(o));
   return k;
 }
@@ -686,7 +628,12 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
 // The checks that need more than one key, once every key is read.
 void CheckTogether(const Config& c, formats::KeyReport* r) {
   std::string why;
-  if (c.mqtt.enabled && !c.mqtt.IsValid(&why)) r->Problem("mqtt.broker", why);
+  const SinkContext outputs{.state_dir = c.state_dir};
+  for (const SinkRow& row : SinkRows()) {
+    if (!row.enabled(c.sinks)) continue;
+    if (std::string w = row.check(c.sinks, outputs); !w.empty())
+      r->Problem(row.check_key, w);
+  }
   if ((c.adc_driver == "replay" || c.tmi_driver == "replay" ||
        c.platform_driver == "replay" || c.gnss_driver == "replay") &&
       c.replay_capture.empty())
@@ -730,7 +677,6 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
 
 // What the keys imply for other members.
 void Derive(Config* c) {
-  c->mqtt.state_dir = c->state_dir;
   c->rig.first_channel = c->adc.first_channel;
   c->rig.last_channel = c->adc.last_channel;
   c->rig.range_v = c->adc.range_v;
@@ -867,6 +813,23 @@ void ReadSimTargets(const toml::table& root, formats::KeyReport* r,
   }
 }
 
+// The keys with each section's together, in the order the sections first
+// appear: an output row's keys join their section ([stream] file).
+std::vector<Key<Config>> BySection(std::vector<Key<Config>> keys) {
+  std::vector<std::string> order;
+  for (const Key<Config>& k : keys) {
+    const std::string s = formats::KeySection(k.spec.name);
+    if (std::find(order.begin(), order.end(), s) == order.end()) order.push_back(s);
+  }
+  auto rank = [&](const Key<Config>& k) {
+    return std::find(order.begin(), order.end(), formats::KeySection(k.spec.name)) -
+           order.begin();
+  };
+  std::stable_sort(keys.begin(), keys.end(),
+                   [&](const auto& a, const auto& b) { return rank(a) < rank(b); });
+  return keys;
+}
+
 ConfigCheck Check(const std::string& text, const std::string& name, bool host) {
   ConfigCheck c;
   Result<toml::table> parsed = formats::ParseToml(text, name);
@@ -897,7 +860,7 @@ const formats::KeyTable<Config>& ConfigKeys() {
     std::vector<Key<Config>> keys = DaemonAndAdcKeys();
     for (auto* part : {&DeviceKeys, &TemperatureKeys, &GnssKeys, &SessionAndOutputKeys})
       for (Key<Config>& k : (*part)()) keys.push_back(std::move(k));
-    return formats::KeyTable<Config>(std::move(keys), {"sim.target"});
+    return formats::KeyTable<Config>(BySection(std::move(keys)), {"sim.target"});
   }();
   return table;
 }

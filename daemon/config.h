@@ -19,8 +19,7 @@
 #include "calib/calibrate.h"
 #include "common/result.h"
 #include "daemon/rig.h"
-#include "daemon/sinks/mqtt_sink.h"
-#include "daemon/sinks/netcdf_sink.h"
+#include "daemon/sink_table.h"
 #include "drivers/adc/adc.h"
 #include "drivers/gnss/gnss.h"
 #include "drivers/platform/platform.h"
@@ -75,13 +74,13 @@ struct Config {
   // [stream]
   std::string listen = "127.0.0.1:4850";
   double output_rate_hz = 10;
-  int client_queue = 1024;             // lines held per client before it loses frames
-  std::string stream_file;             // a file sink of the same lines ("" : none)
-  double stream_file_rotate_mb = 256;  // renamed to FILE.<UTC> beyond this
-  int max_clients = 64;                // stream clients at once; one more is refused
+  int client_queue = 1024;      // lines held per client before it loses frames
+  int max_clients = 64;         // stream clients at once; one more is refused
   int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
-  // [mqtt] (daemon/sinks/mqtt_sink.h); its state_dir is derived from [daemon].
-  MqttOptions mqtt;
+  // The outputs' options, one per row of daemon/sink_table.h, each read by its
+  // own keys: [stream] file (daemon/file_sink.h), [netcdf], [mqtt]
+  // (daemon/sinks/). Get<MqttOptions>("mqtt") and so on.
+  SinkOptionsSet sinks = SinkOptionsSet::Defaults();
   // [temperature] (docs/daemon.md#the-heads-temperatures): read into rig.temperature by
   // the reader, which keeps the lists as written here for the reload comparison.
   std::string temperature_source = "none";  // none | adc
@@ -100,8 +99,6 @@ struct Config {
   std::vector<sim::BuriedTarget> sim_targets;
   // [adc] sim_scenario: a scenario TOML the simulated card follows ("" : the paper's).
   std::string sim_scenario;
-  // [netcdf] (daemon/sinks/netcdf_sink.h); dir "" is STATE_DIR/survey.
-  NetcdfSinkOptions netcdf;
   // [targets] (locate/, docs/targets.md); baseline_m and noise_nT are the rig's
   // and the calibration's, set when the chain starts.
   bool targets_enabled = false;

@@ -8,7 +8,6 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "daemon/file_sink.h"
 #include "daemon/reload_plan.h"
 #include "daemon/time_status.h"
 #include "formats/atomic_file.h"
@@ -116,34 +115,18 @@ Status Daemon::OpenOutputs() {
   auto stream = std::make_unique<StreamSink>(std::move(*server));
   stream_ = stream.get();
   out_.Add(std::move(stream));
-  if (!cfg_.stream_file.empty())
-    out_.Add(std::make_unique<FileSink>(
-        FileSinkOptions{cfg_.stream_file, cfg_.stream_file_rotate_mb}));
-  if (cfg_.netcdf.enabled) {
-    if (Status s = OpenNetcdf(); !s) return s;
+  const SinkContext context{.state_dir = cfg_.state_dir,
+                            .config_path = config_path_,
+                            .rig_json = cfg_.rig.ToJson()};
+  for (const SinkRow& row : SinkRows()) {
+    if (!row.enabled(cfg_.sinks)) continue;
+    auto sink = row.open(cfg_.sinks, context);
+    if (!sink) return Error(sink.error());
+    out_.Add(std::move(*sink));
   }
-  if (cfg_.mqtt.enabled) {
-    auto mqtt = MqttSink::Start(cfg_.mqtt);
-    if (!mqtt) return Error(mqtt.error());
-    spdlog::info("mqtt: publishing to {} as {}", cfg_.mqtt.broker, cfg_.mqtt.rig_id);
-    out_.Add(std::move(*mqtt));
-  }
+  // What corrects the frames from here on, before the first of them.
+  out_.SetCalibration(proc_->calibration_id(), calibration_json_);
   for (const auto& s : out_.sinks()) board_.Watch(s.get());
-  return Status::Ok();
-}
-
-// The survey files: the rig and the config file's text in their attributes.
-Status Daemon::OpenNetcdf() {
-  NetcdfSinkOptions o = cfg_.netcdf;
-  if (o.dir.empty()) o.dir = (fs::path(cfg_.state_dir) / "survey").string();
-  o.rig_json = cfg_.rig.ToJson();
-  if (auto text = formats::ReadFile(config_path_)) o.config = *text;
-  auto sink = NetcdfSink::Start(o);
-  if (!sink) return Error(sink.error());
-  netcdf_ = sink->get();
-  netcdf_->SetCalibration(proc_->calibration_id(), calibration_json_);
-  spdlog::info("netcdf: survey files in {}", o.dir);
-  out_.Add(std::move(*sink));
   return Status::Ok();
 }
 
@@ -478,7 +461,7 @@ void Daemon::ApplyCalibration(const Config& c, bool announce) {
   proc_->SetCalibration(cal->cal, id);  // between two frames
   board_.SetCalibration(id);
   calibration_json_ = formats::FormatCalibrationJson(*cal);
-  if (netcdf_) netcdf_->SetCalibration(id, calibration_json_);  // before its frames
+  out_.SetCalibration(id, calibration_json_);  // before its frames
   if (cfg_.targets_enabled && !targets_) StartTargets(cal->cal);
   if (!announce) return;
   out_.Publish(LineClass::kCalibration, drivers::Timestamp::Now().utc_ns,

@@ -10,7 +10,8 @@
 //   rig::Processor codes -> nT -> calibration -> tensor
 //   rig::PositionTrack the receiver's recent fixes: each frame's position
 //   RotatingCapture the raw capture, rotated by size and age
-//   FanOut         the outputs (Sinks): the TCP stream, the file
+//   FanOut         the outputs (Sinks): the TCP stream, then every enabled row of
+//                  the output table (daemon/sink_table.h: file, NetCDF, MQTT)
 //   SessionManager the calibration session (SessionRunner)
 //   TargetFinder   the live target chain, in its own thread ([targets] enabled)
 // Threads and queues: docs/daemon.md. Signals only set flags that Step() reads.
@@ -79,7 +80,6 @@ class Daemon {
 
  private:
   Status OpenOutputs();
-  Status OpenNetcdf();
   void OpenCapture();
   void StartSession(const Config& c);
   bool DrainBlocks();
@@ -114,7 +114,6 @@ class Daemon {
   std::unique_ptr<RotatingCapture> capture_;
   FanOut out_;
   const StreamSink* stream_ = nullptr;  // in out_
-  NetcdfSink* netcdf_ = nullptr;        // in out_, when [netcdf] enabled
   std::string calibration_json_;        // of the calibration in force ("" : none)
   Mailbox mailbox_;
   RecordBox records_;  // the platform's, from the session thread

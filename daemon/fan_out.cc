@@ -13,4 +13,8 @@ void FanOut::Publish(LineClass cls, int64_t utc_ns, const std::string& json) {
   Publish(std::span<const Line>(&l, 1));
 }
 
+void FanOut::SetCalibration(const std::string& id, const std::string& json) {
+  for (const std::unique_ptr<Sink>& s : sinks_) s->SetCalibration(id, json);
+}
+
 }  // namespace tensorcal::daemon

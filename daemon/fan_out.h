@@ -23,6 +23,8 @@ class FanOut {
   void Add(std::unique_ptr<Sink> sink) { sinks_.push_back(std::move(sink)); }
   void Publish(std::span<const Line> lines);
   void Publish(LineClass cls, int64_t utc_ns, const std::string& json);
+  // Sink::SetCalibration of every output.
+  void SetCalibration(const std::string& id, const std::string& json);
   const std::vector<std::unique_ptr<Sink>>& sinks() const { return sinks_; }
 
  private:

@@ -6,11 +6,38 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 
 namespace tensorcal::daemon {
+
+std::vector<formats::Key<FileSinkOptions>> FileSinkKeys(const std::string& prefix) {
+  const FileSinkOptions d;
+  return {
+      formats::Text<FileSinkOptions>(
+          prefix + "file", [](auto& o) -> auto& { return o.path; }, d.path, {},
+          "a file sink of the same lines"),
+      formats::Number<FileSinkOptions>(
+          prefix + "file_rotate_mb", [](auto& o) -> auto& { return o.rotate_mb; },
+          d.rotate_mb, {0, std::numeric_limits<double>::infinity(), true},
+          "renamed to FILE.<UTC> beyond this"),
+  };
+}
+
+SinkRow FileSinkRow() {
+  return SinkRowOf<FileSinkOptions>({
+      .name = "file",
+      .section = "stream",
+      .keys = FileSinkKeys,
+      .enabled = [](const FileSinkOptions& o) { return !o.path.empty(); },
+      .open = [](const FileSinkOptions& o,
+                 const SinkContext&) -> Result<std::unique_ptr<Sink>> {
+        return std::unique_ptr<Sink>(std::make_unique<FileSink>(o));
+      },
+  });
+}
 
 bool FileSinkOptions::IsValid(std::string* error) const {
   if (path.empty() || !(rotate_mb > 0)) {

@@ -14,14 +14,20 @@
 
 #include "daemon/error_throttle.h"
 #include "daemon/sink.h"
+#include "daemon/sink_table.h"
+#include "formats/key_table.h"
 
 namespace tensorcal::daemon {
 
 struct FileSinkOptions {
-  std::string path;        // the file; appended to
-  double rotate_mb = 256;  // renamed beyond this size (MB, 1e6 bytes)
+  std::string path;        // [stream] file: the file, appended to ("" : none)
+  double rotate_mb = 256;  // [stream] file_rotate_mb: renamed beyond this (MB, 1e6 bytes)
   bool IsValid(std::string* error) const;
 };
+// Its keys, prefix + "file" and prefix + "file_rotate_mb".
+std::vector<formats::Key<FileSinkOptions>> FileSinkKeys(const std::string& prefix);
+// Its row of the output table (daemon/sink_table.h): "file", in [stream].
+SinkRow FileSinkRow();
 
 class FileSink final : public Sink {
  public:

@@ -1,8 +1,10 @@
 // One output of tensorcald (the TCP stream, the rotated file, MQTT, NetCDF): the
 // interface through which the output fan-out hands every stream line to it.
 //
-// A new output is one new file implementing Sink, plus its config table and its
-// test. Example, a sink that counts tensors:
+// A new output is one new file implementing Sink and declaring its row (its
+// [section], its keys and its factory: daemon/sink_table.h), that row in
+// SinkRows(), and its test; docs/extending.md, "Adding an output sink", works
+// one through. Example, a sink that counts tensors:
 //
 //   class CountingSink final : public Sink {
 //    public:
@@ -75,6 +77,14 @@ class Sink {
   virtual void Publish(std::span<const Line> lines) = 0;
   // Safe from any thread.
   virtual SinkHealth Health() const = 0;
+  // The calibration in force changed (and once after the sink is opened): its
+  // id and its JSON (calibration.json), "" before there is one. Called on the
+  // processing thread before any frame the calibration corrected is published,
+  // so a sink that keeps what corrected its data (NetCDF's attributes) can.
+  virtual void SetCalibration(const std::string& id, const std::string& json) {
+    (void)id;
+    (void)json;
+  }
 };
 
 }  // namespace tensorcal::daemon

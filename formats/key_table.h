@@ -242,4 +242,22 @@ Key<T> Choice(std::string name, F field, std::vector<std::pair<std::string, V>> 
           }};
 }
 
+// A component's keys, declared over its own options struct O, bound into a
+// larger target T through `part`, a generic lambda from T to its O: how a
+// component exports its keys once and every file that holds them reuses them.
+//
+//   std::vector<Key<Rig>> keys = LiftKeys<Rig>(
+//       GpsdKeys("gnss."), [](auto& rig) -> auto& { return rig.gpsd; });
+template <typename T, typename O, typename P>
+std::vector<Key<T>> LiftKeys(std::vector<Key<O>> keys, P part) {
+  std::vector<Key<T>> out;
+  for (Key<O>& k : keys) {
+    out.push_back(
+        {std::move(k.spec),
+         [get = std::move(k.get), part](const T& t) { return get(part(t)); },
+         [set = std::move(k.set), part](T* t, const KeyValue& v) { set(&part(*t), v); }});
+  }
+  return out;
+}
+
 }  // namespace tensorcal::formats

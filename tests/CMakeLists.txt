@@ -53,6 +53,10 @@ target_compile_definitions(daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorc
 target_compile_definitions(config_test PRIVATE TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TENSORCALD="$<TARGET_FILE:tensorcald>")
 add_dependencies(config_test tensorcald)
+# The output table with the example row of docs/extending.md linked in.
+add_executable(sink_table_test sink_table_test.cc extending/example_sink.cc)
+target_link_libraries(sink_table_test PRIVATE tensorcal_testing tensorcal_daemon)
+gtest_discover_tests(sink_table_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 # Through a real tensorcald on the simulated rig: session errors, reload key by key.
 foreach(name session reload)
   add_executable(${name}_test ${name}_test.cc)
@@ -84,7 +88,7 @@ target_compile_definitions(gnss_daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:te
 
 # The MQTT sink against a real mosquitto broker; one test keeps it away for 30 s.
 add_executable(mqtt_test mqtt_test.cc)
-target_link_libraries(mqtt_test PRIVATE tensorcal_testing tensorcal_mqtt tensorcal_rig)
+target_link_libraries(mqtt_test PRIVATE tensorcal_testing tensorcal_daemon tensorcal_rig)
 add_dependencies(mqtt_test tensorcal)
 gtest_discover_tests(mqtt_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS mqtt)
 # tensorcald publishing to a real broker.

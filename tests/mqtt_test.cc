@@ -14,6 +14,7 @@
 #include <set>
 
 #include "cli_runner.h"
+#include "daemon/config.h"
 #include "daemon/sinks/disk_queue.h"
 #include "daemon/sinks/mqtt_sink.h"
 #include "mosquitto_broker.h"
@@ -123,26 +124,38 @@ TEST(MqttOptions, RefusesPlaintextToARemoteHostAndNamesTheKeyAndLine) {
   auto a = daemon::ParseBroker("mqtts://[::1]");
   ASSERT_TRUE(a) << a.error();
   EXPECT_TRUE(a->tls && a->loopback() && a->port == 8883);
+}
 
-  const toml::table t = toml::parse(
+// [mqtt] is read by the daemon's key table, the one reader of the section: each
+// problem with its file, line and key; keepalive_s is no key of it.
+TEST(MqttOptions, TheDaemonsKeyTableReadsMqttAndNamesTheKeyAndLine) {
+  const daemon::ConfigCheck c = daemon::CheckConfigText(
       "[mqtt]\nenabled = true\nbroker = \"mqtt://10.0.0.2:1883\"\nqueue_mb = 8\n"
-      "rig_id = 3\nqueue_size = 1\n",
-      std::string_view("mqtt.toml"));
-  MqttOptions r;
-  std::vector<std::string> problems;
-  EXPECT_FALSE(
-      daemon::ReadMqttOptions(*t["mqtt"].as_table(), "mqtt.toml", &r, &problems));
-  EXPECT_THAT(problems, ::testing::UnorderedElementsAre(
-                            "mqtt.toml:5: mqtt.rig_id: wrong type",
-                            "mqtt.toml:6: mqtt.queue_size: unknown key"));
-  EXPECT_EQ(r.queue_mb, 8);
-  problems.clear();
-  const toml::table t2 =
-      toml::parse("[mqtt]\nenabled = true\nbroker = \"mqtt://10.0.0.2\"\n");
-  EXPECT_FALSE(daemon::ReadMqttOptions(*t2["mqtt"].as_table(), "f", &r, &problems));
-  ASSERT_EQ(problems.size(), 1u);
-  EXPECT_THAT(problems[0],
-              HasSubstr("f:1: mqtt: broker mqtt://10.0.0.2 is not on loopback"));
+      "rig_id = 3\nqueue_size = 1\nkeepalive_s = 30\n",
+      "mqtt.toml");
+  EXPECT_THAT(c.problems, ::testing::UnorderedElementsAre(
+                              "mqtt.toml:5: mqtt.rig_id: expected a string",
+                              "mqtt.toml:6: mqtt.queue_size: unknown key",
+                              "mqtt.toml:7: mqtt.keepalive_s: unknown key"));
+  const daemon::ConfigCheck good = daemon::CheckConfigText(
+      "[adc]\ndriver = \"sim\"\n[platform]\ndriver = \"sim\"\n"
+      "endpoint = \"tcp://127.0.0.1:0\"\n[tmi]\ndriver = \"sim\"\n"
+      "[mqtt]\nenabled = true\nqueue_mb = 8\nrig_id = \"rig-3\"\n",
+      "good.toml");
+  ASSERT_TRUE(good.ok()) << good.problems[0];
+  const auto& o = good.config.sinks.Get<MqttOptions>("mqtt");
+  EXPECT_TRUE(o.enabled);
+  EXPECT_EQ(o.queue_mb, 8);
+  EXPECT_EQ(o.rig_id, "rig-3");
+  EXPECT_EQ(o.keepalive_s, 30);  // the struct's, not a key
+  const daemon::ConfigCheck remote = daemon::CheckConfigText(
+      "[adc]\ndriver = \"sim\"\n[platform]\ndriver = \"sim\"\n"
+      "endpoint = \"tcp://127.0.0.1:0\"\n[tmi]\ndriver = \"sim\"\n"
+      "[mqtt]\nenabled = true\nbroker = \"mqtt://10.0.0.2\"\n",
+      "f");
+  ASSERT_EQ(remote.problems.size(), 1u);
+  EXPECT_THAT(remote.problems[0],
+              HasSubstr("f:10: mqtt.broker: broker mqtt://10.0.0.2 is not on loopback"));
 }
 
 TEST(DiskQueue, KeepsOrderAcrossSegmentsAndReopensAfterATornWrite) {

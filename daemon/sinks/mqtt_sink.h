@@ -49,8 +49,6 @@
 // Health() may be called from any thread.
 #pragma once
 
-#include <toml++/toml.h>
-
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -62,6 +60,8 @@
 
 #include "common/result.h"
 #include "daemon/sink.h"
+#include "daemon/sink_table.h"
+#include "formats/key_table.h"
 
 namespace tensorcal::daemon {
 
@@ -80,8 +80,11 @@ struct MqttOptions {
   // (mode 0600 or 0400); "" : no authentication.
   std::string credentials_file;
   bool allow_plaintext = false;  // allow mqtt:// to a host that is not loopback
-  int keepalive_s = 30;          // MQTT keepalive; a dead link is noticed in 1.5×
-  std::string state_dir = "/var/lib/tensorcal";  // the queue: STATE_DIR/mqtt-queue/
+  // The members below are no key of [mqtt] (MqttKeys): the daemon runs with
+  // these values; tests and benches set them.
+  int keepalive_s = 30;  // MQTT keepalive; a dead link is noticed in 1.5×
+  // The queue: STATE_DIR/mqtt-queue/ (the daemon's row sets [daemon] state_dir).
+  std::string state_dir = "/var/lib/tensorcal";
   double reconnect_min_s = 1;   // first retry delay; doubles per failure ...
   double reconnect_max_s = 60;  // ... up to this
   size_t memory_lines = 65536;  // lines held between Publish() and the disk queue
@@ -98,10 +101,12 @@ struct BrokerAddress {
 };
 Result<BrokerAddress> ParseBroker(const std::string& url);
 
-// Fills `o` from a [mqtt] table; every problem is "file:line: mqtt.key: what"
-// (unknown keys too). Returns true when there was none.
-bool ReadMqttOptions(const toml::table& mqtt, const std::string& file, MqttOptions* o,
-                     std::vector<std::string>* problems);
+// The keys of [mqtt], each prefix + its member's name, with MqttOptions'
+// defaults: the one reader of the section (its problems "file:line: mqtt.key: …").
+std::vector<formats::Key<MqttOptions>> MqttKeys(const std::string& prefix);
+// Its row of the output table (daemon/sink_table.h): "mqtt", in [mqtt]; the
+// config check reports IsValid's problem at mqtt.broker.
+SinkRow MqttSinkRow();
 
 // "user:password" from the first line of `path`, refused when group or others
 // may read the file (the message says how to fix it).

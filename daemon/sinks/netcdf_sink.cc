@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <ctime>
 #include <filesystem>
+#include <limits>
 
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
@@ -14,6 +15,55 @@
 namespace tensorcal::daemon {
 
 namespace fs = std::filesystem;
+
+std::vector<formats::Key<NetcdfSinkOptions>> NetcdfKeys(const std::string& prefix) {
+  using O = NetcdfSinkOptions;
+  const O d;
+  const formats::KeyRange positive{0, std::numeric_limits<double>::infinity(), true};
+  return {
+      formats::Boolean<O>(
+          prefix + "enabled", [](auto& o) -> auto& { return o.enabled; }, d.enabled,
+          "write every TENSOR frame to NetCDF-CF survey files"),
+      formats::Text<O>(
+          prefix + "dir", [](auto& o) -> auto& { return o.dir; }, d.dir, {},
+          "folder of the files (\"\": STATE_DIR/survey)"),
+      formats::Number<O>(
+          prefix + "rotate_mb", [](auto& o) -> auto& { return o.rotate_mb; }, d.rotate_mb,
+          positive, "a new file beyond this size"),
+      formats::Number<O>(
+          prefix + "flush_s", [](auto& o) -> auto& { return o.flush_s; }, d.flush_s,
+          {0.05, 3600, false}, "written and synced this often: what a power cut loses"),
+  };
+}
+
+namespace {
+
+// The survey files: the rig and the config file's text in their attributes.
+Result<std::unique_ptr<Sink>> OpenNetcdf(const NetcdfSinkOptions& options,
+                                         const SinkContext& c) {
+  NetcdfSinkOptions o = options;
+  if (o.dir.empty()) o.dir = (fs::path(c.state_dir) / "survey").string();
+  o.rig_json = c.rig_json;
+  if (!c.config_path.empty()) {
+    if (auto text = formats::ReadFile(c.config_path)) o.config = *text;
+  }
+  auto sink = NetcdfSink::Start(o);
+  if (!sink) return Error(sink.error());
+  spdlog::info("netcdf: survey files in {}", o.dir);
+  return std::unique_ptr<Sink>(std::move(*sink));
+}
+
+}  // namespace
+
+SinkRow NetcdfSinkRow() {
+  return SinkRowOf<NetcdfSinkOptions>({
+      .name = "netcdf",
+      .section = "netcdf",
+      .keys = NetcdfKeys,
+      .enabled = [](const NetcdfSinkOptions& o) { return o.enabled; },
+      .open = OpenNetcdf,
+  });
+}
 
 bool NetcdfSinkOptions::IsValid(std::string* error) const {
   if (dir.empty()) {

@@ -5,7 +5,7 @@
 //
 //   NetcdfSinkOptions o;            // enabled, dir, rotate_mb, flush_s
 //   o.dir = "/var/lib/tensorcal/survey";
-//   auto sink = NetcdfSink::Start(o);
+//   auto sink = NetcdfSink::Start(o);    // or, from the config, NetcdfSinkRow()
 //   (*sink)->SetCalibration(id, json);   // before frames carrying id arrive
 //   fan_out.Add(std::move(*sink));
 //
@@ -34,6 +34,8 @@
 
 #include "common/result.h"
 #include "daemon/sink.h"
+#include "daemon/sink_table.h"
+#include "formats/key_table.h"
 #include "formats/targets_file.h"
 #include "rig/netcdf_writer.h"
 
@@ -49,6 +51,12 @@ struct NetcdfSinkOptions {
   std::string config;             // the files' "config" attribute ("" : none)
   bool IsValid(std::string* error) const;
 };
+// Its keys: prefix + enabled, dir, rotate_mb, flush_s.
+std::vector<formats::Key<NetcdfSinkOptions>> NetcdfKeys(const std::string& prefix);
+// Its row of the output table (daemon/sink_table.h): "netcdf", in [netcdf]; the
+// factory puts the files in STATE_DIR/survey when dir is "" and gives them the
+// rig and the config file's text.
+SinkRow NetcdfSinkRow();
 
 class NetcdfSink final : public Sink {
  public:
@@ -60,7 +68,7 @@ class NetcdfSink final : public Sink {
   void Publish(std::span<const Line> lines) override;
   SinkHealth Health() const override;
   // The JSON of calibration `id`, for the files of frames that carry it.
-  void SetCalibration(const std::string& id, const std::string& json);
+  void SetCalibration(const std::string& id, const std::string& json) override;
   // The files created so far, the newest last (tests, the log).
   std::vector<std::string> files() const;
   // Frames written to files (buffered or flushed).
