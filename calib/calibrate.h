@@ -33,14 +33,22 @@
 
 namespace tensorcal::calib {
 
+// The built-in methods; each is a row of calib/method_table.h, which says what
+// it fits, and a method registered there has a value beyond these.
 // kJoint: the joint maximum-likelihood fit of joint.h, started from kArtificial.
-enum class Method { kArtificial, kVector, kTwoStep, kFirstOrder, kSingleSensor, kJoint };
-inline constexpr std::array<Method, 6> kAllMethods = {
-    Method::kJoint,   Method::kArtificial, Method::kVector,
-    Method::kTwoStep, Method::kFirstOrder, Method::kSingleSensor};
+enum class Method : int {
+  kArtificial,
+  kVector,
+  kTwoStep,
+  kFirstOrder,
+  kSingleSensor,
+  kJoint
+};
+// From the method table: every method in its order, the default first; the name
+// a method goes by (--method, calibration.json); how many postures it needs.
+std::vector<Method> AllMethods();
 std::string_view MethodName(Method m);
 std::optional<Method> ParseMethod(std::string_view name);
-// How many postures a method needs at the least.
 int MinPostures(Method m);
 
 // The method CalibrationOptions starts with, for the CLI and the daemon's sessions

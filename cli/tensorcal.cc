@@ -14,6 +14,8 @@
 #include <vector>
 
 #include "calib/calibrate.h"
+#include "calib/frame_alignment.h"
+#include "calib/method_table.h"
 #include "calib/metrics.h"
 #include "calib/sensor_fit.h"
 #include "calib/tensor.h"
@@ -321,31 +323,27 @@ int Apply(const std::string& cal_path, const std::string& postures,
 
 struct Row {
   std::string name;
-  std::array<calib::SensorParams, calib::kSensors> params;
+  calib::SensorSet params;
   bool has_params = true;
   bool identity = false;  // "before calibration": raw readings used as they are
   std::string note;
 };
 
-int Compare(const std::string& postures, const std::string& presets, double baseline,
-            bool robust) {
-  const formats::PostureFile pf = LoadPostures(postures);
-  std::optional<std::array<calib::SensorParams, calib::kSensors>> truth;
-  if (presets == "paper") {
-    truth = sim::PaperPresets();
-  } else if (!presets.empty()) {
-    truth = Need(formats::ReadScenarioToml(presets)).scenario.sensors;
-  }
+// Every method's row on the postures, the default method's first (the table's
+// order), and the postures the default method kept: faulty postures would
+// dominate every row's RMSE (the oracle's too), so all rows are scored on those.
+std::vector<Row> RunMethods(const calib::PostureSet& ps, double baseline, bool robust,
+                            calib::PostureSet* kept) {
   std::vector<Row> rows;
   std::vector<int> excluded;  // the default method's outliers
   rows.push_back({"Before calibration", {}, false, true, ""});
-  for (calib::Method m : calib::kAllMethods) {
+  for (calib::Method m : calib::AllMethods()) {
     calib::CalibrationOptions opt;
     opt.method = m;
     opt.baseline_m = baseline;
     opt.robust = robust;
     opt.covariance = false;
-    auto cal = calib::Calibrate(pf.postures, opt);
+    auto cal = calib::Calibrate(ps, opt);
     Row r{std::string(calib::MethodName(m)), {}, true, false, ""};
     if (!cal) {
       r.has_params = false;
@@ -354,29 +352,21 @@ int Compare(const std::string& postures, const std::string& presets, double base
       for (int n = 0; n < calib::kSensors; ++n) r.params[n] = cal->sensors[n].params;
       if (!cal->outliers.empty())
         r.note = std::to_string(cal->outliers.size()) + " outliers";
-      if (m == calib::Method::kArtificial) excluded = cal->outliers;
+      if (m == calib::DefaultMethod()) excluded = cal->outliers;
     }
     rows.push_back(r);
   }
-  if (truth) rows.push_back({"Oracle (presets)", *truth, true, false, ""});
-
-  // Faulty postures would dominate every row's RMSE (the oracle's too): score all
-  // rows on the postures the default method kept.
-  calib::PostureSet kept;
-  for (const calib::Posture& p : pf.postures) {
+  for (const calib::Posture& p : ps) {
     if (std::find(excluded.begin(), excluded.end(), p.id) == excluded.end()) {
-      kept.push_back(p);
+      kept->push_back(p);
     }
   }
-  std::printf("Posture set: %s (%zu postures), baseline %.3f m\n", postures.c_str(),
-              pf.postures.size(), baseline);
-  if (!excluded.empty()) {
-    std::printf(
-        "RMSEs over the %zu postures the default method kept (its %zu outliers are "
-        "left out of every row)\n",
-        kept.size(), excluded.size());
-  }
-  std::printf("\n");
+  return rows;
+}
+
+// Tables 1 and 2: each row's TMI and tensor RMSEs on the kept postures.
+void PrintRmseTables(const std::vector<Row>& rows, const calib::PostureSet& kept,
+                     double baseline) {
   std::printf(
       "Table 1. TMI RMSE (nT)\n\n| Method | Sensor 1 | Sensor 2 | Sensor 3 | Sensor 4 |\n"
       "|---|---:|---:|---:|---:|\n");
@@ -407,84 +397,83 @@ int Compare(const std::string& postures, const std::string& presets, double base
     for (double v : tensor[r]) std::printf(" %.4f |", v);
     std::printf("\n");
   }
+}
+
+// Table 3: the presets and the default method's estimates, parameter by parameter.
+void PrintParameterTable(const Row& main, const calib::SensorSet& truth) {
+  std::printf(
+      "\nTable 3. Preset and estimated parameters (angles in °, biases in nT); "
+      "PMEA %%\n\n| Parameter | Preset 1 | Preset 2 | Preset 3 | Preset 4 |");
+  std::printf(
+      " %s 1 | %s 2 | %s 3 | %s 4 | PMEA "
+      "|\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+      main.name.c_str(), main.name.c_str(), main.name.c_str(), main.name.c_str());
+  for (int j = 0; j < calib::kSensorParams; ++j) {
+    const double u = calib::IsAngleParam(j) ? 1 / calib::kDeg : 1;
+    std::printf("| %s |", calib::kParamNames[j]);
+    double pmea = 100;
+    for (int n = 0; n < 4; ++n) std::printf(" %.4f |", truth[n].ToArray()[j] * u);
+    for (int n = 0; n < 4; ++n) {
+      const double e = main.params[n].ToArray()[j], p = truth[n].ToArray()[j];
+      std::printf(" %.4f |", e * u);
+      pmea = std::min(pmea, calib::PmeaTerm(e, p));
+    }
+    std::printf(" %.2f |\n", main.has_params ? pmea : NAN);
+  }
+}
+
+// PMEA by method, with and without the output frame's rotation (calib/frame_alignment.h).
+void PrintAccuracyTable(const std::vector<Row>& rows, const calib::SensorSet& truth) {
+  std::printf(
+      "\nPMEA by method (%%): all 48 parameters; all 48 after removing the one "
+      "rotation "
+      "between the method's output frame and P (a scalar reference cannot observe it); "
+      "the "
+      "36 intrinsic ones (θ, φ, ψ, c, i); and the relative misalignment between "
+      "sensors, "
+      "worst pair (°)\n\n| Method | PMEA 48 | PMEA 48 frame-aligned | PMEA 36 | "
+      "Relative "
+      "misalignment error (°) | Note |\n|---|---:|---:|---:|---:|---|\n");
+  for (size_t r = 1; r < rows.size(); ++r) {
+    const Row& row = rows[r];
+    if (!row.has_params) {
+      std::printf("| %s | | | | | %s |\n", row.name.c_str(), row.note.c_str());
+      continue;
+    }
+    const calib::ParameterAccuracy a = calib::CompareParameters(row.params, truth);
+    std::printf("| %s | %.3f | %.3f | %.3f | %.5f | %s |\n", row.name.c_str(), a.pmea_all,
+                a.pmea_aligned, a.pmea_intrinsic, a.relative_misalignment_deg,
+                row.note.c_str());
+  }
+}
+
+int Compare(const std::string& postures, const std::string& presets, double baseline,
+            bool robust) {
+  const formats::PostureFile pf = LoadPostures(postures);
+  std::optional<calib::SensorSet> truth;
+  if (presets == "paper") {
+    truth = sim::PaperPresets();
+  } else if (!presets.empty()) {
+    truth = Need(formats::ReadScenarioToml(presets)).scenario.sensors;
+  }
+  calib::PostureSet kept;
+  std::vector<Row> rows = RunMethods(pf.postures, baseline, robust, &kept);
+  if (truth) rows.push_back({"Oracle (presets)", *truth, true, false, ""});
+  const size_t excluded = pf.postures.size() - kept.size();
+  std::printf("Posture set: %s (%zu postures), baseline %.3f m\n", postures.c_str(),
+              pf.postures.size(), baseline);
+  if (excluded) {
+    std::printf(
+        "RMSEs over the %zu postures the default method kept (its %zu outliers are "
+        "left out of every row)\n",
+        kept.size(), excluded);
+  }
+  std::printf("\n");
+  PrintRmseTables(rows, kept, baseline);
   if (truth) {
-    // Misalignment from a scalar reference is relative to that reference's frame,
-    // a fixed rotation U away from P; removing the best U shows what is estimable.
-    std::printf(
-        "\nTable 3. Preset and estimated parameters (angles in °, biases in nT); "
-        "PMEA %%\n\n| Parameter | Preset 1 | Preset 2 | Preset 3 | Preset 4 |");
-    const Row& main = rows[1];
-    std::printf(
-        " %s 1 | %s 2 | %s 3 | %s 4 | PMEA "
-        "|\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
-        main.name.c_str(), main.name.c_str(), main.name.c_str(), main.name.c_str());
-    for (int j = 0; j < calib::kSensorParams; ++j) {
-      const double u = calib::IsAngleParam(j) ? 1 / calib::kDeg : 1;
-      std::printf("| %s |", calib::kParamNames[j]);
-      double pmea = 100;
-      for (int n = 0; n < 4; ++n) std::printf(" %.4f |", (*truth)[n].ToArray()[j] * u);
-      for (int n = 0; n < 4; ++n) {
-        const double e = main.params[n].ToArray()[j], p = (*truth)[n].ToArray()[j];
-        std::printf(" %.4f |", e * u);
-        pmea = std::min(pmea, calib::PmeaTerm(e, p));
-      }
-      std::printf(" %.2f |\n", main.has_params ? pmea : NAN);
-    }
-    std::printf(
-        "\nPMEA by method (%%): all 48 parameters; all 48 after removing the one "
-        "rotation "
-        "between the method's output frame and P (a scalar reference cannot observe it); "
-        "the "
-        "36 intrinsic ones (θ, φ, ψ, c, i); and the relative misalignment between "
-        "sensors, "
-        "worst pair (°)\n\n| Method | PMEA 48 | PMEA 48 frame-aligned | PMEA 36 | "
-        "Relative "
-        "misalignment error (°) | Note |\n|---|---:|---:|---:|---:|---|\n");
-    for (size_t r = 1; r < rows.size(); ++r) {
-      const Row& row = rows[r];
-      if (!row.has_params) {
-        std::printf("| %s | | | | | %s |\n", row.name.c_str(), row.note.c_str());
-        continue;
-      }
-      double all = 100, aligned = 100, intr = 100, rel = 0;
-      // U = argmax Σ tr(T_nᵀ·U·T̂_n): the frame rotation, by orthogonal Procrustes.
-      std::vector<calib::Vec3> from, to;
-      for (int n = 0; n < 4; ++n) {
-        const calib::Mat3 te = calib::Misalignment(row.params[n]);
-        const calib::Mat3 tt = calib::Misalignment((*truth)[n]);
-        for (int a = 0; a < 3; ++a) {
-          from.push_back(te.col(a));
-          to.push_back(tt.col(a));
-        }
-      }
-      const calib::Mat3 u = calib::FitRotation(from, to, {});
-      for (int n = 0; n < 4; ++n) {
-        calib::SensorParams al = row.params[n];
-        const calib::Vec3 ang = calib::AttitudeAngles(u * calib::Misalignment(al));
-        al.alpha = ang.x();
-        al.beta = ang.y();
-        al.gamma = ang.z();
-        aligned =
-            std::min(aligned, calib::MinPmea(al.ToArray(), (*truth)[n].ToArray()).value);
-      }
-      for (int n = 0; n < 4; ++n) {
-        const auto e = row.params[n].ToArray(), p = (*truth)[n].ToArray();
-        for (int j = 0; j < 12; ++j) {
-          const double t = calib::PmeaTerm(e[j], p[j]);
-          all = std::min(all, t);
-          if (j < 9) intr = std::min(intr, t);
-        }
-        for (int m = 0; m < 4; ++m) {
-          const calib::Mat3 est = calib::Misalignment(row.params[n]).transpose() *
-                                  calib::Misalignment(row.params[m]);
-          const calib::Mat3 tru = calib::Misalignment((*truth)[n]).transpose() *
-                                  calib::Misalignment((*truth)[m]);
-          rel = std::max(rel, calib::RotationAngle(est, tru) / calib::kDeg);
-        }
-      }
-      std::printf("| %s | %.3f | %.3f | %.3f | %.5f | %s |\n", row.name.c_str(), all,
-                  aligned, intr, rel, row.note.c_str());
-    }
+    // rows[1]: the default method's (the table lists it first).
+    PrintParameterTable(rows[1], *truth);
+    PrintAccuracyTable(rows, *truth);
   }
   return 0;
 }
@@ -565,9 +554,7 @@ int main(int argc, char** argv) {
                    "(2000017: file 2, posture 17)")
       ->required();
   cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
-  cal_cmd
-      ->add_option("--method", ca.method,
-                   "joint | artificial | vector | two-step | first-order | single-sensor")
+  cal_cmd->add_option("--method", ca.method, calib::MethodNames(" | "))
       ->capture_default_str();
   cal_cmd->add_option("--baseline", ca.baseline, "baseline d, m")->capture_default_str();
   cal_cmd->add_option("--gates", ca.gates, "TOML with a [quality] table of gates");

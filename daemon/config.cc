@@ -15,6 +15,7 @@
 #include <set>
 #include <type_traits>
 
+#include "calib/method_table.h"
 #include "drivers/modbus_endpoint.h"
 #include "drivers/registry.h"
 #include "drivers/tmi/line_parser.h"
@@ -547,9 +548,8 @@ std::vector<Key<Config>> TargetKeys() {
 std::vector<Key<Config>> SessionAndOutputKeys() {
   const Reload kSession = Reload::kNextSession;
   std::vector<std::pair<std::string, calib::Method>> methods;
-  for (const char* m :
-       {"joint", "artificial", "vector", "two-step", "first-order", "single-sensor"})
-    methods.emplace_back(m, *calib::ParseMethod(m));
+  for (const calib::MethodRow& m : calib::Methods())  // calib/method_table.h
+    methods.emplace_back(m.name, m.method);
   std::vector<Key<Config>> k = {
       Number<Config>(
           "sampler.window_s", [](auto& c) -> auto& { return c.window_s; }, 2.0,
@@ -580,7 +580,7 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
       CombineKey(),
       Choice<Config>(
           "calibration.method", [](auto& c) -> auto& { return c.calibration.method; },
-          methods, "joint", "", kSession),
+          methods, std::string(calib::MethodName(calib::DefaultMethod())), "", kSession),
       Boolean<Config>(
           "calibration.robust", [](auto& c) -> auto& { return c.calibration.robust; },
           true, "find and exclude outlier postures", kSession),

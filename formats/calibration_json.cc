@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
-#include "calib/method_traits.h"
+#include "calib/method_table.h"
 #include "formats/atomic_file.h"
 
 namespace tensorcal::formats {
@@ -198,7 +198,7 @@ std::string FormatCalibrationJson(const CalibrationFile& file) {
   j["layout"] = c.layout;
   j["baseline_m"] = c.baseline_m;
   j["postures"] = c.postures;
-  j["frame"] = std::string(calib::Traits(c.method).frame);
+  j["frame"] = std::string(calib::RowOf(c.method).frame);
   if (c.reference) {
     const calib::SensorParams& p = c.reference->params;
     j["reference"] = ParamsJson(p.ToArray(), 9);

@@ -12,8 +12,8 @@
 
 namespace tensorcal::formats {
 
-// The ten gates under `prefix` ("quality."), bound through `gates`, a generic
-// lambda from the target to its calib::QualityGates.
+// Every gate of calib::QualityGates, one row each, under `prefix` ("quality."),
+// bound through `gates`, a generic lambda from the target to its QualityGates.
 template <typename T, typename G>
 std::vector<Key<T>> GateKeys(const std::string& prefix, G gates) {
   const calib::QualityGates d;

@@ -13,7 +13,7 @@
 #include <sstream>
 
 #include "calib/calibrate.h"
-#include "calib/method_traits.h"
+#include "calib/method_table.h"
 #include "calib/tensor.h"
 #include "formats/atomic_file.h"
 #include "report/gnuplot.h"
@@ -129,7 +129,7 @@ Series Compute(const ReportInputs& in) {
 }
 
 std::string ReferenceName(const calib::Calibration& c) {
-  return std::string(calib::Traits(c.method).reference_name);
+  return std::string(calib::RowOf(c.method).reference_name);
 }
 
 const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c",

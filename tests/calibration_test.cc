@@ -5,6 +5,8 @@
 #include <algorithm>
 
 #include "calib/calibrate.h"
+#include "calib/frame_alignment.h"
+#include "calib/method_table.h"
 #include "sim/scenario.h"
 
 namespace tensorcal::calib {
@@ -129,8 +131,59 @@ TEST(Calibration, TooFewPosturesIsAnError) {
 }
 
 TEST(Calibration, MethodNamesRoundTrip) {
-  for (Method m : kAllMethods) EXPECT_EQ(ParseMethod(MethodName(m)), m);
+  for (Method m : AllMethods()) EXPECT_EQ(ParseMethod(MethodName(m)), m);
   EXPECT_FALSE(ParseMethod("magic"));
+}
+
+// Every method's facts come from its row: the name parses back to it, the row
+// names a fit, and the daemon's and the CLI's allowed values list every name.
+TEST(Calibration, EveryMethodHasOneRowWithAFit) {
+  const std::string names = MethodNames(" | ");
+  for (const MethodRow& row : Methods()) {
+    EXPECT_EQ(ParseMethod(row.name), row.method) << row.name;
+    EXPECT_EQ(&RowOf(row.method), &row) << row.name;
+    EXPECT_NE(row.fit, nullptr) << row.name;
+    EXPECT_GT(row.min_postures, 0) << row.name;
+    EXPECT_THAT(names, HasSubstr(std::string(row.name)));
+  }
+  EXPECT_EQ(Methods().front().method, DefaultMethod());
+}
+
+// A known rotation of the output frame: estimates whose misalignments are those
+// of the truth seen from a frame rotated by U give U back, and once it is taken
+// out they match the truth; the relative misalignment never depended on it.
+TEST(FrameAlignment, RecoversAKnownFrameRotation) {
+  SensorSet truth;
+  for (int n = 0; n < kSensors; ++n) {
+    truth[n].theta = (0.3 + n) * kDeg;
+    truth[n].phi = -0.4 * kDeg;
+    truth[n].psi = 0.2 * (n + 1) * kDeg;
+    truth[n].c = Vec3(1.01, 0.99, 1.02);
+    truth[n].i = Vec3(10.0 * (n + 1), -5, 7);
+    truth[n].alpha = (1 + 0.5 * n) * kDeg;
+    truth[n].beta = (-0.7 + 0.2 * n) * kDeg;
+    truth[n].gamma = (2.5 - n) * kDeg;
+  }
+  const Mat3 u = AttitudeMatrix(3 * kDeg, -2 * kDeg, 25 * kDeg);
+  SensorSet estimated = truth;
+  for (int n = 0; n < kSensors; ++n) {
+    const Vec3 a = AttitudeAngles(u.transpose() * Misalignment(truth[n]));
+    estimated[n].alpha = a.x();
+    estimated[n].beta = a.y();
+    estimated[n].gamma = a.z();
+  }
+  const Mat3 found = FrameRotation(estimated, truth);
+  EXPECT_LT(RotationAngle(found, u), 1e-9);
+  const SensorSet aligned = AlignFrame(estimated, found);
+  for (int n = 0; n < kSensors; ++n) {
+    EXPECT_NEAR(aligned[n].alpha, truth[n].alpha, 1e-9);
+    EXPECT_NEAR(aligned[n].gamma, truth[n].gamma, 1e-9);
+  }
+  const ParameterAccuracy a = CompareParameters(estimated, truth);
+  EXPECT_NEAR(a.pmea_aligned, 100, 1e-6);
+  EXPECT_NEAR(a.pmea_intrinsic, 100, 1e-9);
+  EXPECT_LT(a.pmea_all, 50);  // the 25° yaw swamps every misalignment angle
+  EXPECT_LT(a.relative_misalignment_deg, 1e-6);
 }
 
 TEST(Tensor, LinearGradientIsRecoveredExactly) {

@@ -127,7 +127,7 @@ TEST(Degenerate, EveryMethodGivesAFailingVerdictWithReasonsNeverAnError) {
   std::vector<std::string> broken;  // every calibration that breaks the property
   for (uint64_t seed = 1; seed <= kCases; ++seed) {
     const Degenerate d = Draw(seed);
-    for (Method m : kAllMethods) {
+    for (Method m : AllMethods()) {
       // Two circles of field directions do determine an affine fit against given
       // vectors: two axes are poor postures only for the methods that calibrate
       // against the total field.

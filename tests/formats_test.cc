@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <regex>
 
-#include "calib/method_traits.h"
+#include "calib/method_table.h"
 #include "formats/atomic_file.h"
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
@@ -132,8 +132,8 @@ TEST(CalibrationJson, EveryMethodNamesTheFrameOfItsOutput) {
       {calib::Method::kSingleSensor, "sensor-1"},
       {calib::Method::kJoint, "artificial-reference"}};
   calib::Calibration c = SomeCalibration();
-  for (calib::Method m : calib::kAllMethods) {
-    EXPECT_EQ(calib::Traits(m).method, m) << calib::MethodName(m);
+  for (calib::Method m : calib::AllMethods()) {
+    EXPECT_EQ(calib::RowOf(m).method, m) << calib::MethodName(m);
     c.method = m;
     const nlohmann::json j =
         nlohmann::json::parse(FormatCalibrationJson({c, "2026-12-13T00:00:00Z", ""}));
