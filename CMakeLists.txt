@@ -50,6 +50,7 @@ add_subdirectory(drivers)
 add_subdirectory(rig)
 add_subdirectory(capture)
 add_subdirectory(daemon)
+add_subdirectory(console)  # tensorcal console, the web page (docs/console.md)
 add_subdirectory(cli)
 add_subdirectory(systemd)
 add_subdirectory(packaging)  # man pages, docs, the Debian package

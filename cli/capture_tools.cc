@@ -21,6 +21,7 @@
 
 #include "capture/capture.h"
 #include "capture/replay.h"
+#include "cli/console_tool.h"
 #include "cli/record_survey.h"
 #include "daemon/sinks/mqtt_sink.h"
 #include "drivers/adc/sim_adc.h"
@@ -226,7 +227,11 @@ class LineViewer {
 // from its topics tensorcal/ID/# (retained ones first: its last status,
 // session, calibration and whether it is online).
 int RunStreamMqtt() {
-  const std::string url = (g_str.ca_file.empty() ? "mqtt://" : "mqtts://") + g_str.mqtt;
+  // HOST:PORT, or a whole broker URL as [mqtt] broker takes it.
+  const std::string url =
+      g_str.mqtt.find("://") != std::string::npos
+          ? g_str.mqtt
+          : (g_str.ca_file.empty() ? "mqtt://" : "mqtts://") + g_str.mqtt;
   auto addr = daemon::ParseBroker(url);
   if (!addr || g_str.rig.empty()) {
     std::cerr << "tensorcal stream: " << (addr ? "--mqtt needs --rig ID" : addr.error())
@@ -567,6 +572,7 @@ int RunReplay() {
 }  // namespace
 
 void AddCaptureTools(CLI::App& app) {
+  AddConsoleTool(app);  // the stream's other viewer: the web page
   g_str_cmd = app.add_subcommand("stream", "connect to tensorcald's stream and show it");
   g_str_cmd->add_option("--connect", g_str.connect, "ADDRESS:PORT")
       ->capture_default_str();
@@ -624,6 +630,7 @@ void AddCaptureTools(CLI::App& app) {
 }
 
 int RunCaptureTools() {
+  if (const int code = RunConsoleTool(); code >= 0) return code;
   if (g_str_cmd && *g_str_cmd) return RunStream();
   if (g_rec_cmd && *g_rec_cmd) return RunRecordSim();
   if (g_rep_cmd && *g_rep_cmd) return RunReplay();

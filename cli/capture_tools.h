@@ -1,5 +1,6 @@
 // Capture tools: `tensorcal record-sim` (a capture of the simulated rig) and
-// `tensorcal replay` (the processing path over a capture).
+// `tensorcal replay` (the processing path over a capture); the stream's viewers,
+// `tensorcal stream` and `tensorcal console` (cli/console_tool.h).
 #pragma once
 
 #include <CLI/CLI.hpp>

@@ -23,6 +23,8 @@ packages=(
   gdal-bin
   # the report, and its screenshot test
   gnuplot-nox fonts-dejavu-core chromium
+  # the operator's web console (tensorcal console; docs/console.md) and its tests
+  libcpp-httplib-dev
   # the Python client and its tests (and its wheel, which the Debian package holds)
   python3-pytest python3-numpy python3-pandas python3-netcdf4 python3-pip python3-setuptools
   python3-wheel

@@ -57,6 +57,10 @@ add_dependencies(config_test tensorcald)
 add_executable(sink_table_test sink_table_test.cc extending/example_sink.cc)
 target_link_libraries(sink_table_test PRIVATE tensorcal_testing tensorcal_daemon)
 gtest_discover_tests(sink_table_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+# The method table with the example row of docs/extending.md linked in.
+add_executable(method_table_test method_table_test.cc extending/example_method.cc)
+target_link_libraries(method_table_test PRIVATE tensorcal_testing)
+gtest_discover_tests(method_table_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 # Through a real tensorcald on the simulated rig: session errors, reload key by key.
 foreach(name session reload)
   add_executable(${name}_test ${name}_test.cc)
@@ -204,3 +208,13 @@ add_dependencies(targets_daemon_test tensorcald tensorcal)
 target_compile_definitions(targets_daemon_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>")
 gtest_discover_tests(targets_daemon_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300
   LABELS targets)
+# The operator's console: a forked tensorcald, the console's process, headless
+# Chromium, real HTTP requests and a real broker (docs/console.md).
+add_executable(console_test console_test.cc)
+target_link_libraries(console_test PRIVATE tensorcal_testing tensorcal_mqtt PkgConfig::HTTPLIB
+  PNG::PNG)
+add_dependencies(console_test tensorcald tensorcal)
+target_compile_definitions(console_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
+  TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(console_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
+  LABELS console)
