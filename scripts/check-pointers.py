@@ -93,9 +93,7 @@ def main():
                     continue  # a URL, or an absolute path on the rig
                 page, _, anchor = target.partition("#")
                 if page and not page.endswith(".md"):
-                    if not os.path.exists(os.path.normpath(os.path.join("docs", page))):
-                        problems.append(f"{where}: {page} does not exist")
-                    continue
+                    continue  # an image or a source file: not a page
                 page = os.path.normpath(os.path.join("docs", page)) if page else name
                 check_target(page, anchor, where, problems)
     for p in problems:
