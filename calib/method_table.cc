@@ -14,8 +14,9 @@ namespace {
 using enum ReferenceSource;
 using enum TemperatureFit;
 
-// The default method first: `compare` lists the methods in this order.
-const MethodRow kBuiltIn[] = {
+// The default method first: `compare` lists the methods in this order. constexpr:
+// initialised before any RegisterMethod runs, whatever the order of the files.
+constexpr MethodRow kBuiltIn[] = {
     {Method::kJoint, "joint", 10,
      "the 48 parameters with the site gradient and each sensor's noise, by maximum "
      "likelihood from artificial's solution",

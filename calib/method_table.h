@@ -50,15 +50,15 @@ enum class TemperatureFit {
 using MethodFitFunction = Status(const MethodInput& in, Calibration* cal, CoreFit* out);
 
 struct MethodRow {
-  Method method;                    // RegisterMethod assigns it for a new row
-  std::string_view name;            // --method, calibration.json "method"
-  int min_postures;                 // fewer is an error, not a calibration
-  std::string_view fits;            // what it fits, in words (--help)
-  std::string_view frame;           // calibration.json "frame"
-  std::string_view reference_name;  // the output frame, in words (the report)
-  ReferenceSource reference;        // what the report compares with
-  TemperatureFit temperature;       // what a temperature model fits with it
-  MethodFitFunction* fit;           // calib/methods/<name>.cc
+  Method method = Method::kArtificial;  // RegisterMethod assigns a new row's
+  std::string_view name;                // --method, calibration.json "method"
+  int min_postures;                     // fewer is an error, not a calibration
+  std::string_view fits;                // what it fits, in words (--method's help)
+  std::string_view frame;               // calibration.json "frame"
+  std::string_view reference_name;      // the output frame, in words (the report)
+  ReferenceSource reference;            // what the report compares with
+  TemperatureFit temperature;           // what a temperature model fits with it
+  MethodFitFunction* fit;               // calib/methods/<name>.cc
 };
 
 // Every method, the built-in ones in the order `--help` and `compare` list them

@@ -57,6 +57,10 @@ add_dependencies(config_test tensorcald)
 add_executable(sink_table_test sink_table_test.cc extending/example_sink.cc)
 target_link_libraries(sink_table_test PRIVATE tensorcal_testing tensorcal_daemon)
 gtest_discover_tests(sink_table_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+# The method table with the example row of docs/extending.md linked in.
+add_executable(method_table_test method_table_test.cc extending/example_method.cc)
+target_link_libraries(method_table_test PRIVATE tensorcal_testing)
+gtest_discover_tests(method_table_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 # Through a real tensorcald on the simulated rig: session errors, reload key by key.
 foreach(name session reload)
   add_executable(${name}_test ${name}_test.cc)
