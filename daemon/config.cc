@@ -609,6 +609,10 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
           "stream.accept_backoff_ms",
           [](auto& c) -> auto& { return c.accept_backoff_ms; }, 500, {1, 60000},
           "out of file descriptors: stop accepting this long"),
+      Text<Config>(
+          "stream.control_token_file",
+          [](auto& c) -> auto& { return c.control_token_file; }, "", {},
+          "a token file (mode 0600): accept the start_session command with it"),
       Boolean<Config>(
           "capture.enabled", [](auto& c) -> auto& { return c.capture; }, true,
           "record what the devices said"),
