@@ -51,11 +51,14 @@ struct SimTmiArgs {
 } g_sim;
 CLI::App* g_sim_cmd = nullptr;
 
+// The card's defaults are AdcOptions' (drivers/adc/adc.h), as the daemon's.
+const drivers::adc::AdcOptions kAdcDefaults;
 struct AdcArgs {
-  std::string driver = "usb", vid = "3063", pid = "2852", serial, capture;
-  int first = 0, last = 11;
-  double range = 10, seconds = 2;
-  unsigned rate = 1000;
+  std::string driver = "usb", vid = drivers::adc::UsbIdText(kAdcDefaults.vid),
+              pid = drivers::adc::UsbIdText(kAdcDefaults.pid), serial, capture;
+  int first = kAdcDefaults.first_channel, last = kAdcDefaults.last_channel;
+  double range = kAdcDefaults.range_v, seconds = 2;
+  unsigned rate = kAdcDefaults.rate_hz;
 } g_adc;
 CLI::App* g_adc_cmd = nullptr;
 

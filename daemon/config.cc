@@ -118,29 +118,6 @@ Key<Config> CombineKey() {
   return k;
 }
 
-std::string CheckHex16(const std::string& s) {
-  if (s.size() != 4 || s.find_first_not_of("0123456789abcdefABCDEF") != std::string::npos)
-    return "expected 4 hex digits, as lsusb shows";
-  return "";
-}
-
-template <typename F>
-Key<Config> Hex16(std::string name, F field, std::string def, std::string comment) {
-  Key<Config> k = Text<Config>(
-      std::move(name), [](auto& c) -> auto& { return c.session; }, std::move(def), {},
-      std::move(comment), Reload::kReopen);
-  k.spec.check = [](const KeyValue& v) { return CheckHex16(std::get<std::string>(v)); };
-  k.get = [field](const Config& c) {
-    char b[8];
-    std::snprintf(b, sizeof b, "%04x", static_cast<unsigned>(field(c)));
-    return KeyValue(std::string(b));
-  };
-  k.set = [field](Config* c, const KeyValue& v) {
-    field(*c) = static_cast<uint16_t>(std::stoul(std::get<std::string>(v), nullptr, 16));
-  };
-  return k;
-}
-
 // A string with a check of its own.
 Key<Config> Checked(Key<Config> k, std::string (*check)(const std::string&)) {
   k.spec.check = [check](const KeyValue& v) { return check(std::get<std::string>(v)); };
@@ -213,7 +190,7 @@ Key<Config> DriverKey(std::string name, drivers::Kind kind, F field, std::string
 }
 
 std::vector<Key<Config>> DaemonAndAdcKeys() {
-  return {
+  std::vector<Key<Config>> k = {
       Checked(Text<Config>(
                   "daemon.state_dir", [](auto& c) -> auto& { return c.state_dir; },
                   "/var/lib/tensorcal", {}, "sessions/, calibrations/, captures/"),
@@ -229,31 +206,12 @@ std::vector<Key<Config>> DaemonAndAdcKeys() {
           "adc.driver", drivers::Kind::kAdc,
           [](auto& c) -> auto& { return c.adc_driver; }, "usb", "usb | sim | replay",
           Reload::kReopen),
-      Hex16(
-          "adc.vid", [](auto& c) -> auto& { return c.adc.vid; }, "3063", "from lsusb"),
-      Hex16(
-          "adc.pid", [](auto& c) -> auto& { return c.adc.pid; }, "2852", ""),
-      Text<Config>(
-          "adc.serial", [](auto& c) -> auto& { return c.adc.serial; }, "", {},
-          "empty: the first card with VID:PID", Reload::kReopen),
-      Integer<Config>(
-          "adc.first_channel", [](auto& c) -> auto& { return c.adc.first_channel; }, 0,
-          {0, 15}, "", Reload::kReopen),
-      Integer<Config>(
-          "adc.last_channel", [](auto& c) -> auto& { return c.adc.last_channel; }, 11,
-          {0, 15}, "", Reload::kReopen),
-      Number<Config>(
-          "adc.range_v", [](auto& c) -> auto& { return c.adc.range_v; }, 10, kPositive,
-          "10, 5 or 2.5", Reload::kReopen),
-      Integer<Config>(
-          "adc.rate_hz", [](auto& c) -> auto& { return c.adc.rate_hz; }, 1000,
-          {1, 250000}, "frames per second", Reload::kReopen),
-      Integer<Config>(
-          "adc.transfers", [](auto& c) -> auto& { return c.adc.transfers; }, 4, {1, 64},
-          "bulk transfers in flight", Reload::kReopen),
-      Number<Config>(
-          "adc.transfer_ms", [](auto& c) -> auto& { return c.adc.transfer_ms; }, 10,
-          {0, 1000, true}, "data per transfer", Reload::kReopen),
+  };
+  // The card's own keys (drivers/adc/adc.h), then the rig's channel map.
+  for (Key<Config>& a : formats::LiftKeys<Config>(
+           drivers::adc::AdcKeys("adc."), [](auto& c) -> auto& { return c.adc; }))
+    k.push_back(std::move(a));
+  std::vector<Key<Config>> rest = {
       ChannelOf(),
       NtPerV(),
       Text<Config>(
@@ -271,6 +229,8 @@ std::vector<Key<Config>> DaemonAndAdcKeys() {
           "sim: a scenario TOML (presets, noise, temperature); \"\": the paper's",
           Reload::kReopen),
   };
+  for (Key<Config>& r : rest) k.push_back(std::move(r));
+  return k;
 }
 
 // A list of whole numbers or numbers of any length (`check` bounds it).
@@ -629,6 +589,28 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
   return k;
 }
 
+// Each backend's row checks the settings it would be opened with
+// (drivers/registry.h), as the device set would give them.
+void CheckBackends(const Config& c, formats::KeyReport* r) {
+  using drivers::Kind;
+  auto report = [r](std::string_view kind, const auto& problems) {
+    for (const drivers::SettingsProblem& p : problems)
+      r->Problem(std::string(kind) + "." + p.key, p.why);
+  };
+  drivers::PlatformSettings platform;
+  platform.platform = c.platform;
+  report("platform",
+         drivers::CheckSettings<Kind::kPlatform>(c.platform_driver, platform));
+  drivers::TmiSettings tmi;
+  tmi.serial = c.tmi_serial;
+  tmi.modbus = c.tmi_modbus;
+  report("tmi", drivers::CheckSettings<Kind::kTmi>(c.tmi_driver, tmi));
+  drivers::GnssSettings gnss;
+  gnss.gpsd = c.gnss_gpsd;
+  gnss.sim = c.gnss_sim;
+  report("gnss", drivers::CheckSettings<Kind::kGnss>(c.gnss_driver, gnss));
+}
+
 // The checks that need more than one key, once every key is read.
 void CheckTogether(const Config& c, formats::KeyReport* r) {
   std::string why;
@@ -638,8 +620,11 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
     if (std::string w = row.check(c.sinks, outputs); !w.empty())
       r->Problem(row.check_key, w);
   }
-  if ((c.adc_driver == "replay" || c.tmi_driver == "replay" ||
-       c.platform_driver == "replay" || c.gnss_driver == "replay") &&
+  using drivers::Kind;
+  if ((drivers::PlaysCapture(Kind::kAdc, c.adc_driver) ||
+       drivers::PlaysCapture(Kind::kTmi, c.tmi_driver) ||
+       drivers::PlaysCapture(Kind::kPlatform, c.platform_driver) ||
+       drivers::PlaysCapture(Kind::kGnss, c.gnss_driver)) &&
       c.replay_capture.empty())
     r->Problem("adc.capture", "driver replay needs the capture file to play");
   if (!c.adc.IsValid(&why)) r->Problem("adc.rate_hz", why);
@@ -658,25 +643,11 @@ void CheckTogether(const Config& c, formats::KeyReport* r) {
   if (c.output_rate_hz > c.adc.rate_hz)
     r->Problem("stream.output_rate_hz",
                "must be ≤ adc.rate_hz (" + std::to_string(c.adc.rate_hz) + ")");
-  if (c.platform_driver == "modbus" && !c.platform.IsValid(&why))
-    r->Problem("platform.endpoint", why);
-  if (c.platform_driver == "sim" && c.platform.endpoint.rfind("tcp://", 0) != 0)
-    r->Problem("platform.endpoint",
-               "the simulated platform listens on tcp://ADDRESS:PORT");
-  if (c.tmi_driver == "serial" && !c.tmi_serial.IsValid(&why))
-    r->Problem("tmi.device", why);
-  if (c.tmi_driver == "modbus" && !c.tmi_modbus.IsValid(&why))
-    r->Problem("tmi.endpoint", why);
-  if (c.tmi_driver != "modbus") {
-    auto parser = drivers::tmi::LineParser::Create(c.tmi_serial.parser);
-    if (!parser) r->Problem("tmi.regex", parser.error());
-  }
+  CheckBackends(c, r);
   if (!c.calibration.gates.IsValid(&why)) r->Problem("calibration.quality", why);
   if (!c.session.empty() &&
       std::find(c.combine.begin(), c.combine.end(), c.session) != c.combine.end())
     r->Problem("calibration.combine", "names the session itself (" + c.session + ")");
-  if (c.gnss_driver == "sim" && !c.gnss_sim.IsValid(&why))
-    r->Problem("gnss.sim_speed_m_s", why);
 }
 
 // What the keys imply for other members.
@@ -737,7 +708,8 @@ std::string CanWriteFolder(const fs::path& dir) {
 
 // The checks of what would otherwise fail only at start.
 void CheckHost(const Config& c, formats::KeyReport* r) {
-  if (c.adc_driver == "sim" && !c.sim_scenario.empty()) {
+  if (drivers::IsSimulated(drivers::Kind::kAdc, c.adc_driver) &&
+      !c.sim_scenario.empty()) {
     if (auto f = formats::ReadScenarioToml(c.sim_scenario); !f)
       r->Problem("adc.sim_scenario", f.error());
   }
@@ -750,7 +722,8 @@ void CheckHost(const Config& c, formats::KeyReport* r) {
   const std::string host = c.listen.substr(0, c.listen.rfind(':'));
   if (std::string why = CanBind(host); !why.empty() && CheckIpv4Port(c.listen).empty())
     r->Problem("stream.listen", why);
-  if (c.platform_driver == "sim" && c.platform.endpoint.rfind("tcp://", 0) == 0) {
+  if (drivers::IsSimulated(drivers::Kind::kPlatform, c.platform_driver) &&
+      c.platform.endpoint.rfind("tcp://", 0) == 0) {
     const std::string hp = c.platform.endpoint.substr(6);
     if (std::string why = CanBind(hp.substr(0, hp.rfind(':'))); !why.empty())
       r->Problem("platform.endpoint", "the simulated platform: " + why);
@@ -902,7 +875,8 @@ std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next) {
                  k.spec.reload, k.spec.reload == Reload::kRestart};
     // The simulated platform is a server the daemon started: its address is fixed.
     if (k.spec.name == "platform.endpoint" &&
-        (running.platform_driver == "sim" || next.platform_driver == "sim")) {
+        (drivers::IsSimulated(drivers::Kind::kPlatform, running.platform_driver) ||
+         drivers::IsSimulated(drivers::Kind::kPlatform, next.platform_driver))) {
       ch.reload = Reload::kRestart;
       ch.needs_restart = true;
     }

@@ -11,7 +11,8 @@ add_library(tensorcal_drivers STATIC registry.cc stubs.cc
   platform/registers.cc platform/manual_platform.cc
   adc/adc_options.cc adc/protocol.cc adc/decoder.cc adc/sim_adc.cc
   gnss/gnss.cc gnss/sim_gnss.cc)
-target_link_libraries(tensorcal_drivers PUBLIC tensorcal_calib tensorcal_sim Threads::Threads
+target_link_libraries(tensorcal_drivers PUBLIC tensorcal_calib tensorcal_sim tensorcal_formats
+  Threads::Threads
   PRIVATE PkgConfig::PCRE2)
 option(TENSORCAL_USB "Build the usb ADC driver (needs libusb-1.0)" ON)
 option(TENSORCAL_MODBUS "Build the Modbus drivers (needs libmodbus)" ON)

@@ -3,6 +3,8 @@
 
 #include <array>
 
+#include "drivers/tmi/line_parser.h"
+
 namespace tensorcal::drivers {
 namespace {
 
@@ -45,11 +47,46 @@ Result<std::unique_ptr<adc::AdcDevice>> OpenReplayAdc(const AdcSettings& s) {
   return s.playback->ReplayAdc(s.real_time);
 }
 
+// The checks of the rows' own options: a problem names the key it is at.
+std::vector<SettingsProblem> Problem(std::string key, bool ok, const std::string& why) {
+  if (ok) return {};
+  return {{std::move(key), why}};
+}
+std::vector<SettingsProblem> CheckModbusPlatform(const PlatformSettings& s) {
+  std::string why;
+  return Problem("endpoint", s.platform.IsValid(&why), why);
+}
+std::vector<SettingsProblem> CheckSimPlatform(const PlatformSettings& s) {
+  return Problem("endpoint", s.platform.endpoint.rfind("tcp://", 0) == 0,
+                 "the simulated platform listens on tcp://ADDRESS:PORT");
+}
+// The backends that read lines take the parser's options.
+std::vector<SettingsProblem> CheckParser(const TmiSettings& s) {
+  auto parser = tmi::LineParser::Create(s.serial.parser);
+  if (parser) return {};
+  return {{"regex", parser.error()}};
+}
+std::vector<SettingsProblem> CheckSerial(const TmiSettings& s) {
+  std::string why;
+  std::vector<SettingsProblem> out = Problem("device", s.serial.IsValid(&why), why);
+  for (SettingsProblem& p : CheckParser(s)) out.push_back(std::move(p));
+  return out;
+}
+std::vector<SettingsProblem> CheckModbusTmi(const TmiSettings& s) {
+  std::string why;
+  return Problem("endpoint", s.modbus.IsValid(&why), why);
+}
+std::vector<SettingsProblem> CheckSimGnss(const GnssSettings& s) {
+  std::string why;
+  return Problem("sim_speed_m_s", s.sim.IsValid(&why), why);
+}
+
 // One row per backend: a new backend is one more row here and its own file.
 const std::array<Backend<Kind::kAdc>, 3> kAdc = {{
     {"usb", "the USB2852-class card over libusb", "libusb-1.0", If(kUsb, OpenUsb)},
-    {"sim", "a simulated card driven by the physics model", "", OpenSimAdc},
-    {"replay", "a capture played back", "", OpenReplayAdc},
+    {"sim", "a simulated card driven by the physics model", "", OpenSimAdc, nullptr,
+     false, true},
+    {"replay", "a capture played back", "", OpenReplayAdc, nullptr, true},
 }};
 
 // ---- platform
@@ -68,11 +105,11 @@ Result<std::unique_ptr<platform::Platform>> OpenReplayPlatform(
 
 const std::array<Backend<Kind::kPlatform>, 4> kPlatform = {{
     {"modbus", "a rotation platform over Modbus TCP or RTU", "libmodbus",
-     If(kModbus, OpenModbus)},
+     If(kModbus, OpenModbus), CheckModbusPlatform},
     {"sim", "a simulated platform (a Modbus server)", "libmodbus",
-     If(kModbus, OpenModbus)},
+     If(kModbus, OpenModbus), CheckSimPlatform, false, true},
     {"manual", "a cross turned by hand: postures by stillness", "", OpenManual},
-    {"replay", "a capture played back", "", OpenReplayPlatform},
+    {"replay", "a capture played back", "", OpenReplayPlatform, nullptr, true},
 }};
 
 // ---- tmi
@@ -91,11 +128,13 @@ Result<std::unique_ptr<tmi::TmiSource>> OpenReplayTmi(const TmiSettings& s) {
 }
 
 const std::array<Backend<Kind::kTmi>, 4> kTmi = {{
-    {"serial", "a proton/Overhauser magnetometer on a serial port", "", OpenSerial},
+    {"serial", "a proton/Overhauser magnetometer on a serial port", "", OpenSerial,
+     CheckSerial},
     {"modbus", "a magnetometer with a Modbus interface", "libmodbus",
-     If(kModbus, OpenModbusTmi)},
-    {"sim", "a simulated magnetometer writing into a pty", "", OpenSimTmi},
-    {"replay", "a capture played back", "", OpenReplayTmi},
+     If(kModbus, OpenModbusTmi), CheckModbusTmi},
+    {"sim", "a simulated magnetometer writing into a pty", "", OpenSimTmi, CheckParser,
+     false, true},
+    {"replay", "a capture played back", "", OpenReplayTmi, CheckParser, true},
 }};
 
 // ---- gnss
@@ -116,15 +155,17 @@ Result<std::unique_ptr<gnss::GnssSource>> OpenNoGnss(const GnssSettings&) {
 const std::array<Backend<Kind::kGnss>, 4> kGnss = {{
     {"gpsd", "a receiver through gpsd (TPV reports over its socket)", "libgps",
      If(kGps, OpenGpsd)},
-    {"sim", "a simulated receiver driving a survey pattern", "", OpenSimGnss},
-    {"replay", "a capture played back", "", OpenReplayGnss},
+    {"sim", "a simulated receiver driving a survey pattern", "", OpenSimGnss,
+     CheckSimGnss, false, true},
+    {"replay", "a capture played back", "", OpenReplayGnss, nullptr, true},
     {"none", "no receiver: frames carry no position", "", OpenNoGnss},
 }};
 
 template <Kind K>
 void AddInfos(std::vector<BackendInfo>* out) {
   for (const Backend<K>& b : Backends<K>())
-    out->push_back({K, b.name, b.what, b.needs, b.open != nullptr});
+    out->push_back(
+        {K, b.name, b.what, b.needs, b.open != nullptr, b.plays_capture, b.simulated});
 }
 
 template <Kind... Ks>
@@ -181,6 +222,18 @@ std::string NotCompiledIn(Kind kind, std::string_view name, std::string_view nee
 std::string UnknownBackend(Kind kind, std::string_view name) {
   return "unknown driver '" + std::string(name) + "' for the " +
          std::string(KindName(kind)) + " (known: " + BackendNames(kind) + ")";
+}
+
+bool PlaysCapture(Kind kind, std::string_view name) {
+  for (const BackendInfo& b : AllBackends())
+    if (b.kind == kind && b.name == name) return b.plays_capture;
+  return false;
+}
+
+bool IsSimulated(Kind kind, std::string_view name) {
+  for (const BackendInfo& b : AllBackends())
+    if (b.kind == kind && b.name == name) return b.simulated;
+  return false;
 }
 
 Status CheckBackend(Kind kind, std::string_view name) {

@@ -118,6 +118,13 @@ using DeviceOf = typename KindOf<K>::Device;
 template <Kind K>
 using SettingsOf = typename KindOf<K>::Settings;
 
+// What the config check finds wrong with the settings a backend would be
+// opened with: the key within the kind's table ("endpoint") and why.
+struct SettingsProblem {
+  std::string key, why;
+  bool operator==(const SettingsProblem&) const = default;
+};
+
 // One row: a backend of kind K.
 template <Kind K>
 struct Backend {
@@ -127,6 +134,11 @@ struct Backend {
   // Opens the device at once, so a missing one is reported by name; null when
   // the backend was compiled out.
   Result<std::unique_ptr<DeviceOf<K>>> (*open)(const SettingsOf<K>&) = nullptr;
+  // What --check-config finds wrong with its settings (its own options'
+  // IsValid); null: nothing to check. Run on settings without playback.
+  std::vector<SettingsProblem> (*check)(const SettingsOf<K>&) = nullptr;
+  bool plays_capture = false;  // it plays [adc] capture ("replay")
+  bool simulated = false;      // the daemon simulates the device ("sim")
 };
 
 // The table of kind K, in the order `--help` lists them (registry.cc).
@@ -146,6 +158,7 @@ struct BackendInfo {
   Kind kind;
   std::string_view name, what, needs;
   bool built;  // false: compiled out (a library was missing)
+  bool plays_capture = false, simulated = false;
 };
 
 std::string_view KindName(Kind k);
@@ -156,6 +169,10 @@ std::string BackendNames(Kind kind);
 // Ok when `name` is a built backend of `kind`; otherwise why not, in the words
 // every caller shows.
 Status CheckBackend(Kind kind, std::string_view name);
+
+// The row's properties, by name (false for a name no row has).
+bool PlaysCapture(Kind kind, std::string_view name);
+bool IsSimulated(Kind kind, std::string_view name);
 
 // The row called `name` in `rows`, or the message CheckBackend gives. Exposed
 // with its rows as a parameter so a test can hold a compiled-out row to it.
@@ -170,6 +187,16 @@ Result<std::unique_ptr<DeviceOf<K>>> Open(std::string_view name,
   Result<const Backend<K>*> row = FindBackend<K>(Backends<K>(), name);
   if (!row) return Error(row.error());
   return (*row)->open(settings);
+}
+
+// The check of backend `name`'s row on the settings it would be opened with;
+// nothing for a name without a built row (CheckBackend says why).
+template <Kind K>
+std::vector<SettingsProblem> CheckSettings(std::string_view name,
+                                           const SettingsOf<K>& settings) {
+  Result<const Backend<K>*> row = FindBackend<K>(Backends<K>(), name);
+  if (!row || !(*row)->check) return {};
+  return (*row)->check(settings);
 }
 
 // The messages, shared by FindBackend and CheckBackend.

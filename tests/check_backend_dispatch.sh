@@ -3,7 +3,8 @@
 # its own file, its row in drivers/registry.cc and its test, because nothing
 # above drivers/ opens a backend by itself. Fails when a backend's open
 # function (as the registry's rows call it) is called in daemon/, cli/, rig/ or
-# capture/, or when one of them picks a device by comparing driver names.
+# capture/, or when one of them (or the config's checks) picks a device by
+# comparing driver names.
 set -u
 src=${1:?usage: check_backend_dispatch.sh SOURCE_DIR}
 cd "$src" || exit 1
@@ -30,8 +31,10 @@ if [ -n "$hits" ]; then
 fi
 # Picking a device by its driver's name, e.g. `c.tmi_driver == "serial"`.
 # The simulated platform's server is the rig's peer, not a backend (device_set.cc).
-names=$(grep -rnE '(driver|_driver)\s*==\s*"' daemon/device_set.cc daemon/daemon.cc \
-  cli/device_tools.cc | grep -v 'platform_driver == "sim") {')
+# The config's checks ask the rows too (drivers/registry.h: check, plays_capture,
+# simulated), so daemon/config.cc is held to the same rule.
+names=$(grep -rnE '(driver|_driver)\s*[!=]=\s*"' daemon/device_set.cc daemon/daemon.cc \
+  daemon/config.cc cli/device_tools.cc | grep -v 'platform_driver == "sim") {')
 if [ -n "$names" ]; then
   echo "devices picked by name outside drivers/registry.cc:"
   echo "$names"

@@ -22,15 +22,18 @@
 
 #include "common/result.h"
 #include "drivers/clock.h"
+#include "formats/key_table.h"
 
 namespace tensorcal::drivers::adc {
 
+// The one definition of the card's defaults: the daemon's [adc] keys
+// (AdcKeys) and the operator tools take theirs from these initialisers.
 struct AdcOptions {
   uint16_t vid = 0x3063;  // set from `lsusb` for the card in hand
   uint16_t pid = 0x2852;
   std::string serial;  // empty: the first card with VID:PID
   int first_channel = 0;
-  int last_channel = 15;
+  int last_channel = 11;    // the rig's 12 axes, s1x … s4z, on channels 0..11
   double range_v = 10;      // ±10, ±5 or ±2.5 V
   uint32_t rate_hz = 1000;  // frames per second
   int transfers = 4;        // bulk transfers in flight
@@ -78,5 +81,13 @@ class AdcDevice {
 };
 
 Result<std::unique_ptr<AdcDevice>> OpenUsbAdc(const AdcOptions& options);
+
+// The card's keys, each prefix + its name ("adc." + "rate_hz"), with
+// AdcOptions' defaults: vid, pid, serial, first_channel, last_channel, range_v,
+// rate_hz, transfers, transfer_ms. A change of any reopens the card.
+std::vector<formats::Key<AdcOptions>> AdcKeys(const std::string& prefix);
+// "3063": a USB id as lsusb shows it; and the check of one ("" : good).
+std::string UsbIdText(uint16_t id);
+std::string CheckUsbId(const std::string& text);
 
 }  // namespace tensorcal::drivers::adc
