@@ -7,6 +7,7 @@
 
 #include "capture/capture.h"
 #include "drivers/adc/decoder.h"
+#include "drivers/adc/protocol.h"
 #include "formats/stream_json.h"
 #include "rig/lines.h"
 #include "rig/processor.h"
@@ -62,7 +63,9 @@ void BM_DecodeAndScaleToNt(benchmark::State& state) {
   for (auto _ : state) {
     codes.clear();
     frames += FeedInPieces(dec, bytes, &codes);
-    drivers::adc::ScaleToNt(codes, channels, 10.0, scale, nt.data());
+    for (size_t i = 0; i < codes.size(); ++i) {
+      nt[i] = drivers::adc::protocol::CodeToVolts(codes[i], 10.0) * scale[i % channels];
+    }
     benchmark::DoNotOptimize(nt.data());
   }
   state.SetItemsProcessed(static_cast<int64_t>(frames));
@@ -83,7 +86,7 @@ std::string CaptureBytes(int blocks, int frames) {
     b.codes.assign(static_cast<size_t>(frames) * 16, 32768);
     for (int k = 0; k < blocks; ++k) {
       b.first_frame = static_cast<uint64_t>(k) * frames;
-      (*w)->AddAdc(b);
+      (*w)->Add(capture::AdcRecord(b));
     }
     if (Status s = (*w)->Flush(); !s) std::fprintf(stderr, "%s\n", s.error().c_str());
   }

@@ -50,7 +50,7 @@ const std::string& Capture() {
       b.first_frame = static_cast<uint64_t>(k) * 156;
       b.at.mono_ns = k * 10'000'000LL;
       b.at.utc_ns = kUtc0 + b.at.mono_ns;
-      (*w)->AddAdc(b);
+      (*w)->Add(capture::AdcRecord(b));
     }
     if (!(*w)->Flush()) std::abort();
     return p;

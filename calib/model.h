@@ -58,10 +58,35 @@ struct SensorParams {
   static SensorParams FromArray(const double* p);
 };
 
-// Names of the 12 parameters in file order, and whether each is an angle.
-inline constexpr std::array<const char*, kSensorParams> kParamNames = {
-    "theta", "phi", "psi", "cx", "cy", "cz", "ix", "iy", "iz", "alpha", "beta", "gamma"};
-inline constexpr bool IsAngleParam(int k) { return k < 3 || k >= 9; }
+// The 12 parameters in file order (SensorParams::ToArray's): the one table of
+// their names, file keys (calibration.json, scenario TOML), symbols and units.
+struct ParamInfo {
+  const char* name;      // "theta"
+  const char* file_key;  // "theta_deg": in the unit of the files
+  const char* symbol;    // "θ" (the report)
+  const char* unit;      // "°", "" or "nT": angles in files are degrees
+  bool angle;            // radians in memory
+};
+inline constexpr std::array<ParamInfo, kSensorParams> kParams = {{
+    {"theta", "theta_deg", "θ", "°", true},
+    {"phi", "phi_deg", "φ", "°", true},
+    {"psi", "psi_deg", "ψ", "°", true},
+    {"cx", "cx", "cx", "", false},
+    {"cy", "cy", "cy", "", false},
+    {"cz", "cz", "cz", "", false},
+    {"ix", "ix_nT", "ix", "nT", false},
+    {"iy", "iy_nT", "iy", "nT", false},
+    {"iz", "iz_nT", "iz", "nT", false},
+    {"alpha", "alpha_deg", "α", "°", true},
+    {"beta", "beta_deg", "β", "°", true},
+    {"gamma", "gamma_deg", "γ", "°", true},
+}};
+inline constexpr std::array<const char*, kSensorParams> kParamNames = [] {
+  std::array<const char*, kSensorParams> names{};
+  for (int k = 0; k < kSensorParams; ++k) names[k] = kParams[k].name;
+  return names;
+}();
+inline constexpr bool IsAngleParam(int k) { return kParams[k].angle; }
 
 // Active right-handed rotations (docs/spec.md#frames-and-geometry).
 Mat3 Rx(double a);

@@ -354,36 +354,6 @@ Record PlatformCommandRecord(const drivers::Timestamp& at, const PlatformCommand
   return r;
 }
 
-void CaptureWriter::AddAdc(const drivers::adc::AdcBlock& b) { Add(AdcRecord(b)); }
-
-void CaptureWriter::AddTmiLine(const drivers::Timestamp& at, std::string_view line) {
-  Add(TmiLineRecord(at, line));
-}
-
-void CaptureWriter::AddPlatform(const drivers::Timestamp& at, const PlatformReading& p) {
-  Add(PlatformRecord(at, p));
-}
-
-void CaptureWriter::AddEvent(const drivers::Timestamp& at, std::string_view json) {
-  Add(EventRecord(at, json));
-}
-
-void CaptureWriter::AddTmiReading(const drivers::Timestamp& at, const TmiValue& v) {
-  Add(TmiReadingRecord(at, v));
-}
-
-void CaptureWriter::AddTmiRejected(const drivers::Timestamp& at, std::string_view what,
-                                   std::string_view why) {
-  Add(TmiRejectedRecord(at, what, why));
-}
-
-void CaptureWriter::AddGnss(const drivers::gnss::Tpv& t) { Add(GnssRecord(t)); }
-
-void CaptureWriter::AddPlatformCommand(const drivers::Timestamp& at,
-                                       const PlatformCommand& c) {
-  Add(PlatformCommandRecord(at, c));
-}
-
 std::string_view CommandName(PlatformCommand::Kind k) {
   switch (k) {
     case PlatformCommand::Kind::kMove:

@@ -110,16 +110,8 @@ class CaptureWriter {
                                                        const std::string& header_json,
                                                        double flush_s = 1.0);
   ~CaptureWriter();
+  // One record, made by the functions above: w->Add(AdcRecord(block)).
   void Add(const Record& r);
-  void AddAdc(const drivers::adc::AdcBlock& b);
-  void AddTmiLine(const drivers::Timestamp& at, std::string_view line);
-  void AddPlatform(const drivers::Timestamp& at, const PlatformReading& p);
-  void AddEvent(const drivers::Timestamp& at, std::string_view json);
-  void AddTmiReading(const drivers::Timestamp& at, const TmiValue& v);
-  void AddTmiRejected(const drivers::Timestamp& at, std::string_view what,
-                      std::string_view why);
-  void AddPlatformCommand(const drivers::Timestamp& at, const PlatformCommand& c);
-  void AddGnss(const drivers::gnss::Tpv& t);  // stamped with t.at
   // Writes and fdatasyncs when flush_s has passed since the last flush.
   Status MaybeFlush();
   Status Flush();

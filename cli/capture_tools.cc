@@ -136,7 +136,7 @@ int RunRecordSim() {
     std::cerr << "tensorcal record-sim: " << s.error() << "\n";
     return 1;
   }
-  (*w)->AddEvent(At(0), R"({"event":"record-sim start"})");
+  (*w)->Add(capture::EventRecord(At(0), R"({"event":"record-sim start"})"));
   const uint64_t total = static_cast<uint64_t>(g_rec.seconds * g_rec.rate);
   uint64_t frames = 0, next_tmi = 0, next_plat = 0, dropped = 0;
   bool gap_pending = false;
@@ -171,20 +171,20 @@ int RunRecordSim() {
       frames += n;
       for (; next_tmi / g_rec.tmi_rate <= t_end; ++next_tmi) {
         const double t = next_tmi / g_rec.tmi_rate;
-        (*w)->AddTmiLine(
+        (*w)->Add(capture::TmiLineRecord(
             At(t), drivers::tmi::SimTmi::FormatLine(drivers::tmi::LineFormat::kGsm19, t,
                                                     sim::TotalFieldAt(scenario, t), 99)
-                       .substr(0, 21));
+                       .substr(0, 21)));
       }
       for (; next_plat / g_rec.platform_rate <= t_end; ++next_plat) {
         const double t = next_plat / g_rec.platform_rate;
         const calib::Vec3 a = AttitudeDeg(t);
-        (*w)->AddPlatform(At(t), {a.x(), a.y(), a.z(), 1, 0});
+        (*w)->Add(capture::PlatformRecord(At(t), {a.x(), a.y(), a.z(), 1, 0}));
       }
-      if (!b.codes.empty()) (*w)->AddAdc(b);
+      if (!b.codes.empty()) (*w)->Add(capture::AdcRecord(b));
     }
   }
-  (*w)->AddEvent(At(g_rec.seconds), R"({"event":"record-sim end"})");
+  (*w)->Add(capture::EventRecord(At(g_rec.seconds), R"({"event":"record-sim end"})"));
   if (Status s = (*w)->Flush(); !s) {
     std::cerr << "tensorcal record-sim: " << s.error() << "\n";
     return 1;

@@ -18,16 +18,14 @@ using json = nlohmann::ordered_json;
 
 // File keys of the 12 parameters (docs/formats.md#calibration-json), units: degrees, 1,
 // nT.
-constexpr const char* kKeys[kSensorParams] = {
-    "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
-    "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
+const char* ParamKey(int j) { return calib::kParams[j].file_key; }
 
 double ToFile(int j, double v) { return calib::IsAngleParam(j) ? v / kDeg : v; }
 double FromFile(int j, double v) { return calib::IsAngleParam(j) ? v * kDeg : v; }
 
 json ParamsJson(const std::array<double, kSensorParams>& p, int count) {
   json o = json::object();
-  for (int j = 0; j < count; ++j) o[kKeys[j]] = ToFile(j, p[j]);
+  for (int j = 0; j < count; ++j) o[ParamKey(j)] = ToFile(j, p[j]);
   return o;
 }
 
@@ -284,11 +282,11 @@ Result<CalibrationFile> CalibrationFromJson(const json& j, const std::string& na
       }
       double p[kSensorParams];
       for (int k = 0; k < kSensorParams; ++k) {
-        if (!s.contains(kKeys[k])) {
-          return Error(name + ": sensor " + std::to_string(id) + " lacks '" + kKeys[k] +
-                       "'");
+        if (!s.contains(ParamKey(k))) {
+          return Error(name + ": sensor " + std::to_string(id) + " lacks '" +
+                       ParamKey(k) + "'");
         }
-        p[k] = FromFile(k, s.at(kKeys[k]).get<double>());
+        p[k] = FromFile(k, s.at(ParamKey(k)).get<double>());
       }
       c.sensors[n].id = id;
       c.sensors[n].params = calib::SensorParams::FromArray(p);
@@ -299,7 +297,7 @@ Result<CalibrationFile> CalibrationFromJson(const json& j, const std::string& na
       if (s.contains("stddev")) {
         std::array<double, kSensorParams> sd{};
         for (int k = 0; k < kSensorParams; ++k) {
-          sd[k] = FromFile(k, s["stddev"].value(kKeys[k], 0.0));
+          sd[k] = FromFile(k, s["stddev"].value(ParamKey(k), 0.0));
         }
         c.sensors[n].stddev = sd;
       }
@@ -317,12 +315,13 @@ Result<CalibrationFile> CalibrationFromJson(const json& j, const std::string& na
     if (j.contains("reference")) {
       const json& r = j["reference"];
       double p[kSensorParams] = {};
-      for (int k = 0; k < 9; ++k) p[k] = FromFile(k, r.at(kKeys[k]).get<double>());
+      for (int k = 0; k < 9; ++k) p[k] = FromFile(k, r.at(ParamKey(k)).get<double>());
       calib::ReferenceCalibration ref;
       ref.params = calib::SensorParams::FromArray(p);
       if (r.contains("stddev")) {
         std::array<double, 9> sd{};
-        for (int k = 0; k < 9; ++k) sd[k] = FromFile(k, r["stddev"].value(kKeys[k], 0.0));
+        for (int k = 0; k < 9; ++k)
+          sd[k] = FromFile(k, r["stddev"].value(ParamKey(k), 0.0));
         ref.stddev = sd;
       }
       c.reference = ref;

@@ -24,7 +24,7 @@ class Reader {
 
   // Checks that a table holds only the allowed keys.
   Status Keys(const toml::table& t, const std::string& path,
-              std::initializer_list<const char*> allowed) const {
+              const std::vector<std::string>& allowed) const {
     const std::set<std::string> ok(allowed.begin(), allowed.end());
     for (const auto& [k, v] : t) {
       const std::string key(k.str());
@@ -74,9 +74,14 @@ class Reader {
   std::string name_;
 };
 
-constexpr const char* kParamKeys[12] = {
-    "theta_deg", "phi_deg", "psi_deg", "cx",        "cy",       "cz",
-    "ix_nT",     "iy_nT",   "iz_nT",   "alpha_deg", "beta_deg", "gamma_deg"};
+// A [[sensor]] table's keys: its id, the 12 parameters' file keys
+// (calib::kParams) and the temperature coefficients.
+std::vector<std::string> SensorKeys() {
+  std::vector<std::string> keys = {"id"};
+  for (const calib::ParamInfo& p : calib::kParams) keys.push_back(p.file_key);
+  keys.insert(keys.end(), {"scale_ppm_per_C", "bias_nT_per_C"});
+  return keys;
+}
 
 // [site]: the gradient as a full tensor (row-major, 9 numbers, nT/m) or as a
 // magnitude and a seed for a random one.
@@ -388,10 +393,7 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
     for (const toml::node& e : *a) {
       const toml::table* t = e.as_table();
       if (!t) return Error(rd.At(e, "sensor") + "expected a table");
-      TRY(rd.Keys(*t, "sensor.",
-                  {"id", "theta_deg", "phi_deg", "psi_deg", "cx", "cy", "cz", "ix_nT",
-                   "iy_nT", "iz_nT", "alpha_deg", "beta_deg", "gamma_deg",
-                   "scale_ppm_per_C", "bias_nT_per_C"}));
+      TRY(rd.Keys(*t, "sensor.", SensorKeys()));
       const auto id = t->get("id") ? t->get("id")->value<int64_t>() : std::nullopt;
       if (!id || *id < 1 || *id > 4) {
         return Error(rd.At(e, "sensor.id") + "expected id = 1..4");
@@ -399,7 +401,7 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
       auto p = s.sensors[*id - 1].ToArray();
       for (int k = 0; k < 12; ++k) {
         double v = calib::IsAngleParam(k) ? p[k] / kDeg : p[k];
-        TRY(rd.Number(*t, kParamKeys[k], "sensor.", &v));
+        TRY(rd.Number(*t, calib::kParams[k].file_key, "sensor.", &v));
         p[k] = calib::IsAngleParam(k) ? v * kDeg : v;
       }
       calib::TemperatureCoeffs tc = s.sensors[*id - 1].temp;

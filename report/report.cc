@@ -144,10 +144,6 @@ std::string ParamCell(int j, double v, const std::optional<double>& sd) {
   return s;
 }
 
-const char* kUnits[] = {"°", "°", "°", "", "", "", "nT", "nT", "nT", "°", "°", "°"};
-const char* kSymbols[] = {"θ",  "φ",  "ψ",  "cx", "cy", "cz",
-                          "ix", "iy", "iz", "α",  "β",  "γ"};
-
 // The joint method's site gradient (in L, ± σ) and each sensor's noise level.
 std::string SiteSection(const calib::Calibration& c) {
   const calib::SiteGradient& s = *c.site;
@@ -622,8 +618,10 @@ void WriteParameters(std::ostream& h, const calib::Calibration& c,
   if (c.reference) h << "<th>reference</th>";
   h << "</tr>\n";
   for (int j = 0; j < calib::kSensorParams; ++j) {
-    h << "<tr><td class=\"l\">" << kSymbols[j]
-      << (kUnits[j][0] ? std::string(" (") + kUnits[j] + ")" : "") << "</td>";
+    h << "<tr><td class=\"l\">" << calib::kParams[j].symbol
+      << (calib::kParams[j].unit[0] ? std::string(" (") + calib::kParams[j].unit + ")"
+                                    : "")
+      << "</td>";
     for (const calib::SensorCalibration& sc : c.sensors) {
       std::optional<double> sd;
       if (sc.stddev) sd = (*sc.stddev)[j];
@@ -673,7 +671,7 @@ void WriteChanges(std::ostream& h, const calib::Calibration& c, const ReportInpu
   for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << " Δ</th><th>Δ/σ</th>";
   h << "</tr>\n";
   for (int j = 0; j < calib::kSensorParams; ++j) {
-    h << "<tr><td class=\"l\">" << kSymbols[j] << "</td>";
+    h << "<tr><td class=\"l\">" << calib::kParams[j].symbol << "</td>";
     for (int n = 0; n < kSensors; ++n) WriteChangeCells(h, c.sensors[n], p.sensors[n], j);
     h << "</tr>\n";
   }

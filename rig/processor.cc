@@ -4,18 +4,20 @@
 #include <algorithm>
 #include <cmath>
 
+#include "drivers/adc/protocol.h"
+
 namespace tensorcal::rig {
 
 Processor::Processor(RigConfig rig, int decimate)
     : rig_(std::move(rig)), decimate_(std::max(1, decimate)) {
   for (calib::Vec3& v : sum_) v.setZero();  // Eigen does not zero on construction
-  for (int a = 0; a < 12; ++a)
-    k_[a] = rig_.range_v / 32768.0 * rig_.nt_per_v[rig_.channel_of[a]];
+  const double volts_per_code = drivers::adc::protocol::VoltsPerCode(rig_.range_v);
+  for (int a = 0; a < 12; ++a) k_[a] = volts_per_code * rig_.nt_per_v[rig_.channel_of[a]];
   const TemperatureInputs& t = rig_.temperature;
   if (!t.enabled()) return;
   for (int n = 0; n < calib::kSensors; ++n) {
     if (t.channel[n] >= 0) temp_col_[n] = t.channel[n] - rig_.first_channel;
-    temp_gain_[n] = t.c_per_v[n] * rig_.range_v / 32768.0;
+    temp_gain_[n] = t.c_per_v[n] * volts_per_code;
   }
   const size_t window = std::max<size_t>(1, std::llround(t.smooth_s * rig_.rate_hz));
   bucket_ = (window + kBuckets - 1) / kBuckets;
@@ -55,7 +57,7 @@ std::array<double, calib::kSensors> Processor::HeadTemperatures() const {
   for (int n = 0; n < calib::kSensors; ++n) {
     if (temp_col_[n] < 0) continue;
     const double code = static_cast<double>(ring_sum_[n] + partial_[n]) * per_frame;
-    out[n] = t.offset_C[n] + temp_gain_[n] * (code - 32768.0);
+    out[n] = t.offset_C[n] + temp_gain_[n] * (code - drivers::adc::protocol::kZeroCode);
     sum += out[n];
     ++have;
   }
@@ -100,7 +102,9 @@ void Processor::Process(const drivers::adc::AdcBlock& block,
     for (int n = 0; n < calib::kSensors; ++n) {
       for (int a = 0; a < 3; ++a) {
         const int c = rig_.channel_of[3 * n + a] - rig_.first_channel;
-        sum_[n][a] += (static_cast<double>(codes[c]) - 32768.0) * k_[3 * n + a];
+        sum_[n][a] +=
+            (static_cast<double>(codes[c]) - drivers::adc::protocol::kZeroCode) *
+            k_[3 * n + a];
       }
     }
     if (++summed_ < decimate_) continue;

@@ -37,11 +37,11 @@ class Capture : public ::testing::Test {
       b.at = {1000 + k, 2000 + k};
       b.gap_before = k == 1;
       if (b.gap_before) b.gap_reason = "FIFO overrun";
-      (*w)->AddAdc(b);
+      (*w)->Add(AdcRecord(b));
     }
-    (*w)->AddTmiLine({5, 6}, "115014.0  48484.12 99");
-    (*w)->AddPlatform({7, 8}, {30.5, -20.25, 90, 2, 0});
-    (*w)->AddEvent({9, 10}, R"({"event":"posture","n":1})");
+    (*w)->Add(TmiLineRecord({5, 6}, "115014.0  48484.12 99"));
+    (*w)->Add(PlatformRecord({7, 8}, {30.5, -20.25, 90, 2, 0}));
+    (*w)->Add(EventRecord({9, 10}, R"({"event":"posture","n":1})"));
     EXPECT_TRUE((*w)->Flush());
     return path;
   }
@@ -77,12 +77,14 @@ TEST_F(Capture, ReadingsRejectionsAndCommandsRoundTrip) {
   const std::string path = (dir_ / "b.tcap").string();
   auto w = CaptureWriter::Create(path, "{}");
   ASSERT_TRUE(w) << w.error();
-  (*w)->AddTmiReading({1, 2}, {54321.25, 95, std::nullopt});
-  (*w)->AddTmiReading({3, 4}, {48000.5, -1, 43200.25});
-  (*w)->AddTmiRejected({5, 6}, "registers 10-11: 0x7fc0 0x0000",
-                       "field is not a finite number");
-  (*w)->AddPlatformCommand({7, 8}, {PlatformCommand::Kind::kMove, 30, -20.5, 90, ""});
-  (*w)->AddPlatformCommand({9, 10}, {PlatformCommand::Kind::kHome, 0, 0, 0, "timeout"});
+  (*w)->Add(TmiReadingRecord({1, 2}, {54321.25, 95, std::nullopt}));
+  (*w)->Add(TmiReadingRecord({3, 4}, {48000.5, -1, 43200.25}));
+  (*w)->Add(TmiRejectedRecord({5, 6}, "registers 10-11: 0x7fc0 0x0000",
+                              "field is not a finite number"));
+  (*w)->Add(
+      PlatformCommandRecord({7, 8}, {PlatformCommand::Kind::kMove, 30, -20.5, 90, ""}));
+  (*w)->Add(
+      PlatformCommandRecord({9, 10}, {PlatformCommand::Kind::kHome, 0, 0, 0, "timeout"}));
   ASSERT_TRUE((*w)->Flush());
   auto r = CaptureReader::Open(path);
   ASSERT_TRUE(r) << r.error();
@@ -149,7 +151,7 @@ TEST_F(Capture, AWriterFlushesToDiskAtLeastOnceASecondWithoutClosing) {
   auto w = CaptureWriter::Create(path, "{}", 0.2);
   ASSERT_TRUE(w);
   const auto size0 = fs::file_size(path);
-  (*w)->AddTmiLine({1, 1}, "115014.0  48484.12 99");
+  (*w)->Add(TmiLineRecord({1, 1}, "115014.0  48484.12 99"));
   ASSERT_TRUE((*w)->MaybeFlush());
   EXPECT_EQ(fs::file_size(path), size0);  // not yet: less than flush_s ago
   std::this_thread::sleep_for(std::chrono::milliseconds(250));

@@ -37,16 +37,4 @@ size_t FrameDecoder::Feed(std::span<const uint8_t> bytes, std::vector<uint16_t>*
   return frames;
 }
 
-void ScaleToNt(std::span<const uint16_t> codes, int channels, double range_v,
-               std::span<const double> nt_per_v, double* out) {
-  double k[64];
-  for (int c = 0; c < channels; ++c) k[c] = range_v / 32768.0 * nt_per_v[c];
-  const size_t n = codes.size();
-  for (size_t i = 0; i < n; i += channels) {
-    for (int c = 0; c < channels; ++c) {
-      out[i + c] = (static_cast<double>(codes[i + c]) - 32768.0) * k[c];
-    }
-  }
-}
-
 }  // namespace tensorcal::drivers::adc

@@ -1,4 +1,5 @@
-// Bulk-transfer bytes to whole frames of codes, and codes to nT (no I/O).
+// Bulk-transfer bytes to whole frames of codes (no I/O); codes to volts are
+// protocol::CodeToVolts, and to nT rig::Processor.
 //
 // A transfer need not end on a frame (or even a sample) boundary: the decoder
 // carries the tail over to the next transfer. After a gap, Reset() drops it.
@@ -6,7 +7,6 @@
 //   FrameDecoder dec(12);                  // channels per frame
 //   std::vector<uint16_t> codes;
 //   dec.Feed(transfer_bytes, &codes);      // appends whole frames only
-//   ScaleToNt(codes, 12, 10.0, nt_per_v, out);
 #pragma once
 
 #include <cstddef>
@@ -29,9 +29,5 @@ class FrameDecoder {
   uint8_t carry_[64] = {};
   size_t carried_ = 0;
 };
-
-// out[k·channels + c] = (code − 32768)/32768 · range_v · nt_per_v[c].
-void ScaleToNt(std::span<const uint16_t> codes, int channels, double range_v,
-               std::span<const double> nt_per_v, double* out);
 
 }  // namespace tensorcal::drivers::adc

@@ -11,7 +11,9 @@
 //   so the host can mark the gap exactly where it happened.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -53,9 +55,18 @@ struct CardStatus {
 std::array<uint8_t, 4> EncodeStatus(const CardStatus& s);
 CardStatus DecodeStatus(std::span<const uint8_t, 4> bytes);
 
-// volts = (code − 32768)/32768 · range
+// The card's codes, the one definition of code to volts: offset binary, 32768
+// at 0 V, ±range_v at full scale. volts = (code − 32768)/32768 · range.
+inline constexpr double kZeroCode = 32768.0;
+// Volts per code step (exact: a division by a power of two).
+inline constexpr double VoltsPerCode(double range_v) { return range_v / 32768.0; }
 inline double CodeToVolts(uint16_t code, double range_v) {
-  return (static_cast<double>(code) - 32768.0) * (range_v / 32768.0);
+  return (static_cast<double>(code) - kZeroCode) * VoltsPerCode(range_v);
+}
+// The code nearest a voltage, clamped to the card's 0..65535.
+inline uint16_t VoltsToCode(double volts, double range_v) {
+  return static_cast<uint16_t>(
+      std::clamp(std::round(volts / VoltsPerCode(range_v) + kZeroCode), 0.0, 65535.0));
 }
 
 }  // namespace tensorcal::drivers::adc::protocol

@@ -125,8 +125,7 @@ class SimAdc final : public AdcDevice {
         volts[12] = o_.temperature_c * kVoltsPerC;
       }
       for (int c = o_.adc.first_channel; c <= o_.adc.last_channel; ++c) {
-        const double code = std::round(volts[c] / range * 32768.0 + 32768.0);
-        b.codes.push_back(static_cast<uint16_t>(std::clamp(code, 0.0, 65535.0)));
+        b.codes.push_back(protocol::VoltsToCode(volts[c], range));
       }
     }
     b.at = Timestamp::Now();
