@@ -112,6 +112,79 @@ LineParser::~LineParser() {
   if (code_) pcre2_code_free(static_cast<pcre2_code*>(code_));
 }
 
+namespace {
+
+// One format each: the reading of a line into *out, or why it is none ("" : a
+// reading).
+std::string ParseGsm19(std::string_view line, ParsedLine* out) {
+  const auto f = Fields(line);
+  if (f.size() != 3) return "expected 'hhmmss.s FFFFF.FF QQ'";
+  const auto t = DayTime(f[0]);
+  const auto v = Number(f[1]);
+  const auto q = Number(f[2]);
+  if (!t) return "bad time '" + std::string(f[0]) + "'";
+  if (!v) return "bad field '" + std::string(f[1]) + "'";
+  if (!q || *q != std::floor(*q) || *q < 0 || *q > 99 || f[2].size() > 2) {
+    return "bad quality '" + std::string(f[2]) + "'";
+  }
+  *out = {*v, static_cast<int>(*q), *t};
+  return "";
+}
+
+std::string ParseG882(std::string_view line, ParsedLine* out) {
+  if (line.empty() || line[0] != '$') return "expected '$nnnnn.nnn,ssss'";
+  const size_t comma = line.find(',');
+  if (comma == std::string_view::npos) return "expected '$nnnnn.nnn,ssss'";
+  const auto v = Number(line.substr(1, comma - 1));
+  const auto q = Number(line.substr(comma + 1));
+  if (!v) return "bad field";
+  if (!q || *q != std::floor(*q) || *q < 0 || *q > 1e6) return "bad signal strength";
+  *out = {*v, static_cast<int>(*q), std::nullopt};
+  return "";
+}
+
+// The groups of a regex's match, as text: field, and quality and time if any.
+std::string ParseGroups(std::optional<std::string_view> fs,
+                        std::optional<std::string_view> qs,
+                        std::optional<std::string_view> ts, ParsedLine* out) {
+  const auto v = fs ? Number(*fs) : std::nullopt;
+  if (!v) return "bad field";
+  out->field_nT = *v;
+  if (qs) {
+    const auto q = Number(*qs);
+    if (!q || *q != std::floor(*q) || *q < 0 || *q > 1e6) return "bad quality";
+    out->quality = static_cast<int>(*q);
+  }
+  if (ts) {
+    out->device_time = DayTime(*ts);
+    if (!out->device_time) return "bad time";
+  }
+  return "";
+}
+
+}  // namespace
+
+std::string LineParser::ParseRegex(std::string_view line, ParsedLine* out) const {
+  auto* code = static_cast<pcre2_code*>(code_);
+  pcre2_match_data* md = pcre2_match_data_create_from_pattern(code, nullptr);
+  const int rc = pcre2_match(code, reinterpret_cast<PCRE2_SPTR>(line.data()), line.size(),
+                             0, 0, md, nullptr);
+  if (rc < 0) {
+    pcre2_match_data_free(md);
+    return "does not match the regex";
+  }
+  const PCRE2_SIZE* ov = pcre2_get_ovector_pointer(md);
+  auto group = [&](int g) -> std::optional<std::string_view> {
+    if (g < 0 || ov[2 * g] == PCRE2_UNSET) return std::nullopt;
+    return line.substr(ov[2 * g], ov[2 * g + 1] - ov[2 * g]);
+  };
+  const auto fs = group(field_group_);
+  const auto qs = group(quality_group_);
+  const auto ts = group(time_group_);
+  pcre2_match_data_free(md);
+  return ParseGroups(fs, qs, ts, out);
+}
+
 TmiParse LineParser::Parse(std::string_view line) const {
   TmiParse r;
   auto garbage = [&r](std::string why) {
@@ -119,67 +192,19 @@ TmiParse LineParser::Parse(std::string_view line) const {
     r.why = std::move(why);
     return r;
   };
+  std::string why;
   switch (options_.format) {
-    case LineFormat::kGsm19: {
-      const auto f = Fields(line);
-      if (f.size() != 3) return garbage("expected 'hhmmss.s FFFFF.FF QQ'");
-      const auto t = DayTime(f[0]);
-      const auto v = Number(f[1]);
-      const auto q = Number(f[2]);
-      if (!t) return garbage("bad time '" + std::string(f[0]) + "'");
-      if (!v) return garbage("bad field '" + std::string(f[1]) + "'");
-      if (!q || *q != std::floor(*q) || *q < 0 || *q > 99 || f[2].size() > 2) {
-        return garbage("bad quality '" + std::string(f[2]) + "'");
-      }
-      r.line = {*v, static_cast<int>(*q), *t};
+    case LineFormat::kGsm19:
+      why = ParseGsm19(line, &r.line);
       break;
-    }
-    case LineFormat::kG882: {
-      if (line.empty() || line[0] != '$') return garbage("expected '$nnnnn.nnn,ssss'");
-      const size_t comma = line.find(',');
-      if (comma == std::string_view::npos) return garbage("expected '$nnnnn.nnn,ssss'");
-      const auto v = Number(line.substr(1, comma - 1));
-      const auto q = Number(line.substr(comma + 1));
-      if (!v) return garbage("bad field");
-      if (!q || *q != std::floor(*q) || *q < 0 || *q > 1e6)
-        return garbage("bad signal strength");
-      r.line = {*v, static_cast<int>(*q), std::nullopt};
+    case LineFormat::kG882:
+      why = ParseG882(line, &r.line);
       break;
-    }
-    case LineFormat::kRegex: {
-      auto* code = static_cast<pcre2_code*>(code_);
-      pcre2_match_data* md = pcre2_match_data_create_from_pattern(code, nullptr);
-      const int rc = pcre2_match(code, reinterpret_cast<PCRE2_SPTR>(line.data()),
-                                 line.size(), 0, 0, md, nullptr);
-      if (rc < 0) {
-        pcre2_match_data_free(md);
-        return garbage("does not match the regex");
-      }
-      const PCRE2_SIZE* ov = pcre2_get_ovector_pointer(md);
-      auto group = [&](int g) -> std::optional<std::string_view> {
-        if (g < 0 || ov[2 * g] == PCRE2_UNSET) return std::nullopt;
-        return line.substr(ov[2 * g], ov[2 * g + 1] - ov[2 * g]);
-      };
-      const auto fs = group(field_group_);
-      const auto qs = group(quality_group_);
-      const auto ts = group(time_group_);
-      pcre2_match_data_free(md);
-      const auto v = fs ? Number(*fs) : std::nullopt;
-      if (!v) return garbage("bad field");
-      r.line.field_nT = *v;
-      if (qs) {
-        const auto q = Number(*qs);
-        if (!q || *q != std::floor(*q) || *q < 0 || *q > 1e6)
-          return garbage("bad quality");
-        r.line.quality = static_cast<int>(*q);
-      }
-      if (ts) {
-        r.line.device_time = DayTime(*ts);
-        if (!r.line.device_time) return garbage("bad time");
-      }
+    case LineFormat::kRegex:
+      why = ParseRegex(line, &r.line);
       break;
-    }
   }
+  if (!why.empty()) return garbage(std::move(why));
   if (!(r.line.field_nT >= options_.min_field_nT &&
         r.line.field_nT <= options_.max_field_nT)) {
     return garbage("field outside the plausible range");

@@ -71,6 +71,8 @@ class LineParser {
 
  private:
   LineParser(ParserOptions o, void* code) : options_(std::move(o)), code_(code) {}
+  // format = "regex": the reading of a line into *out, or why it is none.
+  std::string ParseRegex(std::string_view line, ParsedLine* out) const;
   ParserOptions options_;
   void* code_;  // pcre2_code* for kRegex
   int field_group_ = -1, quality_group_ = -1, time_group_ = -1;
