@@ -234,7 +234,11 @@ struct Console::Impl {
       last_tensor_s = now;
     }
     std::lock_guard<std::mutex> l(mu);
-    Rig(id).Feed(line, now);
+    try {
+      Rig(id).Feed(line, now);
+    } catch (const std::exception& e) {  // a line no rig sends: never the console's end
+      spdlog::warn("console: rig {}: a line skipped: {}", id, e.what());
+    }
     dirty = true;
   }
 

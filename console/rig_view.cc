@@ -17,6 +17,20 @@ std::string Str(const json& j, const char* key) {
   return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
 }
 
+// j[key] as a T, or `otherwise` when j is no object, has no such member, or
+// the member is of another type: a line from a broker may hold anything.
+template <typename T>
+T Get(const json& j, const char* key, T otherwise) {
+  if (!j.is_object()) return otherwise;
+  const auto it = j.find(key);
+  if (it == j.end()) return otherwise;
+  try {
+    return it->get<T>();
+  } catch (const json::exception&) {
+    return otherwise;
+  }
+}
+
 double Num(const json& j, const char* key, double otherwise = NAN) {
   const auto it = j.find(key);
   return it != j.end() && it->is_number() ? it->get<double>() : otherwise;
@@ -105,7 +119,7 @@ void RigView::Feed(const std::string& line, double now_s) {
   if (cls == "STATUS") {
     status_ = j;
     last_status_s_ = now_s;
-    const json& outs = j.value("outputs", json::object());
+    const json& outs = Get<json>(j, "outputs", json::object());
     if (outs.contains("mqtt")) {
       // The queue on disk: a member when the sink states it, else its words.
       uint64_t queued = 0;
@@ -122,8 +136,8 @@ void RigView::Feed(const std::string& line, double now_s) {
       if (mqtt_queue_.size() > static_cast<size_t>(o_.queue_growth_statuses) + 1)
         mqtt_queue_.erase(mqtt_queue_.begin());
     }
-    const json& counters = j.value("counters", json::object());
-    const uint64_t drops = counters.value("queue_drops", uint64_t{0});
+    const json& counters = Get<json>(j, "counters", json::object());
+    const uint64_t drops = Get<uint64_t>(counters, "queue_drops", 0);
     queue_drops_rising_ = drops > last_queue_drops_;  // blocks lost since the last STATUS
     last_queue_drops_ = drops;
   } else if (cls == "SESSION") {
@@ -134,11 +148,12 @@ void RigView::Feed(const std::string& line, double now_s) {
     version_ = j;
   } else if (cls == "ONLINE") {
     online_ = j;
-    if (j.value("online", true) == false) SetLink(false, "the rig went offline", now_s);
+    if (Get<bool>(j, "online", true) == false)
+      SetLink(false, "the rig went offline", now_s);
   } else if (cls == "TMI") {
     AddPoint(&tmi_, now_s, Num(j, "field"), now_s);
   } else if (cls == "TENSOR") {
-    AddPoint(&invariant_, now_s, RootMinusI1(j.value("G", json())), now_s);
+    AddPoint(&invariant_, now_s, RootMinusI1(Get<json>(j, "G", json())), now_s);
     const double lat = Num(j, "lat"), lon = Num(j, "lon");
     if (std::isfinite(lat) && std::isfinite(lon) && Num(j, "fix", 0) >= 2) {
       if (!frame_) frame_.emplace(lat, lon);
@@ -187,8 +202,8 @@ void RigView::Grade(double now_s) {
         {"link", "link", "ok", "STATUS " + Fixed(now_s - *last_status_s_, 1) + " s ago"});
   }
   const json& st = status_;
-  const json devices = st.value("devices", json::object());
-  const json gnss = st.value("gnss", json());
+  const json devices = Get<json>(st, "devices", json::object());
+  const json gnss = Get<json>(st, "gnss", json());
   for (const auto& [key, d] : devices.items()) {
     const std::string state = Str(d, "state");
     BoardItem item{key, "devices", GradePart(state), ""};
@@ -203,40 +218,40 @@ void RigView::Grade(double now_s) {
                                                                   : "warn";
       if (Rank(grade) > Rank(item.state)) item.state = grade;
       const double age = Num(gnss, "age_s");
-      item.reason += "; fix " + std::to_string(gnss.value("fix", 0)) + "-D " + g;
+      item.reason += "; fix " + std::to_string(Get<int64_t>(gnss, "fix", 0)) + "-D " + g;
       if (std::isfinite(age)) item.reason += ", age " + Fixed(age, 1) + " s";
-      const int sats = gnss.value("satellites", -1);
+      const int sats = Get<int64_t>(gnss, "satellites", -1);
       if (sats >= 0) item.reason += ", " + std::to_string(sats) + " satellites";
     }
     b.push_back(item);
   }
-  if (const json clock = st.value("clock", json()); clock.is_object()) {
-    const bool sync = clock.value("synchronised", false);
+  if (const json clock = Get<json>(st, "clock", json()); clock.is_object()) {
+    const bool sync = Get<bool>(clock, "synchronised", false);
     b.push_back(
         {"clock", "gnss", sync ? "ok" : "warn",
          sync ? "synchronised, offset " + Fixed(Num(clock, "offset_s", 0), 6) + " s"
               : Str(clock, "warning")});
   }
-  const json outputs = st.value("outputs", json::object());
+  const json outputs = Get<json>(st, "outputs", json::object());
   for (const auto& [key, o] : outputs.items()) {
     const std::string state = Str(o, "state");
-    const uint64_t dropped = o.value("dropped", uint64_t{0});
+    const uint64_t dropped = Get<uint64_t>(o, "dropped", 0);
     std::string grade = GradePart(state);
     if (grade == "ok" && dropped > 0) grade = "warn";
     b.push_back({key, "outputs", grade,
                  state + (dropped ? ", " + std::to_string(dropped) + " dropped" : "")});
   }
-  if (const json t = st.value("targets", json()); t.is_object()) {
+  if (const json t = Get<json>(st, "targets", json()); t.is_object()) {
     const std::string state = Str(t, "state");
     b.push_back({"targets", "targets", state == "ok" ? "ok" : "warn",
-                 state + ", " + std::to_string(t.value("found", 0)) + " found, " +
-                     std::to_string(t.value("frames", 0)) + " frames"});
+                 state + ", " + std::to_string(Get<int64_t>(t, "found", 0)) + " found, " +
+                     std::to_string(Get<int64_t>(t, "frames", 0)) + " frames"});
   }
   // The disk: STATUS's own member when the daemon states it, else the
   // console's reading of a folder it was given, else not known.
   std::optional<double> disk_pct;
   std::string disk_where;
-  if (const json d = st.value("disk", json()); d.is_object()) {
+  if (const json d = Get<json>(st, "disk", json()); d.is_object()) {
     const double pct = Num(d, "used_pct");
     const double free_b = Num(d, "free_bytes"), total_b = Num(d, "total_bytes");
     if (std::isfinite(pct)) {
@@ -329,8 +344,8 @@ json RigView::ToJson() const {
   if (session_.is_object()) {
     s["name"] = Str(session_, "name");
     s["state"] = Str(session_, "state");
-    s["posture"] = session_.value("posture", 0);
-    s["of"] = session_.value("of", 0);
+    s["posture"] = Get<int64_t>(session_, "posture", 0);
+    s["of"] = Get<int64_t>(session_, "of", 0);
     s["reason"] = Str(session_, "reason");
   } else {
     // Before any SESSION line: "running 3/20" in STATUS is enough for progress.
@@ -346,7 +361,7 @@ json RigView::ToJson() const {
     s["verdict"] = Str(calibration_, "verdict");
     s["calibration_id"] = Str(calibration_, "id");
     s["method"] = Str(calibration_, "method");
-    s["tmi_rmse_nT"] = calibration_.value("tmi_rmse_nT", json::array());
+    s["tmi_rmse_nT"] = Get<json>(calibration_, "tmi_rmse_nT", json::array());
   }
   j["session"] = s;
   json chart;
@@ -371,7 +386,7 @@ json RigView::ToJson() const {
            {"sigma_north_m", Num(t, "sigma_north_m")},
            {"sigma_depth_m", Num(t, "sigma_depth_m")},
            {"snr", Num(t, "snr")},
-           {"passes", t.value("passes", 1)},
+           {"passes", Get<int64_t>(t, "passes", 1)},
            {"lat", Num(t, "lat")},
            {"lon", Num(t, "lon")}};
     if (frame_ && std::isfinite(Num(t, "lat")) && std::isfinite(Num(t, "lon"))) {

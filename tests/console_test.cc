@@ -37,16 +37,16 @@ using testing::WaitFor;
 constexpr const char* kToken = "tc-console-0123456789abcdef";
 
 // The demo's rig (config/sim-rig-demo.toml) in a folder of the test's, its
-// stream on a free port; `extra` is appended (TOML).
+// stream on a free port; the extras go into [platform], the end and [stream].
 fs::path DemoRig(const fs::path& dir, const std::string& platform_extra = "",
-                 const std::string& extra = "") {
+                 const std::string& extra = "", const std::string& stream_extra = "") {
   auto text = formats::ReadFile(TENSORCAL_SOURCE_DIR "/config/sim-rig-demo.toml");
   EXPECT_TRUE(text.ok());
   std::string t = text.ok() ? *text : "";
   t = std::regex_replace(t, std::regex(R"(state_dir = "[^"]*")"),
                          "state_dir = \"" + (dir / "state").string() + "\"");
   t = std::regex_replace(t, std::regex(R"(listen = "127.0.0.1:4850")"),
-                         "listen = \"127.0.0.1:0\"");
+                         "listen = \"127.0.0.1:0\"\n" + stream_extra);
   t = std::regex_replace(t, std::regex(R"(endpoint = "tcp://127.0.0.1:0")"),
                          "endpoint = \"tcp://127.0.0.1:0\"\n" + platform_extra);
   const fs::path p = dir / "rig.toml";
@@ -388,6 +388,105 @@ TEST(ConsoleMqtt, ARowPerRigOnTheBrokerAndAClickIntoEach) {
       << south.dom;
   EXPECT_NE(south.dom.find("<span id=\"rig-name\">(south)</span>"), std::string::npos);
   EXPECT_EQ(Attribute(south.dom, R"(li data-device="adc")", "data-state"), "ok");
+  // Anyone on the broker can publish: lines of the wrong shape, wrong types and
+  // no JSON at all are a rig row with nothing to show, never the console's end.
+  const std::string pub =
+      "mosquitto_pub -h 127.0.0.1 -p " + std::to_string(broker.port());
+  for (
+      const std::string payload :
+      {R"({"class":"STATUS","devices":5,"outputs":{"mqtt":7},"counters":"x","gnss":{"fix":"3","state":1},"clock":[],"disk":{"used_pct":"full"}})",
+       R"({"class":"SESSION","posture":"x","of":[1],"name":2})",
+       R"({"class":"TARGET","id":"one","lat":"x"})",
+       R"({"class":"TENSOR","G":[[1],[2]],"lat":1})", R"({"class":7})", "not json"}) {
+    const auto r =
+        testing::RunCommand(pub + " -t tensorcal/odd/status -m '" + payload + "'");
+    ASSERT_EQ(r.code, 0) << r.all();
+  }
+  ASSERT_TRUE(WaitFor([&] { return State(console.Port())["rigs"].size() == 3; }, 10))
+      << console.Log();
+  const Chromium::Page odd = browser.DumpDom(console.Url() + "#rig=odd");
+  EXPECT_FALSE(Attribute(odd.dom, R"(tr data-rig="odd")", "data-state").empty());
+  EXPECT_TRUE(Errors(odd).empty()) << Errors(odd)[0];
+  EXPECT_EQ(console.Wait(0), -1) << console.Log();  // still running
+}
+
+// The one action: "start the configured session now", through the console to
+// the daemon's stream command, accepted only with the daemon's own token, logged.
+TEST(ConsoleControl, StartSessionGoesThroughTheDaemonsControlTokenAndIsLogged) {
+  TempDir tmp("console-control");
+  const fs::path d = tmp.path();
+  const fs::path control = TokenFile(d, "control.token", "daemon-control-token-0123");
+  Daemon daemon(DemoRig(d, "", "", "control_token_file = \"" + control.string() + "\"\n"),
+                d / "daemon.log");
+  ASSERT_GT(daemon.Port(), 0) << daemon.Log();
+  // On the stream itself: no token, a wrong one, the right one.
+  testing::StreamClient s(daemon.Port());
+  s.Send(R"({"cmd":"start_session"})"
+         "\n");
+  nlohmann::json r = s.Next("ERROR");
+  EXPECT_EQ(r["message"], "start_session: wrong control token") << r.dump();
+  s.Send(R"({"cmd":"start_session","token":"daemon-control-token-0124"})"
+         "\n");
+  r = s.Next("ERROR");
+  EXPECT_EQ(r["message"], "start_session: wrong control token") << r.dump();
+  s.Send(R"({"cmd":"start_session","token":"daemon-control-token-0123"})"
+         "\n");
+  r = s.Next("CONTROL");
+  EXPECT_EQ(r["result"], "requested") << r.dump();
+  // The demo's session is running already: the daemon says so rather than
+  // starting a second one.
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return daemon.Log().find("start_session: session demo is already running") !=
+               std::string::npos;
+      },
+      5))
+      << daemon.Log();
+  // Through the console: its button's request reaches the daemon with the token.
+  ConsoleProcess console(
+      {"--connect", "127.0.0.1:" + std::to_string(daemon.Port()), "--listen",
+       "127.0.0.1:0", "--control-token-file", control.string()},
+      d / "console.log");
+  ASSERT_GT(console.Port(), 0) << console.Log();
+  ASSERT_TRUE(WaitFor([&] { return State(console.Port())["control"] == true; }, 5));
+  httplib::Client c("127.0.0.1", console.Port());
+  auto start = c.Post("/api/start-session?rig=rig",
+                      {{"Origin", "http://127.0.0.1:" + std::to_string(console.Port())}},
+                      "", "text/plain");
+  ASSERT_TRUE(start);
+  EXPECT_EQ(start->status, 202);
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        const std::string log = daemon.Log();
+        size_t n = 0;
+        for (size_t at = 0; (at = log.find("start_session with the control token", at)) !=
+                            std::string::npos;
+             ++at)
+          ++n;
+        return n >= 2;
+      },
+      5))
+      << daemon.Log();
+  EXPECT_NE(console.Log().find("start of the configured session asked"),
+            std::string::npos);
+  // The daemon's answer reaches the page's snapshot.
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        const nlohmann::json st = State(console.Port());
+        return st["rigs"][0].contains("control") &&
+               st["rigs"][0]["control"]["result"] == "requested";
+      },
+      5));
+  // A daemon without the key refuses the command, and says why.
+  TempDir tmp2("console-control-off");
+  Daemon plain(DemoRig(tmp2.path()), tmp2.path() / "daemon.log");
+  ASSERT_GT(plain.Port(), 0) << plain.Log();
+  testing::StreamClient p(plain.Port());
+  p.Send(R"({"cmd":"start_session","token":"daemon-control-token-0123"})"
+         "\n");
+  r = p.Next("ERROR");
+  EXPECT_EQ(r["message"],
+            "start_session: no [stream] control_token_file: control commands are off");
 }
 
 }  // namespace
