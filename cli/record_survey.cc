@@ -67,6 +67,18 @@ std::string Header(const Survey& s, const RecordSurveyArgs& a) {
   return h.dump();
 }
 
+// The simulated card sampling the survey's world as fast as it can; s outlives it.
+drivers::adc::SimAdcOptions SimAdcFor(const Survey& s, uint64_t seed) {
+  drivers::adc::SimAdcOptions so;
+  so.adc = s.config.adc;
+  so.nt_per_v = s.config.rig.nt_per_v;
+  so.scenario = s.scenario;
+  so.real_time = false;
+  so.seed = seed;
+  so.fields = [&s](double t) { return sim::FieldsInPlatform(s.scenario, s.world, t); };
+  return so;
+}
+
 }  // namespace
 
 Result<daemon::Config> ReadRigConfig(const std::string& path) {
@@ -91,14 +103,7 @@ int RecordSurvey(const RecordSurveyArgs& a) {
     std::cerr << "tensorcal record-sim: " << w.error() << "\n";
     return 1;
   }
-  drivers::adc::SimAdcOptions so;
-  so.adc = s.config.adc;
-  so.nt_per_v = s.config.rig.nt_per_v;
-  so.scenario = s.scenario;
-  so.real_time = false;
-  so.seed = a.seed;
-  so.fields = [&s](double t) { return sim::FieldsInPlatform(s.scenario, s.world, t); };
-  auto adc = drivers::adc::MakeSimAdc(so);
+  auto adc = drivers::adc::MakeSimAdc(SimAdcFor(s, a.seed));
   if (Status st = adc->Start(); !st) {
     std::cerr << "tensorcal record-sim: " << st.error() << "\n";
     return 1;

@@ -500,6 +500,99 @@ int Report(const std::string& cal_path, const std::vector<std::string>& postures
   return 0;
 }
 
+// ---- the command line ---------------------------------------------------------
+
+// `simulate`; *seed: its --seed, to tell a given seed from the default.
+CLI::App* AddSimulate(CLI::App& app, SimulateArgs& a, CLI::Option** seed) {
+  auto* sim_cmd = app.add_subcommand(
+      "simulate", "synthesise a posture set (docs/spec.md#simulation-of-the-paper)");
+  auto* paper = sim_cmd->add_flag("--paper", a.paper, "the paper's scenario (default)");
+  auto* exper = sim_cmd->add_flag("--experiment", a.experiment,
+                                  "the paper's scenario with its experiment plan "
+                                  "(36 about Z + 100 random)");
+  auto* cfg = sim_cmd->add_option("--config", a.config, "scenario TOML")
+                  ->check(CLI::ExistingFile);
+  paper->excludes(cfg);
+  exper->excludes(cfg);
+  sim_cmd->add_option("--out", a.out, "posture CSV to write")->required();
+  *seed = sim_cmd->add_option("--seed", a.seed, "random seed (default 1 or the file's)");
+  return sim_cmd;
+}
+
+CLI::App* AddCalibrate(CLI::App& app, CalibrateArgs& ca) {
+  auto* cal_cmd = app.add_subcommand("calibrate", "estimate the 48 parameters");
+  cal_cmd
+      ->add_option("--postures", ca.postures,
+                   "posture CSV (docs/formats.md#posture-csv); several are fitted "
+                   "together, their ids then prefixed by the file's number "
+                   "(2000017: file 2, posture 17)")
+      ->required();
+  cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
+  cal_cmd->add_option("--method", ca.method, calib::MethodNames(" | "))
+      ->capture_default_str();
+  cal_cmd->add_option("--baseline", ca.baseline, "baseline d, m")->capture_default_str();
+  cal_cmd->add_option("--gates", ca.gates, "TOML with a [quality] table of gates");
+  cal_cmd->add_option("--field", ca.field,
+                      "known field TOTAL,INC,DEC (nT, °) for --method vector without "
+                      "ref_* columns");
+  cal_cmd->add_flag("--no-robust", ca.no_robust,
+                    "plain least squares on every posture (the paper's method)");
+  cal_cmd->add_flag("--no-covariance", ca.no_covariance, "skip parameter uncertainties");
+  cal_cmd
+      ->add_option("--temperature-model", ca.temperature_model,
+                   "lab temperature coefficients (tensorcal-temperature/1 JSON), held "
+                   "when the postures cannot determine them")
+      ->check(CLI::ExistingFile);
+  return cal_cmd;
+}
+
+struct ApplyArgs {
+  std::string calibration, postures, out;
+  std::optional<double> temperature;
+  calib::TemperatureErrorModel::Limits limits;
+};
+
+CLI::App* AddApply(CLI::App& app, ApplyArgs& a) {
+  auto* apply_cmd = app.add_subcommand(
+      "apply", "correct a posture set (docs/formats.md#corrected-csv)");
+  apply_cmd->add_option("--calibration", a.calibration, "calibration JSON")->required();
+  apply_cmd->add_option("--postures", a.postures, "posture CSV")->required();
+  apply_cmd->add_option("--out", a.out, "corrected CSV to write")->required();
+  apply_cmd->add_option("--temperature", a.temperature,
+                        "heads' temperature, °C, for postures without temperature "
+                        "columns (needed with a temperature model)");
+  apply_cmd
+      ->add_option("--max-temperature-error", a.limits.max_predicted_error_nT,
+                   "nT: beyond the calibrated range, a posture whose predicted "
+                   "temperature error is above this is out of range")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  apply_cmd
+      ->add_option("--temperature-margin", a.limits.margin_C,
+                   "°C: without a predicted error (a lab model), out of range beyond "
+                   "the calibrated range by more than this")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  return apply_cmd;
+}
+
+struct CompareArgs {
+  std::string postures, presets;
+  double baseline = 0.5;
+  bool no_robust = false;
+};
+
+CLI::App* AddCompare(CLI::App& app, CompareArgs& a) {
+  auto* cmp_cmd =
+      app.add_subcommand("compare", "every method side by side (paper Tables 1-3)");
+  cmp_cmd->add_option("--postures", a.postures, "posture CSV")->required();
+  cmp_cmd->add_option("--presets", a.presets,
+                      "true parameters: 'paper' or a scenario TOML");
+  cmp_cmd->add_option("--baseline", a.baseline, "baseline d, m")->capture_default_str();
+  cmp_cmd->add_flag("--no-robust", a.no_robust, "plain least squares for every method");
+  return cmp_cmd;
+}
+
 // tensorcal(1), from the parser itself (hidden: the build runs tensorcal --man).
 int PrintManual(const CLI::App& app) {
   tensorcal::cli::ManualPage page{
@@ -529,81 +622,15 @@ int main(int argc, char** argv) {
       "fluxgates on a planar cross)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "tensorcal " TENSORCAL_VERSION);
-
   SimulateArgs sa;
-  auto* sim_cmd = app.add_subcommand(
-      "simulate", "synthesise a posture set (docs/spec.md#simulation-of-the-paper)");
-  auto* paper = sim_cmd->add_flag("--paper", sa.paper, "the paper's scenario (default)");
-  auto* exper = sim_cmd->add_flag("--experiment", sa.experiment,
-                                  "the paper's scenario with its experiment plan "
-                                  "(36 about Z + 100 random)");
-  auto* cfg = sim_cmd->add_option("--config", sa.config, "scenario TOML")
-                  ->check(CLI::ExistingFile);
-  paper->excludes(cfg);
-  exper->excludes(cfg);
-  sim_cmd->add_option("--out", sa.out, "posture CSV to write")->required();
-  auto* seed =
-      sim_cmd->add_option("--seed", sa.seed, "random seed (default 1 or the file's)");
-
+  CLI::Option* seed = nullptr;
+  CLI::App* sim_cmd = AddSimulate(app, sa, &seed);
   CalibrateArgs ca;
-  auto* cal_cmd = app.add_subcommand("calibrate", "estimate the 48 parameters");
-  cal_cmd
-      ->add_option("--postures", ca.postures,
-                   "posture CSV (docs/formats.md#posture-csv); several are fitted "
-                   "together, their ids then prefixed by the file's number "
-                   "(2000017: file 2, posture 17)")
-      ->required();
-  cal_cmd->add_option("--out", ca.out, "calibration JSON to write")->required();
-  cal_cmd->add_option("--method", ca.method, calib::MethodNames(" | "))
-      ->capture_default_str();
-  cal_cmd->add_option("--baseline", ca.baseline, "baseline d, m")->capture_default_str();
-  cal_cmd->add_option("--gates", ca.gates, "TOML with a [quality] table of gates");
-  cal_cmd->add_option("--field", ca.field,
-                      "known field TOTAL,INC,DEC (nT, °) for --method vector without "
-                      "ref_* columns");
-  cal_cmd->add_flag("--no-robust", ca.no_robust,
-                    "plain least squares on every posture (the paper's method)");
-  cal_cmd->add_flag("--no-covariance", ca.no_covariance, "skip parameter uncertainties");
-  cal_cmd
-      ->add_option("--temperature-model", ca.temperature_model,
-                   "lab temperature coefficients (tensorcal-temperature/1 JSON), held "
-                   "when the postures cannot determine them")
-      ->check(CLI::ExistingFile);
-
-  std::string ap_cal, ap_post, ap_out;
-  auto* apply_cmd = app.add_subcommand(
-      "apply", "correct a posture set (docs/formats.md#corrected-csv)");
-  apply_cmd->add_option("--calibration", ap_cal, "calibration JSON")->required();
-  apply_cmd->add_option("--postures", ap_post, "posture CSV")->required();
-  apply_cmd->add_option("--out", ap_out, "corrected CSV to write")->required();
-  std::optional<double> ap_temp;
-  apply_cmd->add_option("--temperature", ap_temp,
-                        "heads' temperature, °C, for postures without temperature "
-                        "columns (needed with a temperature model)");
-  calib::TemperatureErrorModel::Limits ap_limits;
-  apply_cmd
-      ->add_option("--max-temperature-error", ap_limits.max_predicted_error_nT,
-                   "nT: beyond the calibrated range, a posture whose predicted "
-                   "temperature error is above this is out of range")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
-  apply_cmd
-      ->add_option("--temperature-margin", ap_limits.margin_C,
-                   "°C: without a predicted error (a lab model), out of range beyond "
-                   "the calibrated range by more than this")
-      ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
-
-  std::string cmp_post, cmp_presets;
-  double cmp_baseline = 0.5;
-  bool cmp_no_robust = false;
-  auto* cmp_cmd =
-      app.add_subcommand("compare", "every method side by side (paper Tables 1-3)");
-  cmp_cmd->add_option("--postures", cmp_post, "posture CSV")->required();
-  cmp_cmd->add_option("--presets", cmp_presets,
-                      "true parameters: 'paper' or a scenario TOML");
-  cmp_cmd->add_option("--baseline", cmp_baseline, "baseline d, m")->capture_default_str();
-  cmp_cmd->add_flag("--no-robust", cmp_no_robust, "plain least squares for every method");
+  CLI::App* cal_cmd = AddCalibrate(app, ca);
+  ApplyArgs aa;
+  CLI::App* apply_cmd = AddApply(app, aa);
+  CompareArgs cmp;
+  CLI::App* cmp_cmd = AddCompare(app, cmp);
 
   std::string rp_cal, rp_prev, rp_out;
   std::vector<std::string> rp_post;
@@ -625,13 +652,14 @@ int main(int argc, char** argv) {
     sa.seed_given = seed->count() > 0;
     if (*sim_cmd) return Simulate(sa);
     if (*cal_cmd) return Calibrate(ca);
-    if (*apply_cmd) return Apply(ap_cal, ap_post, ap_out, ap_temp, ap_limits);
+    if (*apply_cmd)
+      return Apply(aa.calibration, aa.postures, aa.out, aa.temperature, aa.limits);
     if (const int code = tensorcal::cli::RunDeviceTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunCaptureTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunSurveyTools(); code >= 0) return code;
     if (const int code = tensorcal::cli::RunTargetsTool(); code >= 0) return code;
     if (*rep_cmd) return Report(rp_cal, rp_post, rp_prev, rp_out);
-    if (*cmp_cmd) return Compare(cmp_post, cmp_presets, cmp_baseline, !cmp_no_robust);
+    if (*cmp_cmd) return Compare(cmp.postures, cmp.presets, cmp.baseline, !cmp.no_robust);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const CliError& e) {

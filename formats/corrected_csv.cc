@@ -7,10 +7,11 @@
 
 namespace tensorcal::formats {
 
-std::string FormatCorrectedCsv(const calib::Calibration& cal,
-                               const calib::PostureSet& postures,
-                               const calib::TemperatureErrorModel::Limits& limits,
-                               Extrapolation* flagged) {
+namespace {
+
+// The header line: the corrected readings, the tensor, and with a temperature
+// model its predicted error and flag.
+std::string Header(bool temperature) {
   std::string out = "posture,time_s";
   for (int n = 1; n <= calib::kSensors; ++n) {
     for (char a : {'x', 'y', 'z'}) {
@@ -18,8 +19,18 @@ std::string FormatCorrectedCsv(const calib::Calibration& cal,
     }
   }
   out += ",bo_x_nT,bo_y_nT,bo_z_nT,tmi_nT,Bxx,Bxy,Bxz,Byx,Byy,Byz,Bzz";
+  out += temperature ? ",temp_predicted_error_nT,temp_out_of_range\n" : "\n";
+  return out;
+}
+
+}  // namespace
+
+std::string FormatCorrectedCsv(const calib::Calibration& cal,
+                               const calib::PostureSet& postures,
+                               const calib::TemperatureErrorModel::Limits& limits,
+                               Extrapolation* flagged) {
   const calib::TemperatureErrorModel errors(cal);
-  out += errors.has_model() ? ",temp_predicted_error_nT,temp_out_of_range\n" : "\n";
+  std::string out = Header(errors.has_model());
   const calib::Corrector correct(cal);
   // The shortest text that reads back as the same double: a client that checks
   // its own correction against this file (clients/python) can agree to the last bit,

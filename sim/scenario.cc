@@ -180,6 +180,24 @@ void SetTemperatures(const TemperatureProfile& tp, calib::Posture* p) {
 
 }  // namespace
 
+namespace {
+
+// A posture's fault: a kick to one sensor's reading or an error in its TMI.
+void AddFault(const Scenario& s, std::mt19937_64& rng,
+              std::uniform_real_distribution<double>& uni, calib::Posture* p) {
+  if (uni(rng) < 0.5) {
+    const int n = static_cast<int>(uni(rng) * calib::kSensors) % calib::kSensors;
+    const double m = s.kick_nT[0] + uni(rng) * (s.kick_nT[1] - s.kick_nT[0]);
+    p->raw[n] += m * RandomDirection(rng);
+  } else {
+    const double m =
+        s.tmi_error_nT[0] + uni(rng) * (s.tmi_error_nT[1] - s.tmi_error_nT[0]);
+    p->tmi += uni(rng) < 0.5 ? m : -m;
+  }
+}
+
+}  // namespace
+
 SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0.0, 1.0);
@@ -216,15 +234,7 @@ SimulatedSet Simulate(const Scenario& s, uint64_t seed) {
     p.tmi = f + s.tmi_noise_nT * g(rng);
     if (s.temperature) SetTemperatures(*s.temperature, &p);
     if (s.outlier_fraction > 0 && uni(rng) < s.outlier_fraction) {
-      if (uni(rng) < 0.5) {
-        const int n = static_cast<int>(uni(rng) * calib::kSensors) % calib::kSensors;
-        const double m = s.kick_nT[0] + uni(rng) * (s.kick_nT[1] - s.kick_nT[0]);
-        p.raw[n] += m * RandomDirection(rng);
-      } else {
-        const double m =
-            s.tmi_error_nT[0] + uni(rng) * (s.tmi_error_nT[1] - s.tmi_error_nT[0]);
-        p.tmi += uni(rng) < 0.5 ? m : -m;
-      }
+      AddFault(s, rng, uni, &p);
       out.outliers.push_back(p.id);
     }
     if (s.write_reference) {
