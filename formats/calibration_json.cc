@@ -246,6 +246,78 @@ Result<json> ParseJsonText(const std::string& text, const std::string& name) {
   }
 }
 
+// Sensor n's object (n 0-based) into out; *temperature gets the model's common
+// members. Throws json's exceptions on malformed members, as the caller expects.
+Status SensorFromJson(const json& s, int n, bool first_has_temperature,
+                      const std::string& name, calib::SensorCalibration* out,
+                      std::optional<calib::TemperatureModel>* temperature) {
+  const int id = s.at("id").get<int>();
+  if (id != n + 1) {
+    return Error(name + ": sensors[" + std::to_string(n) + "] has id " +
+                 std::to_string(id) + ", expected " + std::to_string(n + 1));
+  }
+  double p[kSensorParams];
+  for (int k = 0; k < kSensorParams; ++k) {
+    if (!s.contains(ParamKey(k))) {
+      return Error(name + ": sensor " + std::to_string(id) + " lacks '" + ParamKey(k) +
+                   "'");
+    }
+    p[k] = FromFile(k, s.at(ParamKey(k)).get<double>());
+  }
+  out->id = id;
+  out->params = calib::SensorParams::FromArray(p);
+  if (!(out->params.c.minCoeff() > 0)) {
+    return Error(name + ": sensor " + std::to_string(id) +
+                 " has a non-positive scale factor");
+  }
+  if (s.contains("stddev")) {
+    std::array<double, kSensorParams> sd{};
+    for (int k = 0; k < kSensorParams; ++k) {
+      sd[k] = FromFile(k, s["stddev"].value(ParamKey(k), 0.0));
+    }
+    out->stddev = sd;
+  }
+  if (s.contains("noise_nT")) out->noise_nT = s["noise_nT"].get<double>();
+  if (s.contains("temperature") != first_has_temperature) {
+    return Error(name + ": sensor " + std::to_string(id) +
+                 (s.contains("temperature") ? " has" : " lacks") +
+                 " a 'temperature' object, unlike sensor 1");
+  }
+  if (s.contains("temperature")) {
+    TemperatureFromJson(s["temperature"], n, out, temperature);
+  }
+  return Status::Ok();
+}
+
+calib::ReferenceCalibration ReferenceFromJson(const json& r) {
+  double p[kSensorParams] = {};
+  for (int k = 0; k < 9; ++k) p[k] = FromFile(k, r.at(ParamKey(k)).get<double>());
+  calib::ReferenceCalibration ref;
+  ref.params = calib::SensorParams::FromArray(p);
+  if (r.contains("stddev")) {
+    std::array<double, 9> sd{};
+    for (int k = 0; k < 9; ++k) sd[k] = FromFile(k, r["stddev"].value(ParamKey(k), 0.0));
+    ref.stddev = sd;
+  }
+  return ref;
+}
+
+calib::FitSummary FitFromJson(const json& fit) {
+  calib::FitSummary f;
+  if (fit.contains("tmi_rmse_nT")) {
+    f.tmi_rmse_nT = fit["tmi_rmse_nT"].get<std::array<double, 4>>();
+  }
+  if (fit.contains("tensor_rmse_nT_per_m")) {
+    for (int k = 0; k < 6; ++k) {
+      f.tensor_rmse_nT_per_m[k] =
+          fit["tensor_rmse_nT_per_m"].value(calib::kTensorNames[k], 0.0);
+    }
+  }
+  f.converged = fit.value("converged", true);
+  f.solve_ms = fit.value("solve_ms", 0.0);
+  return f;
+}
+
 Result<CalibrationFile> CalibrationFromJson(const json& j, const std::string& name) {
   try {
     if (!j.is_object()) return Error(name + ": expected a JSON object");
@@ -274,72 +346,15 @@ Result<CalibrationFile> CalibrationFromJson(const json& j, const std::string& na
       return Error(name + ": 'sensors' must be an array of 4 objects");
     }
     for (int n = 0; n < calib::kSensors; ++n) {
-      const json& s = sensors[n];
-      const int id = s.at("id").get<int>();
-      if (id != n + 1) {
-        return Error(name + ": sensors[" + std::to_string(n) + "] has id " +
-                     std::to_string(id) + ", expected " + std::to_string(n + 1));
-      }
-      double p[kSensorParams];
-      for (int k = 0; k < kSensorParams; ++k) {
-        if (!s.contains(ParamKey(k))) {
-          return Error(name + ": sensor " + std::to_string(id) + " lacks '" +
-                       ParamKey(k) + "'");
-        }
-        p[k] = FromFile(k, s.at(ParamKey(k)).get<double>());
-      }
-      c.sensors[n].id = id;
-      c.sensors[n].params = calib::SensorParams::FromArray(p);
-      if (!(c.sensors[n].params.c.minCoeff() > 0)) {
-        return Error(name + ": sensor " + std::to_string(id) +
-                     " has a non-positive scale factor");
-      }
-      if (s.contains("stddev")) {
-        std::array<double, kSensorParams> sd{};
-        for (int k = 0; k < kSensorParams; ++k) {
-          sd[k] = FromFile(k, s["stddev"].value(ParamKey(k), 0.0));
-        }
-        c.sensors[n].stddev = sd;
-      }
-      if (s.contains("noise_nT")) c.sensors[n].noise_nT = s["noise_nT"].get<double>();
-      if (s.contains("temperature") != sensors[0].contains("temperature")) {
-        return Error(name + ": sensor " + std::to_string(id) +
-                     (s.contains("temperature") ? " has" : " lacks") +
-                     " a 'temperature' object, unlike sensor 1");
-      }
-      if (s.contains("temperature")) {
-        TemperatureFromJson(s["temperature"], n, &c.sensors[n], &c.temperature);
+      if (Status st = SensorFromJson(sensors[n], n, sensors[0].contains("temperature"),
+                                     name, &c.sensors[n], &c.temperature);
+          !st) {
+        return Error(st.error());
       }
     }
     if (j.contains("site")) c.site = SiteFromJson(j["site"]);
-    if (j.contains("reference")) {
-      const json& r = j["reference"];
-      double p[kSensorParams] = {};
-      for (int k = 0; k < 9; ++k) p[k] = FromFile(k, r.at(ParamKey(k)).get<double>());
-      calib::ReferenceCalibration ref;
-      ref.params = calib::SensorParams::FromArray(p);
-      if (r.contains("stddev")) {
-        std::array<double, 9> sd{};
-        for (int k = 0; k < 9; ++k)
-          sd[k] = FromFile(k, r["stddev"].value(ParamKey(k), 0.0));
-        ref.stddev = sd;
-      }
-      c.reference = ref;
-    }
-    if (j.contains("fit")) {
-      const json& fit = j["fit"];
-      if (fit.contains("tmi_rmse_nT")) {
-        c.fit.tmi_rmse_nT = fit["tmi_rmse_nT"].get<std::array<double, 4>>();
-      }
-      if (fit.contains("tensor_rmse_nT_per_m")) {
-        for (int k = 0; k < 6; ++k) {
-          c.fit.tensor_rmse_nT_per_m[k] =
-              fit["tensor_rmse_nT_per_m"].value(calib::kTensorNames[k], 0.0);
-        }
-      }
-      c.fit.converged = fit.value("converged", true);
-      c.fit.solve_ms = fit.value("solve_ms", 0.0);
-    }
+    if (j.contains("reference")) c.reference = ReferenceFromJson(j["reference"]);
+    if (j.contains("fit")) c.fit = FitFromJson(j["fit"]);
     if (j.contains("outliers")) c.outliers = j["outliers"].get<std::vector<int>>();
     if (j.contains("quality")) {
       const json& q = j["quality"];
