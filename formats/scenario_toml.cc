@@ -299,94 +299,80 @@ Status ReadTemperature(const Reader& rd, const toml::table& root, const std::str
   return Status::Ok();
 }
 
-}  // namespace
-
-Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::string& name) {
-  Result<toml::table> parsed = ParseToml(text, name);
-  if (!parsed) return Error(parsed.error());
-  const toml::table& root = *parsed;
-  const Reader rd(name);
-  ScenarioFile f;
-  sim::Scenario& s = f.scenario;
 #define TRY(expr)                                             \
   do {                                                        \
     if (Status st_ = (expr); !st_) return Error(st_.error()); \
   } while (0)
-  {
-    KeyReport report(name);
-    ScenarioKeys().Read(root, &s, &report);
-    if (!report.problems().empty()) return Error(report.problems().front());
+
+// One [[plan.step]] table, its keys checked.
+Status ReadPlanStep(const Reader& rd, const toml::node& e, const toml::table* st_t,
+                    sim::PlanStep* ps) {
+  TRY(rd.Keys(*st_t, "plan.step.",
+              {"kind", "axis", "step_deg", "count", "roll_deg", "pitch_deg", "yaw_deg"}));
+  const std::string kind =
+      st_t->get("kind") ? st_t->get("kind")->value_or<std::string>("") : "";
+  if (kind == "sweep") {
+    ps->kind = sim::PlanStep::Kind::kSweep;
+  } else if (kind == "random") {
+    ps->kind = sim::PlanStep::Kind::kRandom;
+  } else if (kind == "fixed") {
+    ps->kind = sim::PlanStep::Kind::kFixed;
+  } else {
+    return Error(rd.At(e, "plan.step.kind") +
+                 "expected \"sweep\", \"random\" or \"fixed\"");
   }
-  if (const toml::node* n = root.get("seed")) {
-    auto v = n->value_exact<int64_t>();
-    if (!v || *v < 0) return Error(rd.At(*n, "seed") + "expected a whole number ≥ 0");
-    f.seed = static_cast<uint64_t>(*v);
+  if (const toml::node* ax = st_t->get("axis")) {
+    const std::string v = ax->value_or<std::string>("");
+    if (v != "x" && v != "y" && v != "z") {
+      return Error(rd.At(*ax, "plan.step.axis") + "expected \"x\", \"y\" or \"z\"");
+    }
+    ps->axis = v[0];
   }
-  if (const toml::node* n = root.get("presets")) {
+  TRY(rd.Number(*st_t, "step_deg", "plan.step.", &ps->step_deg));
+  double count = ps->kind == sim::PlanStep::Kind::kFixed ? 1 : 0;
+  TRY(rd.Number(*st_t, "count", "plan.step.", &count));
+  if (!(count >= 1) || count != static_cast<int>(count)) {
+    return Error(rd.At(e, "plan.step.count") + "expected a whole number ≥ 1");
+  }
+  ps->count = static_cast<int>(count);
+  TRY(rd.Number(*st_t, "roll_deg", "plan.step.", &ps->attitude_deg.x()));
+  TRY(rd.Number(*st_t, "pitch_deg", "plan.step.", &ps->attitude_deg.y()));
+  TRY(rd.Number(*st_t, "yaw_deg", "plan.step.", &ps->attitude_deg.z()));
+  return Status::Ok();
+}
+
+// [plan]: a built-in plan and [[plan.step]] tables after it.
+Status ReadPlan(const Reader& rd, const toml::table& t, sim::Scenario* scenario) {
+  sim::Scenario& s = *scenario;
+  std::string builtin = t.contains("step") ? "none" : "paper";
+  if (const toml::node* n = t.get("builtin")) {
     auto v = n->value<std::string>();
-    if (!v || (*v != "paper" && *v != "ideal")) {
-      return Error(rd.At(*n, "presets") + "expected \"paper\" or \"ideal\"");
+    if (!v || (*v != "paper" && *v != "experiment" && *v != "none")) {
+      return Error(rd.At(*n, "plan.builtin") +
+                   "expected \"paper\", \"experiment\" or \"none\"");
     }
-    if (*v == "ideal") s.sensors.fill(calib::SensorParams::Ideal());
+    builtin = *v;
   }
-  Status st;
-  if (const toml::table* t = rd.Table(root, "plan", &st)) {
-    std::string builtin = t->contains("step") ? "none" : "paper";
-    if (const toml::node* n = t->get("builtin")) {
-      auto v = n->value<std::string>();
-      if (!v || (*v != "paper" && *v != "experiment" && *v != "none")) {
-        return Error(rd.At(*n, "plan.builtin") +
-                     "expected \"paper\", \"experiment\" or \"none\"");
-      }
-      builtin = *v;
-    }
-    s.plan = builtin == "paper"        ? sim::PaperPlan()
-             : builtin == "experiment" ? sim::ExperimentPlan()
-                                       : std::vector<sim::PlanStep>{};
-    if (const toml::node* n = t->get("step")) {
-      const toml::array* a = n->as_array();
-      if (!a) return Error(rd.At(*n, "plan.step") + "expected [[plan.step]] tables");
-      for (const toml::node& e : *a) {
-        const toml::table* st_t = e.as_table();
-        if (!st_t) return Error(rd.At(e, "plan.step") + "expected a table");
-        TRY(rd.Keys(
-            *st_t, "plan.step.",
-            {"kind", "axis", "step_deg", "count", "roll_deg", "pitch_deg", "yaw_deg"}));
-        sim::PlanStep ps;
-        const std::string kind =
-            st_t->get("kind") ? st_t->get("kind")->value_or<std::string>("") : "";
-        if (kind == "sweep") {
-          ps.kind = sim::PlanStep::Kind::kSweep;
-        } else if (kind == "random") {
-          ps.kind = sim::PlanStep::Kind::kRandom;
-        } else if (kind == "fixed") {
-          ps.kind = sim::PlanStep::Kind::kFixed;
-        } else {
-          return Error(rd.At(e, "plan.step.kind") +
-                       "expected \"sweep\", \"random\" or \"fixed\"");
-        }
-        if (const toml::node* ax = st_t->get("axis")) {
-          const std::string v = ax->value_or<std::string>("");
-          if (v != "x" && v != "y" && v != "z") {
-            return Error(rd.At(*ax, "plan.step.axis") + "expected \"x\", \"y\" or \"z\"");
-          }
-          ps.axis = v[0];
-        }
-        TRY(rd.Number(*st_t, "step_deg", "plan.step.", &ps.step_deg));
-        double count = ps.kind == sim::PlanStep::Kind::kFixed ? 1 : 0;
-        TRY(rd.Number(*st_t, "count", "plan.step.", &count));
-        if (!(count >= 1) || count != static_cast<int>(count)) {
-          return Error(rd.At(e, "plan.step.count") + "expected a whole number ≥ 1");
-        }
-        ps.count = static_cast<int>(count);
-        TRY(rd.Number(*st_t, "roll_deg", "plan.step.", &ps.attitude_deg.x()));
-        TRY(rd.Number(*st_t, "pitch_deg", "plan.step.", &ps.attitude_deg.y()));
-        TRY(rd.Number(*st_t, "yaw_deg", "plan.step.", &ps.attitude_deg.z()));
-        s.plan.push_back(ps);
-      }
+  s.plan = builtin == "paper"        ? sim::PaperPlan()
+           : builtin == "experiment" ? sim::ExperimentPlan()
+                                     : std::vector<sim::PlanStep>{};
+  if (const toml::node* n = t.get("step")) {
+    const toml::array* a = n->as_array();
+    if (!a) return Error(rd.At(*n, "plan.step") + "expected [[plan.step]] tables");
+    for (const toml::node& e : *a) {
+      const toml::table* st_t = e.as_table();
+      if (!st_t) return Error(rd.At(e, "plan.step") + "expected a table");
+      sim::PlanStep ps;
+      TRY(ReadPlanStep(rd, e, st_t, &ps));
+      s.plan.push_back(ps);
     }
   }
-  TRY(st);
+  return Status::Ok();
+}
+
+// [[sensor]] tables: a sensor's parameters over the presets.
+Status ReadSensors(const Reader& rd, const toml::table& root, sim::Scenario* scenario) {
+  sim::Scenario& s = *scenario;
   if (const toml::node* n = root.get("sensor")) {
     const toml::array* a = n->as_array();
     if (!a) return Error(rd.At(*n, "sensor") + "expected [[sensor]] tables");
@@ -413,6 +399,39 @@ Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::strin
       s.sensors[*id - 1].temp = tc;
     }
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<ScenarioFile> ParseScenarioToml(const std::string& text, const std::string& name) {
+  Result<toml::table> parsed = ParseToml(text, name);
+  if (!parsed) return Error(parsed.error());
+  const toml::table& root = *parsed;
+  const Reader rd(name);
+  ScenarioFile f;
+  sim::Scenario& s = f.scenario;
+  {
+    KeyReport report(name);
+    ScenarioKeys().Read(root, &s, &report);
+    if (!report.problems().empty()) return Error(report.problems().front());
+  }
+  if (const toml::node* n = root.get("seed")) {
+    auto v = n->value_exact<int64_t>();
+    if (!v || *v < 0) return Error(rd.At(*n, "seed") + "expected a whole number ≥ 0");
+    f.seed = static_cast<uint64_t>(*v);
+  }
+  if (const toml::node* n = root.get("presets")) {
+    auto v = n->value<std::string>();
+    if (!v || (*v != "paper" && *v != "ideal")) {
+      return Error(rd.At(*n, "presets") + "expected \"paper\" or \"ideal\"");
+    }
+    if (*v == "ideal") s.sensors.fill(calib::SensorParams::Ideal());
+  }
+  Status st;
+  if (const toml::table* t = rd.Table(root, "plan", &st)) TRY(ReadPlan(rd, *t, &s));
+  TRY(st);
+  TRY(ReadSensors(rd, root, &s));
   if (const toml::table* t = rd.Table(root, "noise", &st);
       t && t->contains("sensor_each_nT")) {
     std::array<double, calib::kSensors> each{};
