@@ -505,7 +505,8 @@ std::vector<Key<Config>> TargetKeys() {
   };
 }
 
-std::vector<Key<Config>> SessionAndOutputKeys() {
+// [sampler] and [calibration], its quality gates too.
+std::vector<Key<Config>> SessionKeys() {
   const Reload kSession = Reload::kNextSession;
   std::vector<std::pair<std::string, calib::Method>> methods;
   for (const calib::MethodRow& m : calib::Methods())  // calib/method_table.h
@@ -551,7 +552,12 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
     g.spec.reload = kSession;
     k.push_back(std::move(g));
   }
-  std::vector<Key<Config>> out = {
+  return k;
+}
+
+// [stream] and [capture], then every output row's keys and [targets].
+std::vector<Key<Config>> OutputKeys() {
+  std::vector<Key<Config>> k = {
       Checked(Text<Config>(
                   "stream.listen", [](auto& c) -> auto& { return c.listen; },
                   "127.0.0.1:4850", {}, "other addresses only when set here"),
@@ -583,7 +589,6 @@ std::vector<Key<Config>> SessionAndOutputKeys() {
           "capture.rotate_h", [](auto& c) -> auto& { return c.capture_rotate_h; }, 6,
           kPositive, ""),
   };
-  for (Key<Config>& o : out) k.push_back(std::move(o));
   for (Key<Config>& o : SinkKeys()) k.push_back(std::move(o));
   for (Key<Config>& o : TargetKeys()) k.push_back(std::move(o));
   return k;
@@ -835,7 +840,8 @@ Config::Config() {
 const formats::KeyTable<Config>& ConfigKeys() {
   static const formats::KeyTable<Config> table = [] {
     std::vector<Key<Config>> keys = DaemonAndAdcKeys();
-    for (auto* part : {&DeviceKeys, &TemperatureKeys, &GnssKeys, &SessionAndOutputKeys})
+    for (auto* part :
+         {&DeviceKeys, &TemperatureKeys, &GnssKeys, &SessionKeys, &OutputKeys})
       for (Key<Config>& k : (*part)()) keys.push_back(std::move(k));
     return formats::KeyTable<Config>(BySection(std::move(keys)), {"sim.target"});
   }();
