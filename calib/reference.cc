@@ -152,11 +152,13 @@ bool ScalarFitOptions::IsValid(std::string* error) const {
   return true;
 }
 
-Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> tmi,
-                            std::span<const double> weights,
-                            const ScalarFitOptions& options) {
-  if (Status s = CheckInputs(raw, tmi, weights); !s) return Error(s.error());
-  // Work in units of the mean field so that the 10 columns are all of order 1.
+namespace {
+
+// The linear fit of the 10 coefficients, in units of the mean field so that the
+// columns are all of order 1.
+Result<ScalarFit> LinearScalarFit(std::span<const Vec3> raw, std::span<const double> tmi,
+                                  std::span<const double> weights,
+                                  const ScalarFitOptions& options) {
   double sum_w = 0, sum_f = 0;
   for (size_t k = 0; k < raw.size(); ++k) {
     const double w = weights.empty() ? 1.0 : weights[k];
@@ -180,8 +182,67 @@ Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> t
     sum_f2 += w * f * f;
   }
   n = n.selfadjointView<Eigen::Lower>();
-  Result<ScalarFit> linear =
-      SolveLinear(n, rhs, options.max_condition, scale, sum_f2 / sum_w);
+  return SolveLinear(n, rhs, options.max_condition, scale, sum_f2 / sum_w);
+}
+
+// Levenberg–Marquardt from the linear fit on the postures of positive weight
+// (options.refine), and the covariance of the 9 parameters (options.covariance).
+Status RefineScalarFit(std::span<const Vec3> raw, std::span<const double> tmi,
+                       std::span<const double> weights, const ScalarFitOptions& options,
+                       ScalarFit* fit) {
+  std::vector<Vec3> used_raw;
+  std::vector<double> used_tmi;
+  used_raw.reserve(raw.size());
+  used_tmi.reserve(raw.size());
+  for (size_t k = 0; k < raw.size(); ++k) {
+    if (weights.empty() || weights[k] > 0) {
+      used_raw.push_back(raw[k]);
+      used_tmi.push_back(tmi[k]);
+    }
+  }
+  std::array<double, 9> q = PackQ(fit->mo, fit->io);
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  for (size_t start = 0; start < used_raw.size(); start += kChunk) {
+    const size_t len = std::min(kChunk, used_raw.size() - start);
+    auto* functor = new ScalarResidual(std::span(used_raw).subspan(start, len),
+                                       std::span(used_tmi).subspan(start, len));
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<ScalarResidual, ceres::DYNAMIC, 9>(
+            functor, static_cast<int>(len)),
+        nullptr, q.data());
+  }
+  double final_cost = 0;
+  if (options.refine) {
+    ceres::Solver::Summary summary;
+    ceres::Solve(detail::LmOptions(options.max_iterations), &problem, &summary);
+    fit->converged = summary.termination_type == ceres::CONVERGENCE;
+    fit->iterations = static_cast<int>(summary.iterations.size()) - 1;
+    final_cost = summary.final_cost;
+    if (!(q[0] > 0 && q[3] > 0 && q[5] > 0)) {
+      return Error("scalar fit: refinement left Mo with a non-positive diagonal");
+    }
+    UnpackQ(q.data(), &fit->mo, &fit->io);
+  } else {
+    problem.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr,
+                     nullptr);
+  }
+  if (options.covariance) {
+    const auto cov = detail::BlockCovariance(&problem, q.data(), 9, final_cost,
+                                             static_cast<int>(used_raw.size()));
+    if (cov) fit->stddev = NamedStddev(q, *cov);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> tmi,
+                            std::span<const double> weights,
+                            const ScalarFitOptions& options) {
+  if (Status s = CheckInputs(raw, tmi, weights); !s) return Error(s.error());
+  Result<ScalarFit> linear = LinearScalarFit(raw, tmi, weights, options);
   if (!linear) return linear;
   ScalarFit fit = *linear;
   const bool truncated = fit.rank_deficient;
@@ -189,48 +250,8 @@ Result<ScalarFit> FitScalar(std::span<const Vec3> raw, std::span<const double> t
   // A rank-deficient start is left as it is: LM would wander along the directions
   // the data do not determine, and their covariance is unbounded.
   if ((options.refine || options.covariance) && !truncated) {
-    std::vector<Vec3> used_raw;
-    std::vector<double> used_tmi;
-    used_raw.reserve(raw.size());
-    used_tmi.reserve(raw.size());
-    for (size_t k = 0; k < raw.size(); ++k) {
-      if (weights.empty() || weights[k] > 0) {
-        used_raw.push_back(raw[k]);
-        used_tmi.push_back(tmi[k]);
-      }
-    }
-    std::array<double, 9> q = PackQ(fit.mo, fit.io);
-    ceres::Problem::Options po;
-    po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
-    ceres::Problem problem(po);
-    for (size_t start = 0; start < used_raw.size(); start += kChunk) {
-      const size_t len = std::min(kChunk, used_raw.size() - start);
-      auto* functor = new ScalarResidual(std::span(used_raw).subspan(start, len),
-                                         std::span(used_tmi).subspan(start, len));
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<ScalarResidual, ceres::DYNAMIC, 9>(
-              functor, static_cast<int>(len)),
-          nullptr, q.data());
-    }
-    double final_cost = 0;
-    if (options.refine) {
-      ceres::Solver::Summary summary;
-      ceres::Solve(detail::LmOptions(options.max_iterations), &problem, &summary);
-      fit.converged = summary.termination_type == ceres::CONVERGENCE;
-      fit.iterations = static_cast<int>(summary.iterations.size()) - 1;
-      final_cost = summary.final_cost;
-      if (!(q[0] > 0 && q[3] > 0 && q[5] > 0)) {
-        return Error("scalar fit: refinement left Mo with a non-positive diagonal");
-      }
-      UnpackQ(q.data(), &fit.mo, &fit.io);
-    } else {
-      problem.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr,
-                       nullptr);
-    }
-    if (options.covariance) {
-      const auto cov = detail::BlockCovariance(&problem, q.data(), 9, final_cost,
-                                               static_cast<int>(used_raw.size()));
-      if (cov) fit.stddev = NamedStddev(q, *cov);
+    if (Status s = RefineScalarFit(raw, tmi, weights, options, &fit); !s) {
+      return Error(s.error());
     }
   }
   fit.params = IntrinsicsFromM(fit.mo);
