@@ -240,7 +240,8 @@ TEST(ConsoleBrowser, ShowsAForkedDaemonsDevicesSessionChartTrackAndTargets) {
   testing::StreamClient targets(daemon.Port(),
                                 150);  // the test's own look at TARGET lines
   ConsoleProcess console({"--connect", "127.0.0.1:" + std::to_string(daemon.Port()),
-                          "--listen", "127.0.0.1:0", "--disk", d.string()},
+                          "--listen", "127.0.0.1:0", "--disk", d.string(),
+                          "--sessions-dir", (d / "state" / "sessions").string()},
                          d / "console.log");
   ASSERT_GT(console.Port(), 0) << console.Log();
   const Chromium browser(d);
@@ -289,6 +290,17 @@ TEST(ConsoleBrowser, ShowsAForkedDaemonsDevicesSessionChartTrackAndTargets) {
   std::snprintf(depth, sizeof depth, "<td>%.2f</td>", t["depth_m"].get<double>());
   EXPECT_NE(m[1].str().find(depth), std::string::npos) << m[1] << " " << t.dump();
   EXPECT_TRUE(std::regex_search(dom, std::regex(R"(<g data-target=")")));
+  // The session is over (the rig drives): its verdict and its report's link.
+  EXPECT_EQ(Attribute(dom, R"(div id="session-verdict")", "data-verdict"), "pass") << dom;
+  EXPECT_NE(dom.find("<a href=\"/sessions/demo/report.html\">"), std::string::npos);
+  httplib::Client http("127.0.0.1", console.Port());
+  auto report = http.Get("/sessions/demo/report.html");
+  ASSERT_TRUE(report);
+  EXPECT_EQ(report->status, 200);
+  EXPECT_NE(report->body.find("<html"), std::string::npos);
+  auto outside = http.Get("/sessions/../../etc/passwd/report.html");
+  ASSERT_TRUE(outside);
+  EXPECT_EQ(outside->status, 404);
 
   // The screenshot: ink in the chart (TMI and √(−I₁)) and on the map (the
   // track, the target), in their colours (console/assets/console.js).
