@@ -77,6 +77,9 @@ struct Config {
   int client_queue = 1024;      // lines held per client before it loses frames
   int max_clients = 64;         // stream clients at once; one more is refused
   int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
+  // A file holding the token that {"cmd":"start_session","token":…} must carry
+  // (one line, mode 0600); "" : the stream takes no control command.
+  std::string control_token_file;
   // The outputs' options, one per row of daemon/sink_table.h, each read by its
   // own keys: [stream] file (daemon/file_sink.h), [netcdf], [mqtt]
   // (daemon/sinks/). Get<MqttOptions>("mqtt") and so on.

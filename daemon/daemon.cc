@@ -2,6 +2,7 @@
 #include "daemon/daemon.h"
 
 #include <spdlog/spdlog.h>
+#include <sys/stat.h>
 #include <systemd/sd-daemon.h>
 
 #include <filesystem>
@@ -22,6 +23,22 @@ volatile std::sig_atomic_t Daemon::reload_ = 0;
 namespace {
 
 namespace fs = std::filesystem;
+
+// [stream] control_token_file: one line of at least 16 characters, in a file
+// that neither group nor others can read.
+Result<std::string> ReadControlToken(const std::string& path) {
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0) return Error(path + ": cannot read it");
+  if (st.st_mode & 077)
+    return Error(path + ": readable by group or others (chmod 600 " + path + ")");
+  Result<std::string> text = formats::ReadFile(path);
+  if (!text) return Error(text.error());
+  std::string token = text->substr(0, text->find('\n'));
+  while (!token.empty() && (token.back() == '\r' || token.back() == ' '))
+    token.pop_back();
+  if (token.size() < 16) return Error(path + ": the token is shorter than 16 characters");
+  return token;
+}
 
 // The active calibration (STATE_DIR/calibrations/active.json), if any.
 std::optional<formats::CalibrationFile> ActiveCalibration(const Config& c,
@@ -108,8 +125,14 @@ Status Daemon::OpenOutputs() {
   so.max_clients = static_cast<size_t>(cfg_.max_clients);
   so.accept_backoff_ms = cfg_.accept_backoff_ms;
   so.version_line = rig::VersionLine("tensorcal " TENSORCAL_VERSION);
+  if (!cfg_.control_token_file.empty()) {
+    auto token = ReadControlToken(cfg_.control_token_file);
+    if (!token) return Error("stream.control_token_file: " + token.error());
+    so.control_token = *token;
+  }
   // The board outlives the server (declared first), so STATUS can always read it.
-  auto server = StreamServer::Start(so, [this] { return board_.Report(); });
+  auto server = StreamServer::Start(
+      so, [this] { return board_.Report(); }, [this] { start_asked_ = true; });
   if (!server) return Error(server.error());
   spdlog::info("stream on {} (port {})", cfg_.listen, (*server)->port());
   auto stream = std::make_unique<StreamSink>(std::move(*server));
@@ -156,6 +179,21 @@ void Daemon::OpenCapture() {
   // A failure is logged by the capture, shown in STATUS and retried by Tick().
   if (capture_->Open()) spdlog::info("capture {}", capture_->path());
   board_.SetOutput("capture", capture_->Health());
+}
+
+void Daemon::StartSessionNow() {
+  if (sessions_->running()) {
+    spdlog::warn("start_session: session {} is already running", cfg_.session);
+  } else if (cfg_.session.empty()) {
+    spdlog::warn("start_session: no [calibration] session is configured");
+  } else if (!SessionRunner::Pending(cfg_)) {
+    spdlog::warn(
+        "start_session: session {} has already run ({}); name a new one in "
+        "[calibration] session and reload",
+        cfg_.session, sessions_->state());
+  } else {
+    StartSession(cfg_);
+  }
 }
 
 void Daemon::StartSession(const Config& c) {
@@ -502,6 +540,7 @@ void Daemon::Beat() {
   const auto now = std::chrono::steady_clock::now();
   if (now - last_beat_ < std::chrono::milliseconds(200)) return;
   last_beat_ = now;
+  if (start_asked_.exchange(false)) StartSessionNow();
   board_.SetSession(sessions_->state());
   devices_->HoldSurvey(sessions_->running());
   if (capture_) board_.SetOutput("capture", capture_->Health());

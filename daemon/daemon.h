@@ -21,6 +21,7 @@
 //   while (...) d.Step();               // or d.Run() until SIGTERM
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <memory>
@@ -82,6 +83,9 @@ class Daemon {
   Status OpenOutputs();
   void OpenCapture();
   void StartSession(const Config& c);
+  // A stream client's start_session (the stream's thread asks, Step() acts).
+  void StartSessionNow();
+  std::atomic<bool> start_asked_{false};
   bool DrainBlocks();
   bool DrainReadings();
   bool DrainGnss();

@@ -51,9 +51,10 @@ bool StreamOptions::IsValid(std::string* error) const {
   return true;
 }
 
-StreamServer::StreamServer(StreamOptions o, StatusFn status)
+StreamServer::StreamServer(StreamOptions o, StatusFn status, StartFn start)
     : o_(std::move(o)),
       status_(std::move(status)),
+      start_(std::move(start)),
       version_(std::make_shared<const std::string>(o_.version_line + '\n')),
       unknown_command_(
           std::make_shared<const std::string>(rig::UnknownCommandLine() + '\n')),
@@ -63,10 +64,12 @@ StreamServer::StreamServer(StreamOptions o, StatusFn status)
 StreamServer::Client::~Client() { close(fd); }
 
 Result<std::unique_ptr<StreamServer>> StreamServer::Start(const StreamOptions& o,
-                                                          StatusFn status) {
+                                                          StatusFn status,
+                                                          StartFn start) {
   std::string why;
   if (!o.IsValid(&why)) return Error("stream: " + why);
-  std::unique_ptr<StreamServer> s(new StreamServer(o, std::move(status)));
+  std::unique_ptr<StreamServer> s(
+      new StreamServer(o, std::move(status), std::move(start)));
   const size_t colon = o.listen.rfind(':');
   sockaddr_in a{};
   a.sin_family = AF_INET;
@@ -195,8 +198,40 @@ bool StreamServer::Flush(Client& c) {
   return true;
 }
 
+// {"cmd":"start_session","token":…}: the one command that acts on the rig.
+void StreamServer::Control(Client& c, const nlohmann::json& cmd) {
+  const auto it = cmd.find("token");
+  const std::string token =
+      it != cmd.end() && it->is_string() ? it->get<std::string>() : "";
+  unsigned char diff = token.size() == o_.control_token.size() ? 0 : 1;
+  for (size_t k = 0; k < token.size() && k < o_.control_token.size(); ++k)
+    diff |= static_cast<unsigned char>(token[k] ^ o_.control_token[k]);
+  std::string refused;
+  if (o_.control_token.empty() || !start_) {
+    refused = "start_session: no [stream] control_token_file: control commands are off";
+  } else if (token.empty() || diff != 0) {
+    refused = "start_session: wrong control token";
+  }
+  if (!refused.empty()) {
+    spdlog::warn("stream: {} (refused)", refused);
+    Reply(c, std::make_shared<const std::string>(rig::ErrorLine(refused) + '\n'));
+    return;
+  }
+  spdlog::info(
+      "stream: start_session with the control token: starting the configured "
+      "session");
+  start_();
+  Reply(c, std::make_shared<const std::string>(
+               R"({"class":"CONTROL","cmd":"start_session","result":"requested"})"
+               "\n"));
+}
+
 void StreamServer::Command(Client& c, const std::string& line) {
   const nlohmann::json cmd = nlohmann::json::parse(line, nullptr, false);
+  if (cmd.is_object() && cmd.contains("cmd") && cmd["cmd"] == "start_session") {
+    Control(c, cmd);
+    return;
+  }
   if (!cmd.is_object() || cmd.value("cmd", "") != "status") {
     Reply(c, unknown_command_);
     return;

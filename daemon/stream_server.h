@@ -1,6 +1,8 @@
 // The daemon's stream: a TCP server of newline-delimited JSON (docs/stream.md, as
 // gpsd does). A VERSION line on connect; STATUS when a client sends
-// {"cmd":"status"}; every published line to every client.
+// {"cmd":"status"}; every published line to every client; with a control token,
+// {"cmd":"start_session","token":…} asks the daemon to start its configured
+// session now (answered with a CONTROL line, refused with an ERROR line, logged).
 //
 // A client can cost the daemon only its own bounded queue:
 // - Publish() never blocks: each client has a queue of at most client_queue
@@ -37,6 +39,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <span>
 #include <string>
 #include <thread>
@@ -53,6 +56,9 @@ struct StreamOptions {
   size_t max_clients = 64;     // connections beyond this are refused with an ERROR line
   int accept_backoff_ms = 500;  // out of file descriptors: stop accepting this long
   std::string version_line = R"({"class":"VERSION","release":"tensorcal","proto":1})";
+  // The token of {"cmd":"start_session","token":…} ([stream] control_token_file);
+  // "" : that command is refused.
+  std::string control_token{};
   bool IsValid(std::string* error) const;
 };
 
@@ -63,8 +69,12 @@ class StreamServer {
   // called on the server's thread, without the server's lock held; null: an
   // idle daemon with nothing to report.
   using StatusFn = std::function<rig::StatusReport()>;
+  // start(): a client sent start_session with the control token. Called on the
+  // server's thread; it only asks (the daemon's loop starts the session).
+  using StartFn = std::function<void()>;
   static Result<std::unique_ptr<StreamServer>> Start(const StreamOptions& options,
-                                                     StatusFn status);
+                                                     StatusFn status,
+                                                     StartFn start = nullptr);
   ~StreamServer();
   int port() const { return port_; }
   void Publish(const std::string& line);
@@ -96,7 +106,7 @@ class StreamServer {
     std::atomic<size_t> held{0};  // queue + sending: what counts against the bound
     uint64_t sent = 0, dropped = 0, unreported = 0;
   };
-  StreamServer(StreamOptions o, StatusFn status);
+  StreamServer(StreamOptions o, StatusFn status, StartFn start);
   void Run();
   // Fills fds (the eventfd, the listen socket or -1 while backing off, then one
   // per client) and returns poll's timeout in ms.
@@ -110,10 +120,12 @@ class StreamServer {
   bool Read(Client& c);  // false: the peer closed
   void Commands(Client& c);
   void Command(Client& c, const std::string& line);
-  bool Flush(Client& c);  // false: drop the client
+  void Control(Client& c, const nlohmann::json& cmd);  // start_session
+  bool Flush(Client& c);                               // false: drop the client
 
   StreamOptions o_;
   StatusFn status_;
+  StartFn start_;
   Text version_, unknown_command_, too_long_;
   int listen_fd_ = -1, wake_fd_ = -1, port_ = 0;
   mutable std::mutex mu_;

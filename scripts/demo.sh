@@ -3,25 +3,46 @@
 # simulated card, platform (a Modbus server on loopback) and magnetometer (a pty),
 # runs a calibration session, and streams tensors; a client shows them raw, then
 # calibrated. Then the paper's simulation is calibrated by every method and
-# compared (the paper's Tables 1-3).
+# compared (the paper's Tables 1-3). The operator's console (docs/console.md)
+# shows the rig throughout; at the end the rig runs on and the console stays up
+# until Ctrl-C, unless --no-wait (or CI=true, as CI runs it) is given.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+wait_at_end=1
+for arg in "$@"; do
+  case "$arg" in
+    --no-wait) wait_at_end=0 ;;
+    *) echo "usage: bash scripts/demo.sh [--no-wait]" >&2; exit 2 ;;
+  esac
+done
+[ "${CI:-}" = true ] && wait_at_end=0
 bash scripts/deps.sh
 bash scripts/build.sh
 tc=build/cli/tensorcal
+listen=${TENSORCAL_CONSOLE_LISTEN:-127.0.0.1:8080}
 rm -rf /tmp/tensorcal-demo
 build/daemon/tensorcald --config config/sim-rig-demo.toml &
 daemon=$!
-trap 'kill $daemon 2>/dev/null || true' EXIT
+"$tc" console --connect 127.0.0.1:4850 --listen "$listen" --disk /tmp/tensorcal-demo \
+  --sessions-dir /tmp/tensorcal-demo/sessions 2>/tmp/tensorcal-demo-console.log &
+console=$!
+trap 'kill $daemon $console 2>/dev/null || true' EXIT
 for _ in $(seq 100); do "$tc" stream --seconds 0.2 >/dev/null 2>&1 && break; sleep 0.1; done
+echo "== the operator's console: http://$listen/ (open it in a browser now to watch the"
+echo "   session turn the platform, then the survey's track and targets)"
 echo "== the stream: raw tensors while the session turns the platform (the rig stands"
 echo "   still), then calibrated ones as it drives its first lines over buried targets,"
 echo "   each reported live on a TARGET line a few metres after the rig passed it"
 mkdir -p out/demo
 "$tc" stream --connect 127.0.0.1:4850 --every 100 --after-calibration 1100 | tee out/demo/stream.txt
+# The console as a tablet shows it now, the targets found (docs/console.png is one).
+chromium --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking \
+  --hide-scrollbars --force-device-scale-factor=1 --user-data-dir=/tmp/tensorcal-demo/chromium \
+  --window-size=1200,1250 --screenshot=out/demo/console.png "http://$listen/" 2>/dev/null
+[ -s out/demo/console.png ] || { echo "demo: the console's page did not render" >&2; exit 1; }
+echo "the console's page now: out/demo/console.png"
 kill -TERM $daemon && wait $daemon || true
 echo "$(grep -c '"class":"TARGET"' out/demo/stream.txt || true) TARGET lines streamed live"
-trap - EXIT
 echo "== the session's files"
 ls /tmp/tensorcal-demo/sessions/demo
 echo "== the survey file (NetCDF-CF, docs/netcdf.md)"
@@ -52,3 +73,14 @@ rm -f "$out/survey.tcap"  # a capture is never overwritten
 "$tc" survey-map --netcdf "$out/survey.nc" --targets "$out/targets.geojson" \
   --truth config/sim-rig-demo.toml --out "$out/survey-map.png"
 echo "the targets (GeoJSON, opens in QGIS): $out/targets.geojson; their map: $out/survey-map.png"
+if ((wait_at_end)); then
+  # The rig again, calibrated from the start, driving its survey over the targets.
+  build/daemon/tensorcald --config config/sim-rig-demo.toml &
+  daemon=$!
+  echo "== the rig runs on: the operator's console is at http://$listen/ (Ctrl-C stops it)"
+  trap 'echo; echo "stopping"; kill $daemon $console 2>/dev/null || true; exit 0' INT TERM
+  wait $console || true
+else
+  kill -TERM $console && wait $console || true
+fi
+trap - EXIT

@@ -182,7 +182,7 @@
                                    ry: Math.max(6, 2 * (t.sigma_north_m || 0) * k),
                                    fill: '#a61e4d', stroke: '#a61e4d'}));
       g.appendChild(sv('text', {x: X(t.east_m) + 9, y: Y(t.north_m) - 8},
-                       'T' + t.id + ' ' + fix(t.depth_m, 2) + ' m ±' + fix(t.sigma_depth_m, 2)));
+                       'T' + t.id + ' ' + fix(t.depth_m, 2) + ' m ±' + fix(t.sigma_depth_m, 3)));
       svg.appendChild(g);
     }
   }
@@ -194,7 +194,7 @@
       const tr = el('tr', {'data-target': String(t.id)});
       const cells = [t.id, (t.time || '').replace('T', ' ').replace('Z', ''), fix(t.east_m, 2),
                      fix(t.north_m, 2), fix(t.depth_m, 2),
-                     fix(t.sigma_east_m, 2) + ' / ' + fix(t.sigma_north_m, 2) + ' / ' + fix(t.sigma_depth_m, 2),
+                     fix(t.sigma_east_m, 3) + ' / ' + fix(t.sigma_north_m, 3) + ' / ' + fix(t.sigma_depth_m, 3),
                      fix(t.snr, 1), t.passes];
       for (const c of cells) tr.appendChild(el('td', {}, String(c)));
       body.appendChild(tr);
