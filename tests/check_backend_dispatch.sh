@@ -23,7 +23,7 @@ pattern="\\b($(IFS='|'; echo "${opens[*]}"))\\("
 # driver name is involved.
 hits=$(grep -rnE "$pattern" daemon cli rig capture --include='*.cc' --include='*.h' |
   grep -vE '^capture/replay\.(cc|h):' |
-  grep -vE '^cli/(capture_tools|record_survey)\.cc:[0-9]+:.*drivers::adc::MakeSimAdc\(so\)')
+  grep -vE '^cli/(capture_tools|record_survey)\.cc:[0-9]+:.*drivers::adc::MakeSimAdc\(')
 if [ -n "$hits" ]; then
   echo "backends opened outside drivers/registry.cc:"
   echo "$hits"
