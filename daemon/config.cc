@@ -579,10 +579,6 @@ std::vector<Key<Config>> OutputKeys() {
           "stream.control_token_file",
           [](auto& c) -> auto& { return c.control_token_file; }, "", {},
           "a token file (mode 0600): accept the start_session command with it"),
-      Text<Config>(
-          "stream.control_token_file",
-          [](auto& c) -> auto& { return c.control_token_file; }, "", {},
-          "a token file (mode 0600): accept the start_session command with it"),
       Boolean<Config>(
           "capture.enabled", [](auto& c) -> auto& { return c.capture; }, true,
           "record what the devices said"),
