@@ -82,6 +82,78 @@ calib::Vec3 AttitudeDeg(double t) {  // a platform turning about all three axes
   return {10 * std::sin(0.3 * t), 20 * std::sin(0.5 * t), 30 * t};
 }
 
+// --gap-at: an overrun, as the driver sees it: frames missing, the gap marked on
+// the first block after them, frames counted as received.
+void InjectGap(drivers::adc::AdcBlock* b, uint64_t* dropped, bool* gap_pending) {
+  const uint64_t card_first = b->first_frame;
+  const size_t n = b->frames();
+  const uint64_t lost_before = *dropped;
+  if (g_rec.gap_at >= 0 && card_first >= static_cast<uint64_t>(g_rec.gap_at) &&
+      *dropped < static_cast<uint64_t>(g_rec.gap_frames)) {
+    const size_t skip = std::min<size_t>(n, g_rec.gap_frames - *dropped);
+    b->codes.erase(b->codes.begin(),
+                   b->codes.begin() + static_cast<std::ptrdiff_t>(skip * b->channels));
+    *dropped += skip;
+    *gap_pending = true;
+  }
+  b->first_frame = card_first - lost_before;
+  if (*gap_pending && !b->codes.empty()) {
+    b->gap_before = true;
+    b->gap_reason = "FIFO overrun";
+    *gap_pending = false;
+  }
+}
+
+// The blocks of the simulated card until --seconds, with the magnetometer's lines
+// and the platform's readings up to each block's end, into w.
+Status RecordSimBlocks(drivers::adc::AdcDevice* adc, const sim::Scenario& scenario,
+                       capture::CaptureWriter* w) {
+  const uint64_t total = static_cast<uint64_t>(g_rec.seconds * g_rec.rate);
+  uint64_t frames = 0, next_tmi = 0, next_plat = 0, dropped = 0;
+  bool gap_pending = false;
+  while (frames < total) {
+    std::vector<drivers::adc::AdcBlock> blocks;
+    if (Status s = adc->Poll(50, &blocks, nullptr); !s) {  // 50 ms of frames
+      return s;
+    }
+    for (drivers::adc::AdcBlock& b : blocks) {
+      const uint64_t card_first = b.first_frame;
+      const size_t n = b.frames();
+      const double t_end = static_cast<double>(card_first + n) / g_rec.rate;
+      InjectGap(&b, &dropped, &gap_pending);
+      b.at = At(t_end);
+      frames += n;
+      for (; next_tmi / g_rec.tmi_rate <= t_end; ++next_tmi) {
+        const double t = next_tmi / g_rec.tmi_rate;
+        w->Add(capture::TmiLineRecord(
+            At(t), drivers::tmi::SimTmi::FormatLine(drivers::tmi::LineFormat::kGsm19, t,
+                                                    sim::TotalFieldAt(scenario, t), 99)
+                       .substr(0, 21)));
+      }
+      for (; next_plat / g_rec.platform_rate <= t_end; ++next_plat) {
+        const double t = next_plat / g_rec.platform_rate;
+        const calib::Vec3 a = AttitudeDeg(t);
+        w->Add(capture::PlatformRecord(At(t), {a.x(), a.y(), a.z(), 1, 0}));
+      }
+      if (!b.codes.empty()) w->Add(capture::AdcRecord(b));
+    }
+  }
+  return Status::Ok();
+}
+
+// The capture's header: the rig, the simulated devices and the command line.
+std::string RecordSimHeader(const rig::RigConfig& rig) {
+  nlohmann::ordered_json header;
+  header["format"] = "tensorcal-capture/1";
+  header["rig"] = nlohmann::json::parse(rig.ToJson());
+  header["devices"] = {{"adc", "sim"}, {"tmi", "sim (gsm19)"}, {"platform", "sim"}};
+  header["made_by"] =
+      "tensorcal record-sim --seconds " + std::to_string(g_rec.seconds) + " --rate " +
+      std::to_string(g_rec.rate) + " --seed " + std::to_string(g_rec.seed) +
+      (g_rec.gap_at >= 0 ? " --gap-at " + std::to_string(g_rec.gap_at) : "");
+  return header.dump();
+}
+
 int RunRecordSim() {
   if (!g_rec.config.empty()) {  // a survey of the rig a tensorcald config describes
     RecordSurveyArgs a{g_rec.config, g_rec.out, g_rec.seconds, g_rec.seed, {}, {}};
@@ -107,15 +179,7 @@ int RunRecordSim() {
     std::cerr << "tensorcal record-sim: " << why << "\n";
     return 1;
   }
-  nlohmann::ordered_json header;
-  header["format"] = "tensorcal-capture/1";
-  header["rig"] = nlohmann::json::parse(rig.ToJson());
-  header["devices"] = {{"adc", "sim"}, {"tmi", "sim (gsm19)"}, {"platform", "sim"}};
-  header["made_by"] =
-      "tensorcal record-sim --seconds " + std::to_string(g_rec.seconds) + " --rate " +
-      std::to_string(g_rec.rate) + " --seed " + std::to_string(g_rec.seed) +
-      (g_rec.gap_at >= 0 ? " --gap-at " + std::to_string(g_rec.gap_at) : "");
-  auto w = capture::CaptureWriter::Create(g_rec.out, header.dump());
+  auto w = capture::CaptureWriter::Create(g_rec.out, RecordSimHeader(rig));
   if (!w) {
     std::cerr << "tensorcal record-sim: " << w.error() << "\n";
     return 1;
@@ -137,52 +201,9 @@ int RunRecordSim() {
     return 1;
   }
   (*w)->Add(capture::EventRecord(At(0), R"({"event":"record-sim start"})"));
-  const uint64_t total = static_cast<uint64_t>(g_rec.seconds * g_rec.rate);
-  uint64_t frames = 0, next_tmi = 0, next_plat = 0, dropped = 0;
-  bool gap_pending = false;
-  while (frames < total) {
-    std::vector<drivers::adc::AdcBlock> blocks;
-    if (Status s = adc->Poll(50, &blocks, nullptr); !s) {  // 50 ms of frames
-      std::cerr << "tensorcal record-sim: " << s.error() << "\n";
-      return 1;
-    }
-    for (drivers::adc::AdcBlock& b : blocks) {
-      const uint64_t card_first = b.first_frame;
-      const size_t n = b.frames();
-      const double t_end = static_cast<double>(card_first + n) / g_rec.rate;
-      const uint64_t lost_before = dropped;
-      if (g_rec.gap_at >= 0 && card_first >= static_cast<uint64_t>(g_rec.gap_at) &&
-          dropped < static_cast<uint64_t>(g_rec.gap_frames)) {
-        // An overrun, as the driver sees it: frames missing, the gap marked on
-        // the first block after them, frames counted as received.
-        const size_t skip = std::min<size_t>(n, g_rec.gap_frames - dropped);
-        b.codes.erase(b.codes.begin(),
-                      b.codes.begin() + static_cast<std::ptrdiff_t>(skip * b.channels));
-        dropped += skip;
-        gap_pending = true;
-      }
-      b.first_frame = card_first - lost_before;
-      if (gap_pending && !b.codes.empty()) {
-        b.gap_before = true;
-        b.gap_reason = "FIFO overrun";
-        gap_pending = false;
-      }
-      b.at = At(t_end);
-      frames += n;
-      for (; next_tmi / g_rec.tmi_rate <= t_end; ++next_tmi) {
-        const double t = next_tmi / g_rec.tmi_rate;
-        (*w)->Add(capture::TmiLineRecord(
-            At(t), drivers::tmi::SimTmi::FormatLine(drivers::tmi::LineFormat::kGsm19, t,
-                                                    sim::TotalFieldAt(scenario, t), 99)
-                       .substr(0, 21)));
-      }
-      for (; next_plat / g_rec.platform_rate <= t_end; ++next_plat) {
-        const double t = next_plat / g_rec.platform_rate;
-        const calib::Vec3 a = AttitudeDeg(t);
-        (*w)->Add(capture::PlatformRecord(At(t), {a.x(), a.y(), a.z(), 1, 0}));
-      }
-      if (!b.codes.empty()) (*w)->Add(capture::AdcRecord(b));
-    }
+  if (Status s = RecordSimBlocks(adc.get(), scenario, w->get()); !s) {
+    std::cerr << "tensorcal record-sim: " << s.error() << "\n";
+    return 1;
   }
   (*w)->Add(capture::EventRecord(At(g_rec.seconds), R"({"event":"record-sim end"})"));
   if (Status s = (*w)->Flush(); !s) {
