@@ -3,6 +3,7 @@
 #
 #   bash scripts/check-function-length.sh            # every folder
 #   bash scripts/check-function-length.sh calib cli  # these folders only
+#   VERBOSE=1 bash scripts/check-function-length.sh  # the allowed ones too
 #
 # Lists each offender as FILE:LINE NAME LENGTH (lines from the line that names the
 # function to its closing brace) and exits 1 when there is one. The measure is a
@@ -18,7 +19,18 @@ readonly MAX=60
 
 # FILE:NAME  why it may exceed MAX (a declarative table only).
 ALLOW=(
+  "formats/scenario_toml.cc:ScenarioKeys  the scenario's key table: one row per key"
+  "daemon/config.cc:DeviceKeys  the daemon's device key table: one row per key"
 )
+# Offenders not yet split, listed so that the check can run in check-format.sh
+# now and fail on any new one; each is to be split by meaning, then removed from
+# here. Nothing is to be added.
+REMAINING=(
+  "bench/csv_bench.cc:ParsePostureCsvBaseline  the old CSV parser, kept as the bench's baseline"
+  "bench/daemon_bench.cc:BM_BlockToClientLatency  a bench's set-up, loop and report in one"
+  "cli/capture_tools.cc:RunStreamMqtt  the MQTT viewer's options, connection and loop in one"
+)
+ALLOW+=("${REMAINING[@]}")
 
 folders=("$@")
 if ((${#folders[@]} == 0)); then
@@ -29,6 +41,7 @@ mapfile -t files < <(git ls-files -- "${folders[@]/%//*.cc}" "${folders[@]/%//*.
 ((${#files[@]})) || exit 0
 
 python3 - "$MAX" "${#ALLOW[@]}" "${ALLOW[@]}" "${files[@]}" <<'EOF'
+import os
 import re
 import sys
 
@@ -41,6 +54,7 @@ for entry in sys.argv[3:3 + n_allow]:
         sys.exit(f"check-function-length: allow-list entry '{entry}' says not why")
     allow[key.strip()] = why.strip()
 files = sys.argv[3 + n_allow:]
+verbose = os.environ.get("VERBOSE") == "1"
 
 
 def blank(text):
@@ -164,7 +178,8 @@ bad = 0
 for path, line, name, length in offenders:
     key = f"{path}:{name}"
     if key in allow:
-        print(f"{path}:{line} {name} {length} (allowed: {allow[key]})")
+        if verbose:
+            print(f"{path}:{line} {name} {length} (allowed: {allow[key]})")
         continue
     print(f"{path}:{line} {name} {length}")
     bad += 1
