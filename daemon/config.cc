@@ -891,20 +891,6 @@ std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next) {
   return out;
 }
 
-void TakeAdcSettings(const Config& from, Config* to) {
-  to->adc_driver = from.adc_driver;
-  to->adc = from.adc;
-  to->rig = from.rig;
-  to->replay_capture = from.replay_capture;
-  to->sim_unplug_at_s = from.sim_unplug_at_s;
-  to->sim_unplug_for_s = from.sim_unplug_for_s;
-  to->sim_scenario = from.sim_scenario;
-  to->temperature_source = from.temperature_source;
-  to->temperature_channels = from.temperature_channels;
-  to->temperature_c_per_v = from.temperature_c_per_v;
-  to->temperature_offset_C = from.temperature_offset_C;
-}
-
 Result<CombinedSession> ReadCombinedSession(const std::string& state_dir,
                                             const std::string& id) {
   const fs::path csv = fs::path(state_dir) / "sessions" / id / "postures.csv";
@@ -922,19 +908,14 @@ Result<CombinedSession> ReadCombinedSession(const std::string& state_dir,
   return out;
 }
 
-void TakeTmiSettings(const Config& from, Config* to) {
-  to->tmi_driver = from.tmi_driver;
-  to->tmi_serial = from.tmi_serial;
-  to->tmi_modbus = from.tmi_modbus;
-  to->sim_tmi_garbage = from.sim_tmi_garbage;
-}
-
-void TakeGnssSettings(const Config& from, Config* to) {
-  to->gnss_driver = from.gnss_driver;
-  to->gnss_gpsd = from.gnss_gpsd;
-  to->gnss_sim = from.gnss_sim;
-  to->gnss_stale_s = from.gnss_stale_s;
-  to->gnss_heading_offset_deg = from.gnss_heading_offset_deg;
+void TakeSections(const Config& from, std::span<const std::string_view> sections,
+                  Config* to) {
+  for (const Key<Config>& k : ConfigKeys().keys()) {
+    const std::string s = formats::KeySection(k.spec.name);
+    if (std::find(sections.begin(), sections.end(), s) != sections.end())
+      k.set(to, k.get(from));
+  }
+  Derive(to);
 }
 
 bool Reopens(const std::vector<KeyChange>& changes, const std::string& section) {

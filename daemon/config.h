@@ -13,7 +13,9 @@
 #pragma once
 
 #include <optional>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "calib/calibrate.h"
@@ -140,10 +142,14 @@ struct KeyChange {
 // Every key that differs between the running config and the one reloaded,
 // in table order.
 std::vector<KeyChange> DiffConfigs(const Config& running, const Config& next);
-// The settings a reopened card or magnetometer runs with, taken from `from` (the
-// one list of them, for the device set and the daemon's running config alike).
-void TakeAdcSettings(const Config& from, Config* to);
-void TakeTmiSettings(const Config& from, Config* to);
+// The settings a reopened device runs with: every key of its sections, copied
+// from `from` through the key table, and what they imply (the one list of them,
+// for the device set and the daemon's running config alike).
+inline constexpr std::string_view kAdcSections[] = {"adc", "geometry", "temperature"};
+inline constexpr std::string_view kTmiSections[] = {"tmi"};
+inline constexpr std::string_view kGnssSections[] = {"gnss"};
+void TakeSections(const Config& from, std::span<const std::string_view> sections,
+                  Config* to);
 // The postures of an earlier session that [calibration] combine names: its
 // STATE_DIR/sessions/ID/postures.csv (its text, for the digest, and what it
 // holds), or why it cannot be read.
@@ -153,7 +159,6 @@ struct CombinedSession {
 };
 Result<CombinedSession> ReadCombinedSession(const std::string& state_dir,
                                             const std::string& id);
-void TakeGnssSettings(const Config& from, Config* to);
 // True when one of the changes is in `section` ("adc", "tmi", …) and reopens it.
 bool Reopens(const std::vector<KeyChange>& changes, const std::string& section);
 

@@ -443,7 +443,7 @@ void Daemon::Reopen(const Config& next) {
     if (Status s = devices_->ReopenTmi(next); !s) {
       spdlog::error("reload: the magnetometer keeps its settings: {}", s.error());
     } else {
-      TakeTmiSettings(devices_->config(), &cfg_);
+      TakeSections(devices_->config(), kTmiSections, &cfg_);
       spdlog::info("reload: the magnetometer was reopened ({})", devices_->tmi_name());
     }
   }
@@ -453,7 +453,7 @@ void Daemon::Reopen(const Config& next) {
     if (Status s = devices_->ReopenAdc(next); !s) {
       spdlog::error("reload: the card keeps its settings: {}", s.error());
     } else {
-      TakeAdcSettings(devices_->config(), &cfg_);
+      TakeSections(devices_->config(), kAdcSections, &cfg_);
       new_processor = true;
       spdlog::info("reload: the card was reopened ({})", devices_->adc_name());
     }
@@ -487,7 +487,7 @@ void Daemon::ReopenGnss(const Config& next) {
     spdlog::error("reload: the receiver keeps its settings: {}", s.error());
     return;
   }
-  TakeGnssSettings(devices_->config(), &cfg_);
+  TakeSections(devices_->config(), kGnssSections, &cfg_);
   NewTrack();
   spdlog::info("reload: the receiver was reopened ({})", devices_->gnss_name());
 }

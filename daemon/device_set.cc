@@ -317,7 +317,7 @@ Status DeviceSet::ReopenGnss(const Config& next) {
     gnss_ = std::move(old);
     gnss_name_ = old_name;
   } else {
-    TakeGnssSettings(next, &cfg_);
+    TakeSections(next, kGnssSections, &cfg_);
     if (gnss_->reports()) board_->SetDevice("gnss", gnss_name_);
   }
   StartGnssThread();
@@ -333,7 +333,7 @@ Status DeviceSet::ReopenTmi(const Config& next) {
   if (!st) {
     tmi_ = std::move(old);
   } else {
-    TakeTmiSettings(next, &cfg_);
+    TakeSections(next, kTmiSections, &cfg_);
     board_->SetDevice("tmi", tmi_->name());
   }
   StartTmiThread();
@@ -347,7 +347,7 @@ Status DeviceSet::ReopenAdc(const Config& next) {
   Status st = fresh ? (*fresh)->Start() : Status(Error(fresh.error()));
   if (st) {
     adc_ = std::move(*fresh);
-    TakeAdcSettings(next, &cfg_);
+    TakeSections(next, kAdcSections, &cfg_);
     board_->SetDevice("adc", adc_->name());
   } else if (Status again = adc_->Start(); !again) {
     spdlog::error("{}", again.error());
