@@ -247,12 +247,29 @@ class LineViewer {
 // `tensorcal stream --mqtt HOST:PORT --rig ID`: the same view of a remote rig,
 // from its topics tensorcal/ID/# (retained ones first: its last status,
 // session, calibration and whether it is online).
+// --mqtt: HOST:PORT, or a whole broker URL as [mqtt] broker takes it.
+std::string StreamBrokerUrl() {
+  return g_str.mqtt.find("://") != std::string::npos
+             ? g_str.mqtt
+             : (g_str.ca_file.empty() ? "mqtt://" : "mqtts://") + g_str.mqtt;
+}
+
+// The client's network loop until *stop or --seconds, reconnecting after a failure.
+void PumpMqtt(mosquitto* m, const std::string& url, const bool* stop) {
+  const auto end =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(g_str.seconds);
+  while (!*stop && (g_str.seconds <= 0 || std::chrono::steady_clock::now() < end)) {
+    if (int rc = mosquitto_loop(m, 200, 1); rc != MOSQ_ERR_SUCCESS) {
+      std::cerr << "tensorcal stream: " << url << ": " << mosquitto_strerror(rc)
+                << "; reconnecting\n";
+      std::this_thread::sleep_for(std::chrono::seconds(1));
+      mosquitto_reconnect(m);
+    }
+  }
+}
+
 int RunStreamMqtt() {
-  // HOST:PORT, or a whole broker URL as [mqtt] broker takes it.
-  const std::string url =
-      g_str.mqtt.find("://") != std::string::npos
-          ? g_str.mqtt
-          : (g_str.ca_file.empty() ? "mqtt://" : "mqtts://") + g_str.mqtt;
+  const std::string url = StreamBrokerUrl();
   auto addr = daemon::ParseBroker(url);
   if (!addr || g_str.rig.empty()) {
     std::cerr << "tensorcal stream: " << (addr ? "--mqtt needs --rig ID" : addr.error())
@@ -296,16 +313,7 @@ int RunStreamMqtt() {
     mosquitto_destroy(m);
     return 1;
   }
-  const auto end =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(g_str.seconds);
-  while (!st.stop && (g_str.seconds <= 0 || std::chrono::steady_clock::now() < end)) {
-    if ((rc = mosquitto_loop(m, 200, 1)) != MOSQ_ERR_SUCCESS) {
-      std::cerr << "tensorcal stream: " << url << ": " << mosquitto_strerror(rc)
-                << "; reconnecting\n";
-      std::this_thread::sleep_for(std::chrono::seconds(1));
-      mosquitto_reconnect(m);
-    }
-  }
+  PumpMqtt(m, url, &st.stop);
   mosquitto_disconnect(m);
   mosquitto_destroy(m);
   return 0;

@@ -28,7 +28,6 @@ ALLOW=(
 REMAINING=(
   "bench/csv_bench.cc:ParsePostureCsvBaseline  the old CSV parser, kept as the bench's baseline"
   "bench/daemon_bench.cc:BM_BlockToClientLatency  a bench's set-up, loop and report in one"
-  "cli/capture_tools.cc:RunStreamMqtt  the MQTT viewer's options, connection and loop in one"
 )
 ALLOW+=("${REMAINING[@]}")
 
