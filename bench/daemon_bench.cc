@@ -23,6 +23,44 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// A client of the server on loopback, once the server has accepted it.
+int ConnectClient(const daemon::StreamServer& server) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(server.port()));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  while (server.clients() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  return fd;
+}
+
+// A block of 156 frames of 16 channels, as the card sends every 10 ms.
+drivers::adc::AdcBlock BenchBlock() {
+  drivers::adc::AdcBlock b;
+  b.channels = 16;
+  b.codes.resize(156 * 16);
+  for (size_t i = 0; i < b.codes.size(); ++i)
+    b.codes[i] = static_cast<uint16_t>(30000 + (i * 7919) % 5000);
+  return b;
+}
+
+// The latencies' percentiles, and of them the daemon's own work: processing,
+// formatting and queueing the block's lines for the client (the rest is the
+// server thread's wake-up, the kernel's loopback and the reader's).
+void Report(benchmark::State& state, std::vector<double>* lat_us,
+            std::vector<double>* work_us, uint64_t dropped) {
+  std::sort(lat_us->begin(), lat_us->end());
+  state.counters["p50_us"] = (*lat_us)[lat_us->size() / 2];
+  state.counters["p99_us"] = (*lat_us)[lat_us->size() * 99 / 100];
+  state.counters["max_us"] = lat_us->back();
+  std::sort(work_us->begin(), work_us->end());
+  state.counters["work_p50_us"] = (*work_us)[work_us->size() / 2];
+  state.counters["work_p99_us"] = (*work_us)[work_us->size() * 99 / 100];
+  state.counters["lines_per_block"] = 156;
+  state.counters["dropped"] = static_cast<double>(dropped);
+}
+
 void BM_BlockToClientLatency(benchmark::State& state) {
   rig::RigConfig rig;
   rig.rate_hz = 15625;
@@ -33,14 +71,7 @@ void BM_BlockToClientLatency(benchmark::State& state) {
   so.listen = "127.0.0.1:0";
   so.client_queue = 4096;
   auto server = daemon::StreamServer::Start(so, nullptr);
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>((*server)->port()));
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-  connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  while ((*server)->clients() == 0)
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  const int fd = ConnectClient(**server);
   std::atomic<int64_t> last_seen_ns{0};
   std::atomic<uint64_t> marks{0};
   std::atomic<bool> stop{false};
@@ -57,11 +88,7 @@ void BM_BlockToClientLatency(benchmark::State& state) {
       }
     }
   });
-  drivers::adc::AdcBlock b;
-  b.channels = 16;
-  b.codes.resize(156 * 16);
-  for (size_t i = 0; i < b.codes.size(); ++i)
-    b.codes[i] = static_cast<uint16_t>(30000 + (i * 7919) % 5000);
+  drivers::adc::AdcBlock b = BenchBlock();
   std::vector<rig::TensorFrame> frames;
   frames.reserve(256);
   std::vector<double> lat_us, work_us;
@@ -93,18 +120,7 @@ void BM_BlockToClientLatency(benchmark::State& state) {
   shutdown(fd, SHUT_RDWR);
   reader.join();
   close(fd);
-  std::sort(lat_us.begin(), lat_us.end());
-  state.counters["p50_us"] = lat_us[lat_us.size() / 2];
-  state.counters["p99_us"] = lat_us[lat_us.size() * 99 / 100];
-  state.counters["max_us"] = lat_us.back();
-  // Of that, the daemon's own work: processing, formatting and queueing the
-  // block's lines for the client (the rest is the server thread's wake-up, the
-  // kernel's loopback and the reader's).
-  std::sort(work_us.begin(), work_us.end());
-  state.counters["work_p50_us"] = work_us[work_us.size() / 2];
-  state.counters["work_p99_us"] = work_us[work_us.size() * 99 / 100];
-  state.counters["lines_per_block"] = 156;
-  state.counters["dropped"] = static_cast<double>((*server)->dropped());
+  Report(state, &lat_us, &work_us, (*server)->dropped());
 }
 BENCHMARK(BM_BlockToClientLatency)
     ->Iterations(500)

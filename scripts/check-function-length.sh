@@ -27,7 +27,6 @@ ALLOW=(
 # here. Nothing is to be added.
 REMAINING=(
   "bench/csv_bench.cc:ParsePostureCsvBaseline  the old CSV parser, kept as the bench's baseline"
-  "bench/daemon_bench.cc:BM_BlockToClientLatency  a bench's set-up, loop and report in one"
 )
 ALLOW+=("${REMAINING[@]}")
 
