@@ -65,8 +65,7 @@ void BM_BlockToClientLatency(benchmark::State& state) {
   rig::RigConfig rig;
   rig.rate_hz = 15625;
   rig::Processor proc(rig, 1);
-  calib::Calibration cal;
-  proc.SetCalibration(cal, "bench");
+  proc.SetCalibration(calib::Calibration(), "bench");  // uncalibrated: the identity
   daemon::StreamOptions so;
   so.listen = "127.0.0.1:0";
   so.client_queue = 4096;
