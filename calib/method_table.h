@@ -53,7 +53,7 @@ struct MethodRow {
   Method method = Method::kArtificial;  // RegisterMethod assigns a new row's
   std::string_view name;                // --method, calibration.json "method"
   int min_postures;                     // fewer is an error, not a calibration
-  std::string_view fits;                // what it fits, in words (--method's help)
+  std::string_view fits;                // what it fits, in words
   std::string_view frame;               // calibration.json "frame"
   std::string_view reference_name;      // the output frame, in words (the report)
   ReferenceSource reference;            // what the report compares with
