@@ -216,5 +216,8 @@ target_link_libraries(console_test PRIVATE tensorcal_testing tensorcal_mqtt PkgC
 add_dependencies(console_test tensorcald tensorcal)
 target_compile_definitions(console_test PRIVATE TENSORCALD="$<TARGET_FILE:tensorcald>"
   TENSORCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# Chromium takes what CPU it finds: CTest counts each of these tests as four of
+# the others (scripts/test.sh runs four per core), so a browser never shares
+# two cores with more than one other browser and a few waiting tests.
 gtest_discover_tests(console_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600
-  LABELS console)
+  LABELS console PROCESSORS 4)
