@@ -38,13 +38,18 @@ if [ ! -f "$work/survey.tcap" ]; then
 fi
 ls -l "$work/survey.tcap"
 
-# One timed replay: "wall user system peak_kB" on stdout.
+# One timed replay: "wall user system peak_kB" on stdout. The wall clock is
+# taken in nanoseconds around the process (GNU time's own is to 10 ms, a tenth
+# of a NetCDF replay); user, system and peak RSS come from GNU time.
 replay() {  # BIN FORMAT OUT
   rm -f "$3"  # not timed: unlinking the previous run's file
-  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "${pin[@]}" "$1" replay \
+  local t0 t1
+  t0=$(date +%s%N)
+  /usr/bin/time -f "%U %S %M" -o "$work/time.txt" "${pin[@]}" "$1" replay \
     --capture "$work/survey.tcap" --calibration "$work/cal.json" --format "$2" \
     --out "$3" 2>/dev/null
-  cat "$work/time.txt"
+  t1=$(date +%s%N)
+  echo "$(awk -v d=$((t1 - t0)) 'BEGIN { printf "%.4f", d / 1e9 }') $(cat "$work/time.txt")"
 }
 
 printf '%-8s %-7s %4s %7s %10s %7s %7s %12s %8s\n' binary format run "wall s" \

@@ -29,6 +29,7 @@
 
 #include "console/console_assets.h"
 #include "daemon/sinks/mqtt_sink.h"
+#include "formats/html_text.h"
 
 namespace tensorcal::console {
 namespace {
@@ -77,29 +78,6 @@ std::string CookieValue(const std::string& header, const std::string& name) {
   return "";
 }
 
-std::string HtmlEscape(const std::string& s) {
-  std::string o;
-  for (const char c : s) {
-    switch (c) {
-      case '<':
-        o += "&lt;";
-        break;
-      case '>':
-        o += "&gt;";
-        break;
-      case '&':
-        o += "&amp;";
-        break;
-      case '"':
-        o += "&quot;";
-        break;
-      default:
-        o += c;
-    }
-  }
-  return o;
-}
-
 // The page: the embedded template with its style, script and the snapshot at
 // the time of the request (so that the first paint needs no second request).
 std::string Page(const std::string& snapshot) {
@@ -128,7 +106,7 @@ std::string Page(const std::string& snapshot) {
 std::string LoginPage(const std::string& message) {
   std::string html = kLoginHtml;
   const size_t at = html.find("<!--MESSAGE-->");
-  if (at != std::string::npos) html.replace(at, 14, HtmlEscape(message));
+  if (at != std::string::npos) html.replace(at, 14, formats::HtmlEscape(message));
   return html;
 }
 

@@ -16,6 +16,7 @@
 #include "calib/method_table.h"
 #include "calib/tensor.h"
 #include "formats/atomic_file.h"
+#include "formats/html_text.h"
 #include "report/gnuplot.h"
 
 namespace tensorcal::report {
@@ -25,28 +26,7 @@ using calib::kDeg;
 using calib::kSensors;
 using calib::Vec3;
 
-std::string Esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        o += "&amp;";
-        break;
-      case '<':
-        o += "&lt;";
-        break;
-      case '>':
-        o += "&gt;";
-        break;
-      case '"':
-        o += "&quot;";
-        break;
-      default:
-        o += c;
-    }
-  }
-  return o;
-}
+using formats::HtmlEscape;
 
 std::string F(const char* fmt, double v) {
   char b[64];
@@ -153,7 +133,7 @@ std::string SiteSection(const calib::Calibration& c) {
     h << "The site gradient in the level frame L (x north, y east, z down), "
          "estimated with the sensors, nT/m ± one standard deviation; the largest "
          "correlation with a sensor parameter is "
-      << F("%.3f", s.max_correlation) << " (" << Esc(s.confounded) << ").";
+      << F("%.3f", s.max_correlation) << " (" << HtmlEscape(s.confounded) << ").";
   } else {
     h << "No platform angles: the site gradient was held at zero. The residuals of "
          "opposite sensors show "
@@ -204,7 +184,7 @@ std::string TemperatureSection(const calib::Calibration& c, const ReportInputs& 
   h << "<h2 id=\"temperature\">Temperature</h2>\n<p>Reference temperature T₀ "
     << F("%.1f", m.t0_C) << " °C; the postures span " << F("%.1f", m.min_C) << " to "
     << F("%.1f", m.max_C) << " °C. The coefficients were " << SourceWords(m.source)
-    << (m.why.empty() ? "." : ": " + Esc(m.why) + ".") << "</p>\n";
+    << (m.why.empty() ? "." : ": " + HtmlEscape(m.why) + ".") << "</p>\n";
   h << "<table id=\"temperature-coefficients\"><tr><th class=\"l\"></th>";
   for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << "</th>";
   h << "</tr>\n";
@@ -567,12 +547,14 @@ void WriteVerdict(std::ostream& h, const calib::Calibration& c, size_t n_post) {
     h << "<p>Every quality gate passed.</p>";
   } else {
     h << "<p>Why it failed:</p><ol id=\"reasons\">";
-    for (const std::string& r : c.quality.reasons) h << "<li>" << Esc(r) << "</li>";
+    for (const std::string& r : c.quality.reasons)
+      h << "<li>" << HtmlEscape(r) << "</li>";
     h << "</ol>";
   }
   if (!c.quality.warnings.empty()) {
     h << "<p>Warnings:</p><ul id=\"warnings\">";
-    for (const std::string& w : c.quality.warnings) h << "<li>" << Esc(w) << "</li>";
+    for (const std::string& w : c.quality.warnings)
+      h << "<li>" << HtmlEscape(w) << "</li>";
     h << "</ul>";
   }
   h << "</div>\n";
@@ -586,7 +568,7 @@ void WriteSummary(std::ostream& h, const Metrics& m, const std::string& refname)
   for (double v : m.tmi_before) h << "<td>" << F("%.2f", v) << "</td>";
   h << "</tr>\n<tr><td class=\"l\">TMI RMSE after (nT)</td>";
   for (double v : m.tmi_after) h << "<td>" << F("%.4f", v) << "</td>";
-  h << "</tr>\n<tr><td class=\"l\">RMS difference from the " << Esc(refname)
+  h << "</tr>\n<tr><td class=\"l\">RMS difference from the " << HtmlEscape(refname)
     << " (nT)</td>";
   for (double v : m.ref_rmse) h << "<td>" << F("%.4f", v) << "</td>";
   h << "</tr></table>\n<table><tr><th class=\"l\">tensor RMSE (nT/m)</th>";
@@ -602,7 +584,7 @@ void WritePlots(std::ostream& h, const Plots& plots) {
   h << "<h2>Plots</h2>\n";
   for (size_t k = 0; k < plots.all().size(); ++k) {
     h << "<figure class=\"plot\" id=\"plot-" << k + 1 << "\">" << plots.all()[k].second
-      << "<figcaption>Figure " << k + 1 << ". " << Esc(plots.all()[k].first)
+      << "<figcaption>Figure " << k + 1 << ". " << HtmlEscape(plots.all()[k].first)
       << "</figcaption></figure>\n";
   }
 }
@@ -613,7 +595,7 @@ void WriteParameters(std::ostream& h, const calib::Calibration& c,
   h << "<h2>Parameters</h2>\n<p>Value ± one standard deviation (Ceres covariance, scaled "
        "by "
        "the residual variance). Misalignment is relative to the output frame ("
-    << Esc(refname) << ").</p>\n<table><tr><th class=\"l\">parameter</th>";
+    << HtmlEscape(refname) << ").</p>\n<table><tr><th class=\"l\">parameter</th>";
   for (int n = 1; n <= kSensors; ++n) h << "<th>sensor " << n << "</th>";
   if (c.reference) h << "<th>reference</th>";
   h << "</tr>\n";
@@ -661,7 +643,7 @@ void WriteChangeCells(std::ostream& h, const calib::SensorCalibration& now,
 void WriteChanges(std::ostream& h, const calib::Calibration& c, const ReportInputs& in) {
   const calib::Calibration& p = in.previous->cal;
   h << "<h2>Change from the previous calibration</h2>\n<p>Against "
-    << Esc(in.previous_name) << " (" << Esc(in.previous->created)
+    << HtmlEscape(in.previous_name) << " (" << HtmlEscape(in.previous->created)
     << "): each parameter's change in units of the "
     << "combined standard deviation √(σ₁² + σ₂²), the paper's Table 6 reproducibility "
        "check. "
@@ -719,17 +701,18 @@ void WriteInputs(std::ostream& h, const ReportInputs& in, const Series& s,
     << "<tr><td class=\"l\">TMI drift (linear fit)</td><td class=\"l\">"
     << F("%.2f", span.drift_nT_per_h)
     << " nT/h</td></tr>\n<tr><td class=\"l\">method</td><td class=\"l\">"
-    << calib::MethodName(c.method) << " (output frame: " << Esc(refname)
+    << calib::MethodName(c.method) << " (output frame: " << HtmlEscape(refname)
     << ")</td></tr>\n"
     << "<tr><td class=\"l\">baseline</td><td class=\"l\">" << F("%.4f", c.baseline_m)
     << " m</td></tr>\n"
     << "<tr><td class=\"l\">coverage, condition</td><td class=\"l\">"
     << F("%.4f", c.quality.coverage) << ", " << F("%.3g", c.quality.condition)
     << "</td></tr>\n"
-    << "<tr><td class=\"l\">posture file</td><td class=\"l\">" << Esc(in.postures_name)
-    << ", " << Esc(in.postures_digest) << "</td></tr>\n"
+    << "<tr><td class=\"l\">posture file</td><td class=\"l\">"
+    << HtmlEscape(in.postures_name) << ", " << HtmlEscape(in.postures_digest)
+    << "</td></tr>\n"
     << "<tr><td class=\"l\">calibration created</td><td class=\"l\">"
-    << Esc(in.calibration.created)
+    << HtmlEscape(in.calibration.created)
     << "</td></tr>\n<tr><td class=\"l\">software</td><td "
        "class=\"l\">tensorcal " TENSORCAL_VERSION
        "</td></tr>\n</table>\n</body></html>\n";
