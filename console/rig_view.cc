@@ -52,7 +52,8 @@ std::string GradePart(const std::string& s) {
 }
 
 // √(−I₁) of a gradient tensor, I₁ = GxxGyy + GyyGzz + GzzGxx − Gxy² − Gyz² − Gzx²
-// (the symmetric part), nT/m; NaN when I₁ is positive (noise about zero).
+// (the symmetric part), nT/m; 0 when I₁ is positive (noise about zero), NaN when the
+// tensor is not a 3×3 array of numbers.
 double RootMinusI1(const json& g) {
   if (!g.is_array() || g.size() != 3) return NAN;
   double m[3][3];
