@@ -234,10 +234,14 @@ struct Console::Impl {
   void Tick() {
     std::optional<double> disk;
     if (!o.disk.empty()) {
+      // As df's Use%: used over what the daemon (not root) could have, so
+      // 100 % is no room left for it, whatever the root reserve.
       struct statvfs v {};
-      if (statvfs(o.disk.c_str(), &v) == 0 && v.f_blocks > 0)
-        disk = 100.0 *
-               (1 - static_cast<double>(v.f_bavail) / static_cast<double>(v.f_blocks));
+      if (statvfs(o.disk.c_str(), &v) == 0 && v.f_blocks > 0) {
+        const double used = static_cast<double>(v.f_blocks - v.f_bfree);
+        const double room = used + static_cast<double>(v.f_bavail);
+        if (room > 0) disk = 100.0 * used / room;
+      }
     }
     json j;
     j["mode"] = o.mqtt.empty() ? "connect" : "mqtt";

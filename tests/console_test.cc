@@ -3,6 +3,7 @@
 // process on its stream, and headless Chromium reading the page (--dump-dom,
 // --screenshot, the page's console messages); the token rules through real
 // HTTP requests; every rig on a real mosquitto broker.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <png.h>
@@ -252,14 +253,19 @@ TEST(ConsoleBrowser, ShowsAForkedDaemonsDevicesSessionChartTrackAndTargets) {
       << console.Log();
   const Chromium::Page first = browser.DumpDom(console.Url());
   ASSERT_EQ(first.code, 0);
-  for (const char* dev :
-       {"adc", "platform", "tmi", "gnss", "capture", "stream", "disk"}) {
+  for (const char* dev : {"adc", "platform", "tmi", "gnss", "capture", "stream"}) {
     EXPECT_EQ(
         Attribute(first.dom, std::string("li data-device=\"") + dev + "\"", "data-state"),
         "ok")
         << dev << "\n"
         << first.dom;
   }
+  // The disk's state is this machine's (how full its /tmp is), not the rig's: the
+  // row must be there, graded, naming the folder it measured.
+  EXPECT_THAT(Attribute(first.dom, "li data-device=\"disk\"", "data-state"),
+              ::testing::AnyOf("ok", "warn", "fail"))
+      << first.dom;
+  EXPECT_THAT(first.dom, ::testing::HasSubstr("% used (" + d.string() + ")"));
   EXPECT_EQ(Attribute(first.dom, R"(li data-device="clock")", "data-group"), "gnss");
   EXPECT_TRUE(Errors(first).empty()) << Errors(first)[0];
   const int p1 = Posture(first.dom);
