@@ -329,8 +329,9 @@ TEST(ConsoleBrowser, AlarmsComeOnWhenThePlatformGoesSilentAndClearAfterAcknowled
   const fs::path d = tmp.path();
   Daemon daemon(DemoRig(d, "sim_silent_after_s = 3\n"), d / "daemon.log");
   ASSERT_GT(daemon.Port(), 0) << daemon.Log();
+  // No --disk: how full this machine's /tmp is must not raise an alarm here.
   ConsoleProcess console({"--connect", "127.0.0.1:" + std::to_string(daemon.Port()),
-                          "--listen", "127.0.0.1:0", "--disk", d.string()},
+                          "--listen", "127.0.0.1:0"},
                          d / "console.log");
   ASSERT_GT(console.Port(), 0) << console.Log();
   const Chromium browser(d);
