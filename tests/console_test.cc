@@ -6,7 +6,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
-#include <png.h>
 #include <signal.h>
 #include <sys/stat.h>
 
@@ -21,6 +20,7 @@
 #include "formats/atomic_file.h"
 #include "loopback_port.h"
 #include "mosquitto_broker.h"
+#include "png_image.h"
 #include "stream_client.h"
 #include "temp_dir.h"
 
@@ -89,32 +89,8 @@ std::vector<std::string> Errors(const Chromium::Page& p) {
   return e;
 }
 
-struct Image {
-  int w = 0, h = 0;
-  std::vector<unsigned char> rgba;
-  // Pixels within `tol` of the colour on every channel.
-  long Count(int r, int g, int b, int tol = 6) const {
-    long n = 0;
-    for (size_t k = 0; k + 3 < rgba.size(); k += 4)
-      if (std::abs(rgba[k] - r) <= tol && std::abs(rgba[k + 1] - g) <= tol &&
-          std::abs(rgba[k + 2] - b) <= tol)
-        ++n;
-    return n;
-  }
-};
-
-Image ReadPng(const fs::path& path) {
-  Image img;
-  png_image pi{};
-  pi.version = PNG_IMAGE_VERSION;
-  if (!png_image_begin_read_from_file(&pi, path.c_str())) return img;
-  pi.format = PNG_FORMAT_RGBA;
-  img.rgba.resize(PNG_IMAGE_SIZE(pi));
-  if (!png_image_finish_read(&pi, nullptr, img.rgba.data(), 0, nullptr)) return {};
-  img.w = static_cast<int>(pi.width);
-  img.h = static_cast<int>(pi.height);
-  return img;
-}
+using testing::Image;
+using testing::ReadPng;
 
 int Posture(const std::string& dom) {
   const std::string p = Attribute(dom, R"(div id="session-line")", "data-posture");

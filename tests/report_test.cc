@@ -4,7 +4,6 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <png.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -18,6 +17,7 @@
 #include "formats/calibration_json.h"
 #include "formats/posture_csv.h"
 #include "tests/cli_runner.h"
+#include "tests/png_image.h"
 #include "tests/sim_helpers.h"
 
 namespace tensorcal {
@@ -107,35 +107,8 @@ window.addEventListener('load', () => {
   fs::path dir_;
 };
 
-struct Image {
-  int w = 0, h = 0;
-  std::vector<unsigned char> rgba;
-  // Share of pixels in a box that are not near-white.
-  double Ink(int x, int y, int bw, int bh) const {
-    long ink = 0, all = 0;
-    for (int j = std::max(y, 0); j < std::min(y + bh, h); ++j) {
-      for (int i = std::max(x, 0); i < std::min(x + bw, w); ++i) {
-        const unsigned char* p = &rgba[4 * (size_t(j) * w + i)];
-        ++all;
-        if (p[0] < 235 || p[1] < 235 || p[2] < 235) ++ink;
-      }
-    }
-    return all ? double(ink) / all : 0;
-  }
-};
-
-Image ReadPng(const fs::path& path) {
-  Image img;
-  png_image pi{};
-  pi.version = PNG_IMAGE_VERSION;
-  if (!png_image_begin_read_from_file(&pi, path.c_str())) return img;
-  pi.format = PNG_FORMAT_RGBA;
-  img.rgba.resize(PNG_IMAGE_SIZE(pi));
-  if (!png_image_finish_read(&pi, nullptr, img.rgba.data(), 0, nullptr)) return {};
-  img.w = static_cast<int>(pi.width);
-  img.h = static_cast<int>(pi.height);
-  return img;
-}
+using testing::Image;
+using testing::ReadPng;
 
 class Report : public ::testing::Test {
  protected:
