@@ -22,7 +22,7 @@ constexpr const char* kAxes = "xyz";
 constexpr const char* kCoordinates = "time lat lon alt";
 
 // One variable along obs: what it is called and says, and where its buffered
-// column lives (the pointer is read at each write: the vector may have moved).
+// column lives (read at each write, so a column may be placed after the Var).
 struct Var {
   std::string name;
   nc_type type;
@@ -99,18 +99,17 @@ struct NetcdfWriter::Columns {
   ColumnArena arena;
 
   void Size(size_t frames, size_t cal_len) {
-    std::array<std::span<double>*, 22> doubles{&time, &lat,  &lon, &tmi,
-                                               &b[0], &b[1], &b[2]};
+    std::array<std::span<double>*, 7 + 12> doubles{&time, &lat,  &lon, &tmi,
+                                                   &b[0], &b[1], &b[2]};
     std::array<std::span<float>*, 15> floats{&alt, &temp, &age, &heading, &roll, &pitch};
     for (int k = 0; k < 12; ++k) doubles[7 + k] = &sensor[k];
     for (int k = 0; k < 9; ++k) floats[6 + k] = &g[k];
-    const size_t n_doubles = 7 + 12;
-    arena.Reserve(n_doubles * ColumnArena::Bytes<double>(frames) +
+    arena.Reserve(doubles.size() * ColumnArena::Bytes<double>(frames) +
                   floats.size() * ColumnArena::Bytes<float>(frames) +
                   ColumnArena::Bytes<unsigned long long>(frames) +
                   2 * ColumnArena::Bytes<char>(frames) +
                   ColumnArena::Bytes<char>(frames * cal_len));
-    for (size_t k = 0; k < n_doubles; ++k) *doubles[k] = arena.Take<double>(frames);
+    for (auto* v : doubles) *v = arena.Take<double>(frames);
     for (auto* v : floats) *v = arena.Take<float>(frames);
     seq = arena.Take<unsigned long long>(frames);
     fix = arena.Take<signed char>(frames);
